@@ -1,0 +1,112 @@
+"""Exceptions raised by sns_pin.
+
+Every error the package raises on purpose derives from :class:`SNSPinError`, so
+user code can catch them all with one ``except`` clause. The subclasses carry
+the data needed to fix the problem (file, key path, line, valid names).
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+from pathlib import Path
+
+
+class SNSPinError(Exception):
+    """Base class of the errors raised by sns_pin."""
+
+
+class InputError(SNSPinError, ValueError):
+    """A numeric argument has the wrong shape or holds NaN/inf.
+
+    Attributes:
+        argument: Name of the offending argument (e.g. ``"xdot"``).
+    """
+
+    def __init__(self, argument: str, message: str) -> None:
+        self.argument = argument
+        super().__init__(f"{argument}: {message}")
+
+
+def close_matches(name: str, candidates: Iterable[str], count: int = 5) -> list[str]:
+    """Names among ``candidates`` that look like ``name``, best first."""
+    return difflib.get_close_matches(name, list(candidates), n=count, cutoff=0.4)
+
+
+class ConfigError(SNSPinError, ValueError):
+    """A YAML configuration is invalid.
+
+    The message reads ``FILE:LINE: KEY_PATH: PROBLEM (expected ...)``.
+
+    Attributes:
+        file: Path of the configuration file, or ``None`` for in-memory data.
+        key_path: Dotted/indexed path of the offending key, e.g.
+            ``"control_points[2].position.min"``; empty for the whole file.
+        line: 1-based line of the key in the file, or ``None`` when unknown.
+        problem: What is wrong.
+        expected: What was expected instead, or ``None``.
+    """
+
+    def __init__(
+        self,
+        problem: str,
+        *,
+        file: str | Path | None = None,
+        key_path: str = "",
+        line: int | None = None,
+        expected: str | None = None,
+    ) -> None:
+        self.file = str(file) if file is not None else None
+        self.key_path = key_path
+        self.line = line
+        self.problem = problem
+        self.expected = expected
+        where = self.file or "<config>"
+        if line is not None:
+            where += f":{line}"
+        text = f"{where}: {key_path or '<root>'}: {problem}"
+        if expected:
+            text += f" (expected {expected})"
+        super().__init__(text)
+
+
+class FrameNotFound(ConfigError):
+    """A frame named in the configuration does not exist in the robot model.
+
+    Attributes:
+        frame: The name that was asked for.
+        close: The closest frame names of the model, best first.
+        frames: All frame names of the model.
+    """
+
+    def __init__(self, frame: str, frames: Iterable[str], **location) -> None:
+        self.frame = frame
+        self.frames = list(frames)
+        self.close = close_matches(frame, self.frames)
+        hint = ", ".join(self.close) if self.close else ", ".join(self.frames[:10])
+        super().__init__(
+            f"no frame named {frame!r} in the robot model",
+            expected=f"one of the model's frames; closest: {hint}",
+            **location,
+        )
+
+
+class JointNotFound(ConfigError):
+    """A joint named in the configuration does not exist in the robot model.
+
+    Attributes:
+        joint: The name that was asked for.
+        close: The closest joint names of the model, best first.
+        joints: All joint names of the model.
+    """
+
+    def __init__(self, joint: str, joints: Iterable[str], **location) -> None:
+        self.joint = joint
+        self.joints = list(joints)
+        self.close = close_matches(joint, self.joints)
+        hint = ", ".join(self.close) if self.close else ", ".join(self.joints)
+        super().__init__(
+            f"no joint named {joint!r} in the robot model",
+            expected=f"one of the model's joints; closest: {hint}",
+            **location,
+        )

@@ -1,0 +1,92 @@
+"""Result and option types of the SNS solver."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class SNSStatus(enum.Enum):
+    """How a solve ended.
+
+    Attributes:
+        OK: The whole task is met (``scale == 1``) and every bound holds.
+        SCALED: The task is met along its direction at ``scale < 1`` (possibly 0)
+            and every bound holds.
+        INFEASIBLE: No velocity satisfying every bound was found (only possible
+            when ``0`` is outside some box); ``dq = 0`` and the violation is
+            reported in :attr:`SNSResult.max_violation`.
+        SINGULAR: ``J`` is rank deficient and ``xdot`` has a component outside
+            its range, so no ``scale > 0`` is exactly feasible. ``scale`` is 0 and
+            ``dq`` is the SNS answer to the achievable (range) part of ``xdot``.
+    """
+
+    OK = "ok"
+    SCALED = "scaled"
+    INFEASIBLE = "infeasible"
+    SINGULAR = "singular"
+
+
+@dataclass(frozen=True)
+class SNSOptions:
+    """Numerical tolerances of :func:`sns_pin.solve` (all dimensionless).
+
+    Attributes:
+        bound_tol: Relative bound tolerance. Row ``h`` counts as inside its box
+            when ``b_min_h - tol_h <= A_h dq <= b_max_h + tol_h`` with
+            ``tol_h = bound_tol * max(|b_min_h|, |b_max_h|, |A_h| |J^# xdot|)``
+            (infinite bounds ignored), so the tolerance scales with the problem.
+            The loop (violation test and feasibility of a scale) works with
+            ``tol_h / 2`` and the final check accepts ``tol_h``, so rounding in
+            the returned ``dq`` never turns an accepted row into a violation;
+            candidate scales aim at the exact bounds (E17).
+        rank_tol: A singular value of ``J P`` counts as zero below
+            ``rank_tol * sigma_max(J)`` (E12).
+        dependence_tol: Row ``k`` is dependent on the saturated rows when
+            ``|A_k P| <= dependence_tol * |A_k|`` (E11).
+    """
+
+    bound_tol: float = 1e-10
+    rank_tol: float = 1e-10
+    dependence_tol: float = 1e-7
+
+    def __post_init__(self) -> None:
+        for name in ("bound_tol", "rank_tol", "dependence_tol"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0.0 < float(value) < 1.0):
+                raise ValueError(f"SNSOptions.{name} must be a number in (0, 1), got {value!r}")
+            object.__setattr__(self, name, float(value))
+
+
+@dataclass(frozen=True)
+class SNSResult:
+    """Answer of one SNS solve, with a certificate of what it achieves.
+
+    Attributes:
+        dq: Joint velocity, shape (n,), in the units of ``J``'s columns
+            (rad/s or m/s per joint). Read-only.
+        scale: Task scaling factor ``s`` in [0, 1]: ``J dq = s * xdot``.
+        status: How the solve ended, see :class:`SNSStatus`.
+        active: Indices of the saturated rows of ``A``, in the order they entered.
+        iterations: Number of passes of the SNS loop.
+        task_rank: Numerical rank of ``J``.
+        max_violation: Largest bound violation of ``A dq`` over all rows, in the
+            row's own units (0 when every bound holds exactly).
+        task_residual: ``|J dq - scale * xdot|_2`` in task units.
+    """
+
+    dq: np.ndarray
+    scale: float
+    status: SNSStatus
+    active: tuple[int, ...]
+    iterations: int
+    task_rank: int
+    max_violation: float
+    task_residual: float
+
+    @property
+    def feasible(self) -> bool:
+        """True when every bound holds (status is not INFEASIBLE)."""
+        return self.status is not SNSStatus.INFEASIBLE

@@ -1,0 +1,162 @@
+"""Random SNS problems and an independent LP oracle (tests and benchmarks only)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+
+#: Test tolerance on bounds and task, relative to the size of the row or task.
+TEST_TOL = 1e-9
+
+FAMILIES = (
+    "plain",  # random rows and boxes
+    "near_limit",  # some boxes have a side at or next to 0
+    "dependent",  # Cartesian rows that are multiples of joint rows, duplicated rows
+    "alpha_zero",  # rows orthogonal to the task's row space
+    "locked",  # rows with b_min = b_max = 0
+    "square",  # m = n
+    "rank_deficient",  # rank(J) < m, xdot in range(J)
+    "out_of_range",  # rank(J) < m, xdot has a component outside range(J)
+    "zero_task",  # xdot = 0
+    "tiny_twist",  # |xdot| in [1e-10, 1e-4]
+    "zero_outside",  # 0 lies outside some boxes (rows violated at rest)
+)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One velocity problem ``J dq = s xdot, b_min <= A dq <= b_max``."""
+
+    family: str
+    J: np.ndarray
+    xdot: np.ndarray
+    A: np.ndarray
+    b_min: np.ndarray
+    b_max: np.ndarray
+
+    @property
+    def zero_in_boxes(self) -> bool:
+        return bool(np.all(self.b_min <= 0.0) and np.all(self.b_max >= 0.0))
+
+    @property
+    def xdot_in_range(self) -> bool:
+        residual = self.xdot - self.J @ np.linalg.lstsq(self.J, self.xdot, rcond=1e-10)[0]
+        return bool(np.linalg.norm(residual) <= 1e-9 * max(np.linalg.norm(self.xdot), 1e-300))
+
+
+def make_problem(seed: int, family: str) -> Problem:
+    """A reproducible random problem of the given family."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 10))
+    m = n if family == "square" else int(rng.integers(1, min(n, 6) + 1))
+    if family in ("rank_deficient", "out_of_range"):
+        m = max(m, 2)
+        n = max(n, m)
+        rank = int(rng.integers(1, m))
+        J = rng.normal(size=(m, rank)) @ rng.normal(size=(rank, n))
+    else:
+        J = rng.normal(size=(m, n)) * rng.uniform(0.1, 2.0)
+
+    if family == "zero_task":
+        xdot = np.zeros(m)
+    else:
+        xdot = rng.normal(size=m)
+        if family == "rank_deficient":
+            xdot = J @ rng.normal(size=n)
+        xdot /= np.linalg.norm(xdot)
+        exponent = rng.uniform(-10, -4) if family == "tiny_twist" else rng.uniform(-2, 0.5)
+        xdot *= 10.0**exponent
+
+    joint_rows = np.eye(n)[np.sort(rng.choice(n, size=int(rng.integers(0, n + 1)), replace=False))]
+    extra = rng.normal(size=(int(rng.integers(0, 9)), n))
+    rows = [joint_rows, extra]
+    if family == "dependent":
+        j = int(rng.integers(n))
+        rows.append(np.eye(n)[j : j + 1])
+        rows.append(rng.uniform(-3, 3) * np.eye(n)[j : j + 1])
+        stacked = np.vstack(rows)
+        if stacked.shape[0]:
+            rows.append(stacked[rng.integers(stacked.shape[0]) : None][:1])
+    if family == "alpha_zero":
+        null_basis = np.linalg.svd(J)[2][np.linalg.matrix_rank(J) :]
+        if null_basis.shape[0]:
+            rows.append(rng.normal(size=(int(rng.integers(1, 4)), null_basis.shape[0])) @ null_basis)
+    A = np.vstack(rows) if sum(r.shape[0] for r in rows) else np.zeros((0, n))
+    c = A.shape[0]
+
+    # Boxes sized against the unconstrained answer so that saturation happens.
+    reference = np.abs(A @ np.linalg.pinv(J) @ xdot)
+    size = np.maximum(reference.max(initial=0.0), 10.0**rng.uniform(-3, 0) * (family != "tiny_twist"))
+    if family == "zero_task":
+        size = 10.0 ** rng.uniform(-3, 0)
+    b_max = size * rng.uniform(0.05, 1.5, size=c)
+    b_min = -size * rng.uniform(0.05, 1.5, size=c)
+    if family == "near_limit":
+        for h in rng.choice(c, size=min(c, int(rng.integers(1, 4))), replace=False) if c else []:
+            tiny = size * 10.0 ** rng.uniform(-14, -6) * rng.integers(0, 2)
+            if rng.integers(2):
+                b_max[h] = tiny
+            else:
+                b_min[h] = -tiny
+    if family == "locked":
+        for h in rng.choice(c, size=min(c, int(rng.integers(1, 3))), replace=False) if c else []:
+            b_min[h] = b_max[h] = 0.0
+    if family == "zero_outside" and c:
+        h = int(rng.integers(c))
+        shift = size * rng.uniform(0.01, 0.5)
+        b_min[h], b_max[h] = (shift, shift + size) if rng.integers(2) else (-shift - size, -shift)
+    unbounded = rng.random(c) < 0.1
+    b_max[unbounded & (rng.random(c) < 0.5)] = np.inf
+    b_min[unbounded & (rng.random(c) < 0.5)] = -np.inf
+    return Problem(family, J, xdot, A, b_min, b_max)
+
+
+@st.composite
+def problems(draw, families=FAMILIES) -> Problem:
+    """Hypothesis strategy over :func:`make_problem`."""
+    return make_problem(draw(st.integers(0, 2**63 - 1)), draw(st.sampled_from(families)))
+
+
+def bound_tolerance(problem: Problem, relative: float = TEST_TOL) -> np.ndarray:
+    """Per-row tolerance ``relative * max(|b_min_h|, |b_max_h|, |A_h| |J^# xdot|)``."""
+    magnitude = np.maximum(
+        np.where(np.isfinite(problem.b_min), np.abs(problem.b_min), 0.0),
+        np.where(np.isfinite(problem.b_max), np.abs(problem.b_max), 0.0),
+    )
+    speed = np.linalg.norm(np.linalg.pinv(problem.J, rcond=1e-10) @ problem.xdot)
+    return relative * np.maximum(magnitude, np.linalg.norm(problem.A, axis=1) * speed)
+
+
+def lp_scale(problem: Problem, widen: np.ndarray | float = 0.0) -> float | None:
+    """Largest ``s`` of ``max s : J dq = s xdot, b_min <= A dq <= b_max, 0 <= s <= 1``.
+
+    Solved with scipy's HiGHS after normalising the problem to unit task speed
+    and unit row norms (HiGHS tolerances are absolute). ``None`` if the LP is
+    infeasible (0 outside some box and no feasible velocity).
+    """
+    J, xdot, A = problem.J, problem.xdot, problem.A
+    m, n = J.shape
+    speed = max(np.linalg.norm(xdot), 1e-300)
+    norms = np.maximum(np.linalg.norm(A, axis=1), 1e-300)
+    A_n = A / norms[:, None]
+    upper = (problem.b_max + widen) / norms / speed
+    lower = (problem.b_min - widen) / norms / speed
+    objective = np.zeros(n + 1)
+    objective[-1] = -1.0
+    a_ub = np.vstack([np.hstack([A_n, np.zeros((A.shape[0], 1))]), np.hstack([-A_n, np.zeros((A.shape[0], 1))])])
+    b_ub = np.concatenate([upper, -lower])
+    finite = np.isfinite(b_ub)
+    result = linprog(
+        objective,
+        A_ub=a_ub[finite] if finite.any() else None,
+        b_ub=b_ub[finite] if finite.any() else None,
+        A_eq=np.hstack([J, -(xdot / speed)[:, None]]),
+        b_eq=np.zeros(m),
+        bounds=[(None, None)] * n + [(0.0, 1.0)],
+        method="highs",
+        options={"presolve": False},  # presolve misjudges the very thin boxes of locked rows
+    )
+    return float(result.x[-1]) if result.status == 0 else None

@@ -1,0 +1,283 @@
+"""Regression tests of the SNS solver, one per item of ERRATA.md, and input checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sns_pin import InputError, SNSResult, SNSStatus, solve
+from sns_pin.solver import scale_intervals
+from tests.problems import Problem, lp_scale, make_problem
+
+TOL = 1e-9
+
+
+def assert_inside(result: SNSResult, A, b_min, b_max):
+    a_dot = np.asarray(A) @ result.dq
+    assert np.all(a_dot >= np.asarray(b_min) - TOL) and np.all(a_dot <= np.asarray(b_max) + TOL), a_dot
+
+
+# Three joints sharing one unit task: the minimum-norm answer is dq = (0.5, 0.5, 0.5).
+CHAIN_J = np.array([[1.0, 1.0, 1.0]])
+CHAIN_X = np.array([1.5])
+
+
+def test_e1_loop_repeats_while_a_free_row_is_violated():
+    # Joint 0 saturates first; the redistributed velocity then violates joint 1,
+    # which must saturate too. The literal "until violated" stops after one pass.
+    b = np.array([0.2, 0.6, 1.0])
+    result = solve(CHAIN_J, CHAIN_X, np.eye(3), -b, b)
+    assert result.status is SNSStatus.OK and result.scale == 1.0
+    assert result.active == (0, 1)
+    np.testing.assert_allclose(result.dq, [0.2, 0.6, 0.7], atol=TOL)
+
+
+def test_e2_saturation_side_is_taken_from_the_critical_row():
+    # Row 1 (critical, value -0.5 at s = 1) crosses its lower bound while row 0
+    # crosses its upper one: row 1 must be held at b_min, not b_max.
+    J = np.array([[1.0, -1.0, 1.0]])
+    b_min, b_max = np.array([-1.0, -0.1, -1.0]), np.array([0.4, 1.0, 1.0])
+    result = solve(J, [1.5], np.eye(3), b_min, b_max)
+    assert result.active[0] == 1
+    assert result.dq[1] == pytest.approx(-0.1, abs=TOL)
+    assert_inside(result, np.eye(3), b_min, b_max)
+
+
+def test_e3_only_rows_violated_at_the_current_scale_are_saturated():
+    b = np.array([0.2, 1.0, 1.0])
+    result = solve(CHAIN_J, CHAIN_X, np.eye(3), -b, b)
+    assert result.active == (0,)
+    np.testing.assert_allclose(result.dq, [0.2, 0.65, 0.65], atol=TOL)
+
+
+def test_e4_saturated_rows_are_not_picked_again():
+    # Every joint must saturate; with saturated rows in the search the loop
+    # would pick row 0 (alpha = 0, s = 0) forever.
+    b = np.array([0.2, 0.3, 0.4])
+    J = np.array([[1.0, 1.0, 1.0, 1.0]])
+    A = np.eye(4)[:3]
+    result = solve(J, [2.0], A, -b, b)
+    assert sorted(result.active) == [0, 1, 2] and len(set(result.active)) == 3
+    assert result.iterations == 4
+    np.testing.assert_allclose(result.dq, [0.2, 0.3, 0.4, 1.1], atol=TOL)
+
+
+def test_e5_a_row_with_alpha_zero_inside_its_box_does_not_limit_the_scale():
+    # Row [0, 1, 0] is orthogonal to the task: alpha = 0 and beta = 0 inside [-1, 1].
+    J = np.array([[1.0, 0.0, 0.0]])
+    result = solve(J, [1.0], [[0.0, 1.0, 0.0]], [-1.0], [1.0])
+    assert result.status is SNSStatus.OK and result.scale == 1.0
+    lo, hi = scale_intervals(np.array([0.0, 0.0]), np.array([0.5, 2.0]), np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
+    assert (lo[0], hi[0]) == (0.0, 1.0)  # holds for every s
+    assert lo[1] > hi[1]  # outside the box at every s: infeasible
+
+
+def test_e6_both_ends_of_each_rows_interval_are_computed():
+    # s * (-1) + 1.5 in [-1, 1]  <=>  s in [0.5, 2.5]: feasible on [0.5, 1] only.
+    lo, hi = scale_intervals(np.array([-1.0]), np.array([1.5]), np.array([-1.0]), np.array([1.0]))
+    assert (lo[0], hi[0]) == (0.5, 1.0)
+    # s * 2 + 0.5 in [-1, 1]  <=>  s <= 0.25.
+    lo, hi = scale_intervals(np.array([2.0]), np.array([0.5]), np.array([-1.0]), np.array([1.0]))
+    assert (lo[0], hi[0]) == (0.0, 0.25)
+
+
+def test_e7_the_lower_end_uses_the_rows_own_l_h():
+    # alpha < 0 and beta already below b_min: every s makes it worse (empty),
+    # whatever another row's L_i says.
+    lo, hi = scale_intervals(np.array([-1.0, 1.0]), np.array([-2.0, 0.0]), np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
+    assert lo[0] > hi[0]
+    assert (lo[1], hi[1]) == (0.0, 1.0)
+
+
+def test_e8_scale_is_the_smallest_upper_end_and_ties_are_deterministic():
+    # Two identical rows tie exactly: the lower index enters first, every time.
+    J = np.array([[1.0, 1.0]])
+    A = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    b = np.array([0.25, 0.25, 0.6])
+    results = [solve(J, [1.0], A, -b, b) for _ in range(3)]
+    assert all(r.active == results[0].active for r in results)
+    assert results[0].active[0] == 0
+    assert_inside(results[0], A, -b, b)
+    assert results[0].scale == pytest.approx(0.85, abs=1e-9)
+
+
+def test_e9_no_candidate_and_zero_outside_a_box_is_reported_infeasible():
+    # Row [0, 1] must be in [0.2, 0.5]; saturating it takes the only free
+    # direction of a square task, so no candidate is ever found and dq = 0
+    # is not safe: the solver says so instead of claiming a scale.
+    result = solve(np.eye(2), [1.0, 0.0], [[0.0, 1.0]], [0.2], [0.5])
+    assert result.status is SNSStatus.INFEASIBLE and not result.feasible
+    assert result.scale == 0.0 and np.all(result.dq == 0.0)
+    assert result.max_violation == pytest.approx(0.2)
+
+
+def test_e9_zero_is_the_fallback_when_it_is_feasible():
+    # Square task whose first candidate is s = 0: the answer is dq = 0 with scale 0.
+    result = solve(np.eye(2), [1.0, 0.0], [[1.0, 0.0]], [0.0], [0.0])
+    assert result.status is SNSStatus.SCALED and result.scale == 0.0
+    np.testing.assert_allclose(result.dq, 0.0, atol=TOL)
+
+
+def test_e10_an_infeasible_candidate_is_never_kept():
+    # Found by search: the first pass offers s = 0.375, which breaks row 4
+    # (its box excludes 0). The literal rule keeps it; the solver ends at 0.25.
+    J = np.array([[-1.0, 2.0, 0.0]])
+    A = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [-1.0, -1.0, 0], [-1.0, 0, -1.0]])
+    b_min = np.array([-1.0, -0.5, -0.5, -0.75, 0.75])
+    b_max = np.array([0.0, 0.0, 0.5, 0.25, 1.0])
+    result = solve(J, [1.0], A, b_min, b_max)
+    assert result.status is SNSStatus.SCALED and result.max_violation <= 1e-9
+    assert_inside(result, A, b_min, b_max)
+    assert result.scale == pytest.approx(0.25, abs=1e-9)
+    assert result.scale <= lp_scale(Problem("e10", J, np.array([1.0]), A, b_min, b_max)) + 1e-9
+
+
+def test_e11_a_row_dependent_on_the_saturated_rows_is_a_conflict():
+    # Rows 0 and 1 are the same direction (a control point on the link of joint
+    # 1). Row 0 is saturated at 0.2; row 1 = 2 * row 0 = 0.4 > 0.3 can then not
+    # be fixed. Saturating it too would give the least-squares compromise
+    # dq_1 = 0.16, breaking row 0; the solver reports the conflict instead.
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 2.0, 0.0]])
+    result = solve(np.array([[1.0, 0.0, 0.0]]), [1.0], A, [0.2, -1.0], [1.0, 0.3])
+    assert result.status is SNSStatus.INFEASIBLE
+    assert result.max_violation > 0.0
+
+
+def test_e11_a_multiple_of_a_joint_row_is_held_consistently():
+    # A Cartesian row 2 * e_0 beside joint row e_0: both end inside their boxes.
+    A = np.vstack([np.eye(3), [[2.0, 0.0, 0.0]]])
+    b = np.array([0.5, 1.0, 1.0, 0.8])
+    result = solve(CHAIN_J, [3.0], A, -b, b)
+    assert_inside(result, A, -b, b)
+    assert result.active[0] == 3 and result.dq[0] == pytest.approx(0.4, abs=TOL)
+
+
+def test_e12_singular_task_is_reported_and_range_tasks_still_work():
+    J = np.array([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])  # rank 1
+    b = np.ones(3)
+    out_of_range = solve(J, [1.0, 1.0], np.eye(3), -b, b)
+    assert out_of_range.status is SNSStatus.SINGULAR and out_of_range.scale == 0.0
+    assert out_of_range.task_rank == 1
+    in_range = solve(J, [0.5, 1.0], np.eye(3), -b, b)
+    assert in_range.status is SNSStatus.OK
+    np.testing.assert_allclose(J @ in_range.dq, [0.5, 1.0], atol=TOL)
+    # The rank threshold is relative: a uniformly tiny Jacobian is not singular.
+    tiny = solve(1e-8 * CHAIN_J, [1.5e-8], np.eye(3), -b, b)
+    assert tiny.status is SNSStatus.OK and tiny.task_rank == 1
+
+
+def test_e13_every_row_enters_at_most_once_and_a_status_is_returned():
+    for seed in range(200):
+        problem = make_problem(seed, "near_limit")
+        result = solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
+        assert len(set(result.active)) == len(result.active)
+        assert result.iterations <= min(problem.A.shape[0], problem.J.shape[1]) + 2
+        assert isinstance(result.status, SNSStatus)
+
+
+def test_e14_a_row_violated_at_rest_is_held_at_the_bound_it_crosses():
+    # Row [1, 1, 0] is 0 at s = 0 (below its box [0.2, 0.5]) and 1 at s = 1
+    # (above it): it crosses b_max, and is held there.
+    result = solve(np.array([[1.0, 0.0, 0.0]]), [1.0], [[1.0, 1.0, 0.0]], [0.2], [0.5])
+    assert result.status is SNSStatus.OK and result.active == (0,)
+    assert result.dq[0] + result.dq[1] == pytest.approx(0.5, abs=TOL)
+    # alpha = 0 and below the box: the crossed bound is b_min.
+    result = solve(np.array([[1.0, 0.0, 0.0]]), [1.0], [[0.0, 1.0, 0.0]], [0.2], [0.5])
+    assert result.dq[1] == pytest.approx(0.2, abs=TOL)
+
+
+def test_e15_the_greedy_scale_is_locally_maximal_not_the_lp_optimum():
+    """Documents what the greedy solver returns on a 2x3 joint-only example.
+
+    The minimum-norm answer (1, 1, -1) hits joints 0 and 2 (box +-0.5) at half
+    speed, so the first candidate is s = 0.5. Saturating joint 2 leaves a
+    2x2 task with no redundancy, whose next pass breaks joint 0 at every
+    s > 0.5: the greedy answer is 0.5. Holding joints 0 and 1 at their upper
+    bounds instead, dq = (0.5, 1, -0.375), reaches s = 0.625, the LP optimum.
+    """
+    J = np.array([[1.0, 1.0, -1.0], [2.0, 0.0, 1.0]])
+    xdot = np.array([3.0, 1.0])
+    b = np.array([0.5, 1.0, 0.5])
+    result = solve(J, xdot, np.eye(3), -b, b)
+    assert result.status is SNSStatus.SCALED
+    assert result.scale == pytest.approx(0.5, abs=1e-9)
+    s_lp = lp_scale(Problem("e15", J, xdot, np.eye(3), -b, b))
+    assert s_lp == pytest.approx(0.625, abs=1e-7)
+    witness = np.array([0.5, 1.0, -0.375])
+    np.testing.assert_allclose(J @ witness, 0.625 * xdot)
+    assert np.all(np.abs(witness) <= b)
+    assert result.active == (2,)
+
+
+def test_e17_tolerances_scale_with_the_problem():
+    # Mixed units and magnitudes: scaling xdot and every bound by 1e-9 gives
+    # the same scale and active set, and dq scaled by 1e-9.
+    problem = make_problem(7, "plain")
+    base = solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
+    small = solve(problem.J, 1e-9 * problem.xdot, problem.A, 1e-9 * problem.b_min, 1e-9 * problem.b_max)
+    assert small.active == base.active
+    assert small.scale == pytest.approx(base.scale, rel=1e-9)
+    np.testing.assert_allclose(small.dq, 1e-9 * base.dq, rtol=1e-7, atol=1e-18)
+
+
+@pytest.mark.parametrize("seed", range(300))
+def test_with_identity_rows_it_is_the_joint_space_sns(seed):
+    """With A = I the answer has the form of Flacco et al.'s joint-space SNS.
+
+    Saturated joints sit at a bound; the free joints carry the minimum-norm
+    solution of the remaining task: dq_free = J_free^# (s xdot - J_sat dq_sat).
+    """
+    problem = make_problem(seed, "plain")
+    n = problem.J.shape[1]
+    b_min, b_max = problem.b_min[:n], problem.b_max[:n]
+    if problem.A.shape[0] < n:
+        b_min = -np.full(n, 0.3)
+        b_max = np.full(n, 0.3)
+    result = solve(problem.J, problem.xdot, np.eye(n), b_min, b_max)
+    saturated = np.array(result.active, dtype=int)
+    free = np.setdiff1d(np.arange(n), saturated)
+    held = result.dq[saturated]
+    assert np.all(np.isclose(held, b_min[saturated]) | np.isclose(held, b_max[saturated]))
+    rest = result.scale * problem.xdot - problem.J[:, saturated] @ held
+    np.testing.assert_allclose(result.dq[free], np.linalg.pinv(problem.J[:, free]) @ rest, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("argument", "kwargs"),
+    [
+        ("J", {"J": [[np.nan, 1.0]]}),
+        ("J", {"J": [[np.inf, 1.0]]}),
+        ("J", {"J": [1.0, 1.0]}),
+        ("xdot", {"xdot": [np.nan]}),
+        ("xdot", {"xdot": [1.0, 2.0]}),
+        ("A", {"A": [[1.0, np.inf]]}),
+        ("A", {"A": [[1.0, 0.0, 0.0]]}),
+        ("b_min", {"b_min": [np.nan]}),
+        ("b_min", {"b_min": [np.inf]}),
+        ("b_min", {"b_min": [2.0]}),
+        ("b_max", {"b_max": [-np.inf]}),
+        ("b_max", {"b_max": [1.0, 1.0]}),
+        ("xdot", {"xdot": ["fast"]}),
+    ],
+)
+def test_bad_input_raises_value_error_naming_the_argument(argument, kwargs):
+    arguments = {"J": [[1.0, 1.0]], "xdot": [1.0], "A": [[1.0, 0.0]], "b_min": [-1.0], "b_max": [1.0]}
+    arguments.update(kwargs)
+    with pytest.raises(ValueError, match=f"^{argument}:") as error:
+        solve(**arguments)
+    assert isinstance(error.value, InputError) and error.value.argument == argument
+
+
+def test_unbounded_rows_and_no_rows_are_accepted():
+    result = solve(CHAIN_J, CHAIN_X, np.zeros((0, 3)), [], [])
+    assert result.status is SNSStatus.OK
+    result = solve(CHAIN_J, CHAIN_X, np.eye(3), [-np.inf, -0.2, -np.inf], [0.1, np.inf, np.inf])
+    assert result.status is SNSStatus.OK and result.dq[0] == pytest.approx(0.1, abs=TOL)
+
+
+def test_result_is_immutable():
+    result = solve(CHAIN_J, CHAIN_X, np.eye(3), -np.ones(3), np.ones(3))
+    with pytest.raises(ValueError):
+        result.dq[0] = 1.0
+    with pytest.raises(AttributeError):
+        result.scale = 0.5

@@ -1,0 +1,99 @@
+"""Property tests of the SNS solver against an LP oracle (scipy HiGHS).
+
+Each property runs on 1000 seeded random problems drawn from the families of
+``tests/problems.py``: near-limit boxes, rows violated by the null-space term,
+dependent and duplicated rows, alpha = 0 rows, square and rank-deficient J,
+xdot = 0, twists from 1e-10 to 1e-4, locked rows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+
+from sns_pin import SNSStatus, solve
+from tests.problems import TEST_TOL, bound_tolerance, lp_scale, problems
+
+PROPERTY = settings(
+    max_examples=1000,
+    derandomize=True,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+    database=None,
+)
+
+
+def _solve(problem):
+    result = solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
+    assert np.isfinite(result.dq).all() and np.isfinite(result.scale)
+    assert np.isfinite(result.max_violation) and np.isfinite(result.task_residual)
+    return result
+
+
+@PROPERTY
+@given(problems())
+def test_bounds_hold_whenever_zero_is_in_every_box(problem):
+    result = _solve(problem)
+    a_dot = problem.A @ result.dq
+    if problem.zero_in_boxes:
+        assert result.status is not SNSStatus.INFEASIBLE
+        tol = bound_tolerance(problem)
+        assert np.all(a_dot >= problem.b_min - tol), (a_dot - problem.b_min).min()
+        assert np.all(a_dot <= problem.b_max + tol), (a_dot - problem.b_max).max()
+    # The certificate tells the truth in every case.
+    excess = np.maximum(problem.b_min - a_dot, a_dot - problem.b_max)
+    assert np.isclose(result.max_violation, max(excess.max(initial=0.0), 0.0), rtol=1e-9, atol=1e-15)
+    if result.status is SNSStatus.INFEASIBLE:
+        assert not problem.zero_in_boxes and result.max_violation > 0.0
+
+
+@PROPERTY
+@given(problems())
+def test_task_direction_is_kept(problem):
+    result = _solve(problem)
+    if not problem.xdot_in_range:
+        assert result.status is SNSStatus.SINGULAR and result.scale == 0.0
+        return
+    residual = np.linalg.norm(problem.J @ result.dq - result.scale * problem.xdot)
+    size = max(
+        np.linalg.norm(result.scale * problem.xdot),
+        np.linalg.norm(problem.J, 2) * np.linalg.norm(result.dq),
+    )
+    assert residual <= TEST_TOL * size + 1e-300
+    assert np.isclose(result.task_residual, residual, rtol=1e-6, atol=1e-300)
+
+
+@PROPERTY
+@given(problems())
+def test_scale_is_in_unit_interval_and_at_most_the_lp_optimum(problem):
+    result = _solve(problem)
+    assert 0.0 <= result.scale <= 1.0
+    if result.status is SNSStatus.INFEASIBLE:
+        return
+    # The solver accepts rows within its tolerance, so the oracle gets the same.
+    s_lp = lp_scale(problem, widen=bound_tolerance(problem))
+    assert s_lp is not None
+    assert result.scale <= s_lp + 1e-7
+
+
+@PROPERTY
+@given(problems())
+def test_feasible_minimum_norm_answer_is_returned_with_scale_one(problem):
+    dq_min_norm = np.linalg.pinv(problem.J, rcond=1e-10) @ problem.xdot
+    a_dot = problem.A @ dq_min_norm
+    feasible = np.all(a_dot >= problem.b_min) and np.all(a_dot <= problem.b_max)
+    if not (feasible and problem.xdot_in_range):
+        return
+    result = _solve(problem)
+    assert result.status is SNSStatus.OK and result.scale == 1.0 and result.active == ()
+    np.testing.assert_allclose(result.dq, dq_min_norm, rtol=1e-9, atol=1e-9 * np.linalg.norm(dq_min_norm) + 1e-300)
+
+
+@PROPERTY
+@given(problems(families=("zero_task", "plain", "locked", "near_limit")))
+def test_zero_task_gives_zero_velocity(problem):
+    if not problem.zero_in_boxes:
+        return
+    result = solve(problem.J, np.zeros_like(problem.xdot), problem.A, problem.b_min, problem.b_max)
+    assert result.status is SNSStatus.OK
+    assert np.all(result.dq == 0.0)
