@@ -89,7 +89,7 @@ def make_problem(seed: int, family: str) -> Problem:
 
     # Boxes sized against the unconstrained answer so that saturation happens.
     reference = np.abs(A @ np.linalg.pinv(J) @ xdot)
-    size = np.maximum(reference.max(initial=0.0), 10.0**rng.uniform(-3, 0) * (family != "tiny_twist"))
+    size = np.maximum(reference.max(initial=0.0), 10.0 ** rng.uniform(-3, 0) * (family != "tiny_twist"))
     if family == "zero_task":
         size = 10.0 ** rng.uniform(-3, 0)
     b_max = size * rng.uniform(0.05, 1.5, size=c)

@@ -205,8 +205,7 @@ class _Solve:
             lo[~free], hi[~free] = 0.0, 1.0  # E4: saturated rows hold for every s
             violated = free & (hi < 1.0)
             if not violated.any():
-                return self._result(d_task + d_null, 1.0, saturated, iterations,
-                                    task_rank, task, singular)
+                return self._result(d_task + d_null, 1.0, saturated, iterations, task_rank, task, singular)
             if hi.min() >= lo.max():  # E6, E10: a scale keeps every row inside
                 # Aim at the exact bounds; the tolerance only decides feasibility.
                 exact_hi = scale_intervals(alpha[free], beta[free], self.b_min[free], self.b_max[free])[1]

@@ -1,0 +1,186 @@
+"""Typed, located reading of YAML data: every value knows its key path and line.
+
+A :class:`Node` wraps one value of a document loaded with ``yaml.safe_load``;
+its accessors check the type and raise :class:`~sns_pin.exceptions.ConfigError`
+naming the file, the key path, the line and what was expected.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import yaml
+
+from sns_pin.exceptions import ConfigError, close_matches
+
+
+def _line_map(node: yaml.Node, path: tuple, lines: dict) -> None:
+    """Fill ``lines`` with the 1-based line of every key path under ``node``."""
+    lines[path] = node.start_mark.line + 1
+    if isinstance(node, yaml.MappingNode):
+        for key, value in node.value:
+            child = path + (key.value,)
+            _line_map(value, child, lines)
+            lines[child] = key.start_mark.line + 1
+    elif isinstance(node, yaml.SequenceNode):
+        for index, value in enumerate(node.value):
+            _line_map(value, path + (index,), lines)
+
+
+def load_yaml(path: str | Path) -> Node:
+    """Read a YAML file with ``yaml.safe_load`` and return its root node.
+
+    Raises:
+        ConfigError: The file is missing, unreadable, invalid YAML or empty.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ConfigError(
+            f"cannot read the file ({error.strerror})", file=path, expected="a readable YAML file"
+        ) from None
+    try:
+        data = yaml.safe_load(text)
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        line = mark.line + 1 if mark is not None else None
+        problem = getattr(error, "problem", None) or str(error)
+        raise ConfigError(f"invalid YAML: {problem}", file=path, line=line, expected="valid YAML") from None
+    if data is None:
+        raise ConfigError("the file is empty", file=path, line=1, expected="a mapping of configuration keys")
+    lines: dict = {}
+    _line_map(root, (), lines)
+    return Node(data, (), path, lines)
+
+
+class Node:
+    """One value of a configuration document, with its location."""
+
+    def __init__(self, value, path: tuple, file: Path | None, lines: dict) -> None:
+        self.value = value
+        self.path = path
+        self.file = file
+        self._lines = lines
+
+    @classmethod
+    def from_data(cls, data, file: Path | None = None) -> Node:
+        """A root node for data that did not come from a file (no lines)."""
+        return cls(data, (), file, {})
+
+    @property
+    def key_path(self) -> str:
+        """The path in the notation of the messages: ``control_points[2].position.min``."""
+        text = ""
+        for part in self.path:
+            text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+        return text
+
+    @property
+    def line(self) -> int | None:
+        return self._lines.get(self.path)
+
+    @property
+    def base_dir(self) -> Path:
+        """Folder against which relative paths in the file are resolved."""
+        return self.file.parent if self.file is not None else Path.cwd()
+
+    def error(self, problem: str, expected: str | None = None) -> ConfigError:
+        """A ConfigError located at this node."""
+        return ConfigError(problem, file=self.file, key_path=self.key_path, line=self.line, expected=expected)
+
+    def location(self) -> dict:
+        """Keyword arguments that locate an error at this node."""
+        return {"file": self.file, "key_path": self.key_path, "line": self.line}
+
+    def _child(self, key) -> Node:
+        return Node(self.value[key], self.path + (key,), self.file, self._lines)
+
+    # --- containers -----------------------------------------------------
+    def mapping(self, allowed: Sequence[str], required: Sequence[str] = ()) -> dict[str, Node]:
+        """The node as a mapping whose keys are among ``allowed``."""
+        if not isinstance(self.value, dict):
+            raise self.error(f"got {_describe(self.value)}", expected=f"a mapping with keys {', '.join(allowed)}")
+        for key in self.value:
+            if key not in allowed:
+                hint = close_matches(str(key), allowed, count=1)
+                raise self._child(key).error(
+                    f"unknown key {key!r}" + (f" (did you mean {hint[0]!r}?)" if hint else ""),
+                    expected=f"one of {', '.join(allowed)}",
+                )
+        for key in required:
+            if key not in self.value:
+                raise self.error(f"missing key {key!r}", expected=f"a mapping with keys {', '.join(required)}")
+        return {key: self._child(key) for key in self.value}
+
+    def sequence(self, expected: str) -> list[Node]:
+        """The node as a list."""
+        if not isinstance(self.value, list):
+            raise self.error(f"got {_describe(self.value)}", expected=f"a list of {expected}")
+        return [self._child(index) for index in range(len(self.value))]
+
+    # --- scalars --------------------------------------------------------
+    def number(self, *, positive: bool = False, nonnegative: bool = False, unit: str = "") -> float:
+        """The node as a finite float (YAML ints accepted)."""
+        expected = "a positive number" if positive else "a non-negative number" if nonnegative else "a number"
+        expected += f" in {unit}" if unit else ""
+        value = self.value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(f"got {_describe(value)}", expected=expected)
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(f"got {value}", expected=f"a finite {expected.removeprefix('a ')}")
+        if (positive and value <= 0.0) or (nonnegative and value < 0.0):
+            raise self.error(f"got {value:g}", expected=expected)
+        return value
+
+    def numbers(self, length: int, *, unit: str = "", what: str = "") -> tuple[float, ...]:
+        """A number (repeated ``length`` times) or a list of exactly ``length`` numbers."""
+        if isinstance(self.value, list):
+            if len(self.value) != length:
+                raise self.error(
+                    f"got a list of {len(self.value)}",
+                    expected=f"a number or a list of {length} numbers{f' ({what})' if what else ''}",
+                )
+            return tuple(self._child(i).number(unit=unit) for i in range(length))
+        return (self.number(unit=unit),) * length
+
+    def string(self, choices: Sequence[str] | None = None) -> str:
+        """The node as a non-empty string, optionally among ``choices``."""
+        if not isinstance(self.value, str) or not self.value:
+            expected = f"one of {', '.join(choices)}" if choices else "a non-empty string"
+            raise self.error(f"got {_describe(self.value)}", expected=expected)
+        if choices is not None and self.value not in choices:
+            raise self.error(f"got {self.value!r}", expected=f"one of {', '.join(choices)}")
+        return self.value
+
+    def boolean(self) -> bool:
+        if not isinstance(self.value, bool):
+            raise self.error(f"got {_describe(self.value)}", expected="true or false")
+        return self.value
+
+    def path_value(self, *, must_exist: bool = True, what: str = "file") -> Path:
+        """The node as a path, resolved against the configuration file's folder."""
+        path = Path(self.string()).expanduser()
+        if not path.is_absolute():
+            path = (self.base_dir / path).resolve()
+        if must_exist and not path.exists():
+            raise self.error(f"no such {what}: {path}", expected=f"the path of an existing {what}")
+        return path
+
+
+def _describe(value) -> str:
+    if value is None:
+        return "nothing (null)"
+    if isinstance(value, bool):
+        return f"the boolean {value}"
+    if isinstance(value, str):
+        return f"the text {value!r}"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, list):
+        return f"a list of {len(value)}"
+    return f"{type(value).__name__} {value!r}"

@@ -1,0 +1,345 @@
+"""The YAML configuration of a controller, parsed into immutable specs.
+
+Units: lengths in m, angles in rad, time in s; joint quantities in the joint's
+own unit (rad for revolute, m for prismatic joints). See README.md for the
+full format. Only the structure and values are checked here; names of frames
+and joints are checked against the robot model when the controller is built.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sns_pin.config.reader import Node, load_yaml
+
+LINEAR = ("x", "y", "z")
+ANGULAR = ("wx", "wy", "wz")
+TOP_LEVEL = ("robot", "sampling_time", "task", "joint_limits", "control_points")
+
+
+@dataclass(frozen=True)
+class Located:
+    """Where a name was written, to locate errors found against the model."""
+
+    file: Path | None
+    key_path: str
+    line: int | None
+
+    @classmethod
+    def of(cls, node: Node) -> Located:
+        return cls(node.file, node.key_path, node.line)
+
+    def kwargs(self) -> dict:
+        return {"file": self.file, "key_path": self.key_path, "line": self.line}
+
+
+@dataclass(frozen=True)
+class Box:
+    """Per-component interval ``[min, max]``; ``-inf``/``+inf`` where unbounded."""
+
+    min: tuple[float, ...]
+    max: tuple[float, ...]
+
+    @classmethod
+    def unbounded(cls, size: int) -> Box:
+        return cls((-math.inf,) * size, (math.inf,) * size)
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """Which robot to load.
+
+    Attributes:
+        urdf: URDF file, or ``None`` when ``example_robot_data`` names the robot.
+        example_robot_data: Name of an example-robot-data robot (``panda``, ``ur5``...).
+        package_dirs: Folders searched for ``package://`` meshes.
+        floating_base: Add a free-flyer root joint (URDF robots only).
+        locked_joints: Joints removed from the model, with the value (rad or m)
+            they are locked at, ``None`` for the reference posture.
+    """
+
+    urdf: Path | None
+    example_robot_data: str | None
+    package_dirs: tuple[Path, ...] = ()
+    floating_base: bool = False
+    locked_joints: tuple[tuple[str, float | None, Located], ...] = ()
+    where: Located | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """The end-effector task: a frame and its components (``x y z wx wy wz``)."""
+
+    frame: str
+    components: tuple[str, ...]
+    where: Located | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class JointLimitSpec:
+    """Limits of one joint (or of all), each ``None`` where the URDF's apply.
+
+    Attributes:
+        position: ``[min, max]`` in rad (or m).
+        velocity: ``[min, max]`` in rad/s (or m/s); contains 0.
+        acceleration: Braking acceleration in rad/s^2 (or m/s^2), ``None`` = no braking term.
+    """
+
+    position: Box | None = None
+    velocity: Box | None = None
+    acceleration: float | None = None
+    where: Located | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class JointLimitsSpec:
+    """``joint_limits``: defaults for every 1-dof joint, per-joint overrides, a margin (rad or m)."""
+
+    all: JointLimitSpec = JointLimitSpec()
+    joints: tuple[tuple[str, JointLimitSpec], ...] = ()
+    margin: float = 0.0
+    where: Located | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class ControlPointSpec:
+    """A point on the robot body whose world position is boxed.
+
+    Attributes:
+        name: Name of the control point (rows read ``name.y``).
+        frame: Existing frame of the model, or ``None`` when ``parent`` is given.
+        parent: Parent frame of a new frame placed at ``xyz`` (m), ``rpy`` (rad).
+        components: Selected world axes among ``x y z`` (d_i = 1, 2 or 3).
+        position: Position box in m, world frame.
+        velocity: Velocity box in m/s, world frame; contains 0.
+        acceleration: Braking acceleration per component in m/s^2, or ``None``.
+        margin: Distance in m kept from the position box (linearisation margin).
+    """
+
+    name: str
+    frame: str | None
+    parent: str | None
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    components: tuple[str, ...]
+    position: Box
+    velocity: Box
+    acceleration: tuple[float, ...] | None = None
+    margin: float = 0.0
+    where: Located | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole controller configuration.
+
+    Attributes:
+        file: The YAML file it came from, or ``None``.
+        robot: Which robot.
+        sampling_time: Control period ``T`` in s.
+        task: The end-effector task.
+        joint_limits: Joint limits (default: the URDF's).
+        control_points: The Cartesian control points.
+    """
+
+    file: Path | None
+    robot: RobotSpec
+    sampling_time: float
+    task: TaskSpec
+    joint_limits: JointLimitsSpec
+    control_points: tuple[ControlPointSpec, ...]
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a configuration file.
+
+    Raises:
+        ConfigError: With file, key path, line and what was expected.
+    """
+    return parse_config(load_yaml(path))
+
+
+def parse_config(root: Node) -> Config:
+    """Validate the root node of a configuration document."""
+    keys = root.mapping(TOP_LEVEL, required=("robot", "sampling_time", "task"))
+    control_points = (
+        tuple(_control_point(node) for node in keys["control_points"].sequence("control points"))
+        if "control_points" in keys
+        else ()
+    )
+    names = [cp.name for cp in control_points]
+    for index, name in enumerate(names):
+        if name in names[:index]:
+            node = keys["control_points"].sequence("control points")[index]
+            raise node.error(f"duplicate control point name {name!r}", expected="unique names")
+    return Config(
+        file=root.file,
+        robot=_robot(keys["robot"]),
+        sampling_time=keys["sampling_time"].number(positive=True, unit="s"),
+        task=_task(keys["task"]),
+        joint_limits=_joint_limits(keys["joint_limits"]) if "joint_limits" in keys else JointLimitsSpec(),
+        control_points=control_points,
+    )
+
+
+def _robot(node: Node) -> RobotSpec:
+    keys = node.mapping(("urdf", "example_robot_data", "package_dirs", "floating_base", "locked_joints"))
+    if ("urdf" in keys) == ("example_robot_data" in keys):
+        raise node.error("exactly one robot source is needed", expected="either 'urdf' or 'example_robot_data'")
+    if "example_robot_data" in keys and ("package_dirs" in keys or "floating_base" in keys):
+        extra = next(k for k in ("package_dirs", "floating_base") if k in keys)
+        raise keys[extra].error(f"{extra!r} applies to 'urdf' robots only", expected="no such key here")
+    locked = ()
+    if "locked_joints" in keys:
+        locked_node = keys["locked_joints"]
+        if isinstance(locked_node.value, list):
+            locked = tuple((item.string(), None, Located.of(item)) for item in locked_node.sequence("joint names"))
+        else:
+            entries = locked_node.mapping(allowed=[str(k) for k in locked_node.value or {}])
+            locked = tuple(
+                (name, None if item.value is None else item.number(unit="rad or m"), Located.of(item))
+                for name, item in entries.items()
+            )
+    return RobotSpec(
+        urdf=keys["urdf"].path_value(what="URDF file") if "urdf" in keys else None,
+        example_robot_data=keys["example_robot_data"].string() if "example_robot_data" in keys else None,
+        package_dirs=tuple(item.path_value(what="folder") for item in keys["package_dirs"].sequence("folders"))
+        if "package_dirs" in keys
+        else (),
+        floating_base=keys["floating_base"].boolean() if "floating_base" in keys else False,
+        locked_joints=locked,
+        where=Located.of(node),
+    )
+
+
+def _components(node: Node, allowed: tuple[str, ...]) -> tuple[str, ...]:
+    items = node.sequence(f"components among {' '.join(allowed)}")
+    components = tuple(item.string(choices=allowed) for item in items)
+    if not components or len(set(components)) != len(components):
+        raise node.error(
+            f"got {list(components)}", expected=f"a non-empty list of distinct components among {' '.join(allowed)}"
+        )
+    return tuple(sorted(components, key=allowed.index))
+
+
+def _task(node: Node) -> TaskSpec:
+    keys = node.mapping(("frame", "components"), required=("frame", "components"))
+    return TaskSpec(
+        frame=keys["frame"].string(),
+        components=_components(keys["components"], LINEAR + ANGULAR),
+        where=Located.of(keys["frame"]),
+    )
+
+
+def _box(node: Node, size: int, unit: str, what: str, *, symmetric_number: bool = False) -> Box:
+    """A ``{min, max}`` mapping (either may be omitted); a positive number means ``[-v, v]``."""
+    if symmetric_number and not isinstance(node.value, dict):
+        if isinstance(node.value, list):
+            values = node.numbers(size, unit=unit, what=what)
+            if any(v <= 0 for v in values):
+                raise node.error(f"got {list(values)}", expected=f"positive numbers in {unit} (a symmetric box)")
+        else:
+            values = (node.number(positive=True, unit=unit),) * size
+        return Box(tuple(-v for v in values), values)
+    keys = node.mapping(("min", "max"))
+    low = keys["min"].numbers(size, unit=unit, what=what) if "min" in keys else (-math.inf,) * size
+    high = keys["max"].numbers(size, unit=unit, what=what) if "max" in keys else (math.inf,) * size
+    for low_i, high_i in zip(low, high):
+        if low_i > high_i:
+            raise node.error(f"min > max ({low_i:g} > {high_i:g})", expected="min <= max")
+    return Box(low, high)
+
+
+def _velocity_box(node: Node, size: int, unit: str, what: str) -> Box:
+    box = _box(node, size, unit, what, symmetric_number=True)
+    if any(low > 0 or high < 0 for low, high in zip(box.min, box.max)):
+        raise node.error(
+            f"the box [{', '.join(map(str, box.min))}] .. [{', '.join(map(str, box.max))}] excludes 0",
+            expected="min <= 0 <= max, so that stopping is always allowed",
+        )
+    return box
+
+
+def _joint_limit(node: Node) -> JointLimitSpec:
+    keys = node.mapping(("position", "velocity", "acceleration"))
+    return JointLimitSpec(
+        position=_box(keys["position"], 1, "rad or m", "one joint") if "position" in keys else None,
+        velocity=_velocity_box(keys["velocity"], 1, "rad/s or m/s", "one joint") if "velocity" in keys else None,
+        acceleration=keys["acceleration"].number(positive=True, unit="rad/s^2 or m/s^2")
+        if "acceleration" in keys
+        else None,
+        where=Located.of(node),
+    )
+
+
+def _joint_limits(node: Node) -> JointLimitsSpec:
+    keys = node.mapping(("all", "joints", "margin"))
+    joints = ()
+    if "joints" in keys:
+        joint_nodes = keys["joints"].mapping(allowed=[str(k) for k in keys["joints"].value or {}])
+        joints = tuple((name, _joint_limit(item)) for name, item in joint_nodes.items())
+    return JointLimitsSpec(
+        all=_joint_limit(keys["all"]) if "all" in keys else JointLimitSpec(),
+        joints=joints,
+        margin=keys["margin"].number(nonnegative=True, unit="rad or m") if "margin" in keys else 0.0,
+        where=Located.of(keys["margin"] if "margin" in keys else node),
+    )
+
+
+def _control_point(node: Node) -> ControlPointSpec:
+    keys = node.mapping(
+        ("name", "frame", "parent", "offset", "components", "position", "velocity", "acceleration", "margin"),
+        required=("components",),
+    )
+    if ("frame" in keys) == ("parent" in keys):
+        raise node.error(
+            "a control point needs exactly one of 'frame' and 'parent'",
+            expected="'frame: NAME' for an existing frame, or 'parent: NAME' with 'offset'",
+        )
+    if "offset" in keys and "parent" not in keys:
+        raise keys["offset"].error("'offset' needs 'parent'", expected="'parent: NAME' beside 'offset'")
+    xyz, rpy = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    if "offset" in keys:
+        offset = keys["offset"].mapping(("xyz", "rpy"))
+        if "xyz" in offset:
+            xyz = _exact_list(offset["xyz"], 3, "m")
+        if "rpy" in offset:
+            rpy = _exact_list(offset["rpy"], 3, "rad")
+    frame_node = keys.get("frame") or keys["parent"]
+    components = _components(keys["components"], LINEAR)
+    size = len(components)
+    what = f"one per component {' '.join(components)}"
+    position = _box(keys["position"], size, "m", what) if "position" in keys else Box.unbounded(size)
+    margin = keys["margin"].number(nonnegative=True, unit="m") if "margin" in keys else 0.0
+    for low, high in zip(position.min, position.max):
+        if high - low < 2 * margin:
+            raise keys["margin"].error(
+                f"a margin of {margin:g} m empties the position box [{low:g}, {high:g}]",
+                expected="a margin below half the box width",
+            )
+    acceleration = None
+    if "acceleration" in keys:
+        acceleration = keys["acceleration"].numbers(size, unit="m/s^2", what=what)
+        if any(a <= 0 for a in acceleration):
+            raise keys["acceleration"].error(f"got {list(acceleration)}", expected="positive numbers in m/s^2")
+    return ControlPointSpec(
+        name=keys["name"].string() if "name" in keys else frame_node.string(),
+        frame=keys["frame"].string() if "frame" in keys else None,
+        parent=keys["parent"].string() if "parent" in keys else None,
+        xyz=xyz,
+        rpy=rpy,
+        components=components,
+        position=position,
+        velocity=_velocity_box(keys["velocity"], size, "m/s", what) if "velocity" in keys else Box.unbounded(size),
+        acceleration=acceleration,
+        margin=margin,
+        where=Located.of(frame_node),
+    )
+
+
+def _exact_list(node: Node, length: int, unit: str) -> tuple[float, ...]:
+    if not isinstance(node.value, list):
+        raise node.error(f"got {node.value!r}", expected=f"a list of {length} numbers in {unit}")
+    return node.numbers(length, unit=unit)

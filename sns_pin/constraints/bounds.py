@@ -1,0 +1,64 @@
+r"""Velocity boxes from position and velocity limits: equations (5)-(7) of the paper.
+
+For a row with position ``p`` (rad or m), position box ``[P_min, P_max]``,
+velocity box ``[V_min, V_max]`` (containing 0), sampling time ``T`` (s), an
+optional braking acceleration ``a`` and a margin ``d``:
+
+.. math::
+
+    b_{max} = \min\Big\{\frac{P_{max} - d - p}{T},\; V_{max},\; \sqrt{2 a (P_{max} - d - p)}\Big\}, \qquad
+    b_{min} = \max\Big\{\frac{P_{min} + d - p}{T},\; V_{min},\; -\sqrt{2 a (p - P_{min} - d)}\Big\}.
+
+The braking term (E16) lets the row stop at its limit with deceleration
+``a`` instead of having to drop its speed by ``V_max`` in one period.
+
+Recovery policy (E16): when ``p`` lies outside its (shrunk) position box the
+formula would give an empty box or one that excludes 0. Instead, the row may
+move back towards the box as fast as its velocity limit allows, and never
+further out: above ``P_max - d`` the box is ``[b_min, 0]``, below ``P_min + d``
+it is ``[0, b_max]``. So every box is non-empty and contains 0, which is
+what the solver needs to guarantee every bound.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def velocity_bounds(
+    position: np.ndarray,
+    position_min: np.ndarray,
+    position_max: np.ndarray,
+    velocity_min: np.ndarray,
+    velocity_max: np.ndarray,
+    sampling_time: float,
+    acceleration: np.ndarray | None = None,
+    margin: np.ndarray | float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity box of every row for the next control period.
+
+    Args:
+        position: Current row positions, shape (c,), rad or m.
+        position_min: Lower position limits, shape (c,); ``-inf`` = none.
+        position_max: Upper position limits, shape (c,); ``+inf`` = none.
+        velocity_min: Lower velocity limits (<= 0), shape (c,), rad/s or m/s.
+        velocity_max: Upper velocity limits (>= 0), shape (c,), rad/s or m/s.
+        sampling_time: Control period ``T`` in s.
+        acceleration: Braking accelerations (> 0), shape (c,), rad/s^2 or
+            m/s^2; ``inf`` or ``None`` = no braking term.
+        margin: Distance kept from the position limits, rad or m.
+
+    Returns:
+        ``(b_min, b_max)``, each of shape (c,), with ``b_min <= 0 <= b_max``.
+    """
+    room_up = position_max - margin - position
+    room_down = position - position_min - margin
+    upper = np.minimum(room_up / sampling_time, velocity_max)
+    lower = np.maximum(-room_down / sampling_time, velocity_min)
+    if acceleration is not None:
+        braking = np.isfinite(acceleration)
+        a = np.where(braking, acceleration, 0.0)
+        upper = np.where(braking, np.minimum(upper, np.sqrt(2.0 * a * np.maximum(room_up, 0.0))), upper)
+        lower = np.where(braking, np.maximum(lower, -np.sqrt(2.0 * a * np.maximum(room_down, 0.0))), lower)
+    # Recovery: outside a position limit, stand still or move back, never further out.
+    return np.minimum(lower, 0.0), np.maximum(upper, 0.0)

@@ -1,0 +1,209 @@
+"""Loading a robot into a Pinocchio model that the controller owns.
+
+A robot comes from a URDF file (with package folders for ``package://``
+meshes) or from example-robot-data by name. Mimic joints are kept as mimic
+joints (``nq = nv = 0``); their own URDF limits become constraint rows on the
+joint they follow. Locked joints are removed with ``pin.buildReducedModel``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from sns_pin.config.schema import RobotSpec
+from sns_pin.exceptions import ConfigError, FrameNotFound, JointNotFound, close_matches
+
+
+@dataclass(frozen=True)
+class MimicJoint:
+    """A joint that follows another: ``q = scaling * q_followed + offset``.
+
+    Attributes:
+        name: Name of the mimic joint.
+        followed: Index (in ``model.joints``) of the joint it follows.
+        scaling: Multiplier (dimensionless).
+        offset: Offset in rad (or m).
+        position: URDF position limits ``(lower, upper)`` of the mimic joint, rad (or m).
+        velocity: URDF velocity limit of the mimic joint, rad/s (or m/s); inf if none.
+    """
+
+    name: str
+    followed: int
+    scaling: float
+    offset: float
+    position: tuple[float, float]
+    velocity: float
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A Pinocchio model owned by the controller, with what it was loaded from.
+
+    Attributes:
+        model: The model (never a model the user passed in: that one is copied).
+        q_reference: Reference configuration (SRDF ``default`` posture, or neutral), shape (nq,).
+        mimic_joints: The mimic joints of the model.
+        urdf: The URDF file, or ``None`` for a model given directly.
+        package_dirs: Folders for ``package://`` meshes.
+        name: A short name for messages and tables.
+    """
+
+    model: pin.Model
+    q_reference: np.ndarray
+    mimic_joints: tuple[MimicJoint, ...] = ()
+    urdf: Path | None = None
+    package_dirs: tuple[Path, ...] = ()
+    name: str = "robot"
+
+    @classmethod
+    def from_model(cls, model: pin.Model, q_reference: np.ndarray | None = None) -> Robot:
+        """Wrap a copy of a user's model; the user's model is never modified."""
+        own = pin.Model(model)
+        q = pin.neutral(own) if q_reference is None else np.array(q_reference, dtype=float)
+        return cls(own, q, _mimic_joints(own, None), name=own.name or "robot")
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the model's joints, universe excluded."""
+        return list(self.model.names)[1:]
+
+    @property
+    def frame_names(self) -> list[str]:
+        return [frame.name for frame in self.model.frames]
+
+    def frame_id(self, name: str, where: dict | None = None) -> int:
+        """Index of an existing frame; :class:`FrameNotFound` lists the closest names."""
+        if not self.model.existFrame(name):
+            raise FrameNotFound(name, self.frame_names, **(where or {}))
+        return self.model.getFrameId(name)
+
+    def joint_id(self, name: str, where: dict | None = None) -> int:
+        """Index of a joint; :class:`JointNotFound` lists the closest names."""
+        if not self.model.existJointName(name):
+            raise JointNotFound(name, self.joint_names, **(where or {}))
+        return self.model.getJointId(name)
+
+    def add_frame(self, name: str, parent: int, xyz, rpy, where: dict | None = None) -> int:
+        """Add an operational frame at ``parent * (xyz [m], rpy [rad])``; returns its index."""
+        if self.model.existFrame(name):
+            raise ConfigError(
+                f"a frame named {name!r} already exists in the model",
+                expected="a new name for a control point with 'parent' and 'offset'",
+                **(where or {}),
+            )
+        parent_frame = self.model.frames[parent]
+        offset = pin.SE3(pin.rpy.rpyToMatrix(np.array(rpy, dtype=float)), np.array(xyz, dtype=float))
+        frame = pin.Frame(
+            name, parent_frame.parentJoint, parent, parent_frame.placement * offset, pin.FrameType.OP_FRAME
+        )
+        return self.model.addFrame(frame, False)
+
+
+def load_robot(spec: RobotSpec) -> Robot:
+    """Load the robot a :class:`RobotSpec` names.
+
+    Raises:
+        ConfigError: Unknown example-robot-data name, an unreadable URDF, an
+            unknown locked joint (the closest names are listed).
+    """
+    where = spec.where.kwargs() if spec.where else {}
+    if spec.example_robot_data is not None:
+        urdf, package_dirs, floating, srdf = _example_robot_data_files(spec.example_robot_data, where)
+        name = spec.example_robot_data
+    else:
+        urdf, package_dirs, floating, srdf = spec.urdf, spec.package_dirs, spec.floating_base, None
+        name = spec.urdf.stem
+    try:
+        if floating:
+            model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer(), True)
+        else:
+            model = pin.buildModelFromUrdf(str(urdf), True)
+    except (RuntimeError, ValueError) as error:
+        raise ConfigError(
+            f"Pinocchio cannot read the URDF {urdf}: {error}",
+            expected="a valid URDF",
+            **{**where, "key_path": "robot.urdf"},
+        ) from None
+    q_reference = pin.neutral(model)
+    if srdf is not None:
+        pin.loadReferenceConfigurations(model, str(srdf), False)
+        if "default" in model.referenceConfigurations:
+            q_reference = model.referenceConfigurations["default"].copy()
+    robot = Robot(model, q_reference, _mimic_joints(model, urdf), urdf, tuple(package_dirs), name)
+    return _lock_joints(robot, spec) if spec.locked_joints else robot
+
+
+def _example_robot_data_files(name: str, where: dict):
+    from example_robot_data.robots_loader import ROBOTS
+    from example_robot_data.utils import getModelPath
+
+    where = {**where, "key_path": "robot.example_robot_data"}
+    if name not in ROBOTS:
+        close = close_matches(name, ROBOTS)
+        raise ConfigError(
+            f"example-robot-data has no robot {name!r}",
+            expected=f"one of its robots; closest: {', '.join(close) if close else ', '.join(sorted(ROBOTS)[:10])}",
+            **where,
+        )
+    loader = ROBOTS[name]
+    if not loader.urdf_filename:
+        raise ConfigError(f"example-robot-data robot {name!r} has no URDF", expected="a URDF robot", **where)
+    relative = Path(loader.path) / loader.urdf_subpath / loader.urdf_filename
+    model_path = Path(loader.model_path or getModelPath(str(relative)))
+    srdf = model_path / loader.path / loader.srdf_subpath / loader.srdf_filename if loader.srdf_filename else None
+    return model_path / relative, (model_path.parent.parent,), bool(loader.free_flyer), srdf
+
+
+def _mimic_joints(model: pin.Model, urdf: Path | None) -> tuple[MimicJoint, ...]:
+    """The mimic joints of ``model``, with their own limits read from the URDF."""
+    if not len(model.mimicking_joints):
+        return ()
+    limits = {}
+    if urdf is not None:
+        import yourdfpy
+
+        parsed = yourdfpy.URDF.load(
+            str(urdf), load_meshes=False, build_scene_graph=False, build_collision_scene_graph=False
+        )
+        for joint in parsed.robot.joints:
+            if joint.limit is not None:
+                lower = joint.limit.lower if joint.limit.lower is not None else -np.inf
+                upper = joint.limit.upper if joint.limit.upper is not None else np.inf
+                velocity = joint.limit.velocity if joint.limit.velocity else np.inf
+                limits[joint.name] = ((float(lower), float(upper)), float(velocity))
+    mimics = []
+    for mimicking, followed in zip(model.mimicking_joints, model.mimicked_joints):
+        joint = model.joints[mimicking].extract()
+        name = model.names[mimicking]
+        position, velocity = limits.get(name, ((-np.inf, np.inf), np.inf))
+        mimics.append(MimicJoint(name, int(followed), float(joint.scaling), float(joint.offset), position, velocity))
+    return tuple(mimics)
+
+
+def _lock_joints(robot: Robot, spec: RobotSpec) -> Robot:
+    model = robot.model
+    q_lock = robot.q_reference.copy()
+    ids = []
+    for name, value, located in spec.locked_joints:
+        joint_id = robot.joint_id(name, located.kwargs())
+        joint = model.joints[joint_id]
+        if value is not None:
+            if joint.nq != 1:
+                raise ConfigError(
+                    f"joint {name!r} has nq = {joint.nq}; a lock value needs a 1-dof joint",
+                    expected="null (lock at the reference posture)",
+                    **located.kwargs(),
+                )
+            q_lock[joint.idx_q] = value
+        ids.append(joint_id)
+    reduced = pin.buildReducedModel(model, sorted(ids), q_lock)
+    keep = [
+        i
+        for i in range(model.nq)
+        if not any(model.joints[j].idx_q <= i < model.joints[j].idx_q + model.joints[j].nq for j in ids)
+    ]
+    return Robot(reduced, q_lock[keep], _mimic_joints(reduced, robot.urdf), robot.urdf, robot.package_dirs, robot.name)
