@@ -246,7 +246,7 @@ def _box(node: Node, size: int, unit: str, what: str, *, symmetric_number: bool 
     keys = node.mapping(("min", "max"))
     low = keys["min"].numbers(size, unit=unit, what=what) if "min" in keys else (-math.inf,) * size
     high = keys["max"].numbers(size, unit=unit, what=what) if "max" in keys else (math.inf,) * size
-    for low_i, high_i in zip(low, high):
+    for low_i, high_i in zip(low, high, strict=True):
         if low_i > high_i:
             raise node.error(f"min > max ({low_i:g} > {high_i:g})", expected="min <= max")
     return Box(low, high)
@@ -254,7 +254,7 @@ def _box(node: Node, size: int, unit: str, what: str, *, symmetric_number: bool 
 
 def _velocity_box(node: Node, size: int, unit: str, what: str) -> Box:
     box = _box(node, size, unit, what, symmetric_number=True)
-    if any(low > 0 or high < 0 for low, high in zip(box.min, box.max)):
+    if any(low > 0 or high < 0 for low, high in zip(box.min, box.max, strict=True)):
         raise node.error(
             f"the box [{', '.join(map(str, box.min))}] .. [{', '.join(map(str, box.max))}] excludes 0",
             expected="min <= 0 <= max, so that stopping is always allowed",
@@ -284,7 +284,7 @@ def _joint_limits(node: Node) -> JointLimitsSpec:
         all=_joint_limit(keys["all"]) if "all" in keys else JointLimitSpec(),
         joints=joints,
         margin=keys["margin"].number(nonnegative=True, unit="rad or m") if "margin" in keys else 0.0,
-        where=Located.of(keys["margin"] if "margin" in keys else node),
+        where=Located.of(keys.get("margin", node)),
     )
 
 
@@ -313,7 +313,7 @@ def _control_point(node: Node) -> ControlPointSpec:
     what = f"one per component {' '.join(components)}"
     position = _box(keys["position"], size, "m", what) if "position" in keys else Box.unbounded(size)
     margin = keys["margin"].number(nonnegative=True, unit="m") if "margin" in keys else 0.0
-    for low, high in zip(position.min, position.max):
+    for low, high in zip(position.min, position.max, strict=True):
         if high - low < 2 * margin:
             raise keys["margin"].error(
                 f"a margin of {margin:g} m empties the position box [{low:g}, {high:g}]",

@@ -138,7 +138,7 @@ class _JointRowBuilder:
         self.q_index.append(q)
         self.gain.append(gain)
         self.offset.append(offset)
-        for key, value in zip(self.limits, (p_min, p_max, v_min, v_max, acceleration, margin)):
+        for key, value in zip(self.limits, (p_min, p_max, v_min, v_max, acceleration, margin), strict=True):
             self.limits[key].append(value)
 
     def build(self) -> JointRows:

@@ -176,7 +176,7 @@ def _mimic_joints(model: pin.Model, urdf: Path | None) -> tuple[MimicJoint, ...]
                 velocity = joint.limit.velocity if joint.limit.velocity else np.inf
                 limits[joint.name] = ((float(lower), float(upper)), float(velocity))
     mimics = []
-    for mimicking, followed in zip(model.mimicking_joints, model.mimicked_joints):
+    for mimicking, followed in zip(model.mimicking_joints, model.mimicked_joints, strict=True):
         joint = model.joints[mimicking].extract()
         name = model.names[mimicking]
         position, velocity = limits.get(name, ((-np.inf, np.inf), np.inf))
@@ -200,7 +200,8 @@ def _lock_joints(robot: Robot, spec: RobotSpec) -> Robot:
                 )
             q_lock[joint.idx_q] = value
         ids.append(joint_id)
-    reduced = pin.buildReducedModel(model, sorted(ids), q_lock)
+    ids += [m for m, followed in zip(model.mimicking_joints, model.mimicked_joints, strict=True) if followed in ids]
+    reduced = pin.buildReducedModel(model, sorted(set(ids)), q_lock)
     keep = [
         i
         for i in range(model.nq)

@@ -1,0 +1,32 @@
+# Franka Panda from example-robot-data: a 3-D position task on the TCP, with a
+# table below the arm (z lower bound on elbow and wrist) and a workspace box
+# in x and y. Units: m, rad, s. Joint limits come from the URDF.
+robot:
+  example_robot_data: panda
+  locked_joints: [panda_finger_joint1]      # the fingers (the mimic finger follows), at the SRDF posture
+
+sampling_time: 0.001                        # T, s
+
+task:
+  frame: panda_hand_tcp
+  components: [x, y, z]
+
+joint_limits:
+  margin: 0.01                              # rad, kept from every URDF position limit
+  all:
+    acceleration: 10.0                      # rad/s^2, braking term near position limits
+
+control_points:
+  - name: elbow
+    frame: panda_link4
+    components: [x, y, z]
+    position: {min: [-0.6, -0.6, 0.25], max: [0.8, 0.6, 1.2]}   # m; z >= 0.25: the table
+    velocity: {min: -1.0, max: 1.0}                             # m/s
+    margin: 0.002                                               # m
+  - name: wrist
+    parent: panda_link7                                         # a new frame on the wrist flange
+    offset: {xyz: [0.0, 0.0, 0.107], rpy: [0.0, 0.0, 0.0]}      # m, rad: the flange
+    components: [x, y, z]
+    position: {min: [-0.6, -0.6, 0.25], max: [0.8, 0.6, 1.2]}
+    velocity: {min: -1.0, max: 1.0}
+    margin: 0.002
