@@ -30,11 +30,15 @@ def check(path: str, console: Console) -> None:
     source = config.robot.example_robot_data and f"example-robot-data '{config.robot.example_robot_data}'"
     console.print(f"[bold]{path}[/bold]: valid")
     console.print(f"robot      {robot.name} ({source or robot.urdf}), nq = {model.nq}, nv = {model.nv}")
-    console.print(f"task       frame '{config.task.frame}', components {' '.join(config.task.components)}"
-                  f" (m = {len(config.task.components)})")
+    console.print(
+        f"task       frame '{config.task.frame}', components {' '.join(config.task.components)}"
+        f" (m = {len(config.task.components)})"
+    )
     console.print(f"T          {controller.sampling_time:g} s")
-    console.print(f"rows       {len(controller.row_names)} = {controller.joint_row_count} joint"
-                  f" + {len(controller.row_names) - controller.joint_row_count} Cartesian")
+    console.print(
+        f"rows       {len(controller.row_names)} = {controller.joint_row_count} joint"
+        f" + {len(controller.row_names) - controller.joint_row_count} Cartesian"
+    )
 
     limits = controller.limits
     joints = Table(title="joint rows (rad, rad/s, rad/s^2; m for prismatic joints)")

@@ -8,12 +8,16 @@ naming the file, the key path, the line and what was expected.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
 import yaml
 
 from sns_pin.exceptions import ConfigError, close_matches
+
+# YAML 1.1 (PyYAML) reads 1e-3 as text; an engineer means a number.
+_EXPONENT_NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
 
 
 def _line_map(node: yaml.Node, path: tuple, lines: dict) -> None:
@@ -128,6 +132,8 @@ class Node:
         expected = "a positive number" if positive else "a non-negative number" if nonnegative else "a number"
         expected += f" in {unit}" if unit else ""
         value = self.value
+        if isinstance(value, str) and _EXPONENT_NUMBER.match(value):
+            value = float(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(f"got {_describe(value)}", expected=expected)
         value = float(value)

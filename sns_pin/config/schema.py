@@ -340,6 +340,7 @@ def _control_point(node: Node) -> ControlPointSpec:
 
 
 def _exact_list(node: Node, length: int, unit: str) -> tuple[float, ...]:
-    if not isinstance(node.value, list):
-        raise node.error(f"got {node.value!r}", expected=f"a list of {length} numbers in {unit}")
+    if not isinstance(node.value, list) or len(node.value) != length:
+        got = f"a list of {len(node.value)}" if isinstance(node.value, list) else repr(node.value)
+        raise node.error(f"got {got}", expected=f"a list of {length} numbers in {unit}")
     return node.numbers(length, unit=unit)
