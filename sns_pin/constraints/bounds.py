@@ -57,8 +57,8 @@ def velocity_bounds(
     lower = np.maximum(-room_down / sampling_time, velocity_min)
     if acceleration is not None:
         braking = np.isfinite(acceleration)
-        a = np.where(braking, acceleration, 0.0)
-        upper = np.where(braking, np.minimum(upper, np.sqrt(2.0 * a * np.maximum(room_up, 0.0))), upper)
-        lower = np.where(braking, np.maximum(lower, -np.sqrt(2.0 * a * np.maximum(room_down, 0.0))), lower)
+        a = acceleration[braking]
+        upper[braking] = np.minimum(upper[braking], np.sqrt(2.0 * a * np.maximum(room_up[braking], 0.0)))
+        lower[braking] = np.maximum(lower[braking], -np.sqrt(2.0 * a * np.maximum(room_down[braking], 0.0)))
     # Recovery: outside a position limit, stand still or move back, never further out.
     return np.minimum(lower, 0.0), np.maximum(upper, 0.0)

@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!-- Test robot: a continuous base joint, a revolute joint, and a two-finger
-     gripper whose second finger mimics the first. -->
+     gripper whose second finger mimics the first (q_b = 2 q_a - 0.01). -->
 <robot name="gripper_arm">
   <link name="base"/>
   <link name="turntable"/>
@@ -26,6 +26,6 @@
     <parent link="arm"/><child link="finger_b"/>
     <origin xyz="0.5 0 0"/><axis xyz="0 -1 0"/>
     <limit lower="0.0" upper="0.04" effort="10" velocity="0.1"/>
-    <mimic joint="finger_a_joint" multiplier="1.0" offset="0.0"/>
+    <mimic joint="finger_a_joint" multiplier="2.0" offset="-0.01"/>
   </joint>
 </robot>

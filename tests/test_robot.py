@@ -1,0 +1,176 @@
+"""The robot layer: loading, frames, joint rows of any URDF, and the planar arm's kinematics."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from sns_pin import ConfigError
+from sns_pin.config import parse_config
+from sns_pin.config.reader import Node
+from sns_pin.controller import Controller
+from sns_pin.robot import Robot
+
+ROOT = Path(__file__).resolve().parent.parent
+PLANAR = ROOT / "robots" / "planar_6r.yaml"
+GRIPPER = Path(__file__).resolve().parent / "data" / "gripper_arm.urdf"
+LINK = 0.5  # m, link length of the planar arm
+
+
+def config(data: dict):
+    return parse_config(Node.from_data(data, file=ROOT / "robots" / "inline.yaml"))
+
+
+def planar_closed_form(q):
+    """Tip position, joint positions and tip Jacobian of the planar arm (m, m/rad)."""
+    angles = np.cumsum(q)
+    steps = LINK * np.stack([np.cos(angles), np.sin(angles)])
+    joints = np.concatenate([np.zeros((2, 1)), np.cumsum(steps, axis=1)], axis=1)  # joint1..joint6, tip
+    jacobian = np.stack([-np.cumsum(steps[1, ::-1])[::-1], np.cumsum(steps[0, ::-1])[::-1]])
+    return joints[:, -1], joints[:, :-1], jacobian
+
+
+@pytest.fixture(scope="module")
+def planar():
+    return Controller.from_yaml(PLANAR)
+
+
+def test_planar_arm_jacobians_match_closed_form(planar):
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q = rng.uniform(-1.5, 1.5, 6)
+        problem = planar.problem(q)
+        tip, joints, jacobian = planar_closed_form(q)
+        np.testing.assert_allclose(problem.task_position[:2], tip, atol=1e-12)
+        np.testing.assert_allclose(problem.J, jacobian, atol=1e-12)
+        # Control points at joints 2..6, y only: positions and Jacobian rows.
+        np.testing.assert_allclose(problem.row_position[6:], joints[1, 1:], atol=1e-12)
+        for i in range(5):
+            _, _, jacobian_i = planar_closed_form(q[: i + 1])
+            expected = np.zeros(6)
+            expected[: i + 1] = jacobian_i[1]
+            np.testing.assert_allclose(problem.A[6 + i], expected, atol=1e-12)
+
+
+def test_planar_arm_jacobians_match_finite_differences(planar):
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-1.5, 1.5, 6)
+    problem = planar.problem(q)
+    h = 1e-6
+    for j in range(6):
+        dq = np.zeros(6)
+        dq[j] = h
+        plus, minus = planar.problem(q + dq), planar.problem(q - dq)
+        np.testing.assert_allclose((plus.task_position[:2] - minus.task_position[:2]) / (2 * h), problem.J[:, j],
+                                   atol=1e-8)
+        np.testing.assert_allclose((plus.row_position - minus.row_position) / (2 * h), problem.A[:, j], atol=1e-8)
+
+
+def test_planar_arm_has_a_frame_at_each_joint_and_the_tip(planar):
+    names = planar.robot.frame_names
+    assert all(f"joint{k}" in names for k in range(1, 7)) and "tip" in names
+
+
+def test_example_robot_data_by_name_with_locked_fingers():
+    controller = Controller.from_yaml(ROOT / "robots" / "panda.yaml")
+    assert controller.model.nq == 7 and controller.model.nv == 7  # fingers and their mimic removed
+    assert controller.velocity_names == tuple(f"panda_joint{k}" for k in range(1, 8))
+    # SRDF reference posture ("default")
+    assert controller.robot.q_reference[3] == pytest.approx(-2.35619, abs=1e-4)
+    assert "wrist.z" in controller.row_names
+
+
+def test_a_new_frame_goes_into_the_controllers_model_never_the_users():
+    user_model = pin.buildModelFromUrdf(str(ROOT / "robots" / "planar_6r.urdf"))
+    frames_before = user_model.nframes
+    data = {
+        "robot": {"urdf": "planar_6r.urdf"},
+        "sampling_time": 0.001,
+        "task": {"frame": "tip", "components": ["x", "y"]},
+        "control_points": [{"name": "mid3", "parent": "link3", "offset": {"xyz": [0.25, 0, 0]}, "components": ["y"]}],
+    }
+    controller = Controller(config(data), robot=Robot.from_model(user_model))
+    assert user_model.nframes == frames_before and not user_model.existFrame("mid3")
+    assert controller.model.existFrame("mid3")
+    q = np.array([0.3, -0.2, 0.4, 0.0, 0.0, 0.0])
+    _, joints, _ = planar_closed_form(q)
+    angle = q[:3].sum()
+    expected_y = joints[1, 2] + 0.25 * np.sin(angle)
+    assert controller.problem(q).row_position[-1] == pytest.approx(expected_y, abs=1e-12)
+
+
+def gripper_controller(**extra):
+    data = {
+        "robot": {"urdf": str(GRIPPER), **extra.pop("robot", {})},
+        "sampling_time": 0.01,
+        "task": {"frame": "finger_b", "components": ["y"]},
+        **extra,
+    }
+    return Controller(config(data))
+
+
+def test_continuous_and_mimic_joints_get_the_right_rows():
+    controller = gripper_controller()
+    model = controller.model
+    assert model.nq == 4 and model.nv == 3  # spin: nq = 2; finger_b mimics finger_a: nq = nv = 0
+    assert controller.row_names == ("spin", "shoulder", "finger_a_joint", "finger_b_joint")
+    limits = controller.limits
+    # The continuous joint: velocity box only.
+    assert np.isinf(limits.position_min[0]) and limits.velocity_max[0] == 2.0
+    # The mimic row acts on finger_a's velocity with the multiplier, and has finger_b's own limits.
+    problem = controller.problem(pin.neutral(model))
+    np.testing.assert_allclose(problem.A[3], [0.0, 0.0, 2.0])
+    assert (limits.position_min[3], limits.position_max[3]) == (0.0, 0.04)
+    assert problem.row_position[3] == pytest.approx(-0.01)  # 2 * 0 - 0.01
+
+
+def test_mimic_and_continuous_bounds_hold_in_closed_loop():
+    """Push finger_b outwards for 2 s: q_b = 2 q_a - 0.01 must stay in [0, 0.04] once inside."""
+    controller = gripper_controller()
+    model = controller.model
+    q = pin.neutral(model)
+    T = controller.sampling_time
+    inside = False
+    for _ in range(200):
+        result = controller.step(q, [-1.0])  # finger_b opens along -y
+        problem = controller.problem(q)
+        assert np.all(problem.A @ result.dq <= problem.b_max + 1e-9)
+        assert np.all(problem.A @ result.dq >= problem.b_min - 1e-9)
+        q = pin.integrate(model, q, result.dq * T)
+        finger_b = 2 * q[3] - 0.01
+        inside = inside or finger_b >= 0.0
+        if inside:
+            assert -1e-12 <= finger_b <= 0.04 + 1e-12
+        assert 0.0 - 1e-12 <= q[3] <= 0.04 + 1e-12
+    assert inside and finger_b == pytest.approx(0.04, abs=1e-9)  # it saturated at the mimic's own limit
+
+
+def test_floating_base_gets_no_joint_box_unless_configured():
+    free = gripper_controller(robot={"floating_base": True})
+    assert free.model.nv == 9
+    assert not any(name.startswith("root_joint") for name in free.row_names)
+    boxed = gripper_controller(
+        robot={"floating_base": True},
+        joint_limits={"joints": {"root_joint": {"velocity": 0.5}}},
+    )
+    assert boxed.row_names[:6] == tuple(f"root_joint[{k}]" for k in range(6))
+    assert np.all(boxed.limits.velocity_max[:6] == 0.5)
+
+
+def test_position_limit_on_a_continuous_joint_is_rejected():
+    with pytest.raises(ConfigError, match=r"joint_limits.joints.spin: joint 'spin' has no scalar position"):
+        gripper_controller(joint_limits={"joints": {"spin": {"position": {"min": -1, "max": 1}}}})
+
+
+def test_joint_limits_override_urdf_for_all_then_per_joint():
+    controller = gripper_controller(joint_limits={
+        "all": {"velocity": {"min": -0.5, "max": 0.5}},
+        "joints": {"shoulder": {"position": {"min": -0.2, "max": 0.3}, "velocity": 0.25}},
+    })
+    limits = controller.limits
+    assert limits.velocity_max.tolist() == [0.5, 0.25, 0.5, 0.5]
+    assert (limits.position_min[1], limits.position_max[1]) == (-0.2, 0.3)
+    assert (limits.position_min[2], limits.position_max[2]) == (0.0, 0.04)  # URDF
