@@ -64,8 +64,9 @@ def test_planar_arm_jacobians_match_finite_differences(planar):
         dq = np.zeros(6)
         dq[j] = h
         plus, minus = planar.problem(q + dq), planar.problem(q - dq)
-        np.testing.assert_allclose((plus.task_position[:2] - minus.task_position[:2]) / (2 * h), problem.J[:, j],
-                                   atol=1e-8)
+        np.testing.assert_allclose(
+            (plus.task_position[:2] - minus.task_position[:2]) / (2 * h), problem.J[:, j], atol=1e-8
+        )
         np.testing.assert_allclose((plus.row_position - minus.row_position) / (2 * h), problem.A[:, j], atol=1e-8)
 
 
@@ -166,10 +167,12 @@ def test_position_limit_on_a_continuous_joint_is_rejected():
 
 
 def test_joint_limits_override_urdf_for_all_then_per_joint():
-    controller = gripper_controller(joint_limits={
-        "all": {"velocity": {"min": -0.5, "max": 0.5}},
-        "joints": {"shoulder": {"position": {"min": -0.2, "max": 0.3}, "velocity": 0.25}},
-    })
+    controller = gripper_controller(
+        joint_limits={
+            "all": {"velocity": {"min": -0.5, "max": 0.5}},
+            "joints": {"shoulder": {"position": {"min": -0.2, "max": 0.3}, "velocity": 0.25}},
+        }
+    )
     limits = controller.limits
     assert limits.velocity_max.tolist() == [0.5, 0.25, 0.5, 0.5]
     assert (limits.position_min[1], limits.position_max[1]) == (-0.2, 0.3)
