@@ -185,7 +185,6 @@ class _Solve:
         self.final_lower, self.final_upper = self.b_min - tol, self.b_max + tol
 
         saturated: list[int] = []
-        values: list[float] = []
         free = np.ones(A.shape[0], dtype=bool)
         basis = np.eye(n)  # orthonormal basis Z of null(A_S): P = Z Z^T
         dq_null = np.zeros(n)  # A_S^# a_S
@@ -206,20 +205,20 @@ class _Solve:
             violated = free & (hi < 1.0)
             if not violated.any():
                 return self._result(d_task + d_null, 1.0, saturated, iterations, task_rank, task, singular)
-            if hi.min() >= lo.max():  # E6, E10: a scale keeps every row inside
-                # Aim at the exact bounds; the tolerance only decides feasibility.
-                exact_hi = scale_intervals(alpha[free], beta[free], self.b_min[free], self.b_max[free])[1]
-                s_candidate = float(max(exact_hi.min(), lo.max()))
+            lowest = lo.max()
+            if hi.min() >= lowest:  # E6, E10: a scale keeps every row inside
+                s_candidate = max(self._exact_scale(alpha, beta, free), lowest)
                 if best is None or s_candidate > best[0]:
                     best = (s_candidate, s_candidate * d_task + d_null, tuple(saturated))
             k = self._most_critical(violated, hi, alpha + beta)  # E8
-            row_in_null = A[k] @ basis
-            if np.linalg.norm(row_in_null) <= self.options.dependence_tol * self.row_norms[k]:
+            row_in_null = A[k] @ basis  # A_k Z
+            size = np.linalg.norm(row_in_null)
+            if size <= self.options.dependence_tol * self.row_norms[k]:
                 break  # E11: row k is fixed by the saturated rows, a conflict
+            value = self.b_max[k] if alpha[k] + beta[k] > self.upper[k] else self.b_min[k]  # E2, E14
             saturated.append(k)
-            values.append(self.b_max[k] if alpha[k] + beta[k] > self.upper[k] else self.b_min[k])  # E2, E14
             free[k] = False
-            basis, dq_null = _null_space_and_particular(A[saturated], np.array(values), n)
+            basis, dq_null = _saturate(basis, dq_null, A[k], row_in_null, size, value)
 
         if best is not None:
             s, dq, active = best
@@ -238,6 +237,16 @@ class _Solve:
         outside = np.linalg.norm(self.xdot - projected)
         return projected, bool(outside > self.options.rank_tol * max(np.linalg.norm(self.xdot), 1e-300))
 
+    def _exact_scale(self, alpha: np.ndarray, beta: np.ndarray, free: np.ndarray) -> float:
+        """Largest ``s <= 1`` keeping every free row inside its exact box, ignoring lower ends.
+
+        The tolerance decides feasibility; candidates aim at the exact bounds.
+        """
+        a, b = alpha[free], beta[free]
+        bound = np.where(a > 0.0, self.b_max[free], self.b_min[free])
+        moving = a != 0.0
+        return float(min(1.0, ((bound[moving] - b[moving]) / a[moving]).min(initial=np.inf)))
+
     def _most_critical(self, violated: np.ndarray, hi: np.ndarray, at_one: np.ndarray) -> int:
         """Free violated row with the smallest feasible scale (E8).
 
@@ -245,10 +254,12 @@ class _Solve:
         largest violation at scale 1 per unit row norm, then the lowest index.
         """
         rows = np.flatnonzero(violated)
+        smallest = hi[rows].min()
+        rows = rows[hi[rows] == smallest]
+        if rows.size == 1:
+            return int(rows[0])
         excess = np.maximum(at_one[rows] - self.upper[rows], self.lower[rows] - at_one[rows])
-        excess = excess / np.maximum(self.row_norms[rows], 1e-300)
-        order = np.lexsort((rows, -excess, hi[rows]))
-        return int(rows[order[0]])
+        return int(rows[np.argmax(excess / np.maximum(self.row_norms[rows], 1e-300))])
 
     def _result(self, dq, scale, saturated, iterations, task_rank, task, singular) -> SNSResult:
         """Final check (E10, E17): fall back to ``dq = 0`` rather than break a bound."""
@@ -283,14 +294,19 @@ class _Solve:
         return np.maximum(a_dot - self.final_upper, self.final_lower - a_dot)
 
 
-def _null_space_and_particular(rows: np.ndarray, values: np.ndarray, n: int):
-    """Orthonormal null-space basis of ``rows`` and the minimum-norm ``rows^# values``.
+def _saturate(basis, dq_null, row, row_in_null, size, value):
+    """Null-space basis and ``A_S^# a_S`` after row ``row`` joins ``S`` at ``value``.
 
-    ``rows`` (k, n) has full row rank by construction (E11), so a complete QR
-    of ``rows^T`` gives both: ``rows^T = Q R``, null space ``Q[:, k:]``,
-    particular solution ``Q[:, :k] R^{-T} values``.
+    With ``w = Z^T row`` (``row_in_null``, norm ``size > 0``), the Householder
+    reflector ``H`` that maps ``w`` to ``-sign(w_0) |w| e_0`` gives the new
+    orthonormal basis ``(Z H)[:, 1:]``; its first column ``z = P row / |P row|``
+    is orthogonal to the old rows, so ``dq_N + t z`` with
+    ``t = (value - row . dq_N) / (row . z)`` is the minimum-norm velocity
+    holding every saturated row, the new one included.
     """
-    k = rows.shape[0]
-    q, r = np.linalg.qr(rows.T, mode="complete")
-    particular = q[:, :k] @ np.linalg.solve(r[:k, :k].T, values)
-    return q[:, k:], particular
+    v = row_in_null.copy()
+    v[0] += np.copysign(size, v[0])
+    reflected = basis - np.outer(basis @ v, v * (2.0 / (v @ v)))  # Z H
+    direction = reflected[:, 0]
+    step = (value - row @ dq_null) / (row @ direction)
+    return reflected[:, 1:], dq_null + step * direction
