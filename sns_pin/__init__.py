@@ -1,24 +1,39 @@
-"""sns_pin: Saturation in the Null Space with generalised inequality constraints."""
+"""sns_pin: Saturation in the Null Space with generalised inequality constraints.
 
+The solver works on raw matrices (:func:`solve`); the :class:`Controller`
+builds them for a robot configured in YAML (:func:`load_config`).
+"""
+
+from sns_pin.config import Config, load_config
+from sns_pin.controller import ControlProblem, Controller
 from sns_pin.exceptions import (
     ConfigError,
     FrameNotFound,
     InputError,
     JointNotFound,
+    NameNotFound,
     SNSPinError,
 )
+from sns_pin.robot import Robot, load_robot
 from sns_pin.solver import SNSOptions, SNSResult, SNSStatus, solve
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Config",
     "ConfigError",
+    "ControlProblem",
+    "Controller",
     "FrameNotFound",
     "InputError",
     "JointNotFound",
+    "NameNotFound",
+    "Robot",
     "SNSOptions",
     "SNSPinError",
     "SNSResult",
     "SNSStatus",
+    "load_config",
+    "load_robot",
     "solve",
 ]

@@ -70,43 +70,44 @@ class ConfigError(SNSPinError, ValueError):
         super().__init__(text)
 
 
-class FrameNotFound(ConfigError):
-    """A frame named in the configuration does not exist in the robot model.
+class NameNotFound(ConfigError):
+    """A name in the configuration is not in the robot model.
 
     Attributes:
-        frame: The name that was asked for.
-        close: The closest frame names of the model, best first.
-        frames: All frame names of the model.
+        name: The name that was asked for.
+        close: The closest valid names, best first.
+        names: All valid names.
     """
 
-    def __init__(self, frame: str, frames: Iterable[str], **location) -> None:
-        self.frame = frame
-        self.frames = list(frames)
-        self.close = close_matches(frame, self.frames)
-        hint = ", ".join(self.close) if self.close else ", ".join(self.frames[:10])
+    kind = "name"
+
+    def __init__(self, name: str, names: Iterable[str], **location) -> None:
+        self.name = name
+        self.names = list(names)
+        self.close = close_matches(name, self.names)
+        hint = ", ".join(self.close) if self.close else ", ".join(self.names[:10])
         super().__init__(
-            f"no frame named {frame!r} in the robot model",
-            expected=f"one of the model's frames; closest: {hint}",
+            f"no {self.kind} named {name!r} in the robot model",
+            expected=f"one of the model's {self.kind}s; closest: {hint}",
             **location,
         )
 
 
-class JointNotFound(ConfigError):
-    """A joint named in the configuration does not exist in the robot model.
+class FrameNotFound(NameNotFound):
+    """A frame named in the configuration does not exist in the robot model."""
 
-    Attributes:
-        joint: The name that was asked for.
-        close: The closest joint names of the model, best first.
-        joints: All joint names of the model.
-    """
+    kind = "frame"
 
-    def __init__(self, joint: str, joints: Iterable[str], **location) -> None:
-        self.joint = joint
-        self.joints = list(joints)
-        self.close = close_matches(joint, self.joints)
-        hint = ", ".join(self.close) if self.close else ", ".join(self.joints)
-        super().__init__(
-            f"no joint named {joint!r} in the robot model",
-            expected=f"one of the model's joints; closest: {hint}",
-            **location,
-        )
+    @property
+    def frame(self) -> str:
+        return self.name
+
+
+class JointNotFound(NameNotFound):
+    """A joint named in the configuration does not exist in the robot model."""
+
+    kind = "joint"
+
+    @property
+    def joint(self) -> str:
+        return self.name
