@@ -5,7 +5,7 @@ builds them for a robot configured in YAML (:func:`load_config`).
 """
 
 from sns_pin.config import Config, load_config
-from sns_pin.controller import ControlProblem, Controller
+from sns_pin.controller import Controller, ControlProblem
 from sns_pin.exceptions import (
     ConfigError,
     FrameNotFound,

@@ -281,3 +281,21 @@ def test_result_is_immutable():
         result.dq[0] = 1.0
     with pytest.raises(AttributeError):
         result.scale = 0.5
+
+
+def test_final_check_never_returns_a_broken_bound(monkeypatch):
+    """If the loop's answer broke a bound (here: a corrupted saturation update),
+    the final check falls back to dq = 0 rather than return it."""
+    from sns_pin.solver import sns
+
+    original = sns._saturate
+
+    def corrupted(*args):
+        basis, dq_null = original(*args)
+        return basis, 3.0 * dq_null
+
+    monkeypatch.setattr(sns, "_saturate", corrupted)
+    b = np.array([0.2, 0.6, 1.0])
+    result = solve(CHAIN_J, CHAIN_X, np.eye(3), -b, b)
+    assert result.max_violation == 0.0
+    assert result.scale == 0.0 and np.all(result.dq == 0.0)
