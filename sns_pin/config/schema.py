@@ -16,7 +16,7 @@ from sns_pin.config.reader import Node, load_yaml
 
 LINEAR = ("x", "y", "z")
 ANGULAR = ("wx", "wy", "wz")
-TOP_LEVEL = ("robot", "sampling_time", "task", "joint_limits", "control_points")
+TOP_LEVEL = ("robot", "sampling_time", "task", "joint_limits", "control_points", "simulation")
 
 
 @dataclass(frozen=True)
@@ -132,6 +132,39 @@ class ControlPointSpec:
 
 
 @dataclass(frozen=True)
+class PathPoint:
+    """A point of the task path, in m: world coordinates, or an offset from the task position at ``q0``."""
+
+    value: tuple[float, ...]
+    relative: bool = False
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """The closed-loop scenario of ``simulation:``.
+
+    The path is a polyline through ``waypoints`` (the task's linear
+    components, m) run at constant speed on each segment in ``durations``
+    (s), then held for ``hold`` s. Angular task components hold the
+    orientation at ``q0``.
+
+    Attributes:
+        q0: Initial configuration (nq,), rad or m; ``None`` = the robot's reference posture.
+        gain: ``K_p`` per task component, 1/s (diagonal); one value = the same for all.
+        waypoints: Path points; none = hold the task position at ``q0``.
+        durations: Duration of each path segment, s.
+        hold: Time the final point is held, s.
+    """
+
+    q0: tuple[float, ...] | None = None
+    gain: tuple[float, ...] = (50.0,)
+    waypoints: tuple[PathPoint, ...] = ()
+    durations: tuple[float, ...] = ()
+    hold: float = 1.0
+    where: Located | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
 class Config:
     """A whole controller configuration.
 
@@ -142,6 +175,7 @@ class Config:
         task: The end-effector task.
         joint_limits: Joint limits (default: the URDF's).
         control_points: The Cartesian control points.
+        simulation: The closed-loop scenario (default: hold the start for 1 s).
     """
 
     file: Path | None
@@ -150,6 +184,7 @@ class Config:
     task: TaskSpec
     joint_limits: JointLimitsSpec
     control_points: tuple[ControlPointSpec, ...]
+    simulation: SimulationSpec = SimulationSpec()
 
 
 def load_config(path: str | Path) -> Config:
@@ -174,13 +209,15 @@ def parse_config(root: Node) -> Config:
         if name in names[:index]:
             node = keys["control_points"].sequence("control points")[index]
             raise node.error(f"duplicate control point name {name!r}", expected="unique names")
+    task = _task(keys["task"])
     return Config(
         file=root.file,
         robot=_robot(keys["robot"]),
         sampling_time=keys["sampling_time"].number(positive=True, unit="s"),
-        task=_task(keys["task"]),
+        task=task,
         joint_limits=_joint_limits(keys["joint_limits"]) if "joint_limits" in keys else JointLimitsSpec(),
         control_points=control_points,
+        simulation=_simulation(keys["simulation"], task) if "simulation" in keys else SimulationSpec(),
     )
 
 
@@ -344,3 +381,54 @@ def _exact_list(node: Node, length: int, unit: str) -> tuple[float, ...]:
         got = f"a list of {len(node.value)}" if isinstance(node.value, list) else repr(node.value)
         raise node.error(f"got {got}", expected=f"a list of {length} numbers in {unit}")
     return node.numbers(length, unit=unit)
+
+
+def _path_point(node: Node, size: int) -> PathPoint:
+    if isinstance(node.value, dict):
+        keys = node.mapping(("relative",), required=("relative",))
+        return PathPoint(_exact_list(keys["relative"], size, "m"), relative=True)
+    return PathPoint(_exact_list(node, size, "m"))
+
+
+def _simulation(node: Node, task: TaskSpec) -> SimulationSpec:
+    keys = node.mapping(("q0", "gain", "path", "hold"))
+    size = sum(c in LINEAR for c in task.components)
+    waypoints, durations = (), ()
+    if "path" in keys:
+        path = keys["path"].mapping(("start", "end", "waypoints", "duration", "durations"))
+        if ("waypoints" in path) == ("start" in path or "end" in path):
+            raise keys["path"].error("a path is either 'start' and 'end' or 'waypoints'", expected="one of the two")
+        if "waypoints" in path:
+            points = path["waypoints"].sequence("points")
+            if len(points) < 2:
+                raise path["waypoints"].error(f"got {len(points)} point(s)", expected="at least 2 waypoints")
+        else:
+            for key in ("start", "end"):
+                if key not in path:
+                    raise keys["path"].error(f"missing key {key!r}", expected="both 'start' and 'end'")
+            points = [path["start"], path["end"]]
+        waypoints = tuple(_path_point(point, size) for point in points)
+        if ("duration" in path) == ("durations" in path):
+            raise keys["path"].error(
+                "the path needs exactly one of 'duration' and 'durations'",
+                expected="'duration' (s, split by length) or 'durations' (s, per segment)",
+            )
+        if "duration" in path:
+            durations = (path["duration"].number(positive=True, unit="s"),)
+        else:
+            durations = _exact_list(path["durations"], len(waypoints) - 1, "s")
+            if any(d <= 0 for d in durations):
+                raise path["durations"].error(f"got {list(durations)}", expected="positive durations in s")
+    gain = (50.0,)
+    if "gain" in keys:
+        gain = keys["gain"].numbers(len(task.components), unit="1/s", what="one per task component")
+        if any(g <= 0 for g in gain):
+            raise keys["gain"].error(f"got {list(gain)}", expected="positive gains in 1/s")
+    return SimulationSpec(
+        q0=tuple(item.number(unit="rad or m") for item in keys["q0"].sequence("numbers")) if "q0" in keys else None,
+        gain=gain,
+        waypoints=waypoints,
+        durations=durations,
+        hold=keys["hold"].number(nonnegative=True, unit="s") if "hold" in keys else 1.0,
+        where=Located.of(keys.get("q0", node)),
+    )

@@ -1,0 +1,200 @@
+"""The paper's Figs. 1-4 from a trajectory (matplotlib, PNG).
+
+1. Initial and final configurations, the desired path, the Cartesian
+   limits (dashed) and the control-point traces.
+2. Task position errors and the scale factor over time.
+3. Joint positions and velocities with their bounds.
+4. Control-point coordinates and velocities with their bounds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+from sns_pin.controller import Controller  # noqa: E402
+from sns_pin.simulation.trajectory import Trajectory  # noqa: E402
+
+AXES = "xyz"
+
+
+def plane_axes(trajectory: Trajectory) -> tuple[int, int]:
+    """World axes of Fig. 1: the task's two linear components, else the x-z side view."""
+    components = trajectory.task_components
+    if len(components) == 2:
+        return AXES.index(components[0]), AXES.index(components[1])
+    return 0, 2
+
+
+def _chain(controller: Controller, q: np.ndarray, task_frame: int) -> np.ndarray:
+    """Joint origins and the task frame position at ``q``, shape (k, 3), m."""
+    model = controller.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    points = [data.oMi[j].translation for j in range(1, model.njoints)]
+    return np.array(points + [data.oMf[task_frame].translation])
+
+
+def _bound_lines(ax, low, high, color="red"):
+    for value in (low, high):
+        if np.isfinite(value):
+            ax.axhline(value, color=color, linestyle=":", linewidth=1.2)
+
+
+def figure_configurations(trajectory: Trajectory, controller: Controller):
+    h, v = plane_axes(trajectory)
+    fig, ax = plt.subplots(figsize=(7, 5.5))
+    task_frame = controller.model.getFrameId(controller.config.task.frame)
+    for q, color, label in ((trajectory.q[0], "black", "initial"), (trajectory.q[-1], "0.6", "final")):
+        chain = _chain(controller, q, task_frame)
+        ax.plot(chain[:, h], chain[:, v], "-", color=color, linewidth=3, label=f"{label} configuration", zorder=2)
+        ax.plot(chain[:, h], chain[:, v], "o", color="red", markersize=6, markerfacecolor="none", zorder=3)
+    linear = list(trajectory.task_components)
+    if AXES[h] in linear and AXES[v] in linear:
+        ax.plot(
+            trajectory.x_des[:, linear.index(AXES[h])],
+            trajectory.x_des[:, linear.index(AXES[v])],
+            color="tab:blue",
+            linewidth=2,
+            label="desired path",
+        )
+    drawn = set()
+    for j, name in enumerate(trajectory.point_names):
+        r = trajectory.joint_rows + j
+        axis = AXES.index(name.rsplit(".", 1)[1])
+        for value in (trajectory.position_min[r], trajectory.position_max[r]):
+            if axis in (h, v) and np.isfinite(value) and (axis, value) not in drawn:
+                drawn.add((axis, value))
+                line = ax.axhline if axis == v else ax.axvline
+                line(
+                    value,
+                    color="red",
+                    linestyle="--",
+                    linewidth=1.2,
+                    label="Cartesian limits" if len(drawn) == 1 else None,
+                )
+    for i, point in enumerate(controller.control_points):
+        trace = _point_trace(controller, trajectory, point.frame_id)
+        ax.plot(
+            trace[:, h],
+            trace[:, v],
+            "--",
+            color="tab:green",
+            linewidth=1,
+            label="control-point paths" if i == 0 else None,
+        )
+    ax.set_xlabel(f"{AXES[h]} [m]")
+    ax.set_ylabel(f"{AXES[v]} [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title("Fig. 1: initial and final configurations")
+    return fig
+
+
+def _point_trace(controller: Controller, trajectory: Trajectory, frame_id: int, samples: int = 400) -> np.ndarray:
+    """World position of a frame along the trajectory (subsampled), m."""
+    model = controller.model
+    data = model.createData()
+    picks = np.unique(np.linspace(0, len(trajectory) - 1, min(samples, len(trajectory))).astype(int))
+    trace = []
+    for k in picks:
+        pin.framesForwardKinematics(model, data, trajectory.q[k])
+        trace.append(data.oMf[frame_id].translation.copy())
+    return np.array(trace)
+
+
+def figure_error_scale(trajectory: Trajectory):
+    fig, (ax_error, ax_scale) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    error = (trajectory.x_des - trajectory.x) * 1e3
+    for i, name in enumerate(trajectory.task_components):
+        ax_error.plot(trajectory.t, error[:, i], label=f"e_{name}")
+    ax_error.set_ylabel("position error [mm]")
+    ax_error.legend(fontsize=8)
+    ax_error.grid(alpha=0.3)
+    ax_error.set_title("Fig. 2: end-effector position errors and task scaling factor")
+    ax_scale.plot(trajectory.t, trajectory.scale, color="tab:purple")
+    ax_scale.set_ylabel("scale s [-]")
+    ax_scale.set_xlabel("time [s]")
+    ax_scale.set_ylim(-0.05, 1.05)
+    ax_scale.grid(alpha=0.3)
+    inset = ax_scale.inset_axes([0.55, 0.12, 0.4, 0.5])
+    early = trajectory.t <= 0.05
+    inset.plot(trajectory.t[early] * 1e3, trajectory.scale[early], color="tab:purple")
+    inset.set_xlabel("time [ms]", fontsize=7)
+    inset.tick_params(labelsize=7)
+    inset.set_title("first 50 ms", fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _rows_figure(
+    trajectory: Trajectory,
+    rows: list[int],
+    values: np.ndarray,
+    title: str,
+    position_unit: str,
+    velocity_unit: str,
+    position_label: str,
+):
+    fig, (ax_p, ax_v) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
+    for i, r in enumerate(rows):
+        color = f"C{i % 10}"
+        ax_p.plot(trajectory.t, values[:, i], color=color, label=trajectory.row_names[r])
+        ax_v.plot(trajectory.t, trajectory.a_dot[:, r], color=color, label=trajectory.row_names[r])
+    for ax, low, high in (
+        (ax_p, trajectory.position_min, trajectory.position_max),
+        (ax_v, trajectory.velocity_min, trajectory.velocity_max),
+    ):
+        for r in rows:
+            _bound_lines(ax, low[r], high[r])
+    ax_p.set_ylabel(f"{position_label} [{position_unit}]")
+    ax_v.set_ylabel(f"velocity [{velocity_unit}]")
+    ax_v.set_xlabel("time [s]")
+    for ax in (ax_p, ax_v):
+        ax.grid(alpha=0.3)
+    ax_p.legend(fontsize=7, ncol=min(len(rows), 4), loc="best")
+    ax_p.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def figure_joints(trajectory: Trajectory):
+    rows = list(range(trajectory.joint_rows))
+    return _rows_figure(
+        trajectory, rows, trajectory.a[:, rows], "Fig. 3: joints (dotted: bounds)", "rad", "rad/s", "joint position"
+    )
+
+
+def figure_control_points(trajectory: Trajectory):
+    rows = list(range(trajectory.joint_rows, len(trajectory.row_names)))
+    return _rows_figure(
+        trajectory, rows, trajectory.cp, "Fig. 4: control points (dotted: bounds)", "m", "m/s", "coordinate"
+    )
+
+
+def save_figures(trajectory: Trajectory, controller: Controller, folder: str | Path) -> list[Path]:
+    """Write the four figures as PNG files into ``folder``; returns their paths."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    figures = {
+        "fig1_configurations.png": figure_configurations(trajectory, controller),
+        "fig2_error_scale.png": figure_error_scale(trajectory),
+        "fig3_joints.png": figure_joints(trajectory),
+    }
+    if len(trajectory.row_names) > trajectory.joint_rows:
+        figures["fig4_control_points.png"] = figure_control_points(trajectory)
+    paths = []
+    for name, fig in figures.items():
+        path = folder / name
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        paths.append(path)
+    return paths

@@ -1,0 +1,162 @@
+r"""The paper's closed loop: track a task path with SNS under every bound.
+
+At each period ``T`` (s), with ``x`` the task position and ``x_d``, ``\dot x_d``
+the path,
+
+.. math::
+
+    \dot x = \dot x_d + K_p (x_d - x), \qquad \dot q = \mathrm{SNS}(J, \dot x, A, b_{min}, b_{max}),
+    \qquad q \leftarrow q \oplus \dot q\, T
+
+(``pin.integrate``). Angular task components track the orientation at
+``q0`` with the world-frame error ``log3(R_0 R^T)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from sns_pin.config.schema import ANGULAR, LINEAR, SimulationSpec
+from sns_pin.controller import Controller
+from sns_pin.exceptions import ConfigError
+from sns_pin.simulation.path import TaskPath
+from sns_pin.simulation.trajectory import Trajectory
+
+#: Runs with at least this many steps show a progress bar (about a second at 1 ms a step).
+PROGRESS_STEPS = 1000
+
+
+def initial_configuration(controller: Controller, spec: SimulationSpec) -> np.ndarray:
+    """``q0`` of the scenario, or the robot's reference posture."""
+    if spec.q0 is None:
+        return controller.robot.q_reference.copy()
+    if len(spec.q0) != controller.model.nq:
+        raise ConfigError(
+            f"got {len(spec.q0)} values for a model with nq = {controller.model.nq}",
+            expected=f"a list of {controller.model.nq} numbers (rad or m)",
+            **(spec.where.kwargs() if spec.where else {}),
+        )
+    return np.array(spec.q0, dtype=float)
+
+
+def simulate(
+    controller: Controller,
+    spec: SimulationSpec | None = None,
+    *,
+    progress: bool | None = None,
+    on_step: Callable[[int, np.ndarray], None] | None = None,
+) -> Trajectory:
+    """Run the closed loop and return its log.
+
+    Args:
+        controller: The configured controller.
+        spec: The scenario; default: the ``simulation:`` section of the controller's config.
+        progress: Show a progress bar; default: for runs of at least 1000 steps.
+        on_step: Called as ``on_step(k, q)`` after each step (e.g. a live viewer).
+
+    Returns:
+        The :class:`Trajectory`. Ctrl-C stops the run cleanly: the steps
+        computed so far are returned with ``interrupted=True``.
+    """
+    spec = controller.config.simulation if spec is None else spec
+    model, T = controller.model, controller.sampling_time
+    components = controller.task_components
+    linear = [LINEAR.index(c) for c in components if c in LINEAR]
+    angular = [ANGULAR.index(c) for c in components if c in ANGULAR]
+    is_linear = np.array([c in LINEAR for c in components])
+    gain = np.broadcast_to(np.array(spec.gain, dtype=float), (len(components),))
+
+    q = initial_configuration(controller, spec)
+    first = controller.problem(q)
+    path = TaskPath.from_spec(spec, first.task_position[linear])
+    orientation = first.task_rotation.copy()
+    steps = int(round(path.duration / T)) + 1
+
+    log = {
+        name: []
+        for name in (
+            "t",
+            "q",
+            "dq",
+            "scale",
+            "x",
+            "x_des",
+            "a",
+            "a_dot",
+            "b_min",
+            "b_max",
+            "active",
+            "status",
+            "iterations",
+        )
+    }
+    rows = len(controller.row_names)
+    show = steps >= PROGRESS_STEPS if progress is None else progress
+    interrupted = False
+    with Progress(
+        TextColumn("simulating"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total} steps"),
+        TimeRemainingColumn(),
+        disable=not show,
+        transient=True,
+    ) as bar:
+        task_id = bar.add_task("run", total=steps)
+        try:
+            for k in range(steps):
+                t = k * T
+                problem = first if k == 0 else controller.problem(q)
+                x_des, xdot_des = path.sample(t)
+                error = np.empty(len(components))
+                error[is_linear] = x_des - problem.task_position[linear]
+                error[~is_linear] = pin.log3(orientation @ problem.task_rotation.T)[angular]
+                feedforward = np.zeros(len(components))
+                feedforward[is_linear] = xdot_des
+                result = controller.solve(problem, feedforward + gain * error)
+                active = np.zeros(rows, dtype=bool)
+                active[list(result.active)] = True
+                for name, value in (
+                    ("t", t),
+                    ("q", problem.q),
+                    ("dq", result.dq),
+                    ("scale", result.scale),
+                    ("x", problem.task_position[linear]),
+                    ("x_des", x_des),
+                    ("a", problem.row_position),
+                    ("a_dot", problem.A @ result.dq),
+                    ("b_min", problem.b_min),
+                    ("b_max", problem.b_max),
+                    ("active", active),
+                    ("status", result.status.value),
+                    ("iterations", result.iterations),
+                ):
+                    log[name].append(value)
+                q = pin.integrate(model, q, result.dq * T)
+                if on_step is not None:
+                    on_step(k, q)
+                bar.advance(task_id)
+        except KeyboardInterrupt:
+            interrupted = True
+
+    arrays = {name: np.array(values) for name, values in log.items()}
+    n_joint = controller.joint_row_count
+    limits = controller.limits
+    return Trajectory(
+        **arrays,
+        cp=arrays["a"][:, n_joint:] if len(arrays["a"]) else np.zeros((0, rows - n_joint)),
+        position_min=limits.position_min,
+        position_max=limits.position_max,
+        velocity_min=limits.velocity_min,
+        velocity_max=limits.velocity_max,
+        joint_names=controller.velocity_names,
+        row_names=controller.row_names,
+        task_components=tuple(c for c in components if c in LINEAR),
+        joint_rows=n_joint,
+        sampling_time=T,
+        config=str(controller.config.file or ""),
+        interrupted=interrupted,
+    )

@@ -1,0 +1,120 @@
+"""The log of a closed-loop run, saved as ``trajectory.npz``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+#: Arrays of the log, each with the step as first axis.
+STEP_ARRAYS = (
+    "t",
+    "q",
+    "dq",
+    "scale",
+    "x",
+    "x_des",
+    "a",
+    "a_dot",
+    "b_min",
+    "b_max",
+    "cp",
+    "active",
+    "status",
+    "iterations",
+)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """What a simulation computed, step by step (N steps of period T).
+
+    Sample ``k`` is taken at ``t[k] = k T``: ``q[k]`` is the configuration then,
+    ``dq[k]`` the velocity applied from ``t[k]`` to ``t[k + 1]``.
+
+    Attributes:
+        t: Time, (N,), s.
+        q: Configuration, (N, nq), rad or m.
+        dq: Commanded joint velocity, (N, nv), rad/s or m/s.
+        scale: Task scaling factor, (N,).
+        x: Task position (linear components), (N, d), m.
+        x_des: Desired task position, (N, d), m.
+        a: Value of every constraint row (joint position, control-point coordinate), (N, c).
+        a_dot: ``A dq``, (N, c), rad/s or m/s.
+        b_min, b_max: Velocity bounds of ``A dq``, (N, c).
+        cp: Control-point coordinates (the point rows of ``a``), (N, c - joint rows), m.
+        active: Whether each row is saturated, (N, c).
+        status: Solver status of each step, (N,) strings.
+        iterations: SNS iterations of each step, (N,).
+        position_min, position_max: Position box of every row, (c,).
+        velocity_min, velocity_max: Velocity box of every row, (c,).
+        joint_names: Name of each velocity coordinate (nv,).
+        row_names: Name of each row of ``A`` (c,).
+        task_components: Names of the columns of ``x`` (d,).
+        joint_rows: Number of joint rows (the first rows of ``A``).
+        sampling_time: T, s.
+        config: Path of the configuration file that was run.
+        interrupted: True when the run was stopped (Ctrl-C) before its end.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    scale: np.ndarray
+    x: np.ndarray
+    x_des: np.ndarray
+    a: np.ndarray
+    a_dot: np.ndarray
+    b_min: np.ndarray
+    b_max: np.ndarray
+    cp: np.ndarray
+    active: np.ndarray
+    status: np.ndarray
+    iterations: np.ndarray
+    position_min: np.ndarray
+    position_max: np.ndarray
+    velocity_min: np.ndarray
+    velocity_max: np.ndarray
+    joint_names: tuple[str, ...]
+    row_names: tuple[str, ...]
+    task_components: tuple[str, ...]
+    joint_rows: int
+    sampling_time: float
+    config: str
+    interrupted: bool = False
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def point_names(self) -> tuple[str, ...]:
+        """Names of the columns of ``cp``."""
+        return self.row_names[self.joint_rows :]
+
+    def save(self, path: str | Path) -> Path:
+        """Write the log as a compressed ``.npz`` (names as string arrays)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {}
+        for field in fields(self):
+            value = getattr(self, field.name)
+            arrays[field.name] = np.array(value, dtype=str) if isinstance(value, tuple) else np.asarray(value)
+        np.savez_compressed(path, **arrays)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Trajectory:
+        """Read a log written by :meth:`save`."""
+        with np.load(path) as data:
+            values = {}
+            for field in fields(cls):
+                value = data[field.name]
+                if field.name.endswith("names") or field.name == "task_components":
+                    values[field.name] = tuple(str(v) for v in value)
+                elif value.ndim == 0:
+                    values[field.name] = value.item()
+                else:
+                    values[field.name] = value
+        values["status"] = values["status"].astype(str)
+        return cls(**values)
