@@ -8,14 +8,14 @@ joint they follow. Locked joints are removed with ``pin.buildReducedModel``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from sns_pin.config.schema import RobotSpec
-from sns_pin.exceptions import ConfigError, FrameNotFound, JointNotFound, close_matches
+from sns_pin.exceptions import ConfigError, FrameNotFound, JointNotFound, SNSPinError, close_matches
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,10 @@ class Robot:
         urdf: The URDF file, or ``None`` for a model given directly.
         package_dirs: Folders for ``package://`` meshes.
         name: A short name for messages and tables.
+        floating_base: Whether a free-flyer root joint was added to the URDF.
+        locked_joint_ids: Joints of the URDF model removed by ``locked_joints``.
+        q_lock: Configuration of the URDF model they are locked at.
+        visual_model: Visual geometry given with a user's model, if any.
     """
 
     model: pin.Model
@@ -58,13 +62,37 @@ class Robot:
     urdf: Path | None = None
     package_dirs: tuple[Path, ...] = ()
     name: str = "robot"
+    floating_base: bool = False
+    locked_joint_ids: tuple[int, ...] = ()
+    q_lock: np.ndarray | None = None
+    visual_model: pin.GeometryModel | None = None
 
     @classmethod
-    def from_model(cls, model: pin.Model, q_reference: np.ndarray | None = None) -> Robot:
-        """Wrap a copy of a user's model; the user's model is never modified."""
+    def from_model(
+        cls, model: pin.Model, q_reference: np.ndarray | None = None, visual_model: pin.GeometryModel | None = None
+    ) -> Robot:
+        """Wrap a copy of a user's model (and visual geometry); the user's objects are never modified."""
         own = pin.Model(model)
         q = pin.neutral(own) if q_reference is None else np.array(q_reference, dtype=float)
-        return cls(own, q, _mimic_joints(own, None), name=own.name or "robot")
+        visual = None if visual_model is None else visual_model.copy()
+        return cls(own, q, _mimic_joints(own, None), name=own.name or "robot", visual_model=visual)
+
+    def load_visual_model(self) -> pin.GeometryModel:
+        """The visual geometry of the model (meshes from the URDF; loaded on demand, about a second).
+
+        Raises:
+            SNSPinError: The robot has neither a URDF nor a visual model.
+        """
+        if self.visual_model is not None:
+            return self.visual_model
+        if self.urdf is None:
+            raise SNSPinError(f"robot {self.name!r} has no URDF and no visual model to show")
+        full = _build_model(self.urdf, self.floating_base)
+        dirs = [str(p) for p in self.package_dirs]
+        visual = pin.buildGeomFromUrdf(full, str(self.urdf), pin.GeometryType.VISUAL, package_dirs=dirs)
+        if self.locked_joint_ids:
+            _, visual = pin.buildReducedModel(full, visual, list(self.locked_joint_ids), self.q_lock)
+        return visual
 
     @property
     def joint_names(self) -> list[str]:
@@ -118,10 +146,7 @@ def load_robot(spec: RobotSpec) -> Robot:
         urdf, package_dirs, floating, srdf = spec.urdf, spec.package_dirs, spec.floating_base, None
         name = spec.urdf.stem
     try:
-        if floating:
-            model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer(), True)
-        else:
-            model = pin.buildModelFromUrdf(str(urdf), True)
+        model = _build_model(urdf, floating)
     except (RuntimeError, ValueError) as error:
         raise ConfigError(
             f"Pinocchio cannot read the URDF {urdf}: {error}",
@@ -133,8 +158,15 @@ def load_robot(spec: RobotSpec) -> Robot:
         pin.loadReferenceConfigurations(model, str(srdf), False)
         if "default" in model.referenceConfigurations:
             q_reference = model.referenceConfigurations["default"].copy()
-    robot = Robot(model, q_reference, _mimic_joints(model, urdf), urdf, tuple(package_dirs), name)
+    robot = Robot(model, q_reference, _mimic_joints(model, urdf), urdf, tuple(package_dirs), name, floating)
     return _lock_joints(robot, spec) if spec.locked_joints else robot
+
+
+def _build_model(urdf: Path, floating: bool) -> pin.Model:
+    """The URDF's model, mimic joints kept, with a free-flyer root if ``floating``."""
+    if floating:
+        return pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer(), True)
+    return pin.buildModelFromUrdf(str(urdf), True)
 
 
 def _example_robot_data_files(name: str, where: dict):
@@ -201,10 +233,18 @@ def _lock_joints(robot: Robot, spec: RobotSpec) -> Robot:
             q_lock[joint.idx_q] = value
         ids.append(joint_id)
     ids += [m for m, followed in zip(model.mimicking_joints, model.mimicked_joints, strict=True) if followed in ids]
-    reduced = pin.buildReducedModel(model, sorted(set(ids)), q_lock)
+    ids = sorted(set(ids))
+    reduced = pin.buildReducedModel(model, ids, q_lock)
     keep = [
         i
         for i in range(model.nq)
         if not any(model.joints[j].idx_q <= i < model.joints[j].idx_q + model.joints[j].nq for j in ids)
     ]
-    return Robot(reduced, q_lock[keep], _mimic_joints(reduced, robot.urdf), robot.urdf, robot.package_dirs, robot.name)
+    return replace(
+        robot,
+        model=reduced,
+        q_reference=q_lock[keep],
+        mimic_joints=_mimic_joints(reduced, robot.urdf),
+        locked_joint_ids=tuple(ids),
+        q_lock=q_lock,
+    )

@@ -1,0 +1,269 @@
+"""The robot and its limits in meshcat: animation of a trajectory, live view of a loop.
+
+Scene tree:
+
+* ``robot/visuals/...``: the robot's visual geometry (Pinocchio's ``MeshcatVisualizer``);
+* ``limits/...``: a translucent plane at every finite Cartesian position limit;
+* ``path/desired``, ``path/trace``: the desired task path and the end-effector trace;
+* ``points/<name>/free`` and ``points/<name>/saturated``: a sphere per control
+  point, green while free, red while one of its rows is saturated.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import threading
+from pathlib import Path
+
+import meshcat
+import meshcat.geometry as g
+import meshcat.transformations as tf
+import numpy as np
+import pinocchio as pin
+from meshcat.animation import Animation, AnimationFrameVisualizer
+from pinocchio.visualize import MeshcatVisualizer
+
+from sns_pin.controller import Controller
+from sns_pin.simulation.trajectory import Trajectory
+from sns_pin.viewer.server import LOCALHOST, ViewerServer
+
+FREE_COLOR = 0x2CA02C
+SATURATED_COLOR = 0xD62728
+LIMIT_COLOR = 0xD62728
+PATH_COLOR = 0x1F77B4
+TRACE_COLOR = 0xFF7F0E
+AXES = "xyz"
+
+
+class RobotScene:
+    """A controller's robot drawn in a meshcat visualizer.
+
+    Args:
+        controller: Gives the model, the task frame and the control points.
+        viewer: A connected ``meshcat.Visualizer``.
+    """
+
+    def __init__(self, controller: Controller, viewer: meshcat.Visualizer) -> None:
+        self.controller = controller
+        self.viewer = viewer
+        model = controller.model
+        self.pin_viewer = MeshcatVisualizer(model, None, controller.robot.load_visual_model())
+        self.pin_viewer.initViewer(viewer=viewer)
+        self.pin_viewer.loadViewerModel(rootNodeName="robot")
+        self._data = model.createData()
+        self._task_frame = model.getFrameId(controller.config.task.frame)
+        radius = 0.05
+        viewer["/Background"].set_property("top_color", [0.97, 0.97, 0.97])
+        viewer["/Background"].set_property("bottom_color", [0.82, 0.84, 0.88])
+        for point in controller.control_points:
+            for state, color in (("free", FREE_COLOR), ("saturated", SATURATED_COLOR)):
+                viewer[f"points/{point.name}/{state}"].set_object(
+                    g.Sphere(radius), g.MeshLambertMaterial(color=color, opacity=0.9, transparent=True)
+                )
+            viewer[f"points/{point.name}/saturated"].set_property("visible", False)
+
+    def frame_positions(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World positions (m) of the task frame (3,) and of every control point (r, 3) at ``q``."""
+        pin.framesForwardKinematics(self.controller.model, self._data, q)
+        points = np.array([self._data.oMf[p.frame_id].translation for p in self.controller.control_points])
+        return self._data.oMf[self._task_frame].translation.copy(), points.reshape(-1, 3)
+
+    def show(self, q: np.ndarray, target=None, saturated: np.ndarray | None = None) -> None:
+        """Place the robot and the control points at ``q`` (in ``target``: a viewer or an animation frame)."""
+        target = self.viewer if target is None else target
+        self.pin_viewer.viewer = target
+        try:
+            self.pin_viewer.display(q)
+        finally:
+            self.pin_viewer.viewer = self.viewer
+        _, points = self.frame_positions(q)
+        for i, point in enumerate(self.controller.control_points):
+            target[f"points/{point.name}"].set_transform(tf.translation_matrix(points[i]))
+            if saturated is not None:
+                _set_visible(target[f"points/{point.name}/free"], not saturated[i])
+                _set_visible(target[f"points/{point.name}/saturated"], bool(saturated[i]))
+
+    def draw_limits(self, trajectory: Trajectory, extent: tuple[np.ndarray, np.ndarray]) -> None:
+        """A translucent plane at each distinct finite Cartesian position limit."""
+        low, high = extent
+        size = np.maximum(high - low, 0.3)
+        center = (low + high) / 2
+        drawn = set()
+        for j, name in enumerate(trajectory.point_names):
+            r = trajectory.joint_rows + j
+            axis = AXES.index(name.rsplit(".", 1)[1])
+            for side, value in (("min", trajectory.position_min[r]), ("max", trajectory.position_max[r])):
+                if not np.isfinite(value) or (axis, value) in drawn:
+                    continue
+                drawn.add((axis, value))
+                box = size.copy()
+                box[axis] = 0.004
+                position = center.copy()
+                position[axis] = value
+                node = self.viewer[f"limits/{AXES[axis]}_{side}_{len(drawn)}"]
+                node.set_object(g.Box(box), g.MeshLambertMaterial(color=LIMIT_COLOR, opacity=0.25, transparent=True))
+                node.set_transform(tf.translation_matrix(position))
+
+    def draw_line(self, name: str, points: np.ndarray, color: int) -> None:
+        """A polyline through ``points`` (k, 3), m."""
+        if len(points) >= 2:
+            self.viewer[name].set_object(
+                g.Line(g.PointsGeometry(np.asarray(points, dtype=np.float32).T), g.LineBasicMaterial(color=color))
+            )
+
+    def set_camera(self, extent: tuple[np.ndarray, np.ndarray], top_view: bool) -> None:
+        """Frame ``extent`` (m): from above for planar tasks, obliquely otherwise.
+
+        meshcat's camera orbits the world origin (its target is not part of a
+        saved scene), so the camera is moved back far enough to see all of
+        ``extent`` around the origin.
+        """
+        reach = float(np.max(np.abs(np.concatenate(extent))))
+        distance = 1.15 * reach + 0.3
+        # The camera's frame is y-up: (x, z, -y) of the world.
+        offset = [0.0, distance, 0.01] if top_view else [0.7 * distance, 0.45 * distance, 0.7 * distance]
+        self.viewer["/Cameras/default/rotated/<object>"].set_property("position", offset)
+
+
+def _set_visible(node, visible: bool) -> None:
+    """``visible`` on a live node, or as a boolean track in an animation frame."""
+    if isinstance(node, AnimationFrameVisualizer):
+        node.set_property("visible", "boolean", visible)
+    else:
+        node.set_property("visible", visible)
+
+
+def _saturated_points(controller: Controller, active_rows: np.ndarray) -> np.ndarray:
+    """Which control points have a saturated row, from one step's ``active`` (c,)."""
+    start = controller.joint_row_count
+    flags, r = [], start
+    for point in controller.control_points:
+        flags.append(bool(active_rows[r : r + len(point.axes)].any()))
+        r += len(point.axes)
+    return np.array(flags, dtype=bool)
+
+
+def build_animation(scene: RobotScene, trajectory: Trajectory, fps: int = 30) -> None:
+    """Load ``trajectory`` into the scene as a meshcat animation (play, scrub, loop), with its limits and paths."""
+    controller = scene.controller
+    picks = np.unique(np.round(np.arange(0, trajectory.t[-1] + 1e-12, 1.0 / fps) / trajectory.sampling_time))
+    picks = picks[picks < len(trajectory)].astype(int)
+    tip, points = zip(*(scene.frame_positions(trajectory.q[k]) for k in picks), strict=True)
+    tip, points = np.array(tip), np.array(points).reshape(-1, 3)
+    everything = np.vstack([tip, points, _joint_origins(scene, trajectory.q[picks])])
+    extent = (everything.min(axis=0) - 0.1, everything.max(axis=0) + 0.1)
+
+    desired = np.repeat(tip[:1], len(trajectory), axis=0)
+    columns = [AXES.index(c) for c in trajectory.task_components]
+    desired[:, columns] = trajectory.x_des
+    scene.draw_limits(trajectory, extent)
+    scene.draw_line("path/desired", desired[:: max(1, len(desired) // 500)], PATH_COLOR)
+    scene.draw_line("path/trace", tip, TRACE_COLOR)
+    scene.set_camera(extent, top_view=set(trajectory.task_components) <= {"x", "y"})
+
+    animation = Animation(default_framerate=fps)
+    for frame, k in enumerate(picks):
+        with animation.at_frame(scene.viewer, frame) as target:
+            scene.show(trajectory.q[k], target, _saturated_points(controller, trajectory.active[k]))
+    scene.show(trajectory.q[0], saturated=_saturated_points(controller, trajectory.active[0]))
+    scene.viewer.set_animation(animation, play=True, repetitions=1_000_000)
+
+
+def _joint_origins(scene: RobotScene, qs: np.ndarray) -> np.ndarray:
+    model, data = scene.controller.model, scene._data
+    origins = []
+    for q in qs:
+        pin.forwardKinematics(model, data, q)
+        origins += [data.oMi[j].translation.copy() for j in range(model.njoints)]
+    return np.array(origins)
+
+
+def export_html(controller: Controller, trajectory: Trajectory, path: str | Path, fps: int = 30) -> Path:
+    """Write a self-contained ``animation.html`` (plays offline, from ``file://``)."""
+    path = Path(path)
+    with ViewerServer() as server:
+        viewer = _connect(server)
+        build_animation(RobotScene(controller, viewer), trajectory, fps)
+        html = viewer.static_html()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(html, encoding="utf-8")
+    return path
+
+
+class LiveViewer:
+    """Shows ``q`` in the browser while a control loop runs, without slowing it.
+
+    :meth:`update` only stores a copy of ``q`` (a few microseconds); a
+    background thread draws the latest one at ``rate`` Hz.
+
+    Args:
+        controller: The controller whose robot is shown.
+        rate: Drawing rate, Hz.
+        host: Interface of the viewer's server; ``127.0.0.1`` unless exposing it on purpose.
+        port: HTTP port, or ``None`` for the first free one from 7000.
+
+    Example::
+
+        with LiveViewer(controller) as live:
+            print("open", live.url)
+            for ...:
+                q = ...
+                live.update(q)
+    """
+
+    def __init__(self, controller: Controller, rate: float = 30.0, host: str = LOCALHOST, port: int | None = None):
+        self.server = ViewerServer(host=host, port=port)
+        self.viewer = _connect(self.server)
+        self.scene = RobotScene(controller, self.viewer)
+        self.period = 1.0 / rate
+        self._latest: np.ndarray | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self.frames_drawn = 0
+        self._thread = threading.Thread(target=self._draw_loop, daemon=True)
+        self._thread.start()
+
+    @property
+    def url(self) -> str:
+        return self.server.web_url
+
+    def update(self, q: np.ndarray) -> None:
+        """Hand over the latest configuration (nq,); returns at once."""
+        with self._lock:
+            self._latest = np.array(q, dtype=float)
+
+    def _draw_loop(self) -> None:
+        while not self._stop.is_set():
+            with self._lock:
+                q, self._latest = self._latest, None
+            if q is not None:
+                self.scene.show(q)
+                self.frames_drawn += 1
+            self._stop.wait(self.period)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+        self.server.close()
+
+    def __enter__(self) -> LiveViewer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def serve_trajectory(
+    controller: Controller, trajectory: Trajectory, host: str = LOCALHOST, port: int | None = None
+) -> ViewerServer:
+    """Start a server with the trajectory's animation loaded; the caller closes it."""
+    server = ViewerServer(host=host, port=port)
+    build_animation(RobotScene(controller, _connect(server)), trajectory)
+    return server
+
+
+def _connect(server: ViewerServer) -> meshcat.Visualizer:
+    """A client of ``server`` (meshcat's greeting on stdout silenced)."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        return meshcat.Visualizer(zmq_url=server.zmq_url)

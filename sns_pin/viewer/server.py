@@ -1,0 +1,106 @@
+"""A meshcat server that listens on 127.0.0.1 unless told otherwise.
+
+meshcat's own ``meshcat-server`` binds its web server to every network
+interface. This one subclasses meshcat's ``ZMQWebSocketBridge`` so that both
+its ZeroMQ socket and its HTTP/WebSocket server bind to ``host`` only
+(default ``127.0.0.1``), and runs it in a subprocess, as meshcat does.
+
+    python -m sns_pin.viewer.server [--host 127.0.0.1] [--port 7000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+import time
+
+from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+LOCALHOST = "127.0.0.1"
+
+
+class LocalBridge(ZMQWebSocketBridge):
+    """meshcat's bridge with the HTTP server bound to ``self.host`` only."""
+
+    def make_app(self):
+        app = super().make_app()
+        listen = app.listen
+
+        def listen_on_host(port, **kwargs):
+            return listen(port, address=self.host, **kwargs)
+
+        app.listen = listen_on_host
+        return app
+
+
+class ViewerServer:
+    """A local meshcat server in a subprocess; a context manager.
+
+    Args:
+        host: Interface to listen on. Anything but ``127.0.0.1`` exposes the
+            viewer to the network: pass it explicitly (``"0.0.0.0"`` = all).
+        port: HTTP port, or ``None`` for the first free one from 7000.
+
+    Attributes:
+        zmq_url: Where meshcat clients connect (``tcp://host:port``).
+        web_url: What to open in a browser.
+    """
+
+    def __init__(self, host: str = LOCALHOST, port: int | None = None, timeout: float = 20.0) -> None:
+        command = [sys.executable, "-m", "sns_pin.viewer.server", "--host", host]
+        if port is not None:
+            command += ["--port", str(port)]
+        self.process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.zmq_url = self.web_url = None
+        deadline = time.monotonic() + timeout
+        lines = []
+        while (self.zmq_url is None or self.web_url is None) and time.monotonic() < deadline:
+            line = self.process.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if match := re.match(r"zmq_url=(\S+)", line):
+                self.zmq_url = match.group(1)
+            if match := re.match(r"web_url=(\S+)", line):
+                self.web_url = match.group(1)
+        if self.zmq_url is None or self.web_url is None:
+            self.close()
+            raise RuntimeError("the meshcat server did not start:\n" + "".join(lines))
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+
+    def __enter__(self) -> ViewerServer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description="meshcat server bound to one interface (default 127.0.0.1)")
+    parser.add_argument("--host", default=LOCALHOST)
+    parser.add_argument("--port", type=int, default=None)
+    args = parser.parse_args(argv)
+    bridge = LocalBridge(host=args.host, port=args.port)
+    print(f"zmq_url={bridge.zmq_url}", flush=True)
+    print(f"web_url={bridge.web_url}", flush=True)
+    try:
+        bridge.run()
+    except KeyboardInterrupt:
+        pass
+
+
+if __name__ == "__main__":
+    main()
