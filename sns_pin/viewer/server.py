@@ -11,6 +11,7 @@ its ZeroMQ socket and its HTTP/WebSocket server bind to ``host`` only
 from __future__ import annotations
 
 import argparse
+import contextlib
 import re
 import subprocess
 import sys
@@ -96,10 +97,8 @@ def main(argv: list[str] | None = None) -> None:
     bridge = LocalBridge(host=args.host, port=args.port)
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
-    try:
+    with contextlib.suppress(KeyboardInterrupt):
         bridge.run()
-    except KeyboardInterrupt:
-        pass
 
 
 if __name__ == "__main__":
