@@ -30,3 +30,11 @@ control_points:
     position: {min: [-0.6, -0.6, 0.25], max: [0.8, 0.6, 1.2]}
     velocity: {min: -1.0, max: 1.0}
     margin: 0.002
+
+simulation:                                 # drive the TCP down next to the table: without the
+  gain: 50                                  # bound the wrist would dip below z = 0.25 m
+  path:                                     # q0: the SRDF default posture
+    start: {relative: [0.0, 0.0, 0.0]}      # m, from the TCP at q0
+    end: [0.6, 0.25, 0.08]                  # m, world
+    duration: 3.0                           # s
+  hold: 0.5                                 # s

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
 from rich.console import Console
@@ -75,15 +76,83 @@ def check(path: str, console: Console) -> None:
         console.print(points)
 
 
+def simulate_command(path: str, out: str, console: Console, animation: bool = True) -> None:
+    """Run the configured scenario; write the log, the figures and the animation into ``out``."""
+    from sns_pin.simulation import simulate
+    from sns_pin.simulation.figures import save_figures
+
+    controller = Controller.from_yaml(path)
+    trajectory = simulate(controller)
+    folder = Path(out)
+    log = trajectory.save(folder / "trajectory.npz")
+    figures = save_figures(trajectory, controller, folder / "figures")
+    error = np.linalg.norm(trajectory.x_des - trajectory.x, axis=1)
+    state = "interrupted (Ctrl-C) after" if trajectory.interrupted else "ran"
+    console.print(f"{state} {len(trajectory)} steps ({trajectory.t[-1]:.3f} s at T = {trajectory.sampling_time:g} s)")
+    console.print(
+        f"  task error: {error[0] * 1e3:.2f} mm at start, max {error[trajectory.t > 0.1].max(initial=0) * 1e3:.3f} mm"
+        f" after 0.1 s; scale < 1 on {np.count_nonzero(trajectory.scale < 1)} steps"
+    )
+    console.print(f"  largest bound violation of A dq: {_worst_violation(trajectory):.2e}")
+    console.print(f"log        {log}")
+    for figure in figures:
+        console.print(f"figure     {figure}")
+    if animation:
+        from sns_pin.viewer import export_html
+
+        html = export_html(controller, trajectory, folder / "animation.html")
+        console.print(f"animation  {html}  (open it in a browser; it plays offline)")
+    console.print(f"live view  sns-pin view {folder}")
+
+
+def _worst_violation(trajectory) -> float:
+    excess = np.maximum(trajectory.b_min - trajectory.a_dot, trajectory.a_dot - trajectory.b_max)
+    return float(max(excess.max(initial=0.0), 0.0))
+
+
+def view_command(folder: str, host: str, port: int | None, console: Console) -> None:
+    """Serve the animation of ``folder/trajectory.npz`` until Ctrl-C."""
+    from sns_pin.simulation import Trajectory
+    from sns_pin.viewer import serve_trajectory
+
+    trajectory = Trajectory.load(Path(folder) / "trajectory.npz")
+    controller = Controller.from_yaml(trajectory.config)
+    server = serve_trajectory(controller, trajectory, host=host, port=port)
+    console.print(f"viewer at {server.web_url}  (Ctrl-C to stop)")
+    try:
+        server.process.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="sns-pin", description="SNS motion control with generalised constraints.")
     commands = parser.add_subparsers(dest="command", required=True)
     check_parser = commands.add_parser("check", help="validate a YAML configuration and print it resolved")
     check_parser.add_argument("config", help="path of the YAML configuration")
+    sim_parser = commands.add_parser("simulate", help="run the configured scenario, write log, figures, animation")
+    sim_parser.add_argument("config", help="path of the YAML configuration")
+    sim_parser.add_argument("--out", required=True, help="output folder")
+    sim_parser.add_argument("--no-animation", action="store_true", help="skip animation.html")
+    view_parser = commands.add_parser("view", help="show a simulation folder in meshcat (browser)")
+    view_parser.add_argument("folder", help="folder written by 'sns-pin simulate'")
+    view_parser.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="interface to listen on (default 127.0.0.1; 0.0.0.0 exposes it to the network)",
+    )
+    view_parser.add_argument("--port", type=int, default=None, help="HTTP port (default: first free from 7000)")
     args = parser.parse_args(argv)
     console = Console(width=160)
     try:
-        check(args.config, console)
+        if args.command == "check":
+            check(args.config, console)
+        elif args.command == "simulate":
+            simulate_command(args.config, args.out, console, animation=not args.no_animation)
+        else:
+            view_command(args.folder, args.host, args.port, console)
     except SNSPinError as error:
         Console(stderr=True, width=160).print(f"[red]error:[/red] {error}", markup=True, highlight=False)
         return 2

@@ -157,6 +157,6 @@ def simulate(
         task_components=tuple(c for c in components if c in LINEAR),
         joint_rows=n_joint,
         sampling_time=T,
-        config=str(controller.config.file or ""),
+        config=str(controller.config.file.resolve()) if controller.config.file else "",
         interrupted=interrupted,
     )

@@ -1,0 +1,209 @@
+"""The paper's experiment in closed loop: what the paper claims holds on the log."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sns_pin import ConfigError, Controller, load_config
+from sns_pin.config import parse_config
+from sns_pin.config.reader import Node
+from sns_pin.config.schema import PathPoint, SimulationSpec
+from sns_pin.simulation import TaskPath, Trajectory, simulate
+from sns_pin.simulation.figures import save_figures
+
+ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+TOL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def planar():
+    controller = Controller.from_yaml(ROBOTS / "planar_6r.yaml")
+    return controller, simulate(controller, progress=False)
+
+
+def prediction_error(trajectory: Trajectory) -> np.ndarray:
+    """|a[k+1] - (a[k] + T a_dot[k])| of every point row, (N-1, rows), m."""
+    n = trajectory.joint_rows
+    predicted = trajectory.a[:-1, n:] + trajectory.sampling_time * trajectory.a_dot[:-1, n:]
+    return np.abs(trajectory.a[1:, n:] - predicted)
+
+
+def test_the_scenario_is_the_papers(planar):
+    controller, trajectory = planar
+    np.testing.assert_allclose(trajectory.q[0], [np.pi / 6, -np.pi / 6, -np.pi / 6, np.pi / 3, -np.pi / 6, -np.pi / 6])
+    tip0 = controller.problem(trajectory.q[0]).task_position[:2]
+    np.testing.assert_allclose(trajectory.x_des[0], tip0 + [0.0, 0.02])
+    np.testing.assert_allclose(trajectory.x_des[-1], [1.0, 0.3])
+    assert trajectory.t[-1] == pytest.approx(3.5) and trajectory.sampling_time == 0.001
+
+
+def test_position_error_converges_within_a_tenth_of_a_second_and_stays_below_a_millimetre(planar):
+    _, trajectory = planar
+    error = np.linalg.norm(trajectory.x_des - trajectory.x, axis=1)
+    assert error[0] == pytest.approx(0.02)
+    assert np.all(error[trajectory.t >= 0.1] < 1e-3)
+
+
+def test_scale_is_below_one_only_in_the_first_50_ms(planar):
+    _, trajectory = planar
+    scaled = trajectory.t[trajectory.scale < 1.0]
+    assert scaled.size > 0 and scaled.max() < 0.05
+    assert np.all((trajectory.scale >= 0.0) & (trajectory.scale <= 1.0))
+
+
+def test_every_bound_holds_at_every_step(planar):
+    _, trajectory = planar
+    n = trajectory.joint_rows
+    assert np.all(np.abs(trajectory.a[:, :n]) <= np.pi / 2 + TOL)  # joint positions, rad
+    assert np.all(np.abs(trajectory.dq) <= 1.0 + TOL)  # joint velocities, rad/s
+    assert np.all(np.abs(trajectory.a_dot[:, n:]) <= 0.8 + TOL)  # control-point y velocities, m/s
+    assert np.all(trajectory.a_dot >= trajectory.b_min - TOL) and np.all(trajectory.a_dot <= trajectory.b_max + TOL)
+    # Control-point y positions hold up to the first-order prediction error p + T J dq.
+    worst = prediction_error(trajectory).max()
+    assert worst < 1e-5
+    assert np.all(trajectory.cp >= -1.1 - worst) and np.all(trajectory.cp <= 1.0 + worst)
+
+
+def test_joint_and_cartesian_rows_saturate_at_position_and_velocity_limits(planar):
+    _, trajectory = planar
+    n = trajectory.joint_rows
+    at_position = np.isclose(trajectory.a, trajectory.position_max, atol=1e-4) | np.isclose(
+        trajectory.a, trajectory.position_min, atol=1e-4
+    )
+    at_velocity = np.isclose(np.abs(trajectory.a_dot), trajectory.velocity_max, atol=1e-9)
+    for rows in (slice(0, n), slice(n, None)):
+        assert at_position[:, rows].any(), "a kind of row never reached its position limit"
+        assert at_velocity[:, rows].any(), "a kind of row never reached its velocity limit"
+        assert trajectory.active[:, rows].any()
+
+
+def test_panda_elbow_and_wrist_never_go_below_the_table():
+    controller = Controller.from_yaml(ROBOTS / "panda.yaml")
+    trajectory = simulate(controller, progress=False)
+    z_rows = [trajectory.row_names.index(name) for name in ("elbow.z", "wrist.z")]
+    table = trajectory.position_min[z_rows]
+    worst = prediction_error(trajectory).max()
+    assert np.all(trajectory.a[:, z_rows] >= table - worst)
+    assert trajectory.active[:, z_rows].any(), "the table bound never became active"
+    assert np.all(trajectory.a_dot >= trajectory.b_min - TOL) and np.all(trajectory.a_dot <= trajectory.b_max + TOL)
+    # Without the table the same path drives the wrist below it.
+    config = load_config(ROBOTS / "panda.yaml")
+    free = dataclasses.replace(config, control_points=())
+    unbounded = simulate(Controller(free), progress=False)
+    assert unbounded.x[-1, 2] == pytest.approx(0.08, abs=1e-3)  # it reaches the end of the path...
+    assert trajectory.x[-1, 2] > 0.12  # ...which the bounded run cannot, keeping the wrist up
+
+
+def test_log_is_saved_with_every_array_and_name(planar, tmp_path):
+    _, trajectory = planar
+    path = trajectory.save(tmp_path / "trajectory.npz")
+    with np.load(path) as data:
+        for key in (
+            "t",
+            "q",
+            "dq",
+            "scale",
+            "x",
+            "x_des",
+            "a_dot",
+            "b_min",
+            "b_max",
+            "cp",
+            "status",
+            "iterations",
+            "joint_names",
+            "row_names",
+        ):
+            assert key in data.files, key
+        assert data["q"].shape == (3501, 6) and data["cp"].shape == (3501, 5)
+    loaded = Trajectory.load(path)
+    assert loaded.row_names == trajectory.row_names and loaded.joint_names == trajectory.joint_names
+    np.testing.assert_array_equal(loaded.q, trajectory.q)
+    assert set(loaded.status) <= {"ok", "scaled"}
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_the_steps_computed(monkeypatch):
+    controller = Controller.from_yaml(ROBOTS / "planar_6r.yaml")
+    calls = {"n": 0}
+    solve = controller.solve
+
+    def interrupt_after_100(problem, xdot):
+        calls["n"] += 1
+        if calls["n"] > 100:
+            raise KeyboardInterrupt
+        return solve(problem, xdot)
+
+    monkeypatch.setattr(controller, "solve", interrupt_after_100)
+    trajectory = simulate(controller, progress=True)
+    assert trajectory.interrupted and len(trajectory) == 100
+    assert trajectory.q.shape == (100, 6) and trajectory.cp.shape == (100, 5)
+
+
+def test_figures_are_written(planar, tmp_path):
+    controller, trajectory = planar
+    paths = save_figures(trajectory, controller, tmp_path)
+    assert [p.name for p in paths] == [
+        "fig1_configurations.png",
+        "fig2_error_scale.png",
+        "fig3_joints.png",
+        "fig4_control_points.png",
+    ]
+    from PIL import Image
+
+    for path in paths:
+        pixels = np.asarray(Image.open(path).convert("RGB"), dtype=float)
+        assert pixels.std() > 10  # not blank
+
+
+def test_path_relative_start_and_duration_split_by_length():
+    spec = SimulationSpec(
+        waypoints=(PathPoint((0.0, 0.1), relative=True), PathPoint((1.0, 0.1)), PathPoint((1.0, 1.1))),
+        durations=(4.0,),
+        hold=0.5,
+    )
+    path = TaskPath.from_spec(spec, np.array([0.0, 0.0]))
+    np.testing.assert_allclose(path.times, [0.0, 2.0, 4.0])
+    assert path.duration == 4.5
+    x, v = path.sample(1.0)
+    np.testing.assert_allclose(x, [0.5, 0.1])
+    np.testing.assert_allclose(v, [0.5, 0.0])
+    x, v = path.sample(4.2)
+    np.testing.assert_allclose(x, [1.0, 1.1])
+    np.testing.assert_allclose(v, [0.0, 0.0])
+
+
+def simulation_config(simulation):
+    data = {
+        "robot": {"urdf": "planar_6r.urdf"},
+        "sampling_time": 0.001,
+        "task": {"frame": "tip", "components": ["x", "y"]},
+        "simulation": simulation,
+    }
+    return parse_config(Node.from_data(data, file=ROBOTS / "inline.yaml"))
+
+
+@pytest.mark.parametrize(
+    ("simulation", "key_path", "fragment"),
+    [
+        ({"path": {"start": [0, 0], "end": [1, 0, 0], "duration": 1}}, "simulation.path.end", "a list of 2"),
+        ({"path": {"start": [0, 0], "waypoints": [[0, 0], [1, 1]], "duration": 1}}, "simulation.path", "either"),
+        ({"path": {"start": [0, 0], "end": [1, 0]}}, "simulation.path", "exactly one of 'duration'"),
+        ({"path": {"waypoints": [[0, 0]], "duration": 1}}, "simulation.path.waypoints", "at least 2"),
+        ({"gain": -1}, "simulation.gain", "positive"),
+        ({"hold": "long"}, "simulation.hold", "got the text 'long'"),
+    ],
+)
+def test_broken_simulation_section(simulation, key_path, fragment):
+    with pytest.raises(ConfigError) as caught:
+        simulation_config(simulation)
+    assert caught.value.key_path == key_path and fragment in str(caught.value)
+
+
+def test_q0_of_the_wrong_length_names_its_key():
+    controller = Controller(simulation_config({"q0": [0.0, 0.1]}))
+    with pytest.raises(ConfigError, match=r"simulation.q0: got 2 values for a model with nq = 6"):
+        simulate(controller, progress=False)
