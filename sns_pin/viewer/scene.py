@@ -11,8 +11,6 @@ Scene tree:
 
 from __future__ import annotations
 
-import contextlib
-import io
 import threading
 from pathlib import Path
 
@@ -22,6 +20,7 @@ import meshcat.transformations as tf
 import numpy as np
 import pinocchio as pin
 from meshcat.animation import Animation, AnimationFrameVisualizer
+from meshcat.visualizer import ViewerWindow
 from pinocchio.visualize import MeshcatVisualizer
 
 from sns_pin.controller import Controller
@@ -184,8 +183,11 @@ def export_html(controller: Controller, trajectory: Trajectory, path: str | Path
     path = Path(path)
     with ViewerServer() as server:
         viewer = _connect(server)
-        build_animation(RobotScene(controller, viewer), trajectory, fps)
-        html = viewer.static_html()
+        try:
+            build_animation(RobotScene(controller, viewer), trajectory, fps)
+            html = viewer.static_html()
+        finally:
+            _disconnect(viewer)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(html, encoding="utf-8")
     return path
@@ -245,6 +247,7 @@ class LiveViewer:
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=5)
+        _disconnect(self.viewer)
         self.server.close()
 
     def __enter__(self) -> LiveViewer:
@@ -259,11 +262,27 @@ def serve_trajectory(
 ) -> ViewerServer:
     """Start a server with the trajectory's animation loaded; the caller closes it."""
     server = ViewerServer(host=host, port=port)
-    build_animation(RobotScene(controller, _connect(server)), trajectory)
+    viewer = _connect(server)
+    try:
+        build_animation(RobotScene(controller, viewer), trajectory)
+    finally:
+        _disconnect(viewer)
     return server
 
 
 def _connect(server: ViewerServer) -> meshcat.Visualizer:
-    """A client of ``server`` (meshcat's greeting on stdout silenced)."""
-    with contextlib.redirect_stdout(io.StringIO()):
-        return meshcat.Visualizer(zmq_url=server.zmq_url)
+    """A client of ``server`` with one ZeroMQ socket.
+
+    meshcat's own ``ViewerWindow.__init__`` opens a socket, asks for the URL
+    (which we already know), opens a second one and leaks the first, and
+    prints a greeting; this sets the same attributes without doing so.
+    """
+    window = ViewerWindow.__new__(ViewerWindow)
+    window.server_proc, window.zmq_url, window.web_url = None, server.zmq_url, server.web_url
+    window.connect_zmq()
+    return meshcat.Visualizer(window=window)
+
+
+def _disconnect(viewer: meshcat.Visualizer) -> None:
+    """Close the client's socket (meshcat 0.3's ``Visualizer.close`` does not)."""
+    viewer.window.zmq_socket.close(linger=0)

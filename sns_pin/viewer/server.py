@@ -15,6 +15,7 @@ import contextlib
 import re
 import subprocess
 import sys
+import threading
 import time
 
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
@@ -69,6 +70,9 @@ class ViewerServer:
         if self.zmq_url is None or self.web_url is None:
             self.close()
             raise RuntimeError("the meshcat server did not start:\n" + "".join(lines))
+        # Keep reading what the server prints, so that its pipe never fills up.
+        self._drain = threading.Thread(target=lambda: any(iter(self.process.stdout.readline, "")), daemon=True)
+        self._drain.start()
 
     @property
     def pid(self) -> int:
@@ -81,6 +85,10 @@ class ViewerServer:
                 self.process.wait(timeout=5)
             except subprocess.TimeoutExpired:
                 self.process.kill()
+                self.process.wait()
+        if getattr(self, "_drain", None) is not None:
+            self._drain.join(timeout=5)
+        self.process.stdout.close()
 
     def __enter__(self) -> ViewerServer:
         return self
