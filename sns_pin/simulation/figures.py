@@ -1,4 +1,7 @@
-"""The paper's Figs. 1-4 from a trajectory (matplotlib, PNG).
+"""The paper's Figs. 1-4 from a trajectory (matplotlib figures, saved as PNG).
+
+The functions return ``matplotlib.figure.Figure`` objects (no pyplot state):
+a notebook shows them as the value of a cell.
 
 1. Initial and final configurations, the desired path, the Cartesian
    limits (dashed) and the control-point traces.
@@ -11,15 +14,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pinocchio as pin
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
-
-from sns_pin.controller import Controller  # noqa: E402
-from sns_pin.simulation.trajectory import Trajectory  # noqa: E402
+from sns_pin.controller import Controller
+from sns_pin.simulation.trajectory import Trajectory
 
 AXES = "xyz"
 
@@ -50,7 +50,8 @@ def _bound_lines(ax, low, high, color="red"):
 
 def figure_configurations(trajectory: Trajectory, controller: Controller):
     h, v = plane_axes(trajectory)
-    fig, ax = plt.subplots(figsize=(7, 5.5))
+    fig = Figure(figsize=(7, 5.5))
+    ax = fig.subplots()
     task_frame = controller.model.getFrameId(controller.config.task.frame)
     for q, color, label in ((trajectory.q[0], "black", "initial"), (trajectory.q[-1], "0.6", "final")):
         chain = _chain(controller, q, task_frame)
@@ -112,7 +113,8 @@ def _point_trace(controller: Controller, trajectory: Trajectory, frame_id: int, 
 
 
 def figure_error_scale(trajectory: Trajectory):
-    fig, (ax_error, ax_scale) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    fig = Figure(figsize=(7, 5))
+    ax_error, ax_scale = fig.subplots(2, 1, sharex=True)
     error = (trajectory.x_des - trajectory.x) * 1e3
     for i, name in enumerate(trajectory.task_components):
         ax_error.plot(trajectory.t, error[:, i], label=f"e_{name}")
@@ -144,7 +146,8 @@ def _rows_figure(
     velocity_unit: str,
     position_label: str,
 ):
-    fig, (ax_p, ax_v) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
+    fig = Figure(figsize=(7, 6.5))
+    ax_p, ax_v = fig.subplots(2, 1, sharex=True)
     for i, r in enumerate(rows):
         color = f"C{i % 10}"
         ax_p.plot(trajectory.t, values[:, i], color=color, label=trajectory.row_names[r])
@@ -195,6 +198,5 @@ def save_figures(trajectory: Trajectory, controller: Controller, folder: str | P
     for name, fig in figures.items():
         path = folder / name
         fig.savefig(path, dpi=120)
-        plt.close(fig)
         paths.append(path)
     return paths
