@@ -8,7 +8,7 @@ equations (5)-(7), then solves with :func:`sns_pin.solve`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +17,7 @@ import pinocchio as pin
 from sns_pin.config.schema import ANGULAR, LINEAR, Config, load_config
 from sns_pin.constraints.bounds import velocity_bounds
 from sns_pin.constraints.rows import ControlPoint, JointRows, RowLimits, control_points, joint_rows, point_limits
-from sns_pin.exceptions import InputError
+from sns_pin.exceptions import ConfigError, InputError
 from sns_pin.robot.model import Robot, load_robot
 from sns_pin.solver import SNSOptions, SNSResult, solve
 from sns_pin.solver.sns import DEFAULT_OPTIONS
@@ -60,8 +60,8 @@ class Controller:
     Args:
         config: A validated configuration (see :func:`sns_pin.config.load_config`).
         robot: The robot, if already loaded; by default it is loaded from
-            ``config.robot``. Its model is the controller's own: operational
-            frames of the control points are added to it.
+            ``config.robot``. The controller works on its own copy of the
+            model, to which it adds the control points' operational frames.
         options: Solver tolerances.
 
     Raises:
@@ -71,9 +71,16 @@ class Controller:
 
     def __init__(self, config: Config, robot: Robot | None = None, options: SNSOptions = DEFAULT_OPTIONS) -> None:
         self.config = config
-        self.robot = robot if robot is not None else load_robot(config.robot)
+        # The controller adds frames to its model: never to one it was given.
+        self.robot = load_robot(config.robot) if robot is None else replace(robot, model=pin.Model(robot.model))
         self.options = options
         model = self.robot.model
+        if model.nv == 0:
+            raise ConfigError(
+                "the model has no joint left to move",
+                expected="at least one joint that is not locked",
+                **(config.robot.where.kwargs() if config.robot.where else {}),
+            )
         where = config.task.where.kwargs() if config.task.where else None
         self._task_frame = self.robot.frame_id(config.task.frame, where)
         self._task_rows = np.array([_TASK_ROWS[c] for c in config.task.components])

@@ -121,13 +121,17 @@ def problems(draw, families=FAMILIES) -> Problem:
 
 
 def bound_tolerance(problem: Problem, relative: float = TEST_TOL) -> np.ndarray:
-    """Per-row tolerance ``relative * max(|b_min_h|, |b_max_h|, |A_h| |J^# xdot|)``."""
+    """Per-row tolerance ``relative * max(|b_min_h|, |b_max_h|)``.
+
+    Rows whose finite bounds are all 0 get ``relative * |A_h| * |J^# xdot|``.
+    """
     magnitude = np.maximum(
         np.where(np.isfinite(problem.b_min), np.abs(problem.b_min), 0.0),
         np.where(np.isfinite(problem.b_max), np.abs(problem.b_max), 0.0),
     )
     speed = np.linalg.norm(np.linalg.pinv(problem.J, rcond=1e-10) @ problem.xdot)
-    return relative * np.maximum(magnitude, np.linalg.norm(problem.A, axis=1) * speed)
+    fallback = np.linalg.norm(problem.A, axis=1) * speed
+    return relative * np.where(magnitude > 0.0, magnitude, fallback)
 
 
 def lp_scale(problem: Problem, widen: np.ndarray | float = 0.0) -> float | None:

@@ -204,6 +204,28 @@ BROKEN = [
         "empties the position box",
     ),
     ("infinite_number", replace(VALID, "sampling_time: 1e-3", "sampling_time: .inf"), "sampling_time", 3, "finite"),
+    (
+        "duplicate_key",
+        replace(VALID, "sampling_time: 1e-3", "sampling_time: 1e-3\nsampling_time: 2e-3"),
+        "sampling_time",
+        4,
+        "appears twice",
+    ),
+    ("base_60_number", replace(VALID, "sampling_time: 1e-3", "sampling_time: 1:30"), "sampling_time", 3, "base-60"),
+    (
+        "locked_joints_number",
+        replace(VALID, "urdf: {urdf}", "urdf: {urdf}\n  locked_joints: 5"),
+        "robot.locked_joints",
+        3,
+        "a list of joint names, or a mapping",
+    ),
+    (
+        "joint_limits_joints_list",
+        replace(VALID, "    joint3: {{velocity", "    - joint3: {{velocity"),
+        "joint_limits.joints",
+        11,
+        "a mapping of joint names to limits",
+    ),
 ]
 
 
@@ -276,3 +298,38 @@ def test_unknown_example_robot_lists_close_names(tmp_path):
 def test_shipped_configs_are_valid():
     for path in ROBOTS.glob("*.yaml"):
         Controller.from_yaml(path)
+
+
+def test_an_omitted_end_of_a_joint_box_keeps_the_urdfs(tmp_path):
+    text = replace(
+        VALID,
+        "    position: {{min: -1.5, max: 1.5}}\n    velocity: 1\n",
+        "    position: {{min: -0.5}}\n    velocity: {{max: 0.5}}\n",
+    )
+    controller = Controller.from_yaml(write(tmp_path, text))
+    limits = controller.limits
+    assert (limits.position_min[0], limits.position_max[0]) == (-0.5, pytest.approx(math.pi / 2))
+    assert (limits.velocity_min[0], limits.velocity_max[0]) == (-1.0, 0.5)  # URDF: 1 rad/s
+
+
+def test_the_universe_is_not_a_joint(tmp_path):
+    with pytest.raises(JointNotFound, match="no joint named 'universe'"):
+        Controller.from_yaml(write(tmp_path, replace(VALID, "    joint3: {{velocity", "    universe: {{velocity")))
+
+
+def test_locking_every_joint_is_rejected(tmp_path):
+    locked = "\n  locked_joints: [joint1, joint2, joint3, joint4, joint5, joint6]"
+    with pytest.raises(ConfigError, match="no joint left to move"):
+        Controller.from_yaml(write(tmp_path, replace(VALID, "urdf: {urdf}", "urdf: {urdf}" + locked)))
+
+
+def test_one_robot_serves_two_controllers(tmp_path):
+    from sns_pin import Robot, load_robot
+
+    config = load_config(write(tmp_path, VALID))
+    robot = load_robot(config.robot)
+    assert isinstance(robot, Robot)
+    frames = robot.model.nframes
+    first, second = Controller(config, robot=robot), Controller(config, robot=robot)
+    assert robot.model.nframes == frames
+    assert first.model is not second.model and first.model.existFrame("mid")

@@ -299,3 +299,58 @@ def test_final_check_never_returns_a_broken_bound(monkeypatch):
     result = solve(CHAIN_J, CHAIN_X, np.eye(3), -b, b)
     assert result.max_violation == 0.0
     assert result.scale == 0.0 and np.all(result.dq == 0.0)
+
+
+def test_a_row_bounded_on_one_side_only_is_held_at_that_side():
+    # Found by review: rounding put hi just below 1 while alpha + beta sat on the
+    # upper bound; the literal side test then held the row at b_min = -inf (NaN).
+    J = np.array([[0.43418114048221673, -0.8848818751587286, -0.009387661996193952]])
+    A = np.array(
+        [
+            [0.26079549928020807, 0.6235994757813844, 0.1639548383598068],
+            [0.28585315191874305, 0.5899431035596658, -0.6651008442169998],
+        ]
+    )
+    b_min = np.array([-0.34479452519408393, -np.inf])
+    b_max = np.array([0.34479452519408393, 0.4245970099030006])
+    result = solve(J, [-1.5223550219450055], A, b_min, b_max)
+    assert np.isfinite(result.dq).all() and result.max_violation <= 1e-9
+    assert_inside(result, A, b_min, b_max)
+
+
+def test_a_near_singular_task_does_not_loosen_the_other_rows():
+    # |J^# xdot| = 1e9 must not widen the tolerance of a joint boxed at 0.01 rad/s.
+    J = np.array([[1.0, 1.0, 0.0], [0.0, 0.0, 1e-9]])
+    b = np.array([0.01, 1.0, 2e9])
+    result = solve(J, [0.1, 1.0], np.eye(3), -b, b)
+    assert result.status is SNSStatus.OK
+    np.testing.assert_allclose(result.dq[:2], [0.01, 0.09], atol=1e-12)
+
+
+def test_ill_conditioned_task_keeps_its_direction():
+    # sigma = (1, 1.4e-10): the pseudo-inverse is applied factor by factor.
+    J = np.array(
+        [
+            [0.4229363970218434, 0.28545544850807575, 0.29129498497674616],
+            [0.5824809529297207, 0.3931379818398964, 0.4011803701922247],
+        ]
+    )
+    xdot = np.array([0.2827761133295788, 0.38944791953785546])
+    result = solve(J, xdot, np.zeros((0, 3)), [], [])
+    size = max(np.linalg.norm(xdot), np.linalg.norm(J, 2) * np.linalg.norm(result.dq))
+    assert np.linalg.norm(J @ result.dq - xdot) <= 1e-9 * size
+
+
+@pytest.mark.parametrize(
+    ("argument", "kwargs"),
+    [
+        ("A", {"A": np.zeros((0, 5)), "b_min": [], "b_max": []}),
+        ("xdot", {"xdot": [1.0 + 1.0j]}),
+        ("A", {"A": [[1e160, 0.0]]}),
+    ],
+)
+def test_more_bad_input(argument, kwargs):
+    arguments = {"J": [[1.0, 1.0]], "xdot": [1.0], "A": [[1.0, 0.0]], "b_min": [-1.0], "b_max": [1.0]}
+    arguments.update(kwargs)
+    with pytest.raises(InputError, match=f"^{argument}:"):
+        solve(**arguments)

@@ -20,17 +20,40 @@ from sns_pin.exceptions import ConfigError, close_matches
 _EXPONENT_NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
 
 
-def _line_map(node: yaml.Node, path: tuple, lines: dict) -> None:
-    """Fill ``lines`` with the 1-based line of every key path under ``node``."""
+def _line_map(node: yaml.Node, path: tuple, lines: dict, file: Path) -> None:
+    """Fill ``lines`` with the 1-based line of every key path under ``node``.
+
+    Raises:
+        ConfigError: A key appears twice in a mapping (PyYAML keeps the last
+            silently), or a number is written in YAML 1.1's base 60 (``1:30``).
+    """
     lines[path] = node.start_mark.line + 1
+    if isinstance(node, yaml.ScalarNode) and node.tag.endswith((":int", ":float")) and ":" in node.value:
+        raise ConfigError(
+            f"{node.value!r} reads as a base-60 number in YAML 1.1",
+            file=file,
+            key_path=_key_path(path),
+            line=lines[path],
+            expected="a plain number (quote it if text)",
+        )
     if isinstance(node, yaml.MappingNode):
+        seen = set()
         for key, value in node.value:
             child = path + (key.value,)
-            _line_map(value, child, lines)
+            if key.value in seen:
+                raise ConfigError(
+                    f"the key {key.value!r} appears twice",
+                    file=file,
+                    key_path=_key_path(child),
+                    line=key.start_mark.line + 1,
+                    expected="each key once",
+                )
+            seen.add(key.value)
+            _line_map(value, child, lines, file)
             lines[child] = key.start_mark.line + 1
     elif isinstance(node, yaml.SequenceNode):
         for index, value in enumerate(node.value):
-            _line_map(value, path + (index,), lines)
+            _line_map(value, path + (index,), lines, file)
 
 
 def load_yaml(path: str | Path) -> Node:
@@ -57,7 +80,7 @@ def load_yaml(path: str | Path) -> Node:
     if data is None:
         raise ConfigError("the file is empty", file=path, line=1, expected="a mapping of configuration keys")
     lines: dict = {}
-    _line_map(root, (), lines)
+    _line_map(root, (), lines, path)
     return Node(data, (), path, lines)
 
 
@@ -78,10 +101,7 @@ class Node:
     @property
     def key_path(self) -> str:
         """The path in the notation of the messages: ``control_points[2].position.min``."""
-        text = ""
-        for part in self.path:
-            text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
-        return text
+        return _key_path(self.path)
 
     @property
     def line(self) -> int | None:
@@ -118,6 +138,15 @@ class Node:
         for key in required:
             if key not in self.value:
                 raise self.error(f"missing key {key!r}", expected=f"a mapping with keys {', '.join(required)}")
+        return {key: self._child(key) for key in self.value}
+
+    def named_mapping(self, expected: str) -> dict[str, Node]:
+        """The node as a mapping whose keys are names (of joints, say), not fixed keywords."""
+        if not isinstance(self.value, dict):
+            raise self.error(f"got {_describe(self.value)}", expected=expected)
+        for key in self.value:
+            if not isinstance(key, str):
+                raise self.error(f"got the key {key!r}", expected=f"{expected}, keyed by names")
         return {key: self._child(key) for key in self.value}
 
     def sequence(self, expected: str) -> list[Node]:
@@ -176,6 +205,13 @@ class Node:
         if must_exist and not path.exists():
             raise self.error(f"no such {what}: {path}", expected=f"the path of an existing {what}")
         return path
+
+
+def _key_path(path: tuple) -> str:
+    text = ""
+    for part in path:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text
 
 
 def _describe(value) -> str:

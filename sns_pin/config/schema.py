@@ -82,8 +82,8 @@ class JointLimitSpec:
     """Limits of one joint (or of all), each ``None`` where the URDF's apply.
 
     Attributes:
-        position: ``[min, max]`` in rad (or m).
-        velocity: ``[min, max]`` in rad/s (or m/s); contains 0.
+        position: ``[min, max]`` in rad (or m); an end that is ``None`` keeps the URDF's.
+        velocity: ``[min, max]`` in rad/s (or m/s); contains 0; ``None`` ends keep the URDF's.
         acceleration: Braking acceleration in rad/s^2 (or m/s^2), ``None`` = no braking term.
     """
 
@@ -234,7 +234,7 @@ def _robot(node: Node) -> RobotSpec:
         if isinstance(locked_node.value, list):
             locked = tuple((item.string(), None, Located.of(item)) for item in locked_node.sequence("joint names"))
         else:
-            entries = locked_node.mapping(allowed=[str(k) for k in locked_node.value or {}])
+            entries = locked_node.named_mapping("a list of joint names, or a mapping of joint names to values")
             locked = tuple(
                 (name, None if item.value is None else item.number(unit="rad or m"), Located.of(item))
                 for name, item in entries.items()
@@ -270,8 +270,11 @@ def _task(node: Node) -> TaskSpec:
     )
 
 
-def _box(node: Node, size: int, unit: str, what: str, *, symmetric_number: bool = False) -> Box:
-    """A ``{min, max}`` mapping (either may be omitted); a positive number means ``[-v, v]``."""
+def _box(node: Node, size: int, unit: str, what: str, *, symmetric_number: bool = False, keep: bool = False) -> Box:
+    """A ``{min, max}`` mapping (either may be omitted); a positive number means ``[-v, v]``.
+
+    An omitted end is unbounded, or ``None`` with ``keep`` (the URDF's value applies).
+    """
     if symmetric_number and not isinstance(node.value, dict):
         if isinstance(node.value, list):
             values = node.numbers(size, unit=unit, what=what)
@@ -281,17 +284,17 @@ def _box(node: Node, size: int, unit: str, what: str, *, symmetric_number: bool 
             values = (node.number(positive=True, unit=unit),) * size
         return Box(tuple(-v for v in values), values)
     keys = node.mapping(("min", "max"))
-    low = keys["min"].numbers(size, unit=unit, what=what) if "min" in keys else (-math.inf,) * size
-    high = keys["max"].numbers(size, unit=unit, what=what) if "max" in keys else (math.inf,) * size
+    low = keys["min"].numbers(size, unit=unit, what=what) if "min" in keys else (None if keep else -math.inf,) * size
+    high = keys["max"].numbers(size, unit=unit, what=what) if "max" in keys else (None if keep else math.inf,) * size
     for low_i, high_i in zip(low, high, strict=True):
-        if low_i > high_i:
+        if low_i is not None and high_i is not None and low_i > high_i:
             raise node.error(f"min > max ({low_i:g} > {high_i:g})", expected="min <= max")
     return Box(low, high)
 
 
-def _velocity_box(node: Node, size: int, unit: str, what: str) -> Box:
-    box = _box(node, size, unit, what, symmetric_number=True)
-    if any(low > 0 or high < 0 for low, high in zip(box.min, box.max, strict=True)):
+def _velocity_box(node: Node, size: int, unit: str, what: str, keep: bool = False) -> Box:
+    box = _box(node, size, unit, what, symmetric_number=True, keep=keep)
+    if any((low or 0) > 0 or (high or 0) < 0 for low, high in zip(box.min, box.max, strict=True)):
         raise node.error(
             f"the box [{', '.join(map(str, box.min))}] .. [{', '.join(map(str, box.max))}] excludes 0",
             expected="min <= 0 <= max, so that stopping is always allowed",
@@ -302,8 +305,10 @@ def _velocity_box(node: Node, size: int, unit: str, what: str) -> Box:
 def _joint_limit(node: Node) -> JointLimitSpec:
     keys = node.mapping(("position", "velocity", "acceleration"))
     return JointLimitSpec(
-        position=_box(keys["position"], 1, "rad or m", "one joint") if "position" in keys else None,
-        velocity=_velocity_box(keys["velocity"], 1, "rad/s or m/s", "one joint") if "velocity" in keys else None,
+        position=_box(keys["position"], 1, "rad or m", "one joint", keep=True) if "position" in keys else None,
+        velocity=_velocity_box(keys["velocity"], 1, "rad/s or m/s", "one joint", keep=True)
+        if "velocity" in keys
+        else None,
         acceleration=keys["acceleration"].number(positive=True, unit="rad/s^2 or m/s^2")
         if "acceleration" in keys
         else None,
@@ -315,7 +320,7 @@ def _joint_limits(node: Node) -> JointLimitsSpec:
     keys = node.mapping(("all", "joints", "margin"))
     joints = ()
     if "joints" in keys:
-        joint_nodes = keys["joints"].mapping(allowed=[str(k) for k in keys["joints"].value or {}])
+        joint_nodes = keys["joints"].named_mapping("a mapping of joint names to limits")
         joints = tuple((name, _joint_limit(item)) for name, item in joint_nodes.items())
     return JointLimitsSpec(
         all=_joint_limit(keys["all"]) if "all" in keys else JointLimitSpec(),

@@ -94,6 +94,11 @@ class ControlPoint:
         return tuple(f"{self.name}.{'xyz'[axis]}" for axis in self.axes)
 
 
+def _keep(override: float | None, current: float) -> float:
+    """The configured end, or the current (URDF) one where the config left it out."""
+    return current if override is None else override
+
+
 def _finite_or_inf(value: float, sign: float) -> float:
     return sign * np.inf if abs(value) >= _PIN_UNLIMITED else float(value)
 
@@ -114,11 +119,19 @@ class _JointRowBuilder:
                         expected="velocity and acceleration limits only",
                         **(override.where or where).kwargs(),
                     )
-                p_min, p_max = override.position.min[0], override.position.max[0]
+                p_min = _keep(override.position.min[0], p_min)
+                p_max = _keep(override.position.max[0], p_max)
             if override.velocity is not None:
-                v_min, v_max = override.velocity.min[0], override.velocity.max[0]
+                v_min = _keep(override.velocity.min[0], v_min)
+                v_max = _keep(override.velocity.max[0], v_max)
             if override.acceleration is not None:
                 acceleration = override.acceleration
+        if p_min > p_max:
+            raise ConfigError(
+                f"joint {name!r}: the position box [{p_min:g}, {p_max:g}] is empty once the URDF's other end is kept",
+                expected="both ends, or an end on the right side of the URDF's",
+                **(where.kwargs() if where else {}),
+            )
         if v_min > 0 or v_max < 0:
             raise ConfigError(
                 f"joint {name!r}: the URDF velocity box [{v_min}, {v_max}] excludes 0",

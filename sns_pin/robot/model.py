@@ -111,7 +111,7 @@ class Robot:
 
     def joint_id(self, name: str, where: dict | None = None) -> int:
         """Index of a joint; :class:`JointNotFound` lists the closest names."""
-        if not self.model.existJointName(name):
+        if not self.model.existJointName(name) or self.model.getJointId(name) == 0:  # 0: the universe
             raise JointNotFound(name, self.joint_names, **(where or {}))
         return self.model.getJointId(name)
 

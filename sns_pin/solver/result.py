@@ -36,8 +36,9 @@ class SNSOptions:
     Attributes:
         bound_tol: Relative bound tolerance. Row ``h`` counts as inside its box
             when ``b_min_h - tol_h <= A_h dq <= b_max_h + tol_h`` with
-            ``tol_h = bound_tol * max(|b_min_h|, |b_max_h|, |A_h| |J^# xdot|)``
-            (infinite bounds ignored), so the tolerance scales with the problem.
+            ``tol_h = bound_tol * max(|b_min_h|, |b_max_h|)``
+            (infinite bounds ignored), so the tolerance scales with the problem;
+            a row whose finite bounds are all 0 gets ``bound_tol |A_h| |J^# xdot|``.
             The loop (violation test and feasibility of a scale) works with
             ``tol_h / 2`` and the final check accepts ``tol_h``, so rounding in
             the returned ``dq`` never turns an accepted row into a violation;

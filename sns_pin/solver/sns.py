@@ -64,7 +64,13 @@ def solve(
     return _Solve(J, xdot, A, b_min, b_max, options).run()
 
 
+#: Entries beyond this size are rejected: the tolerances and norms would overflow.
+LARGEST = 1e100
+
+
 def _as_array(name: str, value, ndim: int) -> np.ndarray:
+    if np.iscomplexobj(value):
+        raise InputError(name, "holds complex numbers; expected real ones")
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as error:
@@ -73,6 +79,9 @@ def _as_array(name: str, value, ndim: int) -> np.ndarray:
         raise InputError(name, f"expected a {ndim}-D array, got shape {array.shape}")
     if np.isnan(array).any():
         raise InputError(name, f"holds NaN at index {np.argwhere(np.isnan(array))[0].tolist()}")
+    finite = array[np.isfinite(array)]
+    if finite.size and np.abs(finite).max() > LARGEST:
+        raise InputError(name, f"holds {np.abs(finite).max():.3g}; entries beyond {LARGEST:g} are rejected")
     return array
 
 
@@ -82,7 +91,10 @@ def _validated(J, xdot, A, b_min, b_max):
     if m == 0 or n == 0:
         raise InputError("J", f"expected shape (m, n) with m, n >= 1, got {J.shape}")
     xdot = _as_array("xdot", xdot, 1)
-    A = np.zeros((0, n)) if np.size(A) == 0 else _as_array("A", A, 2)
+    if np.size(A) == 0:  # no constraint rows: [] or an array of shape (0, n)
+        A = np.zeros(np.shape(A) if np.ndim(A) == 2 else (0, n))
+    else:
+        A = _as_array("A", A, 2)
     b_min = _as_array("b_min", b_min, 1)
     b_max = _as_array("b_max", b_max, 1)
     if xdot.shape != (m,):
@@ -109,16 +121,18 @@ def _validated(J, xdot, A, b_min, b_max):
 def row_tolerances(A, b_min, b_max, speed: float, bound_tol: float) -> np.ndarray:
     """Per-row bound tolerance (E17), in the row's units.
 
-    ``tol_h = bound_tol * max(|b_min_h|, |b_max_h|, |A_h| * speed)`` with infinite
-    bounds ignored, where ``speed = |J^# xdot|`` is the size of the unconstrained
-    answer. It scales with the problem: multiplying ``xdot`` and the bounds by
-    ``lambda`` multiplies every tolerance by ``lambda``.
+    ``tol_h = bound_tol * max(|b_min_h|, |b_max_h|)`` (infinite bounds ignored):
+    relative to the row's own box, so it scales with the problem. A row whose
+    finite bounds are all 0 (a locked row, or ``[0, inf)``) has no size of its
+    own; it gets ``bound_tol * |A_h| * speed``, with ``speed = |J^# xdot|`` the
+    size of the unconstrained answer.
     """
     magnitude = np.maximum(
         np.where(np.isfinite(b_min), np.abs(b_min), 0.0),
         np.where(np.isfinite(b_max), np.abs(b_max), 0.0),
     )
-    return bound_tol * np.maximum(magnitude, np.linalg.norm(A, axis=1) * speed)
+    fallback = np.linalg.norm(A, axis=1) * speed
+    return bound_tol * np.where(magnitude > 0.0, magnitude, fallback)
 
 
 def scale_intervals(alpha, beta, lower, upper):
@@ -153,12 +167,16 @@ def scale_intervals(alpha, beta, lower, upper):
     return np.where(empty, np.inf, lo), np.where(empty, -np.inf, hi)
 
 
-def _pinv(matrix: np.ndarray, threshold: float) -> tuple[np.ndarray, int]:
-    """Pseudo-inverse and rank, singular values below ``threshold`` dropped."""
+def _pinv(matrix: np.ndarray, threshold: float):
+    """Pseudo-inverse of ``matrix`` as factors ``(V_r, sigma_r, U_r)`` and its rank.
+
+    Singular values below ``threshold`` are dropped. ``V_r ((U_r^T x) / sigma_r)``
+    applies it to a vector without forming the matrix, which keeps the
+    accuracy when ``matrix`` is ill-conditioned.
+    """
     u, sigma, vt = np.linalg.svd(matrix, full_matrices=False)
     rank = int(np.count_nonzero(sigma > threshold))
-    inverse = (vt[:rank].T / sigma[:rank]) @ u[:, :rank].T
-    return inverse, rank
+    return (vt[:rank].T, sigma[:rank], u[:, :rank]), rank
 
 
 class _Solve:
@@ -192,12 +210,12 @@ class _Solve:
         iterations = 0
         while True:  # E1: repeat while a free row is violated; E13: rows enter once
             iterations += 1
-            pinv_jz, rank = _pinv(J @ basis, self.rank_threshold)
+            (v, sigma_jz, u_jz), rank = _pinv(J @ basis, self.rank_threshold)
             if rank < task_rank:  # E12: the saturated rows took a task direction
                 break
-            pinv_jp = basis @ pinv_jz  # (J P)^#
-            d_task = pinv_jp @ task
-            d_null = dq_null - pinv_jp @ (J @ dq_null)
+            right = basis @ v  # (J P)^# = Z V diag(1/sigma) U^T
+            d_task = right @ ((u_jz.T @ task) / sigma_jz)
+            d_null = dq_null - right @ ((u_jz.T @ (J @ dq_null)) / sigma_jz)
             alpha = A @ d_task
             beta = A @ d_null
             lo, hi = scale_intervals(alpha, beta, self.lower, self.upper)
@@ -215,7 +233,7 @@ class _Solve:
             size = np.linalg.norm(row_in_null)
             if size <= self.options.dependence_tol * self.row_norms[k]:
                 break  # E11: row k is fixed by the saturated rows, a conflict
-            value = self.b_max[k] if alpha[k] + beta[k] > self.upper[k] else self.b_min[k]  # E2, E14
+            value = self._crossed_bound(k, alpha[k], beta[k])  # E2, E14
             saturated.append(k)
             free[k] = False
             basis, dq_null = _saturate(basis, dq_null, A[k], row_in_null, size, value)
@@ -236,6 +254,15 @@ class _Solve:
         projected = range_basis @ (range_basis.T @ self.xdot)
         outside = np.linalg.norm(self.xdot - projected)
         return projected, bool(outside > self.options.rank_tol * max(np.linalg.norm(self.xdot), 1e-300))
+
+    def _crossed_bound(self, k: int, alpha: float, beta: float) -> float:
+        """The bound row ``k`` crosses at scale 1 (E14); by its direction if rounding hides which."""
+        at_one = alpha + beta
+        if at_one > self.upper[k]:
+            return float(self.b_max[k])
+        if at_one < self.lower[k]:
+            return float(self.b_min[k])
+        return float(self.b_max[k] if alpha > 0.0 or (alpha == 0.0 and beta > 0.0) else self.b_min[k])
 
     def _exact_scale(self, alpha: np.ndarray, beta: np.ndarray, free: np.ndarray) -> float:
         """Largest ``s <= 1`` keeping every free row inside its exact box, ignoring lower ends.
@@ -264,7 +291,7 @@ class _Solve:
     def _result(self, dq, scale, saturated, iterations, task_rank, task, singular) -> SNSResult:
         """Final check (E10, E17): fall back to ``dq = 0`` rather than break a bound."""
         violation = self._violation(dq)
-        if (violation > 0.0).any():
+        if not (np.isfinite(dq).all() and (violation <= 0.0).all()):
             dq, scale, saturated = np.zeros_like(dq), 0.0, []
             violation = self._violation(dq)
         if (violation > 0.0).any():
