@@ -31,10 +31,12 @@ control_points:
     velocity: {min: -1.0, max: 1.0}
     margin: 0.002
 
-simulation:                                 # drive the TCP down next to the table: without the
-  gain: 50                                  # bound the wrist would dip below z = 0.25 m
+simulation:                                 # dip the TCP towards the table and come back: without
+  gain: 50                                  # the bound the wrist would go below z = 0.25 m
   path:                                     # q0: the SRDF default posture
-    start: {relative: [0.0, 0.0, 0.0]}      # m, from the TCP at q0
-    end: [0.6, 0.25, 0.08]                  # m, world
-    duration: 3.0                           # s
+    waypoints:
+      - {relative: [0.0, 0.0, 0.0]}         # m, the TCP at q0
+      - [0.6, 0.25, 0.12]                   # m, world: the low point
+      - {relative: [0.0, 0.0, 0.0]}         # back to the start
+    duration: 3.0                           # s, split over the segments by length
   hold: 0.5                                 # s

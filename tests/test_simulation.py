@@ -90,12 +90,20 @@ def test_panda_elbow_and_wrist_never_go_below_the_table():
     assert np.all(trajectory.a[:, z_rows] >= table - worst)
     assert trajectory.active[:, z_rows].any(), "the table bound never became active"
     assert np.all(trajectory.a_dot >= trajectory.b_min - TOL) and np.all(trajectory.a_dot <= trajectory.b_max + TOL)
+    # The task is scaled while the path asks for the impossible, then recovers.
+    error = np.linalg.norm(trajectory.x_des - trajectory.x, axis=1)
+    assert (trajectory.scale < 1.0).any() and error[-1] < 1e-3
     # Without the table the same path drives the wrist below it.
     config = load_config(ROBOTS / "panda.yaml")
-    free = dataclasses.replace(config, control_points=())
-    unbounded = simulate(Controller(free), progress=False)
-    assert unbounded.x[-1, 2] == pytest.approx(0.08, abs=1e-3)  # it reaches the end of the path...
-    assert trajectory.x[-1, 2] > 0.12  # ...which the bounded run cannot, keeping the wrist up
+    no_table = dataclasses.replace(
+        config,
+        control_points=tuple(
+            dataclasses.replace(cp, position=dataclasses.replace(cp.position, min=(-np.inf,) * 3))
+            for cp in config.control_points
+        ),
+    )
+    unbounded = simulate(Controller(no_table), progress=False)
+    assert unbounded.a[:, z_rows[1]].min() < table[1] - 0.02
 
 
 def test_log_is_saved_with_every_array_and_name(planar, tmp_path):
