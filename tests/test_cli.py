@@ -1,0 +1,63 @@
+"""The sns-pin command line: check, simulate, view."""
+
+from __future__ import annotations
+
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sns_pin import Controller
+from sns_pin.cli import main
+from sns_pin.simulation import Trajectory, simulate
+from sns_pin.viewer import serve_trajectory
+
+ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+
+
+def test_check_prints_the_resolved_configuration(capsys):
+    assert main(["check", str(ROBOTS / "planar_6r.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "valid" in out and "rows       11 = 6 joint + 5 Cartesian" in out
+    assert "cp6.y" in out and "[-1.1, 1]" in out and "[-0.8, 0.8]" in out
+
+
+def test_check_reports_a_broken_file_and_exits_2(tmp_path, capsys):
+    broken = tmp_path / "broken.yaml"
+    text = (ROBOTS / "planar_6r.yaml").read_text().replace("urdf: planar_6r.urdf", f"urdf: {ROBOTS / 'planar_6r.urdf'}")
+    broken.write_text(text.replace("frame: joint4", "frame: joint44"))
+    assert main(["check", str(broken)]) == 2
+    err = capsys.readouterr().err
+    assert "control_points[2].frame" in err and "closest: joint4" in err
+
+
+def test_simulate_writes_log_and_figures(tmp_path, capsys):
+    config = tmp_path / "short.yaml"
+    text = (ROBOTS / "planar_6r.yaml").read_text().replace("urdf: planar_6r.urdf", f"urdf: {ROBOTS / 'planar_6r.urdf'}")
+    config.write_text(text.replace("duration: 3.0", "duration: 0.2").replace("hold: 0.5", "hold: 0.05"))
+    assert main(["simulate", str(config), "--out", str(tmp_path / "out"), "--no-animation"]) == 0
+    out = capsys.readouterr().out
+    assert "ran 251 steps" in out and "largest bound violation" in out
+    assert (tmp_path / "out" / "trajectory.npz").is_file()
+    assert len(list((tmp_path / "out" / "figures").glob("fig*.png"))) == 4
+    assert Trajectory.load(tmp_path / "out" / "trajectory.npz").config == str(config.resolve())
+
+
+def test_view_serves_the_animation_on_localhost():
+    controller = Controller.from_yaml(ROBOTS / "planar_6r.yaml")
+    spec = controller.config.simulation
+    trajectory = simulate(controller, type(spec)(q0=spec.q0, hold=0.1), progress=False)
+    server = serve_trajectory(controller, trajectory)
+    try:
+        assert server.web_url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(server.web_url, timeout=10) as response:
+            assert response.status == 200 and b"meshcat" in response.read().lower()
+    finally:
+        server.close()
+    assert np.all(trajectory.scale == 1.0)
+
+
+def test_unknown_command_is_a_usage_error():
+    with pytest.raises(SystemExit):
+        main(["fly"])
