@@ -177,3 +177,40 @@ def test_joint_limits_override_urdf_for_all_then_per_joint():
     assert limits.velocity_max.tolist() == [0.5, 0.25, 0.5, 0.5]
     assert (limits.position_min[1], limits.position_max[1]) == (-0.2, 0.3)
     assert (limits.position_min[2], limits.position_max[2]) == (0.0, 0.04)  # URDF
+
+
+def test_angular_task_components_use_the_angular_jacobian_rows():
+    data = {
+        "robot": {"urdf": "planar_6r.urdf"},
+        "sampling_time": 0.001,
+        "task": {"frame": "tip", "components": ["wz", "x", "y"]},
+    }
+    controller = Controller(config(data))
+    assert controller.task_components == ("x", "y", "wz")
+    q = np.array([0.3, -0.2, 0.4, 0.1, -0.5, 0.2])
+    problem = controller.problem(q)
+    _, _, jacobian = planar_closed_form(q)
+    np.testing.assert_allclose(problem.J[:2], jacobian, atol=1e-12)
+    np.testing.assert_allclose(problem.J[2], np.ones(6), atol=1e-12)  # every joint turns the tip about z
+
+
+def test_package_urls_resolve_through_package_dirs(tmp_path):
+    from example_robot_data.robots_loader import ROBOTS
+    from example_robot_data.utils import getModelPath
+
+    loader = ROBOTS["panda"]
+    share = Path(getModelPath(f"{loader.path}/{loader.urdf_subpath}/{loader.urdf_filename}"))
+    urdf = tmp_path / "one_link.urdf"
+    urdf.write_text(
+        '<robot name="one_link"><link name="base"/><link name="arm"><visual><geometry>'
+        '<mesh filename="package://panda_description/meshes/visual/link1.dae"/></geometry></visual></link>'
+        '<joint name="j" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>'
+    )
+    data = {
+        "robot": {"urdf": str(urdf), "package_dirs": [str(share)]},
+        "sampling_time": 0.001,
+        "task": {"frame": "arm", "components": ["x"]},
+    }
+    visual = Controller(config(data)).robot.load_visual_model()
+    assert visual.ngeoms == 1 and visual.geometryObjects[0].meshPath.endswith("link1.dae")
