@@ -24,7 +24,7 @@ from sns_pin.config.schema import ANGULAR, LINEAR, SimulationSpec
 from sns_pin.controller import Controller
 from sns_pin.exceptions import ConfigError
 from sns_pin.simulation.path import TaskPath
-from sns_pin.simulation.trajectory import Trajectory
+from sns_pin.simulation.trajectory import RECORDED, Trajectory
 
 #: Runs with at least this many steps show a progress bar (about a second at 1 ms a step).
 PROGRESS_STEPS = 1000
@@ -76,24 +76,7 @@ def simulate(
     orientation = first.task_rotation.copy()
     steps = int(round(path.duration / T)) + 1
 
-    log = {
-        name: []
-        for name in (
-            "t",
-            "q",
-            "dq",
-            "scale",
-            "x",
-            "x_des",
-            "a",
-            "a_dot",
-            "b_min",
-            "b_max",
-            "active",
-            "status",
-            "iterations",
-        )
-    }
+    log = {name: [] for name in RECORDED}
     rows = len(controller.row_names)
     show = steps >= PROGRESS_STEPS if progress is None else progress
     interrupted = False

@@ -7,23 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-#: Arrays of the log, each with the step as first axis.
-STEP_ARRAYS = (
-    "t",
-    "q",
-    "dq",
-    "scale",
-    "x",
-    "x_des",
-    "a",
-    "a_dot",
-    "b_min",
-    "b_max",
-    "cp",
-    "active",
-    "status",
-    "iterations",
-)
+#: Arrays recorded at every step of a run (``cp`` is derived from ``a``).
+RECORDED = ("t", "q", "dq", "scale", "x", "x_des", "a", "a_dot", "b_min", "b_max", "active", "status", "iterations")
 
 
 @dataclass(frozen=True)
