@@ -83,6 +83,9 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
 
     controller = Controller.from_yaml(path)
     trajectory = simulate(controller)
+    if not len(trajectory):
+        console.print("interrupted (Ctrl-C) before the first step: nothing written")
+        return
     folder = Path(out)
     log = trajectory.save(folder / "trajectory.npz")
     figures = save_figures(trajectory, controller, folder / "figures")
@@ -94,6 +97,11 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
         f" after 0.1 s; scale < 1 on {np.count_nonzero(trajectory.scale < 1)} steps"
     )
     console.print(f"  largest bound violation of A dq: {_worst_violation(trajectory):.2e}")
+    if error[-1] > 1e-3:
+        console.print(
+            f"  [yellow]warning:[/yellow] the task ends {error[-1] * 1e3:.1f} mm from the path: the limits"
+            " did not let it through (the task was scaled down)"
+        )
     console.print(f"log        {log}")
     for figure in figures:
         console.print(f"figure     {figure}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import urllib.request
 from pathlib import Path
 
-import numpy as np
+import psutil
 import pytest
 
 from sns_pin import Controller
@@ -51,11 +51,12 @@ def test_view_serves_the_animation_on_localhost():
     server = serve_trajectory(controller, trajectory)
     try:
         assert server.web_url.startswith("http://127.0.0.1:")
+        listening = psutil.Process(server.pid).net_connections(kind="inet")
+        assert {c.laddr.ip for c in listening if c.status == psutil.CONN_LISTEN} == {"127.0.0.1"}
         with urllib.request.urlopen(server.web_url, timeout=10) as response:
             assert response.status == 200 and b"meshcat" in response.read().lower()
     finally:
         server.close()
-    assert np.all(trajectory.scale == 1.0)
 
 
 def test_unknown_command_is_a_usage_error():

@@ -51,7 +51,7 @@ def write(tmp_path: Path, text: str) -> Path:
 def test_valid_config_parses_with_ints_and_floats(tmp_path):
     config = load_config(write(tmp_path, VALID))
     assert config.sampling_time == 1e-3
-    assert config.task.components == ("x", "y")  # canonical order
+    assert config.task.components == ("y", "x")  # as written: J's rows and the gains follow it
     assert config.joint_limits.all.velocity.max == (1.0,) and isinstance(config.joint_limits.all.velocity.max[0], float)
     elbow, mid = config.control_points
     assert elbow.velocity.min == (-0.8,) and elbow.position.max == (1.0,)

@@ -186,12 +186,12 @@ def test_angular_task_components_use_the_angular_jacobian_rows():
         "task": {"frame": "tip", "components": ["wz", "x", "y"]},
     }
     controller = Controller(config(data))
-    assert controller.task_components == ("x", "y", "wz")
+    assert controller.task_components == ("wz", "x", "y")  # J's rows in the order written
     q = np.array([0.3, -0.2, 0.4, 0.1, -0.5, 0.2])
     problem = controller.problem(q)
     _, _, jacobian = planar_closed_form(q)
-    np.testing.assert_allclose(problem.J[:2], jacobian, atol=1e-12)
-    np.testing.assert_allclose(problem.J[2], np.ones(6), atol=1e-12)  # every joint turns the tip about z
+    np.testing.assert_allclose(problem.J[1:], jacobian, atol=1e-12)
+    np.testing.assert_allclose(problem.J[0], np.ones(6), atol=1e-12)  # every joint turns the tip about z
 
 
 def test_package_urls_resolve_through_package_dirs(tmp_path):

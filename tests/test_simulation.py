@@ -129,8 +129,13 @@ def test_log_is_saved_with_every_array_and_name(planar, tmp_path):
             assert key in data.files, key
         assert data["q"].shape == (3501, 6) and data["cp"].shape == (3501, 5)
     loaded = Trajectory.load(path)
-    assert loaded.row_names == trajectory.row_names and loaded.joint_names == trajectory.joint_names
-    np.testing.assert_array_equal(loaded.q, trajectory.q)
+    for field in dataclasses.fields(Trajectory):
+        before, after = getattr(trajectory, field.name), getattr(loaded, field.name)
+        if isinstance(before, np.ndarray):
+            np.testing.assert_array_equal(after, before, err_msg=field.name)
+            assert after.dtype.kind == before.dtype.kind, field.name
+        else:
+            assert after == before and type(after) is type(before), field.name
     assert set(loaded.status) <= {"ok", "scaled"}
 
 
@@ -184,11 +189,11 @@ def test_path_relative_start_and_duration_split_by_length():
     np.testing.assert_allclose(v, [0.0, 0.0])
 
 
-def simulation_config(simulation):
+def simulation_config(simulation, components=("x", "y")):
     data = {
         "robot": {"urdf": "planar_6r.urdf"},
         "sampling_time": 0.001,
-        "task": {"frame": "tip", "components": ["x", "y"]},
+        "task": {"frame": "tip", "components": list(components)},
         "simulation": simulation,
     }
     return parse_config(Node.from_data(data, file=ROBOTS / "inline.yaml"))
@@ -215,3 +220,33 @@ def test_q0_of_the_wrong_length_names_its_key():
     controller = Controller(simulation_config({"q0": [0.0, 0.1]}))
     with pytest.raises(ConfigError, match=r"simulation.q0: got 2 values for a model with nq = 6"):
         simulate(controller, progress=False)
+
+
+def test_gains_follow_the_components_as_written():
+    """components [y, x] with gain [1, 50]: y closes its 1 cm error slowly, x quickly."""
+    config = simulation_config(
+        {
+            "q0": [0.5, -0.5, -0.5, 1.0, -0.5, -0.5],  # rad: away from the stretched-out singularity
+            "gain": [1, 50],
+            "path": {"start": {"relative": [0.01, 0.01]}, "end": {"relative": [0.01, 0.01]}, "duration": 0.001},
+            "hold": 0.05,
+        },
+        components=("y", "x"),
+    )
+    trajectory = simulate(Controller(config), progress=False)
+    assert trajectory.task_components == ("y", "x")
+    error = trajectory.x_des[-1] - trajectory.x[-1]
+    assert error[0] == pytest.approx(0.01 * np.exp(-1 * 0.05), rel=0.05)  # y, K_p = 1/s
+    assert abs(error[1]) < 0.01 * np.exp(-50 * 0.05) * 1.5  # x, K_p = 50/s
+
+
+def test_ctrl_c_before_the_first_step_gives_an_empty_log(monkeypatch):
+    controller = Controller.from_yaml(ROBOTS / "planar_6r.yaml")
+
+    def interrupt(problem, xdot):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(controller, "solve", interrupt)
+    trajectory = simulate(controller, progress=False)
+    assert trajectory.interrupted and len(trajectory) == 0
+    assert trajectory.q.shape == (0, 6) and trajectory.a.shape == (0, 11) and trajectory.cp.shape == (0, 5)

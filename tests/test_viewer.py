@@ -104,3 +104,40 @@ def test_browser_renders_the_robot(animation_html, tmp_path):
     orange = (r > 150) & (r > g + 40) & (g > b + 30)
     assert blue.sum() > 300, f"robot links not visible ({blue.sum()} blue pixels)"
     assert orange.sum() > 30, f"robot joints not visible ({orange.sum()} orange pixels)"
+
+
+def server_processes() -> list[psutil.Process]:
+    me = psutil.Process()
+    return [p for p in me.children(recursive=True) if "sns_pin.viewer.server" in " ".join(p.cmdline())]
+
+
+def test_no_server_is_left_behind_when_building_the_scene_fails(planar_run):
+    import dataclasses
+
+    from sns_pin.viewer import serve_trajectory
+
+    controller, trajectory = planar_run
+    broken = dataclasses.replace(trajectory, q=trajectory.q[:, :3])
+    with pytest.raises(ValueError):
+        serve_trajectory(controller, broken)
+    with pytest.raises(ValueError):
+        export_html(controller, broken, Path("/nonexistent/animation.html"))
+    time.sleep(0.2)
+    assert server_processes() == []
+
+
+def test_a_failing_live_viewer_says_so(planar_run):
+    from sns_pin import InputError
+
+    controller, trajectory = planar_run
+    live = LiveViewer(controller, rate=50.0)
+    with pytest.raises(InputError, match="^q: expected shape"):
+        live.update(np.zeros(3))
+    live.scene.show = None  # the drawing thread will fail on the next frame
+    live.update(trajectory.q[0])
+    time.sleep(0.2)
+    with pytest.raises(RuntimeError, match="stopped drawing"):
+        live.update(trajectory.q[1])
+    with pytest.raises(RuntimeError, match="stopped drawing"):
+        live.close()
+    assert server_processes() == []

@@ -258,7 +258,7 @@ def _components(node: Node, allowed: tuple[str, ...]) -> tuple[str, ...]:
         raise node.error(
             f"got {list(components)}", expected=f"a non-empty list of distinct components among {' '.join(allowed)}"
         )
-    return tuple(sorted(components, key=allowed.index))
+    return components
 
 
 def _task(node: Node) -> TaskSpec:

@@ -26,10 +26,8 @@ AXES = "xyz"
 
 def plane_axes(trajectory: Trajectory) -> tuple[int, int]:
     """World axes of Fig. 1: the task's two linear components, else the x-z side view."""
-    components = trajectory.task_components
-    if len(components) == 2:
-        return AXES.index(components[0]), AXES.index(components[1])
-    return 0, 2
+    axes = sorted(AXES.index(c) for c in trajectory.task_components)
+    return (axes[0], axes[1]) if len(axes) == 2 else (0, 2)
 
 
 def _chain(controller: Controller, q: np.ndarray, task_frame: int) -> np.ndarray:

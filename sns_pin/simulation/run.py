@@ -125,12 +125,28 @@ def simulate(
         except KeyboardInterrupt:
             interrupted = True
 
-    arrays = {name: np.array(values) for name, values in log.items()}
+    # A Ctrl-C can land between two appends: keep the steps that are complete.
+    steps_done = min(len(values) for values in log.values())
+    widths = {
+        "q": model.nq,
+        "dq": model.nv,
+        "x": len(linear),
+        "x_des": len(linear),
+        "a": rows,
+        "a_dot": rows,
+        "b_min": rows,
+        "b_max": rows,
+        "active": rows,
+    }
+    arrays = {
+        name: np.array(values[:steps_done]) if steps_done else np.zeros((0, widths[name]) if name in widths else 0)
+        for name, values in log.items()
+    }
     n_joint = controller.joint_row_count
     limits = controller.limits
     return Trajectory(
         **arrays,
-        cp=arrays["a"][:, n_joint:] if len(arrays["a"]) else np.zeros((0, rows - n_joint)),
+        cp=arrays["a"][:, n_joint:],
         position_min=limits.position_min,
         position_max=limits.position_max,
         velocity_min=limits.velocity_min,

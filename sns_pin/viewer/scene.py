@@ -24,6 +24,7 @@ from meshcat.visualizer import ViewerWindow
 from pinocchio.visualize import MeshcatVisualizer
 
 from sns_pin.controller import Controller
+from sns_pin.exceptions import InputError
 from sns_pin.simulation.trajectory import Trajectory
 from sns_pin.viewer.server import LOCALHOST, ViewerServer
 
@@ -41,9 +42,11 @@ class RobotScene:
     Args:
         controller: Gives the model, the task frame and the control points.
         viewer: A connected ``meshcat.Visualizer``.
+        animated: The spheres' visibility will be driven by an animation only
+            (setting it directly as well races with the animation's tracks).
     """
 
-    def __init__(self, controller: Controller, viewer: meshcat.Visualizer) -> None:
+    def __init__(self, controller: Controller, viewer: meshcat.Visualizer, animated: bool = False) -> None:
         self.controller = controller
         self.viewer = viewer
         model = controller.model
@@ -60,7 +63,8 @@ class RobotScene:
                 viewer[f"points/{point.name}/{state}"].set_object(
                     g.Sphere(radius), g.MeshLambertMaterial(color=color, opacity=0.9, transparent=True)
                 )
-            viewer[f"points/{point.name}/saturated"].set_property("visible", False)
+            if not animated:
+                viewer[f"points/{point.name}/saturated"].set_property("visible", False)
 
     def frame_positions(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World positions (m) of the task frame (3,) and of every control point (r, 3) at ``q``."""
@@ -165,7 +169,7 @@ def build_animation(scene: RobotScene, trajectory: Trajectory, fps: int = 30) ->
     for frame, k in enumerate(picks):
         with animation.at_frame(scene.viewer, frame) as target:
             scene.show(trajectory.q[k], target, _saturated_points(controller, trajectory.active[k]))
-    scene.show(trajectory.q[0], saturated=_saturated_points(controller, trajectory.active[0]))
+    scene.show(trajectory.q[0])
     scene.viewer.set_animation(animation, play=True, repetitions=1_000_000)
 
 
@@ -184,7 +188,7 @@ def export_html(controller: Controller, trajectory: Trajectory, path: str | Path
     with ViewerServer() as server:
         viewer = _connect(server)
         try:
-            build_animation(RobotScene(controller, viewer), trajectory, fps)
+            build_animation(RobotScene(controller, viewer, animated=True), trajectory, fps)
             html = viewer.static_html()
         finally:
             _disconnect(viewer)
@@ -216,12 +220,18 @@ class LiveViewer:
 
     def __init__(self, controller: Controller, rate: float = 30.0, host: str = LOCALHOST, port: int | None = None):
         self.server = ViewerServer(host=host, port=port)
-        self.viewer = _connect(self.server)
-        self.scene = RobotScene(controller, self.viewer)
+        try:
+            self.viewer = _connect(self.server)
+            self.scene = RobotScene(controller, self.viewer)
+        except BaseException:
+            self.server.close()
+            raise
+        self.controller = controller
         self.period = 1.0 / rate
-        self._latest: np.ndarray | None = None
+        self._latest: tuple[np.ndarray, np.ndarray | None] | None = None
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._error: BaseException | None = None
         self.frames_drawn = 0
         self._thread = threading.Thread(target=self._draw_loop, daemon=True)
         self._thread.start()
@@ -230,25 +240,50 @@ class LiveViewer:
     def url(self) -> str:
         return self.server.web_url
 
-    def update(self, q: np.ndarray) -> None:
-        """Hand over the latest configuration (nq,); returns at once."""
+    def update(self, q: np.ndarray, active: tuple[int, ...] | None = None) -> None:
+        """Hand over the latest configuration (nq,); returns at once.
+
+        Args:
+            q: Configuration, rad or m.
+            active: Saturated rows (``SNSResult.active``): their control points turn red.
+
+        Raises:
+            InputError: ``q`` has the wrong shape.
+            RuntimeError: The drawing thread has failed (the cause is chained).
+        """
+        if self._error is not None:
+            raise RuntimeError("the live viewer stopped drawing") from self._error
+        q = np.array(q, dtype=float)
+        if q.shape != (self.controller.model.nq,):
+            raise InputError("q", f"expected shape ({self.controller.model.nq},), got {q.shape}")
+        saturated = None
+        if active is not None:
+            rows = np.zeros(len(self.controller.row_names), dtype=bool)
+            rows[list(active)] = True
+            saturated = _saturated_points(self.controller, rows)
         with self._lock:
-            self._latest = np.array(q, dtype=float)
+            self._latest = (q, saturated)
 
     def _draw_loop(self) -> None:
-        while not self._stop.is_set():
-            with self._lock:
-                q, self._latest = self._latest, None
-            if q is not None:
-                self.scene.show(q)
-                self.frames_drawn += 1
-            self._stop.wait(self.period)
+        try:
+            while not self._stop.is_set():
+                with self._lock:
+                    latest, self._latest = self._latest, None
+                if latest is not None:
+                    self.scene.show(latest[0], saturated=latest[1])
+                    self.frames_drawn += 1
+                self._stop.wait(self.period)
+        except BaseException as error:  # surfaced by update() and close()
+            self._error = error
 
     def close(self) -> None:
+        """Stop drawing and the server; re-raises a failure of the drawing thread."""
         self._stop.set()
         self._thread.join(timeout=5)
         _disconnect(self.viewer)
         self.server.close()
+        if self._error is not None:
+            raise RuntimeError("the live viewer stopped drawing") from self._error
 
     def __enter__(self) -> LiveViewer:
         return self
@@ -262,11 +297,15 @@ def serve_trajectory(
 ) -> ViewerServer:
     """Start a server with the trajectory's animation loaded; the caller closes it."""
     server = ViewerServer(host=host, port=port)
-    viewer = _connect(server)
     try:
-        build_animation(RobotScene(controller, viewer), trajectory)
-    finally:
-        _disconnect(viewer)
+        viewer = _connect(server)
+        try:
+            build_animation(RobotScene(controller, viewer, animated=True), trajectory)
+        finally:
+            _disconnect(viewer)
+    except BaseException:
+        server.close()
+        raise
     return server
 
 
