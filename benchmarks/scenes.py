@@ -1,0 +1,97 @@
+"""Registry of benchmark problem sets: fixed lists of ``(J, xdot, A, b_min, b_max)``.
+
+Each scene is generated once from a seed; ``quick`` gives a small version for CI.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from sns_pin import Controller, load_config  # noqa: E402
+from sns_pin.config.schema import Box, ControlPointSpec  # noqa: E402
+from sns_pin.simulation import simulate  # noqa: E402
+from tests.problems import Problem  # noqa: E402
+
+SCENES: dict[str, Callable[[bool], list[Problem]]] = {}
+
+
+def scene(name: str):
+    def register(build):
+        SCENES[name] = build
+        return build
+
+    return register
+
+
+def _recorded(controller: Controller, name: str, quick: bool) -> list[Problem]:
+    """The problems a closed-loop run of the controller's scenario solves, one per step."""
+    problems = []
+    solve = controller.solve
+
+    def record(problem, xdot):
+        problems.append(Problem(name, problem.J, np.array(xdot, dtype=float), problem.A, problem.b_min, problem.b_max))
+        return solve(problem, xdot)
+
+    controller.solve = record
+    simulate(controller, progress=False)
+    step = 10 if quick else 1
+    return problems[::step]
+
+
+@scene("planar6r")
+def planar6r(quick: bool) -> list[Problem]:
+    """The steps of the paper's experiment: 6 joints, 5 Cartesian rows."""
+    return _recorded(Controller.from_yaml(ROOT / "robots" / "planar_6r.yaml"), "planar6r", quick)
+
+
+@scene("panda")
+def panda(quick: bool) -> list[Problem]:
+    """The Panda's table scenario with elbow, wrist and hand boxes: 7 joints, 8 Cartesian rows."""
+    config = load_config(ROOT / "robots" / "panda.yaml")
+    hand = ControlPointSpec(
+        name="hand",
+        frame="panda_hand",
+        parent=None,
+        xyz=(0.0, 0.0, 0.0),
+        rpy=(0.0, 0.0, 0.0),
+        components=("x", "z"),
+        position=Box((-0.6, 0.2), (0.8, 1.2)),
+        velocity=Box((-1.0, -1.0), (1.0, 1.0)),
+    )
+    config = dataclasses.replace(config, control_points=(*config.control_points, hand))
+    return _recorded(Controller(config), "panda", quick)
+
+
+def _random(
+    quick: bool, *, name: str, n: int, m: int, extra: int, count: int, seed: int, tight: float = 1.0
+) -> list[Problem]:
+    """Joint rows plus ``extra`` random rows; boxes around the minimum-norm answer so that rows saturate."""
+    rng = np.random.default_rng(seed)
+    problems = []
+    for _ in range(max(count // 10, 5) if quick else count):
+        J = rng.normal(size=(m, n))
+        xdot = rng.normal(size=m)
+        A = np.vstack([np.eye(n), rng.normal(size=(extra, n))])
+        reference = np.abs(A @ np.linalg.pinv(J) @ xdot)
+        size = tight * reference.max() * rng.uniform(0.3, 1.5, size=A.shape[0])
+        problems.append(Problem(name, J, xdot, A, -size * rng.uniform(0.5, 1.0, size=A.shape[0]), size))
+    return problems
+
+
+for _m in (3, 6):
+    for _extra in (0, 8, 14):
+        _name = f"random_n7_m{_m}_c{7 + _extra}"
+        SCENES[_name] = partial(_random, name=_name, n=7, m=_m, extra=_extra, count=500, seed=100 * _m + _extra)
+SCENES["random_n30_m6_c70"] = partial(_random, name="random_n30_m6_c70", n=30, m=6, extra=40, count=200, seed=30)
+SCENES["near_limit_n7_m6_c15"] = partial(
+    _random, name="near_limit_n7_m6_c15", n=7, m=6, extra=8, count=500, seed=7, tight=0.2
+)
