@@ -16,7 +16,15 @@ import pinocchio as pin
 
 from sns_pin.config.schema import ANGULAR, LINEAR, Config, load_config
 from sns_pin.constraints.bounds import velocity_bounds
-from sns_pin.constraints.rows import ControlPoint, JointRows, RowLimits, control_points, joint_rows, point_limits
+from sns_pin.constraints.rows import (
+    ControlPoint,
+    JointRows,
+    RowLimits,
+    control_points,
+    dof_names,
+    joint_rows,
+    point_limits,
+)
 from sns_pin.exceptions import ConfigError, InputError
 from sns_pin.robot.model import Robot, load_robot
 from sns_pin.solver import SNSOptions, SNSResult, solve
@@ -117,7 +125,7 @@ class Controller:
         names = []
         for joint_id in range(1, self.model.njoints):
             joint, name = self.model.joints[joint_id], self.model.names[joint_id]
-            names += [name] if joint.nv == 1 else [f"{name}[{k}]" for k in range(joint.nv)]
+            names += dof_names(name, joint.nv)
         return tuple(names)
 
     @property
@@ -170,8 +178,10 @@ class Controller:
         )
 
     def solve(self, problem: ControlProblem, xdot) -> SNSResult:
-        """SNS velocity for an evaluated problem and a task velocity ``xdot`` (m,)."""
-        xdot = _checked("xdot", xdot, len(self.task_components))
+        """SNS velocity for an evaluated problem and a task velocity ``xdot`` (m,).
+
+        ``solve`` checks ``xdot`` (shape, NaN/inf) and names it in its error.
+        """
         return solve(problem.J, xdot, problem.A, problem.b_min, problem.b_max, options=self.options)
 
     def step(self, q, xdot) -> SNSResult:

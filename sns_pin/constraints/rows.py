@@ -94,6 +94,11 @@ class ControlPoint:
         return tuple(f"{self.name}.{'xyz'[axis]}" for axis in self.axes)
 
 
+def dof_names(joint: str, nv: int) -> list[str]:
+    """Names of a joint's velocity coordinates: the joint's name, or ``name[k]`` when ``nv > 1``."""
+    return [joint] if nv == 1 else [f"{joint}[{k}]" for k in range(nv)]
+
+
 def _keep(override: float | None, current: float) -> float:
     """The configured end, or the current (URDF) one where the config left it out."""
     return current if override is None else override
@@ -175,8 +180,8 @@ def joint_rows(robot: Robot, spec: JointLimitsSpec) -> JointRows:
     """
     model = robot.model
     per_joint: dict[str, JointLimitSpec] = {}
+    mimic_names = {m.name for m in robot.mimic_joints}
     for name, override in spec.joints:
-        mimic_names = {m.name for m in robot.mimic_joints}
         if name not in mimic_names:
             robot.joint_id(name, override.where.kwargs() if override.where else None)
         per_joint[name] = override
@@ -211,10 +216,8 @@ def joint_rows(robot: Robot, spec: JointLimitsSpec) -> JointRows:
             )
         else:
             overrides = [per_joint.get(name, JointLimitSpec())]
-            for k in range(joint.nv):
-                builder.add(
-                    f"{name}[{k}]", joint.idx_v + k, -1, 1.0, 0.0, (-np.inf, np.inf), (-np.inf, np.inf), overrides, None
-                )
+            for k, dof in enumerate(dof_names(name, joint.nv)):
+                builder.add(dof, joint.idx_v + k, -1, 1.0, 0.0, (-np.inf, np.inf), (-np.inf, np.inf), overrides, None)
     for mimic in robot.mimic_joints:
         followed = model.joints[mimic.followed]
         builder.add(
