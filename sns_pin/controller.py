@@ -28,7 +28,7 @@ from sns_pin.constraints.rows import (
 from sns_pin.exceptions import ConfigError, InputError
 from sns_pin.robot.model import Robot, load_robot
 from sns_pin.solver import SNSOptions, SNSResult, solve
-from sns_pin.solver.sns import DEFAULT_OPTIONS
+from sns_pin.solver.result import DEFAULT_OPTIONS
 
 _TASK_ROWS = {name: index for index, name in enumerate(LINEAR + ANGULAR)}
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sns_pin import InputError, SNSResult, SNSStatus, solve
-from sns_pin.solver import scale_intervals
+from sns_pin.solver import kernel, reference, scale_intervals
 from tests.problems import Problem, lp_scale, make_problem
 
 TOL = 1e-9
@@ -189,24 +189,36 @@ def test_e14_a_row_violated_at_rest_is_held_at_the_bound_it_crosses():
 def test_e15_the_greedy_scale_is_locally_maximal_not_the_lp_optimum():
     """Documents what the greedy solver returns on a 2x3 joint-only example.
 
-    The minimum-norm answer (1, 1, -1) hits joints 0 and 2 (box +-0.5) at half
-    speed, so the first candidate is s = 0.5. Saturating joint 2 leaves a
-    2x2 task with no redundancy, whose next pass breaks joint 0 at every
-    s > 0.5: the greedy answer is 0.5. Holding joints 0 and 1 at their upper
-    bounds instead, dq = (0.5, 1, -0.375), reaches s = 0.625, the LP optimum.
+    The minimum-norm answer (0.589, -0.671, 0.479) hits joint 0 (box +-0.25)
+    first, at s = 0.42, so joint 0 is saturated at 0.25. The next pass keeps
+    every row inside up to s = 0.75, where joint 2 reaches 0.25; saturating it
+    too leaves one free direction for two task rows: the greedy answer is 0.75.
+    Holding joint 1 at -1 and joint 2 at 0.25 instead, dq = (3/14, -1, 1/4),
+    reaches s = 25/28, the LP optimum.
     """
-    J = np.array([[1.0, 1.0, -1.0], [2.0, 0.0, 1.0]])
-    xdot = np.array([3.0, 1.0])
-    b = np.array([0.5, 1.0, 0.5])
+    J = np.array([[-3.0, 1.0, 3.0], [2.0, -2.0, 1.0]])
+    xdot = np.array([-1.0, 3.0])
+    b = np.array([0.25, 1.0, 0.25])
     result = solve(J, xdot, np.eye(3), -b, b)
     assert result.status is SNSStatus.SCALED
-    assert result.scale == pytest.approx(0.5, abs=1e-9)
+    assert result.scale == pytest.approx(0.75, abs=1e-9)
+    assert result.active == (0,)
     s_lp = lp_scale(Problem("e15", J, xdot, np.eye(3), -b, b))
-    assert s_lp == pytest.approx(0.625, abs=1e-7)
-    witness = np.array([0.5, 1.0, -0.375])
-    np.testing.assert_allclose(J @ witness, 0.625 * xdot)
+    assert s_lp == pytest.approx(25 / 28, abs=1e-7)
+    witness = np.array([3 / 14, -1.0, 0.25])
+    np.testing.assert_allclose(J @ witness, 25 / 28 * xdot)
     assert np.all(np.abs(witness) <= b)
-    assert result.active == (2,)
+
+
+def test_e8_ties_are_broken_by_excess_then_index_not_by_rounding():
+    """Joints 0 and 2 of the minimum-norm answer (1, 1, -1) reach their +-0.5
+    limits at the same scale 0.5 with the same excess: the lowest index wins,
+    here and in the reference, whatever the rounding of either."""
+    J = np.array([[1.0, 1.0, -1.0], [2.0, 0.0, 1.0]])
+    b = np.array([0.5, 1.0, 0.5])
+    for solver in (solve, reference.solve):
+        result = solver(J, [3.0, 1.0], np.eye(3), -b, b)
+        assert result.active[0] == 0 and result.scale == pytest.approx(0.625, abs=1e-9)
 
 
 def test_e17_tolerances_scale_with_the_problem():
@@ -283,22 +295,39 @@ def test_result_is_immutable():
         result.scale = 0.5
 
 
-def test_final_check_never_returns_a_broken_bound(monkeypatch):
+def test_final_check_of_the_reference_never_returns_a_broken_bound(monkeypatch):
     """If the loop's answer broke a bound (here: a corrupted saturation update),
     the final check falls back to dq = 0 rather than return it."""
-    from sns_pin.solver import sns
-
-    original = sns._saturate
+    original = reference._saturate
 
     def corrupted(*args):
         basis, dq_null = original(*args)
         return basis, 3.0 * dq_null
 
-    monkeypatch.setattr(sns, "_saturate", corrupted)
+    monkeypatch.setattr(reference, "_saturate", corrupted)
     b = np.array([0.2, 0.6, 1.0])
-    result = solve(CHAIN_J, CHAIN_X, np.eye(3), -b, b)
+    result = reference.solve(CHAIN_J, CHAIN_X, np.eye(3), -b, b)
     assert result.max_violation == 0.0
     assert result.scale == 0.0 and np.all(result.dq == 0.0)
+
+
+def test_final_check_of_the_kernel_never_returns_a_broken_bound(monkeypatch):
+    """The same for the compiled kernel, run as Python (``py_func``) with row
+    velocities under-reported, so that the loop accepts a velocity that
+    breaks the boxes."""
+    original = kernel._row_values
+
+    def under_reported(A, vn, source, vc, out):
+        original(A, vn, source, vc, out)
+        vc[out] *= 0.1
+
+    monkeypatch.setattr(kernel, "_row_values", under_reported)
+    b = np.array([0.2, 0.6, 1.0])
+    out, scale, status, *_ = kernel.solve_kernel.py_func(CHAIN_J, CHAIN_X, np.eye(3), -b, b, 1e-10, 1e-10, 1e-7)
+    assert scale == 0.0 and np.all(out == 0.0)
+    monkeypatch.undo()
+    out, scale, *_ = kernel.solve_kernel.py_func(CHAIN_J, CHAIN_X, np.eye(3), -b, b, 1e-10, 1e-10, 1e-7)
+    assert scale == 1.0 and np.all(np.abs(out[:3]) <= b + 1e-12)  # unpatched: the real answer
 
 
 def test_a_row_bounded_on_one_side_only_is_held_at_that_side():

@@ -42,7 +42,9 @@ def test_bounds_hold_whenever_zero_is_in_every_box(problem):
         assert np.all(a_dot <= problem.b_max + tol), (a_dot - problem.b_max).max()
     # The certificate tells the truth in every case.
     excess = np.maximum(problem.b_min - a_dot, a_dot - problem.b_max)
-    assert np.isclose(result.max_violation, max(excess.max(initial=0.0), 0.0), rtol=1e-9, atol=1e-15)
+    # ... to rounding: A dq summed in another order differs by about eps |A_h| |dq|.
+    rounding = 1e-13 * (1.0 + np.abs(problem.A).max(initial=0.0) * np.abs(result.dq).sum())
+    assert np.isclose(result.max_violation, max(excess.max(initial=0.0), 0.0), rtol=1e-9, atol=rounding)
     if result.status is SNSStatus.INFEASIBLE:
         assert not problem.zero_in_boxes and result.max_violation > 0.0
 
@@ -60,7 +62,7 @@ def test_task_direction_is_kept(problem):
         np.linalg.norm(problem.J, 2) * np.linalg.norm(result.dq),
     )
     assert residual <= TEST_TOL * size + 1e-300
-    assert np.isclose(result.task_residual, residual, rtol=1e-6, atol=1e-300)
+    assert np.isclose(result.task_residual, residual, rtol=1e-6, atol=1e-13 * size + 1e-300)
 
 
 @PROPERTY

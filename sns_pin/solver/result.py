@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -61,8 +62,10 @@ class SNSOptions:
             object.__setattr__(self, name, float(value))
 
 
-@dataclass(frozen=True)
-class SNSResult:
+DEFAULT_OPTIONS = SNSOptions()
+
+
+class SNSResult(NamedTuple):
     """Answer of one SNS solve, with a certificate of what it achieves.
 
     Attributes:

@@ -1,0 +1,515 @@
+r"""The compiled SNS loop: the algorithm of :mod:`sns_pin.solver.reference`, without its overhead.
+
+Same passes, same decisions, same answers (to rounding) as the numpy
+reference; what changes is how the pseudo-inverse of ``M = J Z`` is applied
+(``Z``: orthonormal basis of the null space of the saturated rows, kept as the
+rows of ``Zt = Z^T``):
+
+* ``Zt`` and ``M`` are updated with the Householder reflection of each
+  saturation (``O(n k)``) instead of being recomputed;
+* each pass factors ``M^T = Q R`` (Householder QR, ``O(k m^2)``) and applies
+  ``M^# r = Q R^{-T} r``. This is exact when ``M`` has full row rank, which is
+  certified by ``1 / |R^{-1}|_F <= sigma_min(M)``: when the bound clears
+  ``rank_tol * |J|_F`` (at least the reference's rank threshold
+  ``rank_tol * sigma_max(J)``) no singular value can fall below it;
+* otherwise (rank in doubt) the pass takes a one-sided Jacobi SVD of ``M`` and
+  decides the rank as the reference does, with ``rank_tol * sigma_max(J)``.
+
+Speed comes from doing nothing else: a few allocations per solve, vectors
+kept as rows of a handful of 2-D arrays and addressed by index (array views
+cost reference counting), sums reassociated (vectorised) in the linear algebra
+but never in the decisions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from sns_pin.solver.inputs import value_fault
+from sns_pin.solver.reference import TIE
+
+EPS = float(np.finfo(np.float64).eps)
+MAX_SWEEPS = 60
+
+# Status codes, in the order of SNSStatus's members.
+OK, SCALED, INFEASIBLE, SINGULAR = range(4)
+
+# Rows of the work arrays: of size m, of size n, of size c (floats) and of size c (ints).
+SIGMA, BETAS, DIAGONAL, RHS, TASK = range(5)
+Y, U, D_TASK, D_NULL, DQ_NULL, BEST_DQ, DQ = range(7)
+ALPHA, BETA, NORM, LOWER, UPPER, TOL, HI, EXCESS = range(8)
+ACTIVE, BEST_ACTIVE, FREE = range(3)
+
+_jit = nb.njit(cache=True, nogil=True)
+_fast = nb.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+
+
+@_jit
+def jacobi_svd(G, k, V, vm):
+    """One-sided Jacobi SVD of ``G[:, :k]`` (m, k), in place; singular values in ``vm[SIGMA]``.
+
+    On return ``G_in = V G_out`` with ``V`` (m, m) orthogonal and the rows of
+    ``G_out`` mutually orthogonal: row ``j`` is ``sigma_j u_j^T``, so
+    ``G_in = V diag(sigma) U^T``. Singular values have high relative accuracy.
+    """
+    m = G.shape[0]
+    V[:, :] = 0.0
+    negligible = 0.0  # a row this small is rounding noise: (EPS |G|_F)^2
+    for i in range(m):
+        V[i, i] = 1.0
+        for r in range(k):
+            negligible += G[i, r] * G[i, r]
+    negligible *= EPS * EPS
+    for _ in range(MAX_SWEEPS):
+        rotated = False
+        for i in range(m - 1):
+            for j in range(i + 1, m):
+                alpha = beta = gamma = 0.0
+                for r in range(k):
+                    alpha += G[i, r] * G[i, r]
+                    beta += G[j, r] * G[j, r]
+                    gamma += G[i, r] * G[j, r]
+                if alpha <= negligible or beta <= negligible or abs(gamma) <= EPS * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                if abs(zeta) > 1e150:
+                    t = 0.5 / zeta
+                else:
+                    t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                cos = 1.0 / math.sqrt(1.0 + t * t)
+                sin = cos * t
+                for r in range(k):
+                    a, b = G[i, r], G[j, r]
+                    G[i, r] = cos * a - sin * b
+                    G[j, r] = sin * a + cos * b
+                for r in range(m):
+                    a, b = V[r, i], V[r, j]
+                    V[r, i] = cos * a - sin * b
+                    V[r, j] = sin * a + cos * b
+        if not rotated:
+            break
+    for j in range(m):
+        total = 0.0
+        for r in range(k):
+            total += G[j, r] * G[j, r]
+        vm[SIGMA, j] = math.sqrt(total)
+
+
+@_fast
+def _qr_certified(G, k, R_inv, vm, threshold):
+    """Householder QR of ``M^T`` from its rows ``G[:, :k]`` (m, k), ``k >= m``, in place.
+
+    Returns True when rank ``m`` is certified: ``1 / |R^{-1}|_F > threshold``.
+    Reflector ``j`` stays in ``G[j, j:k]`` with ``vm[BETAS, j]``;
+    ``R[j, l] = G[l, j]`` for ``l > j`` and ``R[j, j] = vm[DIAGONAL, j]``;
+    ``R_inv`` receives ``R^{-1}``.
+    """
+    m = G.shape[0]
+    for j in range(m):
+        norm = 0.0
+        for r in range(j, k):
+            norm += G[j, r] * G[j, r]
+        norm = math.sqrt(norm)
+        if norm == 0.0:
+            return False
+        head = G[j, j]
+        vm[DIAGONAL, j] = -math.copysign(norm, head)
+        G[j, j] = head - vm[DIAGONAL, j]  # the reflector v = x - r_jj e_j
+        vv = 0.0
+        for r in range(j, k):
+            vv += G[j, r] * G[j, r]
+        vm[BETAS, j] = 2.0 / vv
+        for row in range(j + 1, m):
+            dot = 0.0
+            for r in range(j, k):
+                dot += G[j, r] * G[row, r]
+            dot *= vm[BETAS, j]
+            for r in range(j, k):
+                G[row, r] -= dot * G[j, r]
+    total = 0.0
+    for col in range(m):
+        for row in range(col, -1, -1):
+            value = 1.0 if row == col else 0.0
+            for inner in range(row + 1, col + 1):
+                value -= G[inner, row] * R_inv[inner, col]
+            R_inv[row, col] = value / vm[DIAGONAL, row]
+            total += R_inv[row, col] * R_inv[row, col]
+        for row in range(col + 1, m):
+            R_inv[row, col] = 0.0
+    return 1.0 / math.sqrt(total) > threshold
+
+
+@_fast
+def _apply_pinv(vm, source, G, k, R_inv, V, threshold, certified, vn):
+    """``vn[Y, :k] = M^# vm[source]`` from the factors of the pass: QR when certified, else the SVD."""
+    m = G.shape[0]
+    for row in range(k):
+        vn[Y, row] = 0.0
+    if certified:
+        for i in range(m):  # y = [R^{-T} r; 0]
+            value = 0.0
+            for j in range(i + 1):
+                value += R_inv[j, i] * vm[source, j]
+            vn[Y, i] = value
+        for j in range(m - 1, -1, -1):  # y = Q y = H_0 ... H_{m-1} y
+            dot = 0.0
+            for row in range(j, k):
+                dot += G[j, row] * vn[Y, row]
+            dot *= vm[BETAS, j]
+            for row in range(j, k):
+                vn[Y, row] -= dot * G[j, row]
+        return
+    for j in range(m):  # M^# r = sum_j (V_j . r) / sigma_j^2 * (sigma_j u_j)
+        sigma = vm[SIGMA, j]
+        if sigma > threshold:
+            weight = 0.0
+            for i in range(m):
+                weight += V[i, j] * vm[source, i]
+            weight /= sigma * sigma
+            for row in range(k):
+                vn[Y, row] += weight * G[j, row]
+
+
+@_fast
+def _in_basis(Zt, first, vn, out):
+    """``vn[out] = Z y = sum_j y_j Zt[first + j]`` with ``y = vn[Y]``."""
+    n = Zt.shape[0]
+    for i in range(n):
+        vn[out, i] = 0.0
+    for j in range(n - first):
+        weight = vn[Y, j]
+        for i in range(n):
+            vn[out, i] += weight * Zt[first + j, i]
+
+
+@_fast
+def _row_values(A, vn, source, vc, out):
+    """``vc[out] = A vn[source]``."""
+    c, n = A.shape
+    for h in range(c):
+        value = 0.0
+        for j in range(n):
+            value += A[h, j] * vn[source, j]
+        vc[out, h] = value
+
+
+@_fast
+def _row_dot(A, h, vn, source):
+    """``A[h] . vn[source]``."""
+    value = 0.0
+    for j in range(A.shape[1]):
+        value += A[h, j] * vn[source, j]
+    return value
+
+
+@_fast
+def _saturate_basis(Zt, M, first, vn, size):
+    """Reflect ``Zt[first:]`` and ``M[:, first:]`` so that basis row ``first`` is ``P a / |P a|``.
+
+    ``vn[Y, :k] = Z^T a`` (norm ``size > 0``) for the entering row ``a``; the
+    Householder reflector ``H`` mapping it to ``-sign(y_0)|y| e_0`` gives
+    ``Z H``, whose first column is orthogonal to the saturated rows and whose
+    other columns span the new null space. ``vn[U]`` is scratch.
+    """
+    n = Zt.shape[0]
+    k = n - first
+    vn[Y, 0] += math.copysign(size, vn[Y, 0])
+    vv = 0.0
+    for j in range(k):
+        vv += vn[Y, j] * vn[Y, j]
+    scale = 2.0 / vv
+    for i in range(n):
+        vn[U, i] = 0.0
+    for j in range(k):  # u = Z w, then Zt[first + j] -= scale w_j u
+        weight = vn[Y, j]
+        for i in range(n):
+            vn[U, i] += weight * Zt[first + j, i]
+    for j in range(k):
+        factor = scale * vn[Y, j]
+        for i in range(n):
+            Zt[first + j, i] -= factor * vn[U, i]
+    for row in range(M.shape[0]):
+        dot = 0.0
+        for j in range(k):
+            dot += M[row, first + j] * vn[Y, j]
+        dot *= scale
+        for j in range(k):
+            M[row, first + j] -= dot * vn[Y, j]
+
+
+@_jit
+def _largest_singular_value(J):
+    m, n = J.shape
+    G = J.copy()
+    V = np.empty((m, m))
+    vm = np.empty((SIGMA + 1, m))
+    jacobi_svd(G, n, V, vm)
+    return vm[SIGMA].max()
+
+
+@_jit
+def _inside(A, vn, b_min, b_max, vc):
+    """True when ``dq = vn[DQ]`` is finite and ``b_min - tol <= A dq <= b_max + tol`` (E10, E17)."""
+    for i in range(vn.shape[1]):
+        if not np.isfinite(vn[DQ, i]):
+            return False
+    for h in range(A.shape[0]):
+        value = _row_dot(A, h, vn, DQ)
+        if value > b_max[h] + vc[TOL, h] or value < b_min[h] - vc[TOL, h]:
+            return False
+    return True
+
+
+_ro2 = nb.types.Array(nb.float64, 2, "C", readonly=True)
+_ro1 = nb.types.Array(nb.float64, 1, "C", readonly=True)
+# Compiled once, for C-contiguous float64 arrays (writable ones convert): any
+# other argument is a TypeError, which sns_pin.solve answers by converting it.
+SIGNATURE = (_ro2, _ro1, _ro2, _ro1, _ro1, nb.float64, nb.float64, nb.float64)
+
+
+@nb.njit([SIGNATURE], cache=True, nogil=True)
+def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
+    """SNS solve; see :func:`sns_pin.solve` for the meaning of the outputs.
+
+    Returns:
+        ``(out, scale, status, iterations, task_rank, max_violation,
+        task_residual, fault, fault_argument, fault_index)``: ``out`` holds
+        ``dq`` (n) followed by the active rows in the order they entered; the
+        last three are :func:`~sns_pin.solver.inputs.value_fault`'s, and when
+        ``fault`` is nonzero nothing else is meaningful.
+    """
+    m, n = J.shape
+    c = A.shape[0]
+    fault, fault_argument, fault_index = value_fault(J, xdot, A, b_min, b_max)
+    if fault:
+        return np.zeros(0), 0.0, INFEASIBLE, 0, 0, 0.0, 0.0, fault, fault_argument, fault_index
+
+    Zt = np.eye(n)  # rows first..n-1: orthonormal basis of null(A_S)
+    M = J.copy()  # columns first..n-1: J Z
+    G = np.empty((m, n))  # factors of M^T (QR or SVD), first k columns
+    V = np.empty((m, m))
+    R_inv = np.empty((m, m))
+    vm = np.empty((TASK + 1, m))
+    vn = np.zeros((DQ + 1, n))
+    vc = np.zeros((EXCESS + 1, c))
+    vi = np.zeros((FREE + 1, c), dtype=np.int64)
+    frobenius = 0.0
+    for i in range(m):
+        vm[TASK, i] = xdot[i]
+        for j in range(n):
+            frobenius += J[i, j] * J[i, j]
+    frobenius = math.sqrt(frobenius)
+    for h in range(c):
+        vi[FREE, h] = 1
+        norm = 0.0
+        for j in range(n):
+            norm += A[h, j] * A[h, j]
+        vc[NORM, h] = math.sqrt(norm)
+    sigma_max = -1.0  # computed only when a pass needs the SVD
+    first = 0  # number of saturated rows
+    task_rank = m
+    singular = False
+    best_scale = -1.0  # no candidate yet (E9)
+    best_count = 0
+    iterations = 0
+    scale = 0.0
+    solved = False
+    while True:  # E1: repeat while a free row is violated; E13: rows enter once
+        iterations += 1
+        k = n - first
+        if iterations > 1 and k < task_rank:
+            break  # E12: rank(J Z) <= k, fewer free directions than task rows
+        G[:, :k] = M[:, first:]
+        certified = k >= m and _qr_certified(G, k, R_inv, vm, rank_tol * frobenius)
+        threshold = 0.0
+        rank = m
+        if not certified:
+            if sigma_max < 0.0:
+                sigma_max = _largest_singular_value(J)
+            threshold = rank_tol * sigma_max
+            G[:, :k] = M[:, first:]
+            jacobi_svd(G, k, V, vm)
+            rank = 0
+            for j in range(m):
+                if vm[SIGMA, j] > threshold:
+                    rank += 1
+        if iterations == 1:
+            task_rank = rank
+            if rank < m:  # E12: the achievable part of xdot, in range(J) = span of V's columns
+                vm[TASK] = 0.0
+                for j in range(m):
+                    if vm[SIGMA, j] > threshold:
+                        weight = 0.0
+                        for i in range(m):
+                            weight += V[i, j] * xdot[i]
+                        for i in range(m):
+                            vm[TASK, i] += weight * V[i, j]
+                outside = size = 0.0
+                for i in range(m):
+                    outside += (xdot[i] - vm[TASK, i]) ** 2
+                    size += xdot[i] ** 2
+                singular = math.sqrt(outside) > rank_tol * max(math.sqrt(size), 1e-300)
+        elif rank < task_rank:  # E12: the saturated rows took a task direction
+            break
+
+        _apply_pinv(vm, TASK, G, k, R_inv, V, threshold, certified, vn)
+        _in_basis(Zt, first, vn, D_TASK)
+        _row_values(A, vn, D_TASK, vc, ALPHA)
+        if iterations == 1:  # E17: one tolerance per row, from |J^# xdot|
+            speed = 0.0
+            for j in range(k):
+                speed += vn[Y, j] ** 2
+            speed = math.sqrt(speed)
+            for h in range(c):
+                magnitude = 0.0
+                if np.isfinite(b_min[h]):
+                    magnitude = abs(b_min[h])
+                if np.isfinite(b_max[h]):
+                    magnitude = max(magnitude, abs(b_max[h]))
+                vc[TOL, h] = bound_tol * (magnitude if magnitude > 0.0 else vc[NORM, h] * speed)
+                vc[LOWER, h] = b_min[h] - vc[TOL, h] / 2
+                vc[UPPER, h] = b_max[h] + vc[TOL, h] / 2
+        if first:  # d_null = dq_N - (J Z)^# J dq_N (zero while nothing is saturated)
+            for i in range(m):
+                value = 0.0
+                for j in range(n):
+                    value += J[i, j] * vn[DQ_NULL, j]
+                vm[RHS, i] = value
+            _apply_pinv(vm, RHS, G, k, R_inv, V, threshold, certified, vn)
+            _in_basis(Zt, first, vn, D_NULL)
+            for i in range(n):
+                vn[D_NULL, i] = vn[DQ_NULL, i] - vn[D_NULL, i]
+            _row_values(A, vn, D_NULL, vc, BETA)
+
+        # Scale intervals of the free rows (E4-E8); saturated rows hold for every s.
+        lowest, highest = 0.0, 1.0
+        smallest = np.inf  # smallest hi of a violated row
+        for h in range(c):
+            if not vi[FREE, h]:
+                continue
+            a, b = vc[ALPHA, h], vc[BETA, h]
+            lower, upper = vc[LOWER, h], vc[UPPER, h]
+            if a != 0.0:
+                to_lower, to_upper = (lower - b) / a, (upper - b) / a
+                lo, hi = (to_lower, to_upper) if a > 0.0 else (to_upper, to_lower)
+            elif lower <= b <= upper:
+                lo, hi = 0.0, 1.0
+            else:
+                lo, hi = np.inf, -np.inf
+            lo, hi = max(lo, 0.0), min(hi, 1.0)
+            if lo > hi:
+                lo, hi = np.inf, -np.inf
+            lowest, highest = max(lowest, lo), min(highest, hi)
+            vc[HI, h] = hi
+            if hi < 1.0:  # violated at scale 1
+                smallest = min(smallest, hi)
+        # Most critical (E8): smallest hi, then the largest excess per unit norm,
+        # then the lowest index, with the reference's tie tolerance TIE.
+        critical, largest = -1, -np.inf
+        for h in range(c):
+            if vi[FREE, h] and vc[HI, h] < 1.0 and vc[HI, h] <= smallest + TIE:
+                at_one = vc[ALPHA, h] + vc[BETA, h]
+                excess = max(at_one - vc[UPPER, h], vc[LOWER, h] - at_one) / max(vc[NORM, h], 1e-300)
+                vc[EXCESS, h] = excess
+                largest = max(largest, excess)
+                critical = h
+        if critical >= 0:
+            for h in range(c):
+                if vi[FREE, h] and vc[HI, h] < 1.0 and vc[HI, h] <= smallest + TIE:
+                    if vc[EXCESS, h] >= largest - TIE * max(abs(largest), 1.0):
+                        critical = h
+                        break
+        if critical < 0:
+            for i in range(n):
+                vn[DQ, i] = vn[D_TASK, i] + vn[D_NULL, i]
+            scale = 1.0
+            solved = True
+            break
+        if highest >= lowest:  # E6, E10: a scale keeps every row inside
+            exact = 1.0  # the largest s <= 1 reaching no exact bound (E17)
+            for h in range(c):
+                a = vc[ALPHA, h]
+                if vi[FREE, h] and a != 0.0:
+                    bound = b_max[h] if a > 0.0 else b_min[h]
+                    exact = min(exact, (bound - vc[BETA, h]) / a)
+            candidate = max(exact, lowest)
+            if candidate > best_scale:
+                best_scale = candidate
+                for i in range(n):
+                    vn[BEST_DQ, i] = candidate * vn[D_TASK, i] + vn[D_NULL, i]
+                for j in range(first):
+                    vi[BEST_ACTIVE, j] = vi[ACTIVE, j]
+                best_count = first
+
+        h = critical
+        size = 0.0
+        for j in range(k):  # y = Z^T A_h
+            value = 0.0
+            for i in range(n):
+                value += Zt[first + j, i] * A[h, i]
+            vn[Y, j] = value
+            size += value * value
+        size = math.sqrt(size)
+        if size <= dependence_tol * vc[NORM, h]:
+            break  # E11: row h is fixed by the saturated rows, a conflict
+        at_one = vc[ALPHA, h] + vc[BETA, h]  # E2, E14: the bound row h crosses
+        if at_one > vc[UPPER, h]:
+            value = b_max[h]
+        elif at_one < vc[LOWER, h]:
+            value = b_min[h]
+        elif vc[ALPHA, h] > 0.0 or (vc[ALPHA, h] == 0.0 and vc[BETA, h] > 0.0):
+            value = b_max[h]
+        else:
+            value = b_min[h]
+        _saturate_basis(Zt, M, first, vn, size)
+        # dq_N + t z with z = Zt[first]: the minimum-norm velocity holding row h at its bound too
+        along = 0.0
+        for i in range(n):
+            along += A[h, i] * Zt[first, i]
+        step = (value - _row_dot(A, h, vn, DQ_NULL)) / along
+        for i in range(n):
+            vn[DQ_NULL, i] += step * Zt[first, i]
+        vi[ACTIVE, first] = h
+        vi[FREE, h] = 0
+        first += 1
+
+    count = first
+    if not solved:
+        count = best_count
+        if best_scale >= 0.0:
+            scale = best_scale
+            for i in range(n):
+                vn[DQ, i] = vn[BEST_DQ, i]
+            for j in range(count):
+                vi[ACTIVE, j] = vi[BEST_ACTIVE, j]
+    if not _inside(A, vn, b_min, b_max, vc):  # E10, E17: never return a broken bound
+        vn[DQ] = 0.0
+        scale = 0.0
+        count = 0
+    max_violation = 0.0
+    for h in range(c):
+        value = _row_dot(A, h, vn, DQ)
+        max_violation = max(max_violation, b_min[h] - value, value - b_max[h])
+    if not _inside(A, vn, b_min, b_max, vc):
+        status = INFEASIBLE
+    elif singular:
+        status = SINGULAR
+        scale = 0.0
+    else:
+        status = OK if scale >= 1.0 else SCALED
+    residual = 0.0
+    for i in range(m):
+        value = -scale * xdot[i]
+        for j in range(n):
+            value += J[i, j] * vn[DQ, j]
+        residual += value * value
+    out = np.empty(n + count)  # dq, then the active rows (as floats: one array to box, not two)
+    for i in range(n):
+        out[i] = vn[DQ, i]
+    for j in range(count):
+        out[n + j] = vi[ACTIVE, j]
+    return out, scale, status, iterations, task_rank, max_violation, math.sqrt(residual), 0, 0, 0

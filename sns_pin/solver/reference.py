@@ -1,0 +1,282 @@
+r"""Saturation in the Null Space with generalised inequality constraints: the numpy reference.
+
+Solves, for one control period, the velocity problem
+
+.. math::
+
+    J \dot q = s \dot x, \qquad b_{min} \le A \dot q \le b_{max}, \qquad 0 \le s \le 1,
+
+with ``s`` as large as the greedy SNS loop finds (Algorithms 1 and 2 of
+Kazemipour et al., corrected as in ``ERRATA.md``; the E-numbers below refer to it).
+Rows of ``A`` are saturated one at a time, most critical first; the velocity for
+a saturated set ``S`` held at the bound values ``a_S`` is
+
+.. math::
+
+    \dot q(s) = s\,(J P)^\# \dot x + \big(I - (J P)^\# J\big) A_S^\# a_S,
+    \qquad P = I - A_S^\# A_S,
+
+which keeps every saturated row at its bound for every ``s`` because
+``A_S (J P)^\# = 0``. With ``A = I`` this is the joint-space SNS of Flacco,
+De Luca and Khatib (T-RO 2015).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sns_pin.solver.inputs import coerced, raise_fault, value_fault
+from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSResult, SNSStatus
+
+
+def solve(
+    J,
+    xdot,
+    A,
+    b_min,
+    b_max,
+    *,
+    options: SNSOptions = DEFAULT_OPTIONS,
+) -> SNSResult:
+    """The numpy reference of :func:`sns_pin.solve`: same contract, same answers.
+
+    It spells the algorithm out with numpy (one SVD of ``J Z`` per pass) and is
+    the specification the compiled kernel is checked against; use
+    :func:`sns_pin.solve` in a control loop.
+    """
+    arrays = coerced(J, xdot, A, b_min, b_max)
+    fault = value_fault(*arrays)
+    if fault[0]:
+        raise_fault(fault, arrays)
+    return _Solve(*arrays, options).run()
+
+
+#: Two rows tie for "most critical" when their scales (dimensionless) differ
+#: by at most this, and their excesses by at most this, relatively (E8).
+TIE = 1e-12
+
+
+def row_tolerances(A, b_min, b_max, speed: float, bound_tol: float) -> np.ndarray:
+    """Per-row bound tolerance (E17), in the row's units.
+
+    ``tol_h = bound_tol * max(|b_min_h|, |b_max_h|)`` (infinite bounds ignored):
+    relative to the row's own box, so it scales with the problem. A row whose
+    finite bounds are all 0 (a locked row, or ``[0, inf)``) has no size of its
+    own; it gets ``bound_tol * |A_h| * speed``, with ``speed = |J^# xdot|`` the
+    size of the unconstrained answer.
+    """
+    magnitude = np.maximum(
+        np.where(np.isfinite(b_min), np.abs(b_min), 0.0),
+        np.where(np.isfinite(b_max), np.abs(b_max), 0.0),
+    )
+    fallback = np.linalg.norm(A, axis=1) * speed
+    return bound_tol * np.where(magnitude > 0.0, magnitude, fallback)
+
+
+def scale_intervals(alpha, beta, lower, upper):
+    """Interval of ``s`` in [0, 1] keeping ``s * alpha + beta`` in ``[lower, upper]``.
+
+    This is Algorithm 2 corrected (E5-E8): both ends of every row's interval
+    are computed; a row with ``alpha_h = 0`` limits nothing when ``beta_h`` is
+    inside its box and is infeasible otherwise. Empty intervals come back as
+    ``(+inf, -inf)``.
+
+    Args:
+        alpha: Row velocities per unit scale, shape (c,).
+        beta: Row velocities at scale 0, shape (c,).
+        lower: Lower bounds (tolerance included), shape (c,).
+        upper: Upper bounds (tolerance included), shape (c,).
+
+    Returns:
+        ``(lo, hi)``, each of shape (c,).
+    """
+    moving = alpha != 0.0
+    safe_alpha = np.where(moving, alpha, 1.0)
+    to_lower = (lower - beta) / safe_alpha
+    to_upper = (upper - beta) / safe_alpha
+    inside_at_zero = (beta >= lower) & (beta <= upper)
+    constant_lo = np.where(inside_at_zero, 0.0, np.inf)
+    constant_hi = np.where(inside_at_zero, 1.0, -np.inf)
+    lo = np.where(moving, np.where(alpha > 0.0, to_lower, to_upper), constant_lo)
+    hi = np.where(moving, np.where(alpha > 0.0, to_upper, to_lower), constant_hi)
+    lo = np.maximum(lo, 0.0)
+    hi = np.minimum(hi, 1.0)
+    empty = lo > hi
+    return np.where(empty, np.inf, lo), np.where(empty, -np.inf, hi)
+
+
+def _pinv(matrix: np.ndarray, threshold: float):
+    """Pseudo-inverse of ``matrix`` as factors ``(V_r, sigma_r, U_r)`` and its rank.
+
+    Singular values below ``threshold`` are dropped. ``V_r ((U_r^T x) / sigma_r)``
+    applies it to a vector without forming the matrix, which keeps the
+    accuracy when ``matrix`` is ill-conditioned.
+    """
+    u, sigma, vt = np.linalg.svd(matrix, full_matrices=False)
+    rank = int(np.count_nonzero(sigma > threshold))
+    return (vt[:rank].T, sigma[:rank], u[:, :rank]), rank
+
+
+class _Solve:
+    """State of one SNS solve (Algorithm 1 with E1-E17 applied)."""
+
+    def __init__(self, J, xdot, A, b_min, b_max, options: SNSOptions) -> None:
+        self.J, self.xdot, self.A = J, xdot, A
+        self.b_min, self.b_max = b_min, b_max
+        self.options = options
+        self.row_norms = np.linalg.norm(A, axis=1)
+
+    def run(self) -> SNSResult:
+        J, A = self.J, self.A
+        n = J.shape[1]
+        u, sigma, vt = np.linalg.svd(J, full_matrices=False)
+        self.rank_threshold = self.options.rank_tol * sigma[0]
+        task_rank = int(np.count_nonzero(sigma > self.rank_threshold))
+        task, singular = self._achievable_task(u[:, :task_rank])
+        speed = float(np.linalg.norm((u[:, :task_rank].T @ task) / sigma[:task_rank]))  # |J^# xdot|
+        tol = row_tolerances(A, self.b_min, self.b_max, speed, self.options.bound_tol)
+        # The loop decides with half the tolerance; the final check accepts all of
+        # it, which leaves tol/2 for the rounding of the returned dq.
+        self.lower, self.upper = self.b_min - tol / 2, self.b_max + tol / 2
+        self.final_lower, self.final_upper = self.b_min - tol, self.b_max + tol
+
+        saturated: list[int] = []
+        free = np.ones(A.shape[0], dtype=bool)
+        basis = np.eye(n)  # orthonormal basis Z of null(A_S): P = Z Z^T
+        dq_null = np.zeros(n)  # A_S^# a_S
+        best: tuple[float, np.ndarray, tuple[int, ...]] | None = None  # E9
+        iterations = 0
+        while True:  # E1: repeat while a free row is violated; E13: rows enter once
+            iterations += 1
+            (v, sigma_jz, u_jz), rank = _pinv(J @ basis, self.rank_threshold)
+            if rank < task_rank:  # E12: the saturated rows took a task direction
+                break
+            right = basis @ v  # (J P)^# = Z V diag(1/sigma) U^T
+            d_task = right @ ((u_jz.T @ task) / sigma_jz)
+            d_null = dq_null - right @ ((u_jz.T @ (J @ dq_null)) / sigma_jz)
+            alpha = A @ d_task
+            beta = A @ d_null
+            lo, hi = scale_intervals(alpha, beta, self.lower, self.upper)
+            lo[~free], hi[~free] = 0.0, 1.0  # E4: saturated rows hold for every s
+            violated = free & (hi < 1.0)
+            if not violated.any():
+                return self._result(d_task + d_null, 1.0, saturated, iterations, task_rank, task, singular)
+            lowest = lo.max()
+            if hi.min() >= lowest:  # E6, E10: a scale keeps every row inside
+                s_candidate = max(self._exact_scale(alpha, beta, free), lowest)
+                if best is None or s_candidate > best[0]:
+                    best = (s_candidate, s_candidate * d_task + d_null, tuple(saturated))
+            k = self._most_critical(violated, hi, alpha + beta)  # E8
+            row_in_null = A[k] @ basis  # A_k Z
+            size = np.linalg.norm(row_in_null)
+            if size <= self.options.dependence_tol * self.row_norms[k]:
+                break  # E11: row k is fixed by the saturated rows, a conflict
+            value = self._crossed_bound(k, alpha[k], beta[k])  # E2, E14
+            saturated.append(k)
+            free[k] = False
+            basis, dq_null = _saturate(basis, dq_null, A[k], row_in_null, size, value)
+
+        if best is not None:
+            s, dq, active = best
+            return self._result(dq, s, list(active), iterations, task_rank, task, singular)
+        return self._result(np.zeros(n), 0.0, [], iterations, task_rank, task, singular)
+
+    def _achievable_task(self, range_basis: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``xdot``, or its projection on range(J) when it leaves that range (E12).
+
+        Args:
+            range_basis: Orthonormal basis of range(J), shape (m, rank).
+        """
+        if range_basis.shape[1] == self.J.shape[0]:
+            return self.xdot, False
+        projected = range_basis @ (range_basis.T @ self.xdot)
+        outside = np.linalg.norm(self.xdot - projected)
+        return projected, bool(outside > self.options.rank_tol * max(np.linalg.norm(self.xdot), 1e-300))
+
+    def _crossed_bound(self, k: int, alpha: float, beta: float) -> float:
+        """The bound row ``k`` crosses at scale 1 (E14); by its direction if rounding hides which."""
+        at_one = alpha + beta
+        if at_one > self.upper[k]:
+            return float(self.b_max[k])
+        if at_one < self.lower[k]:
+            return float(self.b_min[k])
+        return float(self.b_max[k] if alpha > 0.0 or (alpha == 0.0 and beta > 0.0) else self.b_min[k])
+
+    def _exact_scale(self, alpha: np.ndarray, beta: np.ndarray, free: np.ndarray) -> float:
+        """Largest ``s <= 1`` keeping every free row inside its exact box, ignoring lower ends.
+
+        The tolerance decides feasibility; candidates aim at the exact bounds.
+        """
+        a, b = alpha[free], beta[free]
+        bound = np.where(a > 0.0, self.b_max[free], self.b_min[free])
+        moving = a != 0.0
+        return float(min(1.0, ((bound[moving] - b[moving]) / a[moving]).min(initial=np.inf)))
+
+    def _most_critical(self, violated: np.ndarray, hi: np.ndarray, at_one: np.ndarray) -> int:
+        """Free violated row with the smallest feasible scale (E8).
+
+        Rows whose ``hi`` is within ``TIE`` of the smallest tie (e.g. two joints
+        reaching their limits at the same scale, or rows infeasible at every
+        scale, ``hi = -inf``); ties go to the largest violation at scale 1 per
+        unit row norm (to a relative ``TIE``), then the lowest index. The
+        tolerance keeps the choice from depending on rounding.
+        """
+        rows = np.flatnonzero(violated)
+        smallest = hi[rows].min()
+        rows = rows[hi[rows] <= smallest + TIE]
+        if rows.size == 1:
+            return int(rows[0])
+        excess = np.maximum(at_one[rows] - self.upper[rows], self.lower[rows] - at_one[rows])
+        excess = excess / np.maximum(self.row_norms[rows], 1e-300)
+        largest = excess.max()
+        return int(rows[np.argmax(excess >= largest - TIE * max(abs(largest), 1.0))])
+
+    def _result(self, dq, scale, saturated, iterations, task_rank, task, singular) -> SNSResult:
+        """Final check (E10, E17): fall back to ``dq = 0`` rather than break a bound."""
+        violation = self._violation(dq)
+        if not (np.isfinite(dq).all() and (violation <= 0.0).all()):
+            dq, scale, saturated = np.zeros_like(dq), 0.0, []
+            violation = self._violation(dq)
+        if (violation > 0.0).any():
+            status = SNSStatus.INFEASIBLE
+        elif singular:
+            status = SNSStatus.SINGULAR
+            scale = 0.0
+        else:
+            status = SNSStatus.OK if scale >= 1.0 else SNSStatus.SCALED
+        dq = np.array(dq)
+        dq.flags.writeable = False
+        a_dot = self.A @ dq
+        max_violation = float(np.max(np.maximum(self.b_min - a_dot, a_dot - self.b_max), initial=0.0))
+        return SNSResult(
+            dq=dq,
+            scale=float(scale),
+            status=status,
+            active=tuple(int(k) for k in saturated),
+            iterations=iterations,
+            task_rank=task_rank,
+            max_violation=max(max_violation, 0.0),
+            task_residual=float(np.linalg.norm(self.J @ dq - scale * self.xdot)),
+        )
+
+    def _violation(self, dq: np.ndarray) -> np.ndarray:
+        a_dot = self.A @ dq
+        return np.maximum(a_dot - self.final_upper, self.final_lower - a_dot)
+
+
+def _saturate(basis, dq_null, row, row_in_null, size, value):
+    """Null-space basis and ``A_S^# a_S`` after row ``row`` joins ``S`` at ``value``.
+
+    With ``w = Z^T row`` (``row_in_null``, norm ``size > 0``), the Householder
+    reflector ``H`` that maps ``w`` to ``-sign(w_0) |w| e_0`` gives the new
+    orthonormal basis ``(Z H)[:, 1:]``; its first column ``z = P row / |P row|``
+    is orthogonal to the old rows, so ``dq_N + t z`` with
+    ``t = (value - row . dq_N) / (row . z)`` is the minimum-norm velocity
+    holding every saturated row, the new one included.
+    """
+    v = row_in_null.copy()
+    v[0] += np.copysign(size, v[0])
+    reflected = basis - np.outer(basis @ v, v * (2.0 / (v @ v)))  # Z H
+    direction = reflected[:, 0]
+    step = (value - row @ dq_null) / (row @ direction)
+    return reflected[:, 1:], dq_null + step * direction
