@@ -94,5 +94,5 @@ def test_solves_run_in_parallel_threads():
     for thread in threads:
         thread.join()
     for worker in range(4):
-        for got, want in zip(answers[worker], expected):
+        for got, want in zip(answers[worker], expected, strict=True):
             np.testing.assert_array_equal(got, want)

@@ -419,10 +419,10 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
                 critical = h
         if critical >= 0:
             for h in range(c):
-                if vi[FREE, h] and vc[HI, h] < 1.0 and vc[HI, h] <= smallest + TIE:
-                    if vc[EXCESS, h] >= largest - TIE * max(abs(largest), 1.0):
-                        critical = h
-                        break
+                tied = vi[FREE, h] and vc[HI, h] < 1.0 and vc[HI, h] <= smallest + TIE
+                if tied and vc[EXCESS, h] >= largest - TIE * max(abs(largest), 1.0):
+                    critical = h
+                    break
         if critical < 0:
             for i in range(n):
                 vn[DQ, i] = vn[D_TASK, i] + vn[D_NULL, i]
