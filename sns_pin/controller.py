@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from sns_pin.config.schema import ANGULAR, LINEAR, Config, load_config
-from sns_pin.constraints.bounds import velocity_bounds
+from sns_pin.constraints.bounds import bounds_into
 from sns_pin.constraints.rows import (
     ControlPoint,
     JointRows,
@@ -94,8 +94,8 @@ class Controller:
         self._task_rows = np.array([_TASK_ROWS[c] for c in config.task.components])
         self.joint_rows: JointRows = joint_rows(self.robot, config.joint_limits)
         self.control_points: tuple[ControlPoint, ...] = control_points(self.robot, config.control_points)
-        self._point_frames = np.array([p.frame_id for p in self.control_points for _ in p.axes], dtype=int)
         self._point_axes = np.array([axis for p in self.control_points for axis in p.axes], dtype=int)
+        self._point_blocks = _point_blocks(self.control_points, start=len(self.joint_rows.names))
         self.limits: RowLimits = RowLimits.stack(self.joint_rows.limits, point_limits(self.control_points))
         self._joint_matrix = self.joint_rows.matrix(model.nv)
         self._data = model.createData()
@@ -141,37 +141,14 @@ class Controller:
     def problem(self, q) -> ControlProblem:
         """Task, constraint rows and velocity bounds at configuration ``q`` (nq,)."""
         q = _checked("q", q, self.model.nq)
-        model, data = self.model, self._data
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        frame = pin.LOCAL_WORLD_ALIGNED
-        J = pin.getFrameJacobian(model, data, self._task_frame, frame)[self._task_rows]
-        point_rows = np.empty((len(self._point_axes), model.nv))
-        point_position = np.empty(len(self._point_axes))
-        for frame_id in map(int, np.unique(self._point_frames)):
-            rows = self._point_frames == frame_id
-            axes = self._point_axes[rows]
-            point_rows[rows] = pin.getFrameJacobian(model, data, frame_id, frame)[axes]
-            point_position[rows] = data.oMf[frame_id].translation[axes]
-        position = np.concatenate([self.joint_rows.positions(q), point_position])
-        limits = self.limits
-        b_min, b_max = velocity_bounds(
-            position,
-            limits.position_min,
-            limits.position_max,
-            limits.velocity_min,
-            limits.velocity_max,
-            self.sampling_time,
-            limits.acceleration,
-            limits.margin,
-        )
-        pose = data.oMf[self._task_frame]
+        J, A, position, b_min, b_max = self._evaluate(q)
+        pose = self._data.oMf[self._task_frame]
         return ControlProblem(
             q=q,
             task_position=pose.translation.copy(),
             task_rotation=pose.rotation.copy(),
             J=J,
-            A=np.vstack([self._joint_matrix, point_rows]),
+            A=A,
             row_position=position,
             b_min=b_min,
             b_max=b_max,
@@ -185,8 +162,43 @@ class Controller:
         return solve(problem.J, xdot, problem.A, problem.b_min, problem.b_max, options=self.options)
 
     def step(self, q, xdot) -> SNSResult:
-        """Joint velocity ``dq`` (nv,) for task velocity ``xdot`` (m,) at ``q`` (nq,)."""
-        return self.solve(self.problem(q), xdot)
+        """Joint velocity ``dq`` (nv,) for task velocity ``xdot`` (m,) at ``q`` (nq,).
+
+        The same as ``solve(problem(q), xdot)``, without building the problem.
+        """
+        J, A, _, b_min, b_max = self._evaluate(_checked("q", q, self.model.nq))
+        return solve(J, xdot, A, b_min, b_max, options=self.options)
+
+    def _evaluate(self, q: np.ndarray):
+        """``(J, A, row_position, b_min, b_max)`` at ``q``: one kinematics pass, fresh arrays."""
+        model, data = self.model, self._data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        frame = pin.LOCAL_WORLD_ALIGNED
+        J = pin.getFrameJacobian(model, data, self._task_frame, frame)[self._task_rows]
+        joints = self._joint_matrix.shape[0]
+        A = np.empty((joints + len(self._point_axes), model.nv))
+        A[:joints] = self._joint_matrix
+        position = np.empty(A.shape[0])
+        position[:joints] = self.joint_rows.positions(q)
+        for frame_id, rows, axes in self._point_blocks:
+            A[rows] = pin.getFrameJacobian(model, data, frame_id, frame)[axes]
+            position[rows] = data.oMf[frame_id].translation[axes]
+        b_min, b_max = np.empty(A.shape[0]), np.empty(A.shape[0])
+        limits = self.limits
+        bounds_into(
+            position,
+            limits.position_min,
+            limits.position_max,
+            limits.velocity_min,
+            limits.velocity_max,
+            limits.acceleration,
+            limits.margin,
+            self.sampling_time,
+            b_min,
+            b_max,
+        )
+        return J, A, position, b_min, b_max
 
 
 def _checked(name: str, value, size: int) -> np.ndarray:
@@ -199,3 +211,16 @@ def _checked(name: str, value, size: int) -> np.ndarray:
     if not np.isfinite(array).all():
         raise InputError(name, "holds NaN or inf")
     return array
+
+
+def _point_blocks(points: tuple[ControlPoint, ...], start: int) -> tuple[tuple[int, np.ndarray, np.ndarray], ...]:
+    """``(frame_id, rows of A, axes)`` per frame carrying control points: one Jacobian each."""
+    rows_of: dict[int, list[int]] = {}
+    axes_of: dict[int, list[int]] = {}
+    row = start
+    for point in points:
+        for axis in point.axes:
+            rows_of.setdefault(point.frame_id, []).append(row)
+            axes_of.setdefault(point.frame_id, []).append(axis)
+            row += 1
+    return tuple((frame, np.array(rows_of[frame]), np.array(axes_of[frame])) for frame in rows_of)

@@ -22,6 +22,9 @@ what the solver needs to guarantee every bound.
 
 from __future__ import annotations
 
+import math
+
+import numba as nb
 import numpy as np
 
 
@@ -51,14 +54,30 @@ def velocity_bounds(
     Returns:
         ``(b_min, b_max)``, each of shape (c,), with ``b_min <= 0 <= b_max``.
     """
-    room_up = position_max - margin - position
-    room_down = position - position_min - margin
-    upper = np.minimum(room_up / sampling_time, velocity_max)
-    lower = np.maximum(-room_down / sampling_time, velocity_min)
-    if acceleration is not None:
-        braking = np.isfinite(acceleration)
-        a = acceleration[braking]
-        upper[braking] = np.minimum(upper[braking], np.sqrt(2.0 * a * np.maximum(room_up[braking], 0.0)))
-        lower[braking] = np.maximum(lower[braking], -np.sqrt(2.0 * a * np.maximum(room_down[braking], 0.0)))
-    # Recovery: outside a position limit, stand still or move back, never further out.
-    return np.minimum(lower, 0.0), np.maximum(upper, 0.0)
+    position = np.ascontiguousarray(position, dtype=float)
+    shape = position.shape
+    if acceleration is None:
+        acceleration = np.inf
+    arrays = [
+        np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), shape))
+        for x in (position_min, position_max, velocity_min, velocity_max, acceleration, margin)
+    ]
+    b_min, b_max = np.empty(shape), np.empty(shape)
+    bounds_into(position, *arrays, float(sampling_time), b_min, b_max)
+    return b_min, b_max
+
+
+@nb.njit(cache=True, nogil=True)
+def bounds_into(position, position_min, position_max, velocity_min, velocity_max, acceleration, margin, T, b_min, b_max):
+    """:func:`velocity_bounds` into preallocated ``b_min``, ``b_max`` (arrays of shape (c,))."""
+    for h in range(position.size):
+        room_up = position_max[h] - margin[h] - position[h]
+        room_down = position[h] - position_min[h] - margin[h]
+        upper = min(room_up / T, velocity_max[h])
+        lower = max(-room_down / T, velocity_min[h])
+        if np.isfinite(acceleration[h]):  # E16: brake so as to stop at the limit
+            upper = min(upper, math.sqrt(2.0 * acceleration[h] * max(room_up, 0.0)))
+            lower = max(lower, -math.sqrt(2.0 * acceleration[h] * max(room_down, 0.0)))
+        # Recovery: outside a position limit, stand still or move back, never further out.
+        b_min[h] = min(lower, 0.0)
+        b_max[h] = max(upper, 0.0)
