@@ -70,7 +70,7 @@ def velocity_bounds(
 @nb.njit(cache=True, nogil=True)
 def bounds_into(
     position, position_min, position_max, velocity_min, velocity_max, acceleration, margin, T, b_min, b_max
-):  # noqa: E501
+):
     """:func:`velocity_bounds` into preallocated ``b_min``, ``b_max`` (arrays of shape (c,))."""
     for h in range(position.size):
         room_up = position_max[h] - margin[h] - position[h]
