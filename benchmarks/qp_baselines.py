@@ -5,62 +5,103 @@ r"""The QP a user would otherwise solve, with daqp, quadprog and proxsuite calle
     \min_{\dot q} \; |J \dot q - \dot x|^2 + \epsilon |\dot q|^2
     \quad \text{s.t.} \quad b_{min} \le A \dot q \le b_{max}
 
+Each solver has a ``prepare`` (from the inputs SNS gets, ``(J, xdot, A,
+b_min, b_max)``, to the matrices the solver wants: ``H = J^T J + eps I``,
+``f = -J^T xdot`` and its own form of the constraints) and a ``call`` (the
+solver alone). ``call(*prepare(problem))`` is the QP path a user takes each
+control step; ``call`` alone is the solver's share of it.
+
 Benchmark-only: these packages come with the ``bench`` extra.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import NamedTuple
+
+import daqp
 import numpy as np
+import proxsuite
+import qpsolvers
+import quadprog
 
 EPSILON = 1e-6  # regularisation of the QP
 BIG = 1e20  # stands for an infinite bound where a solver wants finite numbers
 
 
-def qp_matrices(problem):
-    J, xdot = problem.J, problem.xdot
-    H = J.T @ J + EPSILON * np.eye(J.shape[1])
-    f = -J.T @ xdot
-    lower = np.where(np.isfinite(problem.b_min), problem.b_min, -BIG)
-    upper = np.where(np.isfinite(problem.b_max), problem.b_max, BIG)
-    return H, f, np.array(problem.A), lower, upper  # a writable copy: daqp wants one
+class QPSolver(NamedTuple):
+    prepare: Callable
+    call: Callable  # returns dq, or None when the solver reports a failure
 
 
-def daqp_direct(H, f, A, lower, upper):
-    import daqp
+def _cost(problem):
+    """``H = J^T J + eps I`` and ``f = -J^T xdot``."""
+    H = problem.J.T @ problem.J
+    H.flat[:: H.shape[0] + 1] += EPSILON
+    return H, -(problem.J.T @ problem.xdot)
 
+
+def _finite(bound, sign: float):
+    return np.where(np.isfinite(bound), bound, sign * BIG)
+
+
+def _writable(array):
+    return array if array.flags.writeable else array.copy()
+
+
+def _daqp_prepare(problem):
+    H, f = _cost(problem)
+    # daqp takes infinite bounds, but wants writable buffers.
+    return H, f, _writable(problem.A), _writable(problem.b_max), _writable(problem.b_min)
+
+
+def _daqp_call(H, f, A, upper, lower):
     x, _, exitflag, _ = daqp.solve(H, f, A, upper, lower)
     return x if exitflag >= 1 else None
 
 
-def quadprog_direct(H, f, A, lower, upper):
-    import quadprog
+def _quadprog_prepare(problem):
+    H, f = _cost(problem)
+    C = np.vstack([problem.A, -problem.A]).T
+    b = np.concatenate([_finite(problem.b_min, -1.0), -_finite(problem.b_max, 1.0)])
+    return H, -f, C, b
 
-    C = np.vstack([A, -A]).T
-    b = np.concatenate([lower, -upper])
+
+def _quadprog_call(H, a, C, b):
     try:
-        return quadprog.solve_qp(H, -f, C, b, 0)[0]
+        return quadprog.solve_qp(H, a, C, b, 0)[0]
     except ValueError:
         return None
 
 
-def proxsuite_direct(H, f, A, lower, upper):
-    import proxsuite
-
-    result = proxsuite.proxqp.dense.solve(H, f, None, None, A, lower, upper, eps_abs=1e-9)
-    return result.x
+def _proxsuite_prepare(problem):
+    H, f = _cost(problem)
+    return H, f, problem.A, _finite(problem.b_min, -1.0), _finite(problem.b_max, 1.0)
 
 
-def qpsolvers_with(solver: str):
-    def solve(H, f, A, lower, upper):
-        import qpsolvers
+def _proxsuite_call(H, f, A, lower, upper):
+    return proxsuite.proxqp.dense.solve(H, f, None, None, A, lower, upper, eps_abs=1e-9).x
 
-        G = np.vstack([A, -A])
-        h = np.concatenate([upper, -lower])
+
+def _qpsolvers_prepare(problem):
+    H, f = _cost(problem)
+    G = np.vstack([problem.A, -problem.A])
+    h = np.concatenate([_finite(problem.b_max, 1.0), -_finite(problem.b_min, -1.0)])
+    return H, f, G, h
+
+
+def _qpsolvers_call(solver: str):
+    def call(H, f, G, h):
         return qpsolvers.solve_qp(H, f, G, h, solver=solver)
 
-    solve.__name__ = f"qpsolvers_{solver}"
-    return solve
+    return call
 
 
-DIRECT = {"daqp": daqp_direct, "quadprog": quadprog_direct, "proxsuite": proxsuite_direct}
-VIA_QPSOLVERS = {f"qpsolvers[{name}]": qpsolvers_with(name) for name in ("daqp", "quadprog", "proxqp")}
+DIRECT = {
+    "daqp": QPSolver(_daqp_prepare, _daqp_call),
+    "quadprog": QPSolver(_quadprog_prepare, _quadprog_call),
+    "proxsuite": QPSolver(_proxsuite_prepare, _proxsuite_call),
+}
+VIA_QPSOLVERS = {
+    f"qpsolvers[{name}]": QPSolver(_qpsolvers_prepare, _qpsolvers_call(name)) for name in ("daqp", "quadprog", "proxqp")
+}

@@ -53,8 +53,7 @@ def planar6r(quick: bool) -> list[Problem]:
     return _recorded(Controller.from_yaml(ROOT / "robots" / "planar_6r.yaml"), "planar6r", quick)
 
 
-@scene("panda")
-def panda(quick: bool) -> list[Problem]:
+def panda_controller() -> Controller:
     """The Panda's table scenario with elbow, wrist and hand boxes: 7 joints, 8 Cartesian rows."""
     config = load_config(ROOT / "robots" / "panda.yaml")
     hand = ControlPointSpec(
@@ -67,31 +66,38 @@ def panda(quick: bool) -> list[Problem]:
         position=Box((-0.6, 0.2), (0.8, 1.2)),
         velocity=Box((-1.0, -1.0), (1.0, 1.0)),
     )
-    config = dataclasses.replace(config, control_points=(*config.control_points, hand))
-    return _recorded(Controller(config), "panda", quick)
+    return Controller(dataclasses.replace(config, control_points=(*config.control_points, hand)))
 
 
-def _random(
-    quick: bool, *, name: str, n: int, m: int, extra: int, count: int, seed: int, tight: float = 1.0
-) -> list[Problem]:
+@scene("panda")
+def panda(quick: bool) -> list[Problem]:
+    """The steps of :func:`panda_controller`'s closed-loop run."""
+    return _recorded(panda_controller(), "panda", quick)
+
+
+def random_problems(*, n: int, m: int, extra: int, count: int, seed: int, tight: float = 1.0) -> list[Problem]:
     """Joint rows plus ``extra`` random rows; boxes around the minimum-norm answer so that rows saturate."""
     rng = np.random.default_rng(seed)
     problems = []
-    for _ in range(max(count // 10, 5) if quick else count):
+    for _ in range(count):
         J = rng.normal(size=(m, n))
         xdot = rng.normal(size=m)
         A = np.vstack([np.eye(n), rng.normal(size=(extra, n))])
         reference = np.abs(A @ np.linalg.pinv(J) @ xdot)
         size = tight * reference.max() * rng.uniform(0.3, 1.5, size=A.shape[0])
-        problems.append(Problem(name, J, xdot, A, -size * rng.uniform(0.5, 1.0, size=A.shape[0]), size))
+        problems.append(
+            Problem(f"random_n{n}_m{m}_c{n + extra}", J, xdot, A, -size * rng.uniform(0.5, 1.0, size=A.shape[0]), size)
+        )
     return problems
+
+
+def _random(quick: bool, *, count: int, **kwargs) -> list[Problem]:
+    return random_problems(count=max(count // 10, 5) if quick else count, **kwargs)
 
 
 for _m in (3, 6):
     for _extra in (0, 8, 14):
         _name = f"random_n7_m{_m}_c{7 + _extra}"
-        SCENES[_name] = partial(_random, name=_name, n=7, m=_m, extra=_extra, count=500, seed=100 * _m + _extra)
-SCENES["random_n30_m6_c70"] = partial(_random, name="random_n30_m6_c70", n=30, m=6, extra=40, count=200, seed=30)
-SCENES["near_limit_n7_m6_c15"] = partial(
-    _random, name="near_limit_n7_m6_c15", n=7, m=6, extra=8, count=500, seed=7, tight=0.2
-)
+        SCENES[_name] = partial(_random, n=7, m=_m, extra=_extra, count=500, seed=100 * _m + _extra)
+SCENES["random_n30_m6_c70"] = partial(_random, n=30, m=6, extra=40, count=200, seed=30)
+SCENES["near_limit_n7_m6_c15"] = partial(_random, n=7, m=6, extra=8, count=500, seed=7, tight=0.2)

@@ -41,10 +41,8 @@ from __future__ import annotations
 
 import argparse
 import collections
-import dataclasses
 import functools
 import json
-import platform
 import time
 from pathlib import Path
 
@@ -52,30 +50,14 @@ import numpy as np
 import pink
 import qpsolvers
 from pink.barriers import PositionBarrier
+from scenes import panda_controller
+from timing import figures, machine
 
-from sns_pin import Controller, load_config
-from sns_pin.config.schema import Box, ControlPointSpec
+from sns_pin import Controller
 from sns_pin.simulation import simulate
 
-ROOT = Path(__file__).resolve().parent.parent
 SOLVERS = ("daqp", "quadprog", "proxqp")
 VELOCITY_TOLERANCE = 1e-6  # rad/s above a joint velocity limit that counts as breaking it
-
-
-def panda_controller() -> Controller:
-    """The controller of the ``panda`` scene of ``scenes.py``: elbow, wrist and hand boxes."""
-    config = load_config(ROOT / "robots" / "panda.yaml")
-    hand = ControlPointSpec(
-        name="hand",
-        frame="panda_hand",
-        parent=None,
-        xyz=(0.0, 0.0, 0.0),
-        rpy=(0.0, 0.0, 0.0),
-        components=("x", "z"),
-        position=Box((-0.6, 0.2), (0.8, 1.2)),
-        velocity=Box((-1.0, -1.0), (1.0, 1.0)),
-    )
-    return Controller(dataclasses.replace(config, control_points=(*config.control_points, hand)))
 
 
 def replay(controller: Controller) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -164,17 +146,6 @@ def fastest_solver(controller: Controller, steps, rng) -> tuple[str, dict[str, d
     return min(trial, key=lambda solver: trial[solver]["median"]), trial
 
 
-def figures(seconds) -> dict[str, float]:
-    """Median, p95, p99 and max of step times given in s, in us."""
-    us = np.array(seconds) * 1e6
-    return {
-        "median": float(np.median(us)),
-        "p95": float(np.percentile(us, 95)),
-        "p99": float(np.percentile(us, 99)),
-        "max": float(us.max()),
-    }
-
-
 def run(controller: Controller, pink_step: PinkStep, steps, rounds: int, rng) -> dict:
     """Interleaved timings of both steps, and checks of pink's first-round answers against SNS."""
     methods = {"sns": controller.step, "pink": functools.partial(attempt, pink_step)}
@@ -251,10 +222,7 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     rounds = 1 if args.quick else args.rounds
-    print(
-        f"machine: {platform.processor() or platform.machine()}, {platform.python_implementation()}"
-        f" {platform.python_version()}, numpy {np.__version__}; times in microseconds"
-    )
+    print(f"machine: {machine()}; times in microseconds")
     controller = panda_controller()
     recorded = replay(controller)
     steps = recorded[::10] if args.quick else recorded
@@ -268,8 +236,7 @@ def main() -> None:
     print_report(stats, solver, rounds)
     if args.json:
         report = {
-            "machine": platform.platform(),
-            "python": platform.python_version(),
+            "machine": machine(),
             "pink": pink.__version__,
             "solver": solver,
             "solver_trial": trial,

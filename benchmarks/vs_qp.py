@@ -1,34 +1,47 @@
 """SNS against the QP solvers a user would otherwise call, interleaved in one process.
 
     python benchmarks/vs_qp.py                      # every scene, prints a table
-    python benchmarks/vs_qp.py --quick              # small scenes (CI)
+    python benchmarks/vs_qp.py --quick              # small scenes, one round (CI)
     python benchmarks/vs_qp.py --json run.json      # also save the figures
+    python benchmarks/vs_qp.py --plot rows.png      # also: solve time against the number of rows
     python benchmarks/vs_qp.py --compare a.json b.json   # median ratios b / a, per scene and method
 
 Times are per solve in microseconds (median, p95, p99, max) over every problem
 of a scene and ``--rounds`` rounds; in each round the methods take turns on
 each problem in a shuffled order, so that a noisy machine hurts them alike.
-The QP matrices ``H = J^T J + eps I``, ``f = -J^T xdot`` are built outside
-the timed region. ``dir. err.`` is the largest angle (degrees) between ``J dq`` and ``xdot``
-over the problems whose task SNS had to scale: SNS keeps it 0 by construction.
+
+Every method starts from the inputs SNS gets, ``(J, xdot, A, b_min, b_max)``:
+a QP row includes building ``H = J^T J + eps I``, ``f = -J^T xdot`` and the
+solver's form of the constraints, as a user must each step. ``(call)`` rows
+time the solver call alone, on matrices built beforehand. ``dir. err.`` is the
+largest angle (degrees) between ``J dq`` and ``xdot`` over the problems whose
+task SNS had to scale: SNS keeps it 0 by construction.
+
+Every problem is also solved by the numpy reference (``sns_pin.solver.reference``):
+the run fails (exit status 1) if the kernel's ``dq`` or scale differ by more
+than 1e-9, or a decision (status, active set, passes) differs.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import platform
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from qp_baselines import DIRECT, VIA_QPSOLVERS, qp_matrices
-from scenes import SCENES
+from qp_baselines import DIRECT, VIA_QPSOLVERS
+from scenes import SCENES, random_problems
+from timing import figures, machine
 
 from sns_pin import solve
+from sns_pin.solver import reference
+
+IDENTICAL = 1e-9
 
 
-def sns_method(problem):
+def sns(problem):
     return solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
 
 
@@ -40,56 +53,123 @@ def direction_error(J, dq, xdot) -> float:
     return float(np.degrees(np.arccos(np.clip(achieved @ xdot / norm, -1.0, 1.0))))
 
 
-def run_scene(problems, rounds: int, rng) -> dict:
-    methods = ["sns", *DIRECT, *VIA_QPSOLVERS]
-    times = {name: [] for name in methods}
-    iterations = []
-    worst_angle = {name: 0.0 for name in methods if name != "sns"}
-    failures = {name: 0 for name in methods if name != "sns"}
+def difference(problem) -> tuple[float, bool]:
+    """Largest |kernel - reference| over dq and scale, and whether a decision differs."""
+    fast = sns(problem)
+    slow = reference.solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
+    gap = max(float(np.abs(fast.dq - slow.dq).max()), abs(fast.scale - slow.scale))
+    decided = (fast.status, fast.active, fast.iterations) == (slow.status, slow.active, slow.iterations)
+    return gap, not decided
+
+
+def run_scene(problems, rounds: int, rng, qp_names=None) -> dict:
     qps = {**DIRECT, **VIA_QPSOLVERS}
+    qp_names = list(qps) if qp_names is None else qp_names
+    calls = [f"{name} (call)" for name in DIRECT if name in qp_names]
+    methods = ["sns", *qp_names, *calls]
+    times = {name: [] for name in methods}
+    worst_angle = dict.fromkeys(qp_names, 0.0)
+    failures = dict.fromkeys(qp_names, 0)
+    iterations, gap, mismatches = [], 0.0, 0
     for round_index in range(rounds):
         for problem in problems:
-            reference = sns_method(problem)
-            matrices = qp_matrices(problem)  # built outside the timing: the QPs get H, f for free
+            expected = sns(problem)
+            prepared = {name: DIRECT[name].prepare(problem) for name in DIRECT if name in qp_names}
+            answers = {}
             for name in rng.permutation(methods):
-                start = time.perf_counter()
-                answer = sns_method(problem) if name == "sns" else qps[name](*matrices)
+                if name == "sns":
+                    start = time.perf_counter()
+                    sns(problem)
+                elif name in qps:
+                    start = time.perf_counter()
+                    answers[name] = qps[name].call(*qps[name].prepare(problem))
+                else:
+                    solver = name.removesuffix(" (call)")
+                    start = time.perf_counter()
+                    DIRECT[solver].call(*prepared[solver])
                 times[name].append(time.perf_counter() - start)
-                if round_index or name == "sns":
-                    continue
+            if round_index:
+                continue
+            iterations.append(expected.iterations)
+            problem_gap, differs = difference(problem)
+            gap, mismatches = max(gap, problem_gap), mismatches + differs
+            for name, answer in answers.items():
                 if answer is None:
                     failures[name] += 1
-                elif reference.scale < 1.0:
+                elif expected.scale < 1.0:
                     worst_angle[name] = max(worst_angle[name], direction_error(problem.J, answer, problem.xdot))
-            if not round_index:
-                iterations.append(reference.iterations)
-    stats = {}
-    for name, values in times.items():
-        us = np.array(values) * 1e6
-        stats[name] = {
-            "median": float(np.median(us)),
-            "p95": float(np.percentile(us, 95)),
-            "p99": float(np.percentile(us, 99)),
-            "max": float(us.max()),
-        }
-        if name != "sns":
-            stats[name]["direction_error_deg"] = worst_angle[name]
-            stats[name]["failures"] = failures[name]
+    stats = {name: figures(values) for name, values in times.items()}
+    for name in qp_names:
+        stats[name]["direction_error_deg"] = worst_angle[name]
+        stats[name]["failures"] = failures[name]
     stats["sns"]["iterations_median"] = float(np.median(iterations))
+    stats["sns"]["max_difference_to_reference"] = gap
+    stats["sns"]["decisions_differing_from_reference"] = mismatches
+    stats["rows"] = int(problems[0].A.shape[0])
     return stats
 
 
+def verdict(stats: dict, suffix: str) -> tuple[str, float, bool]:
+    """Fastest direct QP (by median) among the rows ending in ``suffix``; ratio QP/SNS; p99 of SNS no slower."""
+    names = [f"{name}{suffix}" for name in DIRECT if f"{name}{suffix}" in stats]
+    fastest = min(names, key=lambda m: stats[m]["median"])
+    return fastest, stats[fastest]["median"] / stats["sns"]["median"], stats["sns"]["p99"] <= stats[fastest]["p99"]
+
+
 def print_scene(name: str, count: int, stats: dict) -> None:
-    fastest = min(DIRECT, key=lambda m: stats[m]["median"])
-    ratio = stats[fastest]["median"] / stats["sns"]["median"]
+    sns_row = stats["sns"]
     print(
-        f"\n{name}: {count} problems, SNS median {stats['sns']['iterations_median']:.0f} iterations;"
-        f" fastest direct QP: {fastest}, median ratio QP/SNS = {ratio:.2f}"
+        f"\n{name}: {count} problems, {stats['rows']} rows, SNS median {sns_row['iterations_median']:.0f} passes;"
+        f" kernel vs reference: max difference {sns_row['max_difference_to_reference']:.1e},"
+        f" {sns_row['decisions_differing_from_reference']} decisions differ"
     )
     print(f"  {'method':22} {'median':>9} {'p95':>9} {'p99':>9} {'max':>9}  {'dir. err.':>9}")
     for method, row in stats.items():
-        angle = f"{row['direction_error_deg']:9.3f}" if "direction_error_deg" in row else f"{0.0:9.3f}"
+        if method == "rows":
+            continue
+        angle = f"{row.get('direction_error_deg', 0.0):9.3f}" if "(call)" not in method else ""
         print(f"  {method:22} {row['median']:9.1f} {row['p95']:9.1f} {row['p99']:9.1f} {row['max']:9.1f}  {angle}")
+    for label, suffix in (("from the inputs", ""), ("solver call only", " (call)")):
+        fastest, ratio, p99 = verdict(stats, suffix)
+        print(f"  fastest direct QP, {label}: {fastest}: median QP/SNS = {ratio:.2f}, SNS p99 no slower: {p99}")
+
+
+def print_summary(report: dict) -> None:
+    print("\n| scene | rows | SNS median / p99 | fastest QP from inputs: median / p99 | ratio | QP call only | ratio |")
+    print("|---|---|---|---|---|---|---|")
+    for name, stats in report["scenes"].items():
+        s = stats["sns"]
+        cells = [name, str(stats["rows"]), f"{s['median']:.1f} / {s['p99']:.1f}"]
+        for suffix in ("", " (call)"):
+            fastest, ratio, _ = verdict(stats, suffix)
+            row = stats[fastest]
+            cells += [f"{fastest.removesuffix(' (call)')} {row['median']:.1f} / {row['p99']:.1f}", f"{ratio:.2f}"]
+        print("| " + " | ".join(cells) + " |")
+
+
+def plot_rows(path: str, quick: bool, rng) -> None:
+    """Median solve time against the number of rows c (log-log), n = 7 and n = 30, m = 6."""
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(8, 4.5), layout="constrained")
+    axes = figure.subplots(1, 2, sharey=True)
+    for ax, n, extras in ((axes[0], 7, (0, 8, 14, 30, 60, 100)), (axes[1], 30, (0, 20, 40, 80, 150))):
+        medians: dict[str, list[float]] = {}
+        rows = [n + extra for extra in extras]
+        for extra in extras:
+            problems = random_problems(n=n, m=6, extra=extra, count=10 if quick else 60, seed=n + extra)
+            stats = run_scene(problems, 1 if quick else 2, rng, qp_names=list(DIRECT))
+            for method in ("sns", *DIRECT, "daqp (call)"):
+                medians.setdefault(method, []).append(stats[method]["median"])
+        for method, values in medians.items():
+            ax.loglog(rows, values, "o-" if method == "sns" else ".--", label=method)
+        ax.set(title=f"n = {n} joints, m = 6", xlabel="rows of A (c)")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("median solve time (µs)")
+    axes[0].legend()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=120)
+    print(f"\nplot: {path}")
 
 
 def compare(first: str, second: str) -> None:
@@ -101,7 +181,7 @@ def compare(first: str, second: str) -> None:
         ratios = "  ".join(
             f"{m}={methods[m]['median'] / a['scenes'][scene][m]['median']:.2f}"
             for m in methods
-            if m in a["scenes"][scene]
+            if m != "rows" and m in a["scenes"][scene]
         )
         print(f"  {scene:24} {ratios}")
 
@@ -112,6 +192,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--scenes", nargs="*", default=list(SCENES), choices=list(SCENES))
     parser.add_argument("--json", help="save the figures to this file")
+    parser.add_argument("--plot", help="save the time-against-rows plot to this PNG")
     parser.add_argument("--compare", nargs=2, metavar=("A.json", "B.json"))
     args = parser.parse_args()
     if args.compare:
@@ -119,19 +200,27 @@ def main() -> None:
         return
     rng = np.random.default_rng(0)
     rounds = 1 if args.quick else args.rounds
-    print(
-        f"machine: {platform.processor() or platform.machine()}, {platform.python_implementation()}"
-        f" {platform.python_version()}, numpy {np.__version__}; times in microseconds"
-    )
-    report = {"machine": platform.platform(), "python": platform.python_version(), "scenes": {}}
+    print(f"machine: {machine()}; times in microseconds")
+    report = {"machine": machine(), "rounds": rounds, "quick": args.quick, "scenes": {}}
     for name in args.scenes:
         problems = SCENES[name](args.quick)
         stats = run_scene(problems, rounds, rng)
         report["scenes"][name] = stats
         print_scene(name, len(problems), stats)
+    print_summary(report)
+    if args.plot:
+        plot_rows(args.plot, args.quick, rng)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(report, indent=1))
+    broken = [
+        name
+        for name, stats in report["scenes"].items()
+        if stats["sns"]["max_difference_to_reference"] > IDENTICAL or stats["sns"]["decisions_differing_from_reference"]
+    ]
+    if broken:
+        print(f"\nkernel and reference disagree on: {', '.join(broken)}")
+        sys.exit(1)
 
 
 if __name__ == "__main__":

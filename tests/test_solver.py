@@ -317,9 +317,9 @@ def test_final_check_of_the_kernel_never_returns_a_broken_bound(monkeypatch):
     breaks the boxes."""
     original = kernel._row_values
 
-    def under_reported(A, vn, source, vc, out):
-        original(A, vn, source, vc, out)
-        vc[out] *= 0.1
+    def under_reported(A, vn, vc):
+        original(A, vn, vc)
+        vc[kernel.ALPHA] *= 0.1
 
     monkeypatch.setattr(kernel, "_row_values", under_reported)
     b = np.array([0.2, 0.6, 1.0])

@@ -144,57 +144,74 @@ def _qr_certified(G, k, R_inv, vm, threshold):
 
 
 @_fast
-def _apply_pinv(vm, source, G, k, R_inv, V, threshold, certified, vn):
-    """``vn[Y, :k] = M^# vm[source]`` from the factors of the pass: QR when certified, else the SVD."""
+def _apply_pinv(vm, G, k, R_inv, V, threshold, certified, vn):
+    """``vn[Y, :k] = M^# vm[TASK]`` and ``vn[U, :k] = M^# vm[RHS]``.
+
+    From the factors of the pass: QR when certified, else the SVD. Both
+    right-hand sides go through the factors together.
+    """
     m = G.shape[0]
     for row in range(k):
         vn[Y, row] = 0.0
+        vn[U, row] = 0.0
     if certified:
         for i in range(m):  # y = [R^{-T} r; 0]
-            value = 0.0
+            task = rhs = 0.0
             for j in range(i + 1):
-                value += R_inv[j, i] * vm[source, j]
-            vn[Y, i] = value
+                task += R_inv[j, i] * vm[TASK, j]
+                rhs += R_inv[j, i] * vm[RHS, j]
+            vn[Y, i] = task
+            vn[U, i] = rhs
         for j in range(m - 1, -1, -1):  # y = Q y = H_0 ... H_{m-1} y
-            dot = 0.0
+            task = rhs = 0.0
             for row in range(j, k):
-                dot += G[j, row] * vn[Y, row]
-            dot *= vm[BETAS, j]
+                task += G[j, row] * vn[Y, row]
+                rhs += G[j, row] * vn[U, row]
+            task *= vm[BETAS, j]
+            rhs *= vm[BETAS, j]
             for row in range(j, k):
-                vn[Y, row] -= dot * G[j, row]
+                vn[Y, row] -= task * G[j, row]
+                vn[U, row] -= rhs * G[j, row]
         return
     for j in range(m):  # M^# r = sum_j (V_j . r) / sigma_j^2 * (sigma_j u_j)
         sigma = vm[SIGMA, j]
         if sigma > threshold:
-            weight = 0.0
+            task = rhs = 0.0
             for i in range(m):
-                weight += V[i, j] * vm[source, i]
-            weight /= sigma * sigma
+                task += V[i, j] * vm[TASK, i]
+                rhs += V[i, j] * vm[RHS, i]
+            task /= sigma * sigma
+            rhs /= sigma * sigma
             for row in range(k):
-                vn[Y, row] += weight * G[j, row]
+                vn[Y, row] += task * G[j, row]
+                vn[U, row] += rhs * G[j, row]
 
 
 @_fast
-def _in_basis(Zt, first, vn, out):
-    """``vn[out] = Z y = sum_j y_j Zt[first + j]`` with ``y = vn[Y]``."""
+def _in_basis(Zt, first, vn):
+    """``d_task = Z vn[Y]`` and ``d_null = dq_N - Z vn[U]``, with ``Z = Zt[first:]^T``."""
     n = Zt.shape[0]
     for i in range(n):
-        vn[out, i] = 0.0
+        vn[D_TASK, i] = 0.0
+        vn[D_NULL, i] = vn[DQ_NULL, i]
     for j in range(n - first):
-        weight = vn[Y, j]
+        task, rhs = vn[Y, j], vn[U, j]
         for i in range(n):
-            vn[out, i] += weight * Zt[first + j, i]
+            vn[D_TASK, i] += task * Zt[first + j, i]
+            vn[D_NULL, i] -= rhs * Zt[first + j, i]
 
 
 @_fast
-def _row_values(A, vn, source, vc, out):
-    """``vc[out] = A vn[source]``."""
+def _row_values(A, vn, vc):
+    """``vc[ALPHA] = A d_task`` and ``vc[BETA] = A d_null``, in one pass over A."""
     c, n = A.shape
     for h in range(c):
-        value = 0.0
+        alpha = beta = 0.0
         for j in range(n):
-            value += A[h, j] * vn[source, j]
-        vc[out, h] = value
+            alpha += A[h, j] * vn[D_TASK, j]
+            beta += A[h, j] * vn[D_NULL, j]
+        vc[ALPHA, h] = alpha
+        vc[BETA, h] = beta
 
 
 @_fast
@@ -356,9 +373,15 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
         elif rank < task_rank:  # E12: the saturated rows took a task direction
             break
 
-        _apply_pinv(vm, TASK, G, k, R_inv, V, threshold, certified, vn)
-        _in_basis(Zt, first, vn, D_TASK)
-        _row_values(A, vn, D_TASK, vc, ALPHA)
+        # d_task = (J Z)^# xdot and d_null = dq_N - (J Z)^# J dq_N, through the same factors
+        for i in range(m):
+            value = 0.0
+            for j in range(n):
+                value += J[i, j] * vn[DQ_NULL, j]
+            vm[RHS, i] = value
+        _apply_pinv(vm, G, k, R_inv, V, threshold, certified, vn)
+        _in_basis(Zt, first, vn)
+        _row_values(A, vn, vc)
         if iterations == 1:  # E17: one tolerance per row, from |J^# xdot|
             speed = 0.0
             for j in range(k):
@@ -373,17 +396,6 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
                 vc[TOL, h] = bound_tol * (magnitude if magnitude > 0.0 else vc[NORM, h] * speed)
                 vc[LOWER, h] = b_min[h] - vc[TOL, h] / 2
                 vc[UPPER, h] = b_max[h] + vc[TOL, h] / 2
-        if first:  # d_null = dq_N - (J Z)^# J dq_N (zero while nothing is saturated)
-            for i in range(m):
-                value = 0.0
-                for j in range(n):
-                    value += J[i, j] * vn[DQ_NULL, j]
-                vm[RHS, i] = value
-            _apply_pinv(vm, RHS, G, k, R_inv, V, threshold, certified, vn)
-            _in_basis(Zt, first, vn, D_NULL)
-            for i in range(n):
-                vn[D_NULL, i] = vn[DQ_NULL, i] - vn[D_NULL, i]
-            _row_values(A, vn, D_NULL, vc, BETA)
 
         # Scale intervals of the free rows (E4-E8); saturated rows hold for every s.
         lowest, highest = 0.0, 1.0
