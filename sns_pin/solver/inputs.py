@@ -98,7 +98,13 @@ def _scan(values, array_id, finite_only):
     return 0, 0, 0
 
 
-@nb.njit(cache=True, nogil=True)
+_ro2 = nb.types.Array(nb.float64, 2, "C", readonly=True)
+_ro1 = nb.types.Array(nb.float64, 1, "C", readonly=True)
+#: The five arrays ``(J, xdot, A, b_min, b_max)``: C-contiguous float64; writable ones convert.
+ARRAYS = (_ro2, _ro1, _ro2, _ro1, _ro1)
+
+
+@nb.njit([ARRAYS], cache=True, nogil=True)
 def value_fault(J, xdot, A, b_min, b_max):
     """First fault of the arguments, as ``(code, argument index in NAMES, flat index)``; code 0: none.
 

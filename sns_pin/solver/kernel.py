@@ -28,7 +28,7 @@ import math
 import numba as nb
 import numpy as np
 
-from sns_pin.solver.inputs import value_fault
+from sns_pin.solver.inputs import ARRAYS, value_fault
 from sns_pin.solver.reference import TIE
 
 EPS = float(np.finfo(np.float64).eps)
@@ -270,22 +270,27 @@ def _largest_singular_value(J):
 
 @_jit
 def _inside(A, vn, b_min, b_max, vc):
-    """True when ``dq = vn[DQ]`` is finite and ``b_min - tol <= A dq <= b_max + tol`` (E10, E17)."""
+    """Whether ``dq = vn[DQ]`` is finite and ``b_min - tol <= A dq <= b_max + tol`` (E10, E17).
+
+    Also returns the largest violation of the exact bounds, ``max(b_min - A dq,
+    A dq - b_max, 0)``, in the rows' units.
+    """
+    inside = True
     for i in range(vn.shape[1]):
         if not np.isfinite(vn[DQ, i]):
-            return False
+            inside = False
+    violation = 0.0
     for h in range(A.shape[0]):
         value = _row_dot(A, h, vn, DQ)
         if value > b_max[h] + vc[TOL, h] or value < b_min[h] - vc[TOL, h]:
-            return False
-    return True
+            inside = False
+        violation = max(violation, b_min[h] - value, value - b_max[h])
+    return inside, violation
 
 
-_ro2 = nb.types.Array(nb.float64, 2, "C", readonly=True)
-_ro1 = nb.types.Array(nb.float64, 1, "C", readonly=True)
 # Compiled once, for C-contiguous float64 arrays (writable ones convert): any
 # other argument is a TypeError, which sns_pin.solve answers by converting it.
-SIGNATURE = (_ro2, _ro1, _ro2, _ro1, _ro1, nb.float64, nb.float64, nb.float64)
+SIGNATURE = (*ARRAYS, nb.float64, nb.float64, nb.float64)
 
 
 @nb.njit([SIGNATURE], cache=True, nogil=True)
@@ -498,15 +503,13 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
                 vn[DQ, i] = vn[BEST_DQ, i]
             for j in range(count):
                 vi[ACTIVE, j] = vi[BEST_ACTIVE, j]
-    if not _inside(A, vn, b_min, b_max, vc):  # E10, E17: never return a broken bound
+    inside, max_violation = _inside(A, vn, b_min, b_max, vc)
+    if not inside:  # E10, E17: never return a broken bound
         vn[DQ] = 0.0
         scale = 0.0
         count = 0
-    max_violation = 0.0
-    for h in range(c):
-        value = _row_dot(A, h, vn, DQ)
-        max_violation = max(max_violation, b_min[h] - value, value - b_max[h])
-    if not _inside(A, vn, b_min, b_max, vc):
+        inside, max_violation = _inside(A, vn, b_min, b_max, vc)
+    if not inside:
         status = INFEASIBLE
     elif singular:
         status = SINGULAR
