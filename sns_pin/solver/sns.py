@@ -48,19 +48,18 @@ def solve(
         InputError: (a ``ValueError``) naming the argument that has a wrong shape,
             holds NaN, or holds an infinity where none is allowed.
     """
-    tolerances = options.bound_tol, options.rank_tol, options.dependence_tol
     try:  # C-contiguous float64 arrays go straight in
-        out = solve_kernel(J, xdot, A, b_min, b_max, *tolerances)
+        out = solve_kernel(J, xdot, A, b_min, b_max, options.bound_tol, options.rank_tol, options.dependence_tol)
     except (TypeError, ValueError):  # anything else (lists, ints, views...) is converted or rejected first
         J, xdot, A, b_min, b_max = coerced(J, xdot, A, b_min, b_max)
-        out = solve_kernel(J, xdot, A, b_min, b_max, *tolerances)
-    out, scale, status, iterations, rank, violation, residual, fault, argument, index = out
+        out = solve_kernel(J, xdot, A, b_min, b_max, options.bound_tol, options.rank_tol, options.dependence_tol)
+    dq, scale, status, iterations, rank, violation, residual, fault, argument, index = out
     if fault:
         raise_fault((fault, argument, index), coerced(J, xdot, A, b_min, b_max))
     n = J.shape[1]
-    if len(out) == n:  # nothing saturated: the common case, no slicing
-        dq, active = out, ()
-    else:
-        dq, active = out[:n], tuple(int(h) for h in out[n:])
+    active = ()
+    if len(dq) > n:  # the active rows follow dq
+        active = tuple(map(int, dq[n:].tolist()))
+        dq = dq[:n]
     dq.setflags(write=False)
     return _new(SNSResult, (dq, scale, _STATUS[status], active, iterations, rank, violation, residual))
