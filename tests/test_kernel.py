@@ -96,3 +96,21 @@ def test_solves_run_in_parallel_threads():
     for worker in range(4):
         for got, want in zip(answers[worker], expected, strict=True):
             np.testing.assert_array_equal(got, want)
+
+
+def test_nothing_compiles_inside_a_control_step():
+    """Every compiled entry point has its one signature from import time: a
+    control step (kinematics, bounds, solve) adds none."""
+    from pathlib import Path
+
+    from sns_pin import Controller
+    from sns_pin.constraints.bounds import bounds_into
+    from sns_pin.solver.inputs import value_fault
+
+    entries = (kernel.solve_kernel, value_fault, bounds_into)
+    assert all(len(entry.signatures) == 1 for entry in entries)
+    controller = Controller.from_yaml(Path(__file__).parent.parent / "robots" / "planar_6r.yaml")
+    q = controller.robot.q_reference
+    controller.step(q, np.zeros(len(controller.task_components)))
+    controller.solve(controller.problem(q), np.ones(len(controller.task_components)))
+    assert all(len(entry.signatures) == 1 for entry in entries)

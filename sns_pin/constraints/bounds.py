@@ -67,7 +67,12 @@ def velocity_bounds(
     return b_min, b_max
 
 
-@nb.njit(cache=True, nogil=True)
+_in = nb.types.Array(nb.float64, 1, "C", readonly=True)
+_out = nb.types.Array(nb.float64, 1, "C")
+
+
+# Compiled at import for the controller's arrays, never inside a control step.
+@nb.njit([(_in, _in, _in, _in, _in, _in, _in, nb.float64, _out, _out)], cache=True, nogil=True)
 def bounds_into(
     position, position_min, position_max, velocity_min, velocity_max, acceleration, margin, T, b_min, b_max
 ):
