@@ -162,8 +162,11 @@ def plot_rows(path: str, quick: bool, rng) -> None:
             for method in ("sns", *DIRECT, "daqp (call)"):
                 medians.setdefault(method, []).append(stats[method]["median"])
         for method, values in medians.items():
-            ax.loglog(rows, values, "o-" if method == "sns" else ".--", label=method)
+            label = method if method == "sns" or "(call)" in method else f"{method} (with H, f)"
+            ax.loglog(rows, values, "o-" if method == "sns" else ".--", label=label)
         ax.set(title=f"n = {n} joints, m = 6", xlabel="rows of A (c)")
+        ax.set_xticks(rows, [str(r) for r in rows], minor=False)
+        ax.set_xticks([], minor=True)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("median solve time (µs)")
     axes[0].legend()
