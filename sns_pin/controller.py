@@ -99,6 +99,10 @@ class Controller:
         self.limits: RowLimits = RowLimits.stack(self.joint_rows.limits, point_limits(self.control_points))
         self._joint_matrix = self.joint_rows.matrix(model.nv)
         self._data = model.createData()
+        # Warm-up: the kernels are compiled at import, but the first few steps still
+        # pay one-time costs (about a millisecond) that belong here, not in a control loop.
+        for _ in range(3):
+            self.step(self.robot.q_reference, np.zeros(len(self._task_rows)))
 
     @classmethod
     def from_yaml(cls, path: str | Path, options: SNSOptions = DEFAULT_OPTIONS) -> Controller:
