@@ -179,14 +179,15 @@ class Controller:
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         frame = pin.LOCAL_WORLD_ALIGNED
-        J = pin.getFrameJacobian(model, data, self._task_frame, frame)[self._task_rows]
+        # reshape: eigenpy returns a (6,) vector for a one-joint model's 6x1 Jacobian
+        J = pin.getFrameJacobian(model, data, self._task_frame, frame).reshape(6, model.nv)[self._task_rows]
         joints = self._joint_matrix.shape[0]
         A = np.empty((joints + len(self._point_axes), model.nv))
         A[:joints] = self._joint_matrix
         position = np.empty(A.shape[0])
         position[:joints] = self.joint_rows.positions(q)
         for frame_id, rows, axes in self._point_blocks:
-            A[rows] = pin.getFrameJacobian(model, data, frame_id, frame)[axes]
+            A[rows] = pin.getFrameJacobian(model, data, frame_id, frame).reshape(6, model.nv)[axes]
             position[rows] = data.oMf[frame_id].translation[axes]
         b_min, b_max = np.empty(A.shape[0]), np.empty(A.shape[0])
         limits = self.limits

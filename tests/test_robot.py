@@ -212,5 +212,9 @@ def test_package_urls_resolve_through_package_dirs(tmp_path):
         "sampling_time": 0.001,
         "task": {"frame": "arm", "components": ["x"]},
     }
-    visual = Controller(config(data)).robot.load_visual_model()
+    controller = Controller(config(data))
+    visual = controller.robot.load_visual_model()
     assert visual.ngeoms == 1 and visual.geometryObjects[0].meshPath.endswith("link1.dae")
+    # One joint: Pinocchio hands back its 6x1 Jacobian as a vector; the step still works.
+    assert controller.problem(np.zeros(1)).J.shape == (1, 1)
+    assert controller.step(np.zeros(1), [0.0]).dq.shape == (1,)
