@@ -56,10 +56,10 @@ def jacobi_svd(G, k, V, vm):
     ``G_in = V diag(sigma) U^T``. Singular values have high relative accuracy.
     """
     m = G.shape[0]
-    V[:, :] = 0.0
     negligible = 0.0  # a row this small is rounding noise: (EPS |G|_F)^2
     for i in range(m):
-        V[i, i] = 1.0
+        for j in range(m):
+            V[i, j] = 1.0 if i == j else 0.0
         for r in range(k):
             negligible += G[i, r] * G[i, r]
     negligible *= EPS * EPS
@@ -259,6 +259,15 @@ def _saturate_basis(Zt, M, first, vn, size):
 
 
 @_jit
+def _columns_into(M, first, G):
+    """``G[:, :k] = M[:, first:]``, ``k = n - first`` (a loop: slicing would bring its error paths)."""
+    m, n = M.shape
+    for i in range(m):
+        for j in range(first, n):
+            G[i, j - first] = M[i, j]
+
+
+@_jit
 def _largest_singular_value(J):
     m, n = J.shape
     G = J.copy()
@@ -345,7 +354,7 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
         k = n - first
         if iterations > 1 and k < task_rank:
             break  # E12: rank(J Z) <= k, fewer free directions than task rows
-        G[:, :k] = M[:, first:]
+        _columns_into(M, first, G)
         certified = k >= m and _qr_certified(G, k, R_inv, vm, rank_tol * frobenius)
         threshold = 0.0
         rank = m
@@ -353,7 +362,7 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
             if sigma_max < 0.0:
                 sigma_max = _largest_singular_value(J)
             threshold = rank_tol * sigma_max
-            G[:, :k] = M[:, first:]
+            _columns_into(M, first, G)
             jacobi_svd(G, k, V, vm)
             rank = 0
             for j in range(m):
@@ -362,7 +371,8 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
         if iterations == 1:
             task_rank = rank
             if rank < m:  # E12: the achievable part of xdot, in range(J) = span of V's columns
-                vm[TASK] = 0.0
+                for i in range(m):
+                    vm[TASK, i] = 0.0
                 for j in range(m):
                     if vm[SIGMA, j] > threshold:
                         weight = 0.0
@@ -505,7 +515,8 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
                 vi[ACTIVE, j] = vi[BEST_ACTIVE, j]
     inside, max_violation = _inside(A, vn, b_min, b_max, vc)
     if not inside:  # E10, E17: never return a broken bound
-        vn[DQ] = 0.0
+        for i in range(n):
+            vn[DQ, i] = 0.0
         scale = 0.0
         count = 0
         inside, max_violation = _inside(A, vn, b_min, b_max, vc)
