@@ -7,8 +7,12 @@
     python benchmarks/vs_qp.py --compare a.json b.json   # median ratios b / a, per scene and method
 
 Times are per solve in microseconds (median, p95, p99, max) over every problem
-of a scene and ``--rounds`` rounds; in each round the methods take turns on
-each problem in a shuffled order, so that a noisy machine hurts them alike.
+of a scene and ``--rounds`` rounds; in each round the methods take turns, in a
+shuffled order, on each block of ``--block`` problems, so that a noisy machine
+hurts them alike. With ``--block 1`` (the default) every call comes after nine
+other solvers have run: caches are cold, as for a solver called once in a
+busy loop. With ``--block 100`` each method runs a hundred problems in a row,
+as in a tight control loop.
 
 Every method starts from the inputs SNS gets, ``(J, xdot, A, b_min, b_max)``:
 a QP row includes building ``H = J^T J + eps I``, ``f = -J^T xdot`` and the
@@ -62,43 +66,48 @@ def difference(problem) -> tuple[float, bool]:
     return gap, not decided
 
 
-def run_scene(problems, rounds: int, rng, qp_names=None) -> dict:
+def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1) -> dict:
+    """Times of every method on every problem; ``block`` problems per turn of a method."""
     qps = {**DIRECT, **VIA_QPSOLVERS}
     qp_names = list(qps) if qp_names is None else qp_names
-    calls = [f"{name} (call)" for name in DIRECT if name in qp_names]
-    methods = ["sns", *qp_names, *calls]
+    direct = [name for name in DIRECT if name in qp_names]
+    methods = ["sns", *qp_names, *(f"{name} (call)" for name in direct)]
     times = {name: [] for name in methods}
+    answers = {name: [None] * len(problems) for name in qp_names}
+    for round_index in range(rounds):
+        for first in range(0, len(problems), block):
+            chunk = problems[first : first + block]
+            prepared = [{name: DIRECT[name].prepare(p) for name in direct} for p in chunk]
+            for name in rng.permutation(methods):
+                for index, problem in enumerate(chunk):
+                    if name == "sns":
+                        start = time.perf_counter()
+                        sns(problem)
+                    elif name in qps:
+                        start = time.perf_counter()
+                        answer = qps[name].call(*qps[name].prepare(problem))
+                        if not round_index:
+                            answers[name][first + index] = answer
+                    else:
+                        solver = name.removesuffix(" (call)")
+                        start = time.perf_counter()
+                        DIRECT[solver].call(*prepared[index][solver])
+                    times[name].append(time.perf_counter() - start)
+    stats = {name: figures(values) for name, values in times.items()}
+    iterations, gap, mismatches = [], 0.0, 0
     worst_angle = dict.fromkeys(qp_names, 0.0)
     failures = dict.fromkeys(qp_names, 0)
-    iterations, gap, mismatches = [], 0.0, 0
-    for round_index in range(rounds):
-        for problem in problems:
-            expected = sns(problem)
-            prepared = {name: DIRECT[name].prepare(problem) for name in DIRECT if name in qp_names}
-            answers = {}
-            for name in rng.permutation(methods):
-                if name == "sns":
-                    start = time.perf_counter()
-                    sns(problem)
-                elif name in qps:
-                    start = time.perf_counter()
-                    answers[name] = qps[name].call(*qps[name].prepare(problem))
-                else:
-                    solver = name.removesuffix(" (call)")
-                    start = time.perf_counter()
-                    DIRECT[solver].call(*prepared[solver])
-                times[name].append(time.perf_counter() - start)
-            if round_index:
-                continue
-            iterations.append(expected.iterations)
-            problem_gap, differs = difference(problem)
-            gap, mismatches = max(gap, problem_gap), mismatches + differs
-            for name, answer in answers.items():
-                if answer is None:
-                    failures[name] += 1
-                elif expected.scale < 1.0:
-                    worst_angle[name] = max(worst_angle[name], direction_error(problem.J, answer, problem.xdot))
-    stats = {name: figures(values) for name, values in times.items()}
+    for index, problem in enumerate(problems):
+        expected = sns(problem)
+        iterations.append(expected.iterations)
+        problem_gap, differs = difference(problem)
+        gap, mismatches = max(gap, problem_gap), mismatches + differs
+        for name in qp_names:
+            answer = answers[name][index]
+            if answer is None:
+                failures[name] += 1
+            elif expected.scale < 1.0:
+                worst_angle[name] = max(worst_angle[name], direction_error(problem.J, answer, problem.xdot))
     for name in qp_names:
         stats[name]["direction_error_deg"] = worst_angle[name]
         stats[name]["failures"] = failures[name]
@@ -147,7 +156,7 @@ def print_summary(report: dict) -> None:
         print("| " + " | ".join(cells) + " |")
 
 
-def plot_rows(path: str, quick: bool, rng) -> None:
+def plot_rows(path: str, quick: bool, rng, block: int) -> None:
     """Median solve time against the number of rows c (log-log), n = 7 and n = 30, m = 6."""
     from matplotlib.figure import Figure
 
@@ -158,7 +167,7 @@ def plot_rows(path: str, quick: bool, rng) -> None:
         rows = [n + extra for extra in extras]
         for extra in extras:
             problems = random_problems(n=n, m=6, extra=extra, count=10 if quick else 60, seed=n + extra)
-            stats = run_scene(problems, 1 if quick else 2, rng, qp_names=list(DIRECT))
+            stats = run_scene(problems, 1 if quick else 2, rng, qp_names=list(DIRECT), block=block)
             for method in ("sns", *DIRECT, "daqp (call)"):
                 medians.setdefault(method, []).append(stats[method]["median"])
         for method, values in medians.items():
@@ -193,6 +202,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description="SNS against QP solvers")
     parser.add_argument("--quick", action="store_true", help="small scenes, one round (CI)")
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument(
+        "--block",
+        type=int,
+        default=1,
+        help="problems per turn of a method: 1 (default) makes every call a cold one, after nine other"
+        " solvers; 100 times each method as a loop calling it step after step",
+    )
     parser.add_argument("--scenes", nargs="*", default=list(SCENES), choices=list(SCENES))
     parser.add_argument("--json", help="save the figures to this file")
     parser.add_argument("--plot", help="save the time-against-rows plot to this PNG")
@@ -203,16 +219,16 @@ def main() -> None:
         return
     rng = np.random.default_rng(0)
     rounds = 1 if args.quick else args.rounds
-    print(f"machine: {machine()}; times in microseconds")
-    report = {"machine": machine(), "rounds": rounds, "quick": args.quick, "scenes": {}}
+    print(f"machine: {machine()}; times in microseconds; {args.block} problem(s) per turn of a method")
+    report = {"machine": machine(), "rounds": rounds, "block": args.block, "quick": args.quick, "scenes": {}}
     for name in args.scenes:
         problems = SCENES[name](args.quick)
-        stats = run_scene(problems, rounds, rng)
+        stats = run_scene(problems, rounds, rng, block=args.block)
         report["scenes"][name] = stats
         print_scene(name, len(problems), stats)
     print_summary(report)
     if args.plot:
-        plot_rows(args.plot, args.quick, rng)
+        plot_rows(args.plot, args.quick, rng, args.block)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(report, indent=1))
