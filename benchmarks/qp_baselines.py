@@ -27,6 +27,7 @@ import quadprog
 
 EPSILON = 1e-6  # regularisation of the QP
 BIG = 1e20  # stands for an infinite bound where a solver wants finite numbers
+EPS_ABS = 1e-9  # proxsuite's absolute accuracy, direct and through qpsolvers
 
 
 class QPSolver(NamedTuple):
@@ -80,7 +81,8 @@ def _proxsuite_prepare(problem):
 
 
 def _proxsuite_call(H, f, A, lower, upper):
-    return proxsuite.proxqp.dense.solve(H, f, None, None, A, lower, upper, eps_abs=1e-9).x
+    result = proxsuite.proxqp.dense.solve(H, f, None, None, A, lower, upper, eps_abs=EPS_ABS)
+    return result.x if result.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED else None
 
 
 def _qpsolvers_prepare(problem):
@@ -91,8 +93,10 @@ def _qpsolvers_prepare(problem):
 
 
 def _qpsolvers_call(solver: str):
+    options = {"eps_abs": EPS_ABS} if solver == "proxqp" else {}
+
     def call(H, f, G, h):
-        return qpsolvers.solve_qp(H, f, G, h, solver=solver)
+        return qpsolvers.solve_qp(H, f, G, h, solver=solver, **options)
 
     return call
 

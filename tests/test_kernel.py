@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
+from sns_pin import InputError
 from sns_pin.solver import kernel, reference, solve
 from tests.problems import FAMILIES, make_problem, problems
 
@@ -98,19 +99,105 @@ def test_solves_run_in_parallel_threads():
             np.testing.assert_array_equal(got, want)
 
 
-def test_nothing_compiles_inside_a_control_step():
-    """Every compiled entry point has its one signature from import time: a
-    control step (kinematics, bounds, solve) adds none."""
+def test_a_control_step_takes_the_compiled_path_only(monkeypatch):
+    """The controller hands the kernel arrays it takes as they are (no conversion,
+    which would mean a type the kernel was not compiled for), and every compiled
+    entry point keeps the one signature it got at import."""
     from pathlib import Path
 
     from sns_pin import Controller
     from sns_pin.constraints.bounds import bounds_into
-    from sns_pin.solver.inputs import value_fault
+    from sns_pin.solver import sns
 
-    entries = (kernel.solve_kernel, value_fault, bounds_into)
-    assert all(len(entry.signatures) == 1 for entry in entries)
+    def no_conversion(*args):
+        raise AssertionError("solve converted its arguments")
+
     controller = Controller.from_yaml(Path(__file__).parent.parent / "robots" / "planar_6r.yaml")
+    monkeypatch.setattr(sns, "coerced", no_conversion)
     q = controller.robot.q_reference
-    controller.step(q, np.zeros(len(controller.task_components)))
-    controller.solve(controller.problem(q), np.ones(len(controller.task_components)))
-    assert all(len(entry.signatures) == 1 for entry in entries)
+    controller.step(q, np.array([0.3, -0.2]))
+    controller.solve(controller.problem(q), np.array([0.3, -0.2]))
+    assert all(len(entry.signatures) == 1 for entry in (kernel.solve_kernel, kernel.value_fault, bounds_into))
+
+
+# Found by review (fuzzing kernel against reference); each once made the two differ or stall.
+REVIEW_CASES = {
+    "alpha_noise_on_a_bound": (  # a joint at its limit with a zero Jacobian column: scale collapsed to 0
+        [[0.0, -2.6, -0.1], [0.0, 1.4, 0.7]],
+        [1.5, 0.3],
+        np.eye(3),
+        [0.0, -0.1, -1.0],
+        [0.9, 0.1, 1.0],
+    ),
+    "twin_rows": (  # two control points whose z rows coincide (gripper arm): the robot stopped
+        [
+            [0.13301870615951517, 0.2167644979399565, -0.3028657466127831],
+            [0.4342084575968799, -0.03320824337044546, -1.9769350873330873],
+        ],
+        [-1.5508411703808733, -0.14593833503792475],
+        [
+            [1, 0, 0],
+            [0, 1, 0],
+            [0, 0, 1],
+            [0, 0, 2],
+            [0.030616573326171258, 0.2167644979399565, 0.15143287330639155],
+            [0.44989642763394905, -0.03320824337044546, 0.9884675436665437],
+            [0, -0.44934437239726044, 0],
+            [0, -0.44934437239726044, 0],
+        ],
+        [-2, -1.5, -0.1, -0.1, -74.9896427633949, -26.938342667382873, -81.92934905438649, -71.92934905438648],
+        [2, 1.5, 0.1, 0, 0, 33.06165733261712, 0, 0],
+    ),
+    "tiny_box": ([[1.4, 1.2]], [-0.1], [[-0.5, -0.3], [-0.5, 0.6]], [0.0, -0.7], [1e-9, 0.7]),
+    "zero_task_locked_row": (
+        [[0.2, -1.7, -0.2]],
+        [0.0],
+        [[-1.3, 0.6, -1.0], [-1.1, 0.8, -1.8]],
+        [0.0, 0.1],
+        [0.0, 0.5],
+    ),
+    "huge_entries": ([[1e80, 0.0], [0.0, 1e80], [1e80, 1e80]], [1.0, 2.0, 0.0], np.zeros((0, 2)), [], []),
+    "huge_rank_one": ([[1e78, 2e78], [1e78, 2e78]], [1.0, 1.0], np.zeros((0, 2)), [], []),
+    "tiny_entries": ([[3e-170, 1e-170]], [1e-170], np.zeros((0, 2)), [], []),
+}
+
+
+@pytest.mark.parametrize("case", REVIEW_CASES)
+def test_review_cases_agree_with_the_reference(case):
+    J, xdot, A, b_min, b_max = (np.array(x, dtype=float) for x in REVIEW_CASES[case])
+    fast, slow = solve(J, xdot, A, b_min, b_max), reference.solve(J, xdot, A, b_min, b_max)
+    assert (fast.status, fast.active, fast.task_rank) == (slow.status, slow.active, slow.task_rank)
+    assert fast.scale == pytest.approx(slow.scale, abs=IDENTICAL)
+    np.testing.assert_allclose(fast.dq, slow.dq, rtol=1e-9, atol=IDENTICAL * max(1.0, np.abs(slow.dq).max()))
+    if slow.status.value in ("ok", "scaled"):
+        assert fast.task_residual <= 1e-9 * max(1.0, np.linalg.norm(J) * np.linalg.norm(fast.dq))
+
+
+def test_an_ill_conditioned_panda_step_keeps_its_best_candidate():
+    """|d_task| ~ 3e6 on one pass made its candidate break a row by 1.3e-10
+    (tolerance 1e-10): the kernel fell back to dq = 0. Candidates are now
+    checked before they are kept (E10), so the earlier one stays."""
+    from pathlib import Path
+
+    from sns_pin import Controller
+
+    controller = Controller.from_yaml(Path(__file__).parent.parent / "robots" / "panda.yaml")
+    q = np.array([0.4984956690224742, -0.7894766401021699, 0.12322809687153746, -2.4301166610139155,
+                  -0.001029861387531035, 1.1974595655898053, 2.8873])  # fmt: skip
+    result = controller.step(q, [0.9141970158443814, 0.38685944179933207, -0.3837072281871578])
+    assert result.scale == pytest.approx(0.9414, abs=1e-4)
+    assert result.max_violation <= 1e-9
+
+
+@pytest.mark.parametrize(
+    ("args", "argument"),
+    [
+        (([[1.0, 2.0]], 0.5, [[1.0, 0.0]], [-1.0], [1.0]), "xdot"),  # a scalar is not a 1-D array
+        (([[1.0, 2.0]], [0.5], [[1.0, 0.0], [1.0]], [-1.0, -1.0], [1.0, 1.0]), "A"),  # ragged
+    ],
+)
+def test_review_input_cases_are_rejected_by_name(args, argument):
+    for solver in (solve, reference.solve):
+        with pytest.raises(InputError) as error:
+            solver(*args)
+        assert error.value.argument == argument

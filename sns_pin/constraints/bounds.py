@@ -72,7 +72,7 @@ _out = nb.types.Array(nb.float64, 1, "C")
 
 
 # Compiled at import for the controller's arrays, never inside a control step.
-@nb.njit([(_in, _in, _in, _in, _in, _in, _in, nb.float64, _out, _out)], cache=True, nogil=True)
+@nb.njit([(_in, _in, _in, _in, _in, _in, _in, nb.float64, _out, _out)], cache=True, nogil=True, error_model="numpy")
 def bounds_into(
     position, position_min, position_max, velocity_min, velocity_max, acceleration, margin, T, b_min, b_max
 ):

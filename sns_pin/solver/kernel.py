@@ -28,11 +28,22 @@ import math
 import numba as nb
 import numpy as np
 
-from sns_pin.solver.inputs import ARRAYS, value_fault
-from sns_pin.solver.reference import TIE
-
 EPS = float(np.finfo(np.float64).eps)
 MAX_SWEEPS = 60
+#: Entries beyond this size are rejected: the tolerances and norms would overflow.
+LARGEST = 1e100
+#: Two rows tie for "most critical" when their scales (dimensionless) differ by
+#: at most this, and their excesses by at most this, relatively (E8); a new
+#: candidate scale replaces the best one only when larger by more than this.
+TIE = 1e-12
+#: A row velocity ``|alpha_h|`` below ``NOISE |A_h| |d_task|`` is rounding: the row does not move with s (E5).
+NOISE = 64 * float(np.finfo(np.float64).eps)
+#: The final check accepts ``ROUNDING sum_j |A_hj| |dq_j|`` beyond the tolerance: the rounding of ``A_h dq``.
+ROUNDING = 16 * float(np.finfo(np.float64).eps)
+
+# Fault codes of value_fault.
+NAN, TOO_LARGE, INFINITE, POSINF_MIN, NEGINF_MAX, EMPTY_BOX, SHAPE = range(1, 8)
+
 
 # Status codes, in the order of SNSStatus's members.
 OK, SCALED, INFEASIBLE, SINGULAR = range(4)
@@ -43,8 +54,85 @@ Y, U, D_TASK, D_NULL, DQ_NULL, BEST_DQ, DQ = range(7)
 ALPHA, BETA, NORM, LOWER, UPPER, TOL, HI, EXCESS = range(8)
 ACTIVE, BEST_ACTIVE, FREE = range(3)
 
-_jit = nb.njit(cache=True, nogil=True)
-_fast = nb.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+# error_model="numpy": a division by zero gives inf, as in numpy, caught by the checks; no exception paths.
+# _fast (reassociated sums) only for the long products with A, Z and M; the factorisations
+# stay exact in their order, which keeps extreme scales (1e-170, 1e80) from under- or overflowing.
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+_fast = nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc"})
+def _ordinary(values):
+    """True when every entry is finite and at most LARGEST in size (one vectorised pass)."""
+    nonfinite = 0.0  # becomes NaN at the first NaN or infinity
+    peak = 0.0
+    for i in range(values.size):
+        nonfinite += values[i] * 0.0
+        peak = max(peak, abs(values[i]))
+    return nonfinite == 0.0 and peak <= LARGEST
+
+
+@_jit
+def _scan(values, array_id, finite_only):
+    """First NaN, else first entry beyond LARGEST (else, if ``finite_only``, first infinity)."""
+    suspect = -1
+    for i in range(values.size):
+        if not abs(values[i]) <= LARGEST:  # NaN, an infinity or a huge entry
+            suspect = i
+            break
+    if suspect < 0:
+        return 0, 0, 0
+    for i in range(suspect, values.size):
+        if np.isnan(values[i]):
+            return NAN, array_id, i
+    for i in range(suspect, values.size):
+        if np.isfinite(values[i]) and abs(values[i]) > LARGEST:
+            return TOO_LARGE, array_id, i
+    if finite_only:
+        return INFINITE, array_id, suspect
+    return 0, 0, 0
+
+
+_ro2 = nb.types.Array(nb.float64, 2, "C", readonly=True)
+_ro1 = nb.types.Array(nb.float64, 1, "C", readonly=True)
+#: The five arrays ``(J, xdot, A, b_min, b_max)``: C-contiguous float64; writable ones convert.
+ARRAYS = (_ro2, _ro1, _ro2, _ro1, _ro1)
+
+
+@nb.njit([ARRAYS], cache=True, nogil=True, error_model="numpy")
+def value_fault(J, xdot, A, b_min, b_max):
+    """First fault of the arguments, as ``(code, argument index in NAMES, flat index)``; code 0: none.
+
+    Checked in this order: shapes; NaN, then entries beyond ``LARGEST``,
+    argument by argument (with infinities in ``J``, ``xdot``, ``A``); ``+inf``
+    in ``b_min``; ``-inf`` in ``b_max``; ``b_min > b_max``.
+    """
+    m, n = J.shape
+    c = A.shape[0]
+    if m == 0 or n == 0 or xdot.size != m or A.shape[1] != n or b_min.size != c or b_max.size != c:
+        return SHAPE, 0, 0
+    faults = ((0, 0, 0), (0, 0, 0), (0, 0, 0))
+    if not (_ordinary(J.ravel()) and _ordinary(xdot) and _ordinary(A.ravel())):
+        faults = (_scan(J.ravel(), 0, True), _scan(xdot, 1, True), _scan(A.ravel(), 2, True))
+        for fault in faults:
+            if fault[0] and fault[0] != INFINITE:
+                return fault
+    for fault in (_scan(b_min, 3, False), _scan(b_max, 4, False)):
+        if fault[0]:
+            return fault
+    for fault in faults:
+        if fault[0]:
+            return fault
+    for h in range(c):
+        if b_min[h] == np.inf:
+            return POSINF_MIN, 3, h
+    for h in range(c):
+        if b_max[h] == -np.inf:
+            return NEGINF_MAX, 4, h
+    for h in range(c):
+        if b_min[h] > b_max[h]:
+            return EMPTY_BOX, 3, h
+    return 0, 0, 0
 
 
 @_jit
@@ -56,11 +144,20 @@ def jacobi_svd(G, k, V, vm):
     ``G_in = V diag(sigma) U^T``. Singular values have high relative accuracy.
     """
     m = G.shape[0]
-    negligible = 0.0  # a row this small is rounding noise: (EPS |G|_F)^2
+    big = 0.0  # G is scaled by its largest entry: no overflow or underflow in the squares
     for i in range(m):
         for j in range(m):
             V[i, j] = 1.0 if i == j else 0.0
         for r in range(k):
+            big = max(big, abs(G[i, r]))
+    if big == 0.0:
+        for j in range(m):
+            vm[SIGMA, j] = 0.0
+        return
+    negligible = 0.0  # a row this small is rounding noise: (EPS |G|_F)^2
+    for i in range(m):
+        for r in range(k):
+            G[i, r] /= big
             negligible += G[i, r] * G[i, r]
     negligible *= EPS * EPS
     for _ in range(MAX_SWEEPS):
@@ -72,7 +169,7 @@ def jacobi_svd(G, k, V, vm):
                     alpha += G[i, r] * G[i, r]
                     beta += G[j, r] * G[j, r]
                     gamma += G[i, r] * G[j, r]
-                if alpha <= negligible or beta <= negligible or abs(gamma) <= EPS * math.sqrt(alpha * beta):
+                if alpha <= negligible or beta <= negligible or abs(gamma) <= EPS * math.sqrt(alpha) * math.sqrt(beta):
                     continue
                 rotated = True
                 zeta = (beta - alpha) / (2.0 * gamma)
@@ -95,11 +192,12 @@ def jacobi_svd(G, k, V, vm):
     for j in range(m):
         total = 0.0
         for r in range(k):
-            total += G[j, r] * G[j, r]
-        vm[SIGMA, j] = math.sqrt(total)
+            G[j, r] *= big
+            total += (G[j, r] / big) ** 2
+        vm[SIGMA, j] = math.sqrt(total) * big
 
 
-@_fast
+@_jit
 def _qr_certified(G, k, R_inv, vm, threshold):
     """Householder QR of ``M^T`` from its rows ``G[:, :k]`` (m, k), ``k >= m``, in place.
 
@@ -140,10 +238,10 @@ def _qr_certified(G, k, R_inv, vm, threshold):
             total += R_inv[row, col] * R_inv[row, col]
         for row in range(col + 1, m):
             R_inv[row, col] = 0.0
-    return 1.0 / math.sqrt(total) > threshold
+    return 0.0 < total < np.inf and 1.0 / math.sqrt(total) > threshold
 
 
-@_fast
+@_jit
 def _apply_pinv(vm, G, k, R_inv, V, threshold, certified, vn):
     """``vn[Y, :k] = M^# vm[TASK]`` and ``vn[U, :k] = M^# vm[RHS]``.
 
@@ -180,8 +278,8 @@ def _apply_pinv(vm, G, k, R_inv, V, threshold, certified, vn):
             for i in range(m):
                 task += V[i, j] * vm[TASK, i]
                 rhs += V[i, j] * vm[RHS, i]
-            task /= sigma * sigma
-            rhs /= sigma * sigma
+            task = task / sigma / sigma
+            rhs = rhs / sigma / sigma
             for row in range(k):
                 vn[Y, row] += task * G[j, row]
                 vn[U, row] += rhs * G[j, row]
@@ -278,20 +376,26 @@ def _largest_singular_value(J):
 
 
 @_jit
-def _inside(A, vn, b_min, b_max, vc):
-    """Whether ``dq = vn[DQ]`` is finite and ``b_min - tol <= A dq <= b_max + tol`` (E10, E17).
+def _inside(A, vn, row, b_min, b_max, vc):
+    """Whether ``dq = vn[row]`` is finite and inside the final boxes (E10, E17).
 
-    Also returns the largest violation of the exact bounds, ``max(b_min - A dq,
-    A dq - b_max, 0)``, in the rows' units.
+    Final box: ``b_min - tol <= A dq <= b_max + tol``, widened by the rounding
+    of ``A_h dq`` (``ROUNDING sum_j |A_hj| |dq_j|``). Also returns the largest
+    violation of the exact bounds, ``max(b_min - A dq, A dq - b_max, 0)``, in
+    the rows' units.
     """
     inside = True
     for i in range(vn.shape[1]):
-        if not np.isfinite(vn[DQ, i]):
+        if not np.isfinite(vn[row, i]):
             inside = False
     violation = 0.0
     for h in range(A.shape[0]):
-        value = _row_dot(A, h, vn, DQ)
-        if value > b_max[h] + vc[TOL, h] or value < b_min[h] - vc[TOL, h]:
+        value = size = 0.0
+        for j in range(A.shape[1]):
+            value += A[h, j] * vn[row, j]
+            size += abs(A[h, j] * vn[row, j])
+        slack = vc[TOL, h] + ROUNDING * size
+        if value > b_max[h] + slack or value < b_min[h] - slack:
             inside = False
         violation = max(violation, b_min[h] - value, value - b_max[h])
     return inside, violation
@@ -302,7 +406,7 @@ def _inside(A, vn, b_min, b_max, vc):
 SIGNATURE = (*ARRAYS, nb.float64, nb.float64, nb.float64)
 
 
-@nb.njit([SIGNATURE], cache=True, nogil=True)
+@nb.njit([SIGNATURE], cache=True, nogil=True, error_model="numpy")
 def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
     """SNS solve; see :func:`sns_pin.solve` for the meaning of the outputs.
 
@@ -456,21 +560,28 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
             scale = 1.0
             solved = True
             break
-        if highest >= lowest:  # E6, E10: a scale keeps every row inside
+        if highest >= lowest:  # E6: a scale keeps every row inside
+            speed = 0.0
+            for i in range(n):
+                speed += vn[D_TASK, i] ** 2
+            noise = NOISE * math.sqrt(speed)  # times |A_h|: alpha_h below it is rounding (E5)
             exact = 1.0  # the largest s <= 1 reaching no exact bound (E17)
             for h in range(c):
                 a = vc[ALPHA, h]
-                if vi[FREE, h] and a != 0.0:
+                if vi[FREE, h] and abs(a) > noise * vc[NORM, h]:
                     bound = b_max[h] if a > 0.0 else b_min[h]
                     exact = min(exact, (bound - vc[BETA, h]) / a)
-            candidate = max(exact, lowest)
-            if candidate > best_scale:
-                best_scale = candidate
-                for i in range(n):
-                    vn[BEST_DQ, i] = candidate * vn[D_TASK, i] + vn[D_NULL, i]
-                for j in range(first):
-                    vi[BEST_ACTIVE, j] = vi[ACTIVE, j]
-                best_count = first
+            candidate = max(exact, lowest) + 0.0  # no -0.0
+            if candidate > best_scale + TIE:  # equal scales: the first candidate stays
+                for i in range(n):  # vn[DQ] is scratch until the loop ends
+                    vn[DQ, i] = candidate * vn[D_TASK, i] + vn[D_NULL, i]
+                if _inside(A, vn, DQ, b_min, b_max, vc)[0]:  # E10: only a candidate that holds every row
+                    best_scale = candidate
+                    for i in range(n):
+                        vn[BEST_DQ, i] = vn[DQ, i]
+                    for j in range(first):
+                        vi[BEST_ACTIVE, j] = vi[ACTIVE, j]
+                    best_count = first
 
         h = critical
         size = 0.0
@@ -507,19 +618,18 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
     count = first
     if not solved:
         count = best_count
-        if best_scale >= 0.0:
-            scale = best_scale
-            for i in range(n):
-                vn[DQ, i] = vn[BEST_DQ, i]
-            for j in range(count):
-                vi[ACTIVE, j] = vi[BEST_ACTIVE, j]
-    inside, max_violation = _inside(A, vn, b_min, b_max, vc)
+        scale = max(best_scale, 0.0)
+        for i in range(n):
+            vn[DQ, i] = vn[BEST_DQ, i] if best_scale >= 0.0 else 0.0
+        for j in range(count):
+            vi[ACTIVE, j] = vi[BEST_ACTIVE, j]
+    inside, max_violation = _inside(A, vn, DQ, b_min, b_max, vc)
     if not inside:  # E10, E17: never return a broken bound
         for i in range(n):
             vn[DQ, i] = 0.0
         scale = 0.0
         count = 0
-        inside, max_violation = _inside(A, vn, b_min, b_max, vc)
+        inside, max_violation = _inside(A, vn, DQ, b_min, b_max, vc)
     if not inside:
         status = INFEASIBLE
     elif singular:

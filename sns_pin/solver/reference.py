@@ -25,7 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sns_pin.solver.inputs import coerced, raise_fault, value_fault
+from sns_pin.solver.inputs import coerced, raise_fault
+from sns_pin.solver.kernel import NOISE, ROUNDING, TIE, value_fault
 from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSResult, SNSStatus
 
 
@@ -49,11 +50,6 @@ def solve(
     if fault[0]:
         raise_fault(fault, arrays)
     return _Solve(*arrays, options).run()
-
-
-#: Two rows tie for "most critical" when their scales (dimensionless) differ
-#: by at most this, and their excesses by at most this, relatively (E8).
-TIE = 1e-12
 
 
 def row_tolerances(A, b_min, b_max, speed: float, bound_tol: float) -> np.ndarray:
@@ -162,10 +158,13 @@ class _Solve:
             if not violated.any():
                 return self._result(d_task + d_null, 1.0, saturated, iterations, task_rank, task, singular)
             lowest = lo.max()
-            if hi.min() >= lowest:  # E6, E10: a scale keeps every row inside
-                s_candidate = max(self._exact_scale(alpha, beta, free), lowest)
-                if best is None or s_candidate > best[0]:
-                    best = (s_candidate, s_candidate * d_task + d_null, tuple(saturated))
+            if hi.min() >= lowest:  # E6: a scale keeps every row inside
+                noise = NOISE * self.row_norms * np.linalg.norm(d_task)
+                s_candidate = max(self._exact_scale(alpha, beta, free, noise), lowest) + 0.0  # no -0.0
+                dq_candidate = s_candidate * d_task + d_null
+                better = best is None or s_candidate > best[0] + TIE  # equal scales: the first stays
+                if better and self._inside(dq_candidate):  # E10: only a candidate that holds every row
+                    best = (s_candidate, dq_candidate, tuple(saturated))
             k = self._most_critical(violated, hi, alpha + beta)  # E8
             row_in_null = A[k] @ basis  # A_k Z
             size = np.linalg.norm(row_in_null)
@@ -202,14 +201,16 @@ class _Solve:
             return float(self.b_min[k])
         return float(self.b_max[k] if alpha > 0.0 or (alpha == 0.0 and beta > 0.0) else self.b_min[k])
 
-    def _exact_scale(self, alpha: np.ndarray, beta: np.ndarray, free: np.ndarray) -> float:
+    def _exact_scale(self, alpha: np.ndarray, beta: np.ndarray, free: np.ndarray, noise: np.ndarray) -> float:
         """Largest ``s <= 1`` keeping every free row inside its exact box, ignoring lower ends.
 
         The tolerance decides feasibility; candidates aim at the exact bounds.
+        A row whose ``|alpha_h|`` is within rounding (``noise_h``) does not move
+        with ``s`` (E5): sitting on its bound, it must not pull the scale to 0.
         """
         a, b = alpha[free], beta[free]
         bound = np.where(a > 0.0, self.b_max[free], self.b_min[free])
-        moving = a != 0.0
+        moving = np.abs(a) > noise[free]
         return float(min(1.0, ((bound[moving] - b[moving]) / a[moving]).min(initial=np.inf)))
 
     def _most_critical(self, violated: np.ndarray, hi: np.ndarray, at_one: np.ndarray) -> int:
@@ -260,8 +261,13 @@ class _Solve:
         )
 
     def _violation(self, dq: np.ndarray) -> np.ndarray:
+        """Excess of ``A dq`` over the final boxes (tolerance, plus the rounding of ``A dq``)."""
         a_dot = self.A @ dq
-        return np.maximum(a_dot - self.final_upper, self.final_lower - a_dot)
+        rounding = ROUNDING * (np.abs(self.A) @ np.abs(dq))
+        return np.maximum(a_dot - self.final_upper, self.final_lower - a_dot) - rounding
+
+    def _inside(self, dq: np.ndarray) -> bool:
+        return bool(np.isfinite(dq).all() and (self._violation(dq) <= 0.0).all())
 
 
 def _saturate(basis, dq_null, row, row_in_null, size, value):
