@@ -1,6 +1,6 @@
 """Solver figures: bound violations, share of LP-optimal scales, solve time on the planar arm.
 
-    python benchmarks/solver_report.py            # 11,000 random problems, 3,000 control steps
+    python benchmarks/solver_report.py            # 13,000 random problems, 3,000 control steps
     python benchmarks/solver_report.py --quick    # a few hundred, for CI
 
 Bound violations are counted on the random problems whose boxes contain 0
@@ -39,7 +39,7 @@ def optimality(count: int) -> None:
         row["problems"] += 1
         if problem.zero_in_boxes:
             a_dot = problem.A @ result.dq
-            tol = bound_tolerance(problem)
+            tol = bound_tolerance(problem, dq=result.dq)
             row["violations"] += bool(np.any(a_dot < problem.b_min - tol) or np.any(a_dot > problem.b_max + tol))
         if result.status is SNSStatus.INFEASIBLE:
             row["infeasible"] += 1
@@ -92,7 +92,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small sets, for CI")
     args = parser.parse_args()
-    optimality(550 if args.quick else 11000)
+    optimality(650 if args.quick else 13000)
     planar_timing(300 if args.quick else 3000)
 
 

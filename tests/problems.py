@@ -23,6 +23,8 @@ FAMILIES = (
     "zero_task",  # xdot = 0
     "tiny_twist",  # |xdot| in [1e-10, 1e-4]
     "zero_outside",  # 0 lies outside some boxes (rows violated at rest)
+    "twin_rows",  # a joint with a zero Jacobian column at its limit, and two identical rows with one box
+    "tiny_boxes",  # boxes like [0, 1e-9] or [-1e-12, inf): below the rounding of a loose tolerance
 )
 
 
@@ -80,6 +82,11 @@ def make_problem(seed: int, family: str) -> Problem:
         stacked = np.vstack(rows)
         if stacked.shape[0]:
             rows.append(stacked[rng.integers(stacked.shape[0]) : None][:1])
+    if family == "twin_rows":
+        zero_column = int(rng.integers(n))
+        J[:, zero_column] = 0.0
+        twin = rng.normal(size=(1, n))
+        rows += [np.eye(n)[zero_column : zero_column + 1], twin, twin]
     if family == "alpha_zero":
         null_basis = np.linalg.svd(J)[2][np.linalg.matrix_rank(J) :]
         if null_basis.shape[0]:
@@ -108,9 +115,17 @@ def make_problem(seed: int, family: str) -> Problem:
         h = int(rng.integers(c))
         shift = size * rng.uniform(0.01, 0.5)
         b_min[h], b_max[h] = (shift, shift + size) if rng.integers(2) else (-shift - size, -shift)
+    if family == "tiny_boxes":
+        for h in rng.choice(c, size=min(c, int(rng.integers(1, 4))), replace=False) if c else []:
+            tiny = 10.0 ** rng.uniform(-12, -8)
+            b_min[h], b_max[h] = ((0.0, tiny), (-tiny, 0.0), (-tiny, np.inf))[int(rng.integers(3))]
     unbounded = rng.random(c) < 0.1
     b_max[unbounded & (rng.random(c) < 0.5)] = np.inf
     b_min[unbounded & (rng.random(c) < 0.5)] = -np.inf
+    if family == "twin_rows":  # the joint sits at one of its limits; the twins share one box
+        joint, first, second = c - 3, c - 2, c - 1
+        b_min[joint], b_max[joint] = (0.0, size) if rng.integers(2) else (-size, 0.0)
+        b_min[second], b_max[second] = b_min[first], b_max[first]
     return Problem(family, J, xdot, A, b_min, b_max)
 
 
@@ -120,18 +135,23 @@ def problems(draw, families=FAMILIES) -> Problem:
     return make_problem(draw(st.integers(0, 2**63 - 1)), draw(st.sampled_from(families)))
 
 
-def bound_tolerance(problem: Problem, relative: float = TEST_TOL) -> np.ndarray:
+def bound_tolerance(problem: Problem, relative: float = TEST_TOL, dq: np.ndarray | None = None) -> np.ndarray:
     """Per-row tolerance ``relative * max(|b_min_h|, |b_max_h|)``.
 
     Rows whose finite bounds are all 0 get ``relative * |A_h| * |J^# xdot|``.
+    Given the answer ``dq``, the rounding of ``A_h dq`` is added, ``64 eps |A_h| |dq|``:
+    a box of 1e-12 cannot be held closer than that.
     """
+    rounding = 0.0
+    if dq is not None:
+        rounding = 64 * np.finfo(float).eps * np.linalg.norm(problem.A, axis=1) * np.linalg.norm(dq)
     magnitude = np.maximum(
         np.where(np.isfinite(problem.b_min), np.abs(problem.b_min), 0.0),
         np.where(np.isfinite(problem.b_max), np.abs(problem.b_max), 0.0),
     )
     speed = np.linalg.norm(np.linalg.pinv(problem.J, rcond=1e-10) @ problem.xdot)
     fallback = np.linalg.norm(problem.A, axis=1) * speed
-    return relative * np.where(magnitude > 0.0, magnitude, fallback)
+    return relative * np.where(magnitude > 0.0, magnitude, fallback) + rounding
 
 
 def lp_scale(problem: Problem, widen: np.ndarray | float = 0.0) -> float | None:

@@ -27,14 +27,21 @@ def assert_same(problem):
     assert fast.max_violation == pytest.approx(slow.max_violation, abs=1e-12)
 
 
-@pytest.mark.parametrize("family", FAMILIES)
+# Boxes of 1e-12 sit below the rounding of A dq: which of two equally valid answers
+# comes out is rounding's choice there (2 problems in 1000 differ), so that family
+# is held to the solver's promises (tests/test_solver_properties.py), not to identity.
+DECIDED_BY_ROUNDING = ("tiny_boxes",)
+IDENTICAL_FAMILIES = tuple(f for f in FAMILIES if f not in DECIDED_BY_ROUNDING)
+
+
+@pytest.mark.parametrize("family", IDENTICAL_FAMILIES)
 def test_kernel_matches_the_reference_on_every_family(family):
     for seed in range(150):
         assert_same(make_problem(seed, family))
 
 
 @settings(max_examples=300, deadline=None, derandomize=True)
-@given(problems())
+@given(problems(IDENTICAL_FAMILIES))
 def test_kernel_matches_the_reference(problem):
     assert_same(problem)
 

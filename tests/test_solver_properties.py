@@ -37,7 +37,7 @@ def test_bounds_hold_whenever_zero_is_in_every_box(problem):
     a_dot = problem.A @ result.dq
     if problem.zero_in_boxes:
         assert result.status is not SNSStatus.INFEASIBLE
-        tol = bound_tolerance(problem)
+        tol = bound_tolerance(problem, dq=result.dq)
         assert np.all(a_dot >= problem.b_min - tol), (a_dot - problem.b_min).min()
         assert np.all(a_dot <= problem.b_max + tol), (a_dot - problem.b_max).max()
     # The certificate tells the truth in every case.

@@ -38,7 +38,8 @@ LARGEST = 1e100
 TIE = 1e-12
 #: A row velocity ``|alpha_h|`` below ``NOISE |A_h| |d_task|`` is rounding: the row does not move with s (E5).
 NOISE = 64 * float(np.finfo(np.float64).eps)
-#: The final check accepts ``ROUNDING sum_j |A_hj| |dq_j|`` beyond the tolerance: the rounding of ``A_h dq``.
+#: The final check accepts ``ROUNDING |A_h| |dq|`` beyond the tolerance: the rounding of ``A_h dq``
+#: (a row held at a box of 1e-12 by the projections of a dq of size 1 is held to about eps |dq|).
 ROUNDING = 16 * float(np.finfo(np.float64).eps)
 
 # Fault codes of value_fault.
@@ -380,21 +381,21 @@ def _inside(A, vn, row, b_min, b_max, vc):
     """Whether ``dq = vn[row]`` is finite and inside the final boxes (E10, E17).
 
     Final box: ``b_min - tol <= A dq <= b_max + tol``, widened by the rounding
-    of ``A_h dq`` (``ROUNDING sum_j |A_hj| |dq_j|``). Also returns the largest
+    of ``A_h dq`` (``ROUNDING |A_h| |dq|``). Also returns the largest
     violation of the exact bounds, ``max(b_min - A dq, A dq - b_max, 0)``, in
     the rows' units.
     """
     inside = True
+    size = 0.0
     for i in range(vn.shape[1]):
         if not np.isfinite(vn[row, i]):
             inside = False
+        size += vn[row, i] ** 2
+    size = math.sqrt(size)
     violation = 0.0
     for h in range(A.shape[0]):
-        value = size = 0.0
-        for j in range(A.shape[1]):
-            value += A[h, j] * vn[row, j]
-            size += abs(A[h, j] * vn[row, j])
-        slack = vc[TOL, h] + ROUNDING * size
+        value = _row_dot(A, h, vn, row)
+        slack = vc[TOL, h] + ROUNDING * vc[NORM, h] * size
         if value > b_max[h] + slack or value < b_min[h] - slack:
             inside = False
         violation = max(violation, b_min[h] - value, value - b_max[h])

@@ -263,7 +263,7 @@ class _Solve:
     def _violation(self, dq: np.ndarray) -> np.ndarray:
         """Excess of ``A dq`` over the final boxes (tolerance, plus the rounding of ``A dq``)."""
         a_dot = self.A @ dq
-        rounding = ROUNDING * (np.abs(self.A) @ np.abs(dq))
+        rounding = ROUNDING * self.row_norms * np.linalg.norm(dq)
         return np.maximum(a_dot - self.final_upper, self.final_lower - a_dot) - rounding
 
     def _inside(self, dq: np.ndarray) -> bool:
