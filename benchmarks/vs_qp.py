@@ -57,9 +57,11 @@ def direction_error(J, dq, xdot) -> float:
     return float(np.degrees(np.arccos(np.clip(achieved @ xdot / norm, -1.0, 1.0))))
 
 
-def difference(problem) -> tuple[float, bool]:
-    """Largest |kernel - reference| over dq and scale, and whether a decision differs."""
-    fast = sns(problem)
+def difference(problem, fast) -> tuple[float, bool]:
+    """Largest |kernel - reference| over dq and scale, and whether a decision differs.
+
+    ``fast`` is the kernel's result for ``problem``.
+    """
     slow = reference.solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
     gap = max(float(np.abs(fast.dq - slow.dq).max()), abs(fast.scale - slow.scale))
     decided = (fast.status, fast.active, fast.iterations) == (slow.status, slow.active, slow.iterations)
@@ -100,7 +102,7 @@ def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1) -> dict
     for index, problem in enumerate(problems):
         expected = sns(problem)
         iterations.append(expected.iterations)
-        problem_gap, differs = difference(problem)
+        problem_gap, differs = difference(problem, expected)
         gap, mismatches = max(gap, problem_gap), mismatches + differs
         for name in qp_names:
             answer = answers[name][index]

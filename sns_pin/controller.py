@@ -94,7 +94,6 @@ class Controller:
         self._task_rows = np.array([_TASK_ROWS[c] for c in config.task.components])
         self.joint_rows: JointRows = joint_rows(self.robot, config.joint_limits)
         self.control_points: tuple[ControlPoint, ...] = control_points(self.robot, config.control_points)
-        self._point_axes = np.array([axis for p in self.control_points for axis in p.axes], dtype=int)
         self._point_blocks = _point_blocks(self.control_points, start=len(self.joint_rows.names))
         self.limits: RowLimits = RowLimits.stack(self.joint_rows.limits, point_limits(self.control_points))
         self._joint_matrix = self.joint_rows.matrix(model.nv)
@@ -178,16 +177,14 @@ class Controller:
         model, data = self.model, self._data
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        frame = pin.LOCAL_WORLD_ALIGNED
-        # reshape: eigenpy returns a (6,) vector for a one-joint model's 6x1 Jacobian
-        J = pin.getFrameJacobian(model, data, self._task_frame, frame).reshape(6, model.nv)[self._task_rows]
+        J = self._frame_jacobian(self._task_frame)[self._task_rows]
         joints = self._joint_matrix.shape[0]
-        A = np.empty((joints + len(self._point_axes), model.nv))
+        A = np.empty((self.limits.margin.size, model.nv))  # one row per limited row
         A[:joints] = self._joint_matrix
         position = np.empty(A.shape[0])
         position[:joints] = self.joint_rows.positions(q)
         for frame_id, rows, axes in self._point_blocks:
-            A[rows] = pin.getFrameJacobian(model, data, frame_id, frame).reshape(6, model.nv)[axes]
+            A[rows] = self._frame_jacobian(frame_id)[axes]
             position[rows] = data.oMf[frame_id].translation[axes]
         b_min, b_max = np.empty(A.shape[0]), np.empty(A.shape[0])
         limits = self.limits
@@ -204,6 +201,14 @@ class Controller:
             b_max,
         )
         return J, A, position, b_min, b_max
+
+    def _frame_jacobian(self, frame_id: int) -> np.ndarray:
+        """``LOCAL_WORLD_ALIGNED`` Jacobian (6, nv) of a frame, after ``computeJointJacobians``.
+
+        The reshape: eigenpy returns a (6,) vector for a one-joint model's 6x1 Jacobian.
+        """
+        jacobian = pin.getFrameJacobian(self.model, self._data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+        return jacobian.reshape(6, self.model.nv)
 
 
 def _checked(name: str, value, size: int) -> np.ndarray:

@@ -37,10 +37,10 @@ LARGEST = 1e100
 #: candidate scale replaces the best one only when larger by more than this.
 TIE = 1e-12
 #: A row velocity ``|alpha_h|`` below ``NOISE |A_h| |d_task|`` is rounding: the row does not move with s (E5).
-NOISE = 64 * float(np.finfo(np.float64).eps)
+NOISE = 64 * EPS
 #: The final check accepts ``ROUNDING |A_h| |dq|`` beyond the tolerance: the rounding of ``A_h dq``
 #: (a row held at a box of 1e-12 by the projections of a dq of size 1 is held to about eps |dq|).
-ROUNDING = 16 * float(np.finfo(np.float64).eps)
+ROUNDING = 16 * EPS
 
 # Fault codes of value_fault.
 NAN, TOO_LARGE, INFINITE, POSINF_MIN, NEGINF_MAX, EMPTY_BOX, SHAPE = range(1, 8)
@@ -190,11 +190,11 @@ def jacobi_svd(G, k, V, vm):
                     V[r, j] = sin * a + cos * b
         if not rotated:
             break
-    for j in range(m):
+    for j in range(m):  # singular values from the scaled rows, then G back to scale
         total = 0.0
         for r in range(k):
+            total += G[j, r] * G[j, r]
             G[j, r] *= big
-            total += (G[j, r] / big) ** 2
         vm[SIGMA, j] = math.sqrt(total) * big
 
 
@@ -415,7 +415,7 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
         ``(out, scale, status, iterations, task_rank, max_violation,
         task_residual, fault, fault_argument, fault_index)``: ``out`` holds
         ``dq`` (n) followed by the active rows in the order they entered; the
-        last three are :func:`~sns_pin.solver.inputs.value_fault`'s, and when
+        last three are :func:`value_fault`'s, and when
         ``fault`` is nonzero nothing else is meaningful.
     """
     m, n = J.shape
