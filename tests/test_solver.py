@@ -293,6 +293,10 @@ def test_result_is_immutable():
         result.dq[0] = 1.0
     with pytest.raises(AttributeError):
         result.scale = 0.5
+    saturated = solve(CHAIN_J, CHAIN_X, np.eye(3), [-0.01, -np.inf, -np.inf], [0.01, np.inf, np.inf])
+    assert saturated.active  # dq is then a slice of the kernel's output: still read-only
+    with pytest.raises(ValueError):
+        saturated.dq[0] = 1.0
 
 
 def test_final_check_of_the_reference_never_returns_a_broken_bound(monkeypatch):

@@ -56,21 +56,36 @@ ALPHA, BETA, NORM, LOWER, UPPER, TOL, HI, EXCESS = range(8)
 ACTIVE, BEST_ACTIVE, FREE = range(3)
 
 # error_model="numpy": a division by zero gives inf, as in numpy, caught by the checks; no exception paths.
-# _fast (reassociated sums) only for the long products with A, Z and M; the factorisations
+# _fast (reassociated sums) only for the long products and sums of squares of J, A, Z and M; the factorisations
 # stay exact in their order, which keeps extreme scales (1e-170, 1e80) from under- or overflowing.
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 _fast = nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc"})
-def _ordinary(values):
-    """True when every entry is finite and at most LARGEST in size (one vectorised pass)."""
-    nonfinite = 0.0  # becomes NaN at the first NaN or infinity
-    peak = 0.0
+@_jit
+def _irregular(values):
+    """How many entries are NaN, infinite or beyond LARGEST in size (a vectorised count)."""
+    count = 0
     for i in range(values.size):
-        nonfinite += values[i] * 0.0
-        peak = max(peak, abs(values[i]))
-    return nonfinite == 0.0 and peak <= LARGEST
+        count += not (abs(values[i]) <= LARGEST)
+    return count
+
+
+@_jit
+def _bad_boxes(b_min, b_max):
+    """How many boxes are not ``b_min <= b_max`` with ends in ``{-inf} U [-LARGEST, LARGEST]``
+    and ``[-LARGEST, LARGEST] U {+inf}`` (a vectorised count; NaN counts)."""
+    count = 0
+    for h in range(b_min.size):
+        low, high = b_min[h], b_max[h]
+        count += not (
+            (low <= high)
+            & (low <= LARGEST)
+            & (high >= -LARGEST)
+            & ((low >= -LARGEST) | (low == -np.inf))
+            & ((high <= LARGEST) | (high == np.inf))
+        )
+    return count
 
 
 @_jit
@@ -112,12 +127,12 @@ def value_fault(J, xdot, A, b_min, b_max):
     c = A.shape[0]
     if m == 0 or n == 0 or xdot.size != m or A.shape[1] != n or b_min.size != c or b_max.size != c:
         return SHAPE, 0, 0
-    faults = ((0, 0, 0), (0, 0, 0), (0, 0, 0))
-    if not (_ordinary(J.ravel()) and _ordinary(xdot) and _ordinary(A.ravel())):
-        faults = (_scan(J.ravel(), 0, True), _scan(xdot, 1, True), _scan(A.ravel(), 2, True))
-        for fault in faults:
-            if fault[0] and fault[0] != INFINITE:
-                return fault
+    if _irregular(J.ravel()) + _irregular(xdot) + _irregular(A.ravel()) + _bad_boxes(b_min, b_max) == 0:
+        return 0, 0, 0  # the common case, in one vectorised pass; otherwise find the first fault
+    faults = (_scan(J.ravel(), 0, True), _scan(xdot, 1, True), _scan(A.ravel(), 2, True))
+    for fault in faults:
+        if fault[0] and fault[0] != INFINITE:
+            return fault
     for fault in (_scan(b_min, 3, False), _scan(b_max, 4, False)):
         if fault[0]:
             return fault
@@ -314,6 +329,15 @@ def _row_values(A, vn, vc):
 
 
 @_fast
+def _squares(values):
+    """``sum(values**2)``."""
+    total = 0.0
+    for i in range(values.size):
+        total += values[i] * values[i]
+    return total
+
+
+@_fast
 def _row_dot(A, h, vn, source):
     """``A[h] . vn[source]``."""
     value = 0.0
@@ -404,7 +428,10 @@ def _inside(A, vn, row, b_min, b_max, vc):
 
 # Compiled once, for C-contiguous float64 arrays (writable ones convert): any
 # other argument is a TypeError, which sns_pin.solve answers by converting it.
-SIGNATURE = (*ARRAYS, nb.float64, nb.float64, nb.float64)
+# The output array comes back read-only, as SNSResult.dq is.
+_i8, _f8 = nb.int64, nb.float64
+RESULT = nb.types.Tuple((_ro1, _f8, _i8, _i8, _i8, _f8, _f8, _i8, _i8, _i8))
+SIGNATURE = RESULT(*ARRAYS, _f8, _f8, _f8)
 
 
 @nb.njit([SIGNATURE], cache=True, nogil=True, error_model="numpy")
@@ -433,18 +460,12 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
     vn = np.zeros((DQ + 1, n))
     vc = np.zeros((EXCESS + 1, c))
     vi = np.zeros((FREE + 1, c), dtype=np.int64)
-    frobenius = 0.0
     for i in range(m):
         vm[TASK, i] = xdot[i]
-        for j in range(n):
-            frobenius += J[i, j] * J[i, j]
-    frobenius = math.sqrt(frobenius)
+    frobenius = math.sqrt(_squares(J.ravel()))
     for h in range(c):
         vi[FREE, h] = 1
-        norm = 0.0
-        for j in range(n):
-            norm += A[h, j] * A[h, j]
-        vc[NORM, h] = math.sqrt(norm)
+        vc[NORM, h] = math.sqrt(_squares(A[h]))
     sigma_max = -1.0  # computed only when a pass needs the SVD
     first = 0  # number of saturated rows
     task_rank = m

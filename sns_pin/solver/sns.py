@@ -61,5 +61,4 @@ def solve(
     if len(dq) > n:  # the active rows follow dq
         active = tuple(map(int, dq[n:].tolist()))
         dq = dq[:n]
-    dq.setflags(write=False)
     return _new(SNSResult, (dq, scale, _STATUS[status], active, iterations, rank, violation, residual))
