@@ -321,8 +321,8 @@ def test_final_check_of_the_kernel_never_returns_a_broken_bound(monkeypatch):
     breaks the boxes."""
     original = kernel._row_values
 
-    def under_reported(A, vn, vc):
-        original(A, vn, vc)
+    def under_reported(A, vi, vn, vc):
+        original(A, vi, vn, vc)
         vc[kernel.ALPHA] *= 0.1
 
     monkeypatch.setattr(kernel, "_row_values", under_reported)

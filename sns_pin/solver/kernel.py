@@ -53,11 +53,11 @@ OK, SCALED, INFEASIBLE, SINGULAR = range(4)
 SIGMA, BETAS, DIAGONAL, RHS, TASK = range(5)
 Y, U, D_TASK, D_NULL, DQ_NULL, BEST_DQ, DQ = range(7)
 ALPHA, BETA, NORM, LOWER, UPPER, TOL, HI, EXCESS = range(8)
-ACTIVE, BEST_ACTIVE, FREE = range(3)
+ACTIVE, BEST_ACTIVE, FREE, UNIT = range(4)
 
 # error_model="numpy": a division by zero gives inf, as in numpy, caught by the checks; no exception paths.
-# _fast (reassociated sums) only for the long products and sums of squares of J, A, Z and M; the factorisations
-# stay exact in their order, which keeps extreme scales (1e-170, 1e80) from under- or overflowing.
+# _fast (reassociated sums) for the products and sums of squares of J, A, Z and M and the QR; never
+# where a chain of divisions could be folded into one (sigma^2 underflows at 1e-170) or in the decisions.
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 _fast = nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
 
@@ -213,7 +213,7 @@ def jacobi_svd(G, k, V, vm):
         vm[SIGMA, j] = math.sqrt(total) * big
 
 
-@_jit
+@_fast
 def _qr_certified(G, k, R_inv, vm, threshold):
     """Householder QR of ``M^T`` from its rows ``G[:, :k]`` (m, k), ``k >= m``, in place.
 
@@ -316,10 +316,34 @@ def _in_basis(Zt, first, vn):
 
 
 @_fast
-def _row_values(A, vn, vc):
+def _rows_into(A, vi, vc):
+    """``vc[NORM] = |A_h|``; ``vi[UNIT, h] = j`` when row ``h`` is exactly ``e_j`` (a joint row), else -1."""
+    c, n = A.shape
+    for h in range(c):
+        squares = total = 0.0
+        count = 0
+        for j in range(n):
+            squares += A[h, j] * A[h, j]
+            total += A[h, j]
+            count += A[h, j] != 0.0
+        vc[NORM, h] = math.sqrt(squares)
+        vi[UNIT, h] = -1
+        if count == 1 and total == 1.0:
+            for j in range(n):
+                if A[h, j] != 0.0:
+                    vi[UNIT, h] = j
+
+
+@_fast
+def _row_values(A, vi, vn, vc):
     """``vc[ALPHA] = A d_task`` and ``vc[BETA] = A d_null``, in one pass over A."""
     c, n = A.shape
     for h in range(c):
+        unit = vi[UNIT, h]
+        if unit >= 0:  # a joint row: the products with its zeros are exact zeros
+            vc[ALPHA, h] = vn[D_TASK, unit]
+            vc[BETA, h] = vn[D_NULL, unit]
+            continue
         alpha = beta = 0.0
         for j in range(n):
             alpha += A[h, j] * vn[D_TASK, j]
@@ -401,7 +425,7 @@ def _largest_singular_value(J):
 
 
 @_jit
-def _inside(A, vn, row, b_min, b_max, vc):
+def _inside(A, vi, vn, row, b_min, b_max, vc):
     """Whether ``dq = vn[row]`` is finite and inside the final boxes (E10, E17).
 
     Final box: ``b_min - tol <= A dq <= b_max + tol``, widened by the rounding
@@ -418,7 +442,8 @@ def _inside(A, vn, row, b_min, b_max, vc):
     size = math.sqrt(size)
     violation = 0.0
     for h in range(A.shape[0]):
-        value = _row_dot(A, h, vn, row)
+        unit = vi[UNIT, h]
+        value = vn[row, unit] if unit >= 0 else _row_dot(A, h, vn, row)
         slack = vc[TOL, h] + ROUNDING * vc[NORM, h] * size
         if value > b_max[h] + slack or value < b_min[h] - slack:
             inside = False
@@ -459,13 +484,13 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
     vm = np.empty((TASK + 1, m))
     vn = np.zeros((DQ + 1, n))
     vc = np.zeros((EXCESS + 1, c))
-    vi = np.zeros((FREE + 1, c), dtype=np.int64)
+    vi = np.zeros((UNIT + 1, c), dtype=np.int64)
     for i in range(m):
         vm[TASK, i] = xdot[i]
     frobenius = math.sqrt(_squares(J.ravel()))
     for h in range(c):
         vi[FREE, h] = 1
-        vc[NORM, h] = math.sqrt(_squares(A[h]))
+    _rows_into(A, vi, vc)
     sigma_max = -1.0  # computed only when a pass needs the SVD
     first = 0  # number of saturated rows
     task_rank = m
@@ -522,7 +547,7 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
             vm[RHS, i] = value
         _apply_pinv(vm, G, k, R_inv, V, threshold, certified, vn)
         _in_basis(Zt, first, vn)
-        _row_values(A, vn, vc)
+        _row_values(A, vi, vn, vc)
         if iterations == 1:  # E17: one tolerance per row, from |J^# xdot|
             speed = 0.0
             for j in range(k):
@@ -597,7 +622,7 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
             if candidate > best_scale + TIE:  # equal scales: the first candidate stays
                 for i in range(n):  # vn[DQ] is scratch until the loop ends
                     vn[DQ, i] = candidate * vn[D_TASK, i] + vn[D_NULL, i]
-                if _inside(A, vn, DQ, b_min, b_max, vc)[0]:  # E10: only a candidate that holds every row
+                if _inside(A, vi, vn, DQ, b_min, b_max, vc)[0]:  # E10: only a candidate that holds every row
                     best_scale = candidate
                     for i in range(n):
                         vn[BEST_DQ, i] = vn[DQ, i]
@@ -606,11 +631,15 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
                     best_count = first
 
         h = critical
+        unit = vi[UNIT, h]
         size = 0.0
         for j in range(k):  # y = Z^T A_h
-            value = 0.0
-            for i in range(n):
-                value += Zt[first + j, i] * A[h, i]
+            if unit >= 0:
+                value = Zt[first + j, unit]
+            else:
+                value = 0.0
+                for i in range(n):
+                    value += Zt[first + j, i] * A[h, i]
             vn[Y, j] = value
             size += value * value
         size = math.sqrt(size)
@@ -627,10 +656,14 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
             value = b_min[h]
         _saturate_basis(Zt, M, first, vn, size)
         # dq_N + t z with z = Zt[first]: the minimum-norm velocity holding row h at its bound too
-        along = 0.0
-        for i in range(n):
-            along += A[h, i] * Zt[first, i]
-        step = (value - _row_dot(A, h, vn, DQ_NULL)) / along
+        if unit >= 0:
+            along = Zt[first, unit]
+        else:
+            along = 0.0
+            for i in range(n):
+                along += A[h, i] * Zt[first, i]
+        start = vn[DQ_NULL, unit] if unit >= 0 else _row_dot(A, h, vn, DQ_NULL)
+        step = (value - start) / along
         for i in range(n):
             vn[DQ_NULL, i] += step * Zt[first, i]
         vi[ACTIVE, first] = h
@@ -645,13 +678,13 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
             vn[DQ, i] = vn[BEST_DQ, i] if best_scale >= 0.0 else 0.0
         for j in range(count):
             vi[ACTIVE, j] = vi[BEST_ACTIVE, j]
-    inside, max_violation = _inside(A, vn, DQ, b_min, b_max, vc)
+    inside, max_violation = _inside(A, vi, vn, DQ, b_min, b_max, vc)
     if not inside:  # E10, E17: never return a broken bound
         for i in range(n):
             vn[DQ, i] = 0.0
         scale = 0.0
         count = 0
-        inside, max_violation = _inside(A, vn, DQ, b_min, b_max, vc)
+        inside, max_violation = _inside(A, vi, vn, DQ, b_min, b_max, vc)
     if not inside:
         status = INFEASIBLE
     elif singular:
