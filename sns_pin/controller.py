@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from sns_pin.config.schema import ANGULAR, LINEAR, Config, load_config
-from sns_pin.constraints.bounds import bounds_into
+from sns_pin.constraints.assembly import Layout, assemble
 from sns_pin.constraints.rows import (
     ControlPoint,
     JointRows,
@@ -31,6 +31,7 @@ from sns_pin.solver import SNSOptions, SNSResult, solve
 from sns_pin.solver.result import DEFAULT_OPTIONS
 
 _TASK_ROWS = {name: index for index, name in enumerate(LINEAR + ANGULAR)}
+_NONE = np.zeros(0)  # the positions of no frame
 
 
 @dataclass(frozen=True)
@@ -94,9 +95,10 @@ class Controller:
         self._task_rows = np.array([_TASK_ROWS[c] for c in config.task.components])
         self.joint_rows: JointRows = joint_rows(self.robot, config.joint_limits)
         self.control_points: tuple[ControlPoint, ...] = control_points(self.robot, config.control_points)
-        self._point_blocks = _point_blocks(self.control_points, start=len(self.joint_rows.names))
         self.limits: RowLimits = RowLimits.stack(self.joint_rows.limits, point_limits(self.control_points))
-        self._joint_matrix = self.joint_rows.matrix(model.nv)
+        self._layout = Layout.build(
+            self._task_frame, self._task_rows, self.joint_rows, self.control_points, self.limits
+        )
         self._data = model.createData()
         # Warm-up: the kernels are compiled at import, but the first few steps still
         # pay one-time costs (about a millisecond) that belong here, not in a control loop.
@@ -174,41 +176,15 @@ class Controller:
 
     def _evaluate(self, q: np.ndarray):
         """``(J, A, row_position, b_min, b_max)`` at ``q``: one kinematics pass, fresh arrays."""
-        model, data = self.model, self._data
+        model, data, layout = self.model, self._data, self._layout
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        J = self._frame_jacobian(self._task_frame)[self._task_rows]
-        joints = self._joint_matrix.shape[0]
-        A = np.empty((self.limits.margin.size, model.nv))  # one row per limited row
-        A[:joints] = self._joint_matrix
-        position = np.empty(A.shape[0])
-        position[:joints] = self.joint_rows.positions(q)
-        for frame_id, rows, axes in self._point_blocks:
-            A[rows] = self._frame_jacobian(frame_id)[axes]
-            position[rows] = data.oMf[frame_id].translation[axes]
-        b_min, b_max = np.empty(A.shape[0]), np.empty(A.shape[0])
-        limits = self.limits
-        bounds_into(
-            position,
-            limits.position_min,
-            limits.position_max,
-            limits.velocity_min,
-            limits.velocity_max,
-            limits.acceleration,
-            limits.margin,
-            self.sampling_time,
-            b_min,
-            b_max,
-        )
-        return J, A, position, b_min, b_max
-
-    def _frame_jacobian(self, frame_id: int) -> np.ndarray:
-        """``LOCAL_WORLD_ALIGNED`` Jacobian (6, nv) of a frame, after ``computeJointJacobians``.
-
-        The reshape: eigenpy returns a (6,) vector for a one-joint model's 6x1 Jacobian.
-        """
-        jacobian = pin.getFrameJacobian(self.model, self._data, frame_id, pin.LOCAL_WORLD_ALIGNED)
-        return jacobian.reshape(6, self.model.nv)
+        # The reshape: eigenpy returns a (6,) vector for a one-joint model's 6x1 Jacobian.
+        jacobians = np.concatenate(
+            [pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED) for frame in layout.jacobian_frames]
+        ).reshape(-1, model.nv)
+        translations = np.concatenate([data.oMf[frame].translation for frame in layout.position_frames] or [_NONE])
+        return assemble(jacobians, translations, q, *layout.arrays, self.sampling_time)
 
 
 def _checked(name: str, value, size: int) -> np.ndarray:
@@ -221,16 +197,3 @@ def _checked(name: str, value, size: int) -> np.ndarray:
     if not np.isfinite(array).all():
         raise InputError(name, "holds NaN or inf")
     return array
-
-
-def _point_blocks(points: tuple[ControlPoint, ...], start: int) -> tuple[tuple[int, np.ndarray, np.ndarray], ...]:
-    """``(frame_id, rows of A, axes)`` per frame carrying control points: one Jacobian each."""
-    rows_of: dict[int, list[int]] = {}
-    axes_of: dict[int, list[int]] = {}
-    row = start
-    for point in points:
-        for axis in point.axes:
-            rows_of.setdefault(point.frame_id, []).append(row)
-            axes_of.setdefault(point.frame_id, []).append(axis)
-            row += 1
-    return tuple((frame, np.array(rows_of[frame]), np.array(axes_of[frame])) for frame in rows_of)

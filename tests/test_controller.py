@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from sns_pin import InputError, SNSStatus
+from sns_pin import InputError, SNSStatus, load_config
+from sns_pin.config.schema import Box
+from sns_pin.constraints.bounds import velocity_bounds
 from sns_pin.controller import Controller
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
@@ -87,3 +90,80 @@ def test_bad_configuration_or_task_velocity_raise_named_errors():
         controller.step(np.full(6, np.nan), [0.0, 0.0])
     with pytest.raises(InputError, match=r"^xdot: expected shape \(2,\)"):
         controller.step(Q0, [0.0, 0.0, 0.0])
+
+
+def panda_with_interleaved_points() -> Controller:
+    """The Panda with points on link4, a new wrist frame, link4 again (z only) and the task frame (x, z)."""
+    config = load_config(ROBOTS / "panda.yaml")
+    elbow, wrist = config.control_points
+    forearm = dataclasses.replace(
+        elbow, name="forearm", components=("z",), position=Box((0.2,), (1.3,)), velocity=Box((-0.9,), (0.9,))
+    )
+    tcp = dataclasses.replace(
+        elbow,
+        name="tcp",
+        frame="panda_hand_tcp",
+        components=("x", "z"),
+        position=Box((-0.7, 0.1), (0.9, 1.3)),
+        velocity=Box((-1.1, -1.1), (1.1, 1.1)),
+    )
+    return Controller(dataclasses.replace(config, control_points=(elbow, wrist, forearm, tcp)))
+
+
+def test_problem_rows_are_pinocchios_jacobian_rows_and_the_papers_bounds():
+    """Every row of J, A, the row positions and the boxes, against Pinocchio and
+    velocity_bounds called row by row (points share frames, out of order)."""
+    controller = panda_with_interleaved_points()
+    model = controller.model
+    data = model.createData()
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = pin.randomConfiguration(model)
+        problem = controller.problem(q)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+
+        def jacobian(frame_id):
+            return pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+
+        task = model.getFrameId("panda_hand_tcp")
+        np.testing.assert_array_equal(problem.J, jacobian(task)[:3])
+        joints = controller.joint_rows
+        expected_A = [np.eye(model.nv)[v] * g for v, g in zip(joints.v_index, joints.gain, strict=True)]
+        expected_position = [g * q[i] + o for i, g, o in zip(joints.q_index, joints.gain, joints.offset, strict=True)]
+        for point in controller.control_points:
+            for axis in point.axes:
+                expected_A.append(jacobian(point.frame_id)[axis])
+                expected_position.append(data.oMf[point.frame_id].translation[axis])
+        np.testing.assert_array_equal(problem.A, np.array(expected_A))
+        np.testing.assert_array_equal(problem.row_position, expected_position)
+        limits = controller.limits
+        b_min, b_max = velocity_bounds(
+            problem.row_position,
+            limits.position_min,
+            limits.position_max,
+            limits.velocity_min,
+            limits.velocity_max,
+            controller.sampling_time,
+            limits.acceleration,
+            limits.margin,
+        )
+        np.testing.assert_array_equal(problem.b_min, b_min)
+        np.testing.assert_array_equal(problem.b_max, b_max)
+        xdot = rng.uniform(-0.5, 0.5, 3)
+        stepped, solved = controller.step(q, xdot), controller.solve(problem, xdot)
+        np.testing.assert_array_equal(stepped.dq, solved.dq)
+        assert stepped.active == solved.active
+
+
+def test_a_one_joint_robot_steps():
+    """Pinocchio gives a one-joint model's 6x1 Jacobian as a (6,) vector."""
+    config = load_config(ROBOTS / "planar_6r.yaml")
+    locked = tuple((f"joint{k}", None, config.robot.where) for k in range(2, 7))
+    controller = Controller(dataclasses.replace(config, robot=dataclasses.replace(config.robot, locked_joints=locked)))
+    assert controller.model.nv == 1
+    problem = controller.problem(np.zeros(1))
+    assert problem.A.shape == (len(controller.row_names), 1) and problem.J.shape == (2, 1)
+    result = controller.step(np.zeros(1), [0.0, 0.1])
+    assert np.all(problem.A @ result.dq <= problem.b_max + 1e-12)
+    assert np.all(problem.A @ result.dq >= problem.b_min - 1e-12)

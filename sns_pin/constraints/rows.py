@@ -17,7 +17,6 @@ box unless ``joint_limits.joints`` names them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 
@@ -68,26 +67,6 @@ class JointRows:
     gain: np.ndarray
     offset: np.ndarray
     limits: RowLimits
-
-    def positions(self, q: np.ndarray) -> np.ndarray:
-        """Row positions at ``q`` (rad or m); 0 for rows without a position."""
-        position = self.gain * q[self._q_take] + self.offset
-        position[self._no_position] = 0.0
-        return position
-
-    @cached_property
-    def _q_take(self) -> np.ndarray:
-        return np.where(self.q_index >= 0, self.q_index, 0)
-
-    @cached_property
-    def _no_position(self) -> np.ndarray:
-        return np.flatnonzero(self.q_index < 0)
-
-    def matrix(self, nv: int) -> np.ndarray:
-        """Their rows of ``A``, shape (rows, nv); constant."""
-        rows = np.zeros((len(self.names), nv))
-        rows[np.arange(len(self.names)), self.v_index] = self.gain
-        return rows
 
 
 @dataclass(frozen=True)
