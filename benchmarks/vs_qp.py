@@ -12,7 +12,12 @@ shuffled order, on each block of ``--block`` problems, so that a noisy machine
 hurts them alike. With ``--block 1`` (the default) every call comes after nine
 other solvers have run: caches are cold, as for a solver called once in a
 busy loop. With ``--block 100`` each method runs a hundred problems in a row,
-as in a tight control loop.
+as in a tight control loop. But the cold calls of ``--block 1`` are not all
+equally cold: three of the ten methods run daqp's code, which so stays warmer
+than SNS's. ``--evict MB`` reads a buffer of that many megabytes before every
+timed call, so that each method starts from caches emptied of its own code and
+data (32 MB clears this machine's 2 MB L2 many times over; its 300 MB L3 keeps
+some of everyone's).
 
 Every method starts from the inputs SNS gets, ``(J, xdot, A, b_min, b_max)``:
 a QP row includes building ``H = J^T J + eps I``, ``f = -J^T xdot`` and the
@@ -68,8 +73,11 @@ def difference(problem, fast) -> tuple[float, bool]:
     return gap, not decided
 
 
-def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1) -> dict:
-    """Times of every method on every problem; ``block`` problems per turn of a method."""
+def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: np.ndarray | None = None) -> dict:
+    """Times of every method on every problem; ``block`` problems per turn of a method.
+
+    ``evict``: a buffer read before every timed call (caches emptied), or None.
+    """
     qps = {**DIRECT, **VIA_QPSOLVERS}
     qp_names = list(qps) if qp_names is None else qp_names
     direct = [name for name in DIRECT if name in qp_names]
@@ -82,6 +90,8 @@ def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1) -> dict
             prepared = [{name: DIRECT[name].prepare(p) for name in direct} for p in chunk]
             for name in rng.permutation(methods):
                 for index, problem in enumerate(chunk):
+                    if evict is not None:
+                        evict.sum()
                     if name == "sns":
                         start = time.perf_counter()
                         sns(problem)
@@ -158,7 +168,7 @@ def print_summary(report: dict) -> None:
         print("| " + " | ".join(cells) + " |")
 
 
-def plot_rows(path: str, quick: bool, rng, block: int) -> None:
+def plot_rows(path: str, quick: bool, rng, block: int, evict: np.ndarray | None) -> None:
     """Median solve time against the number of rows c (log-log), n = 7 and n = 30, m = 6."""
     from matplotlib.figure import Figure
 
@@ -169,7 +179,7 @@ def plot_rows(path: str, quick: bool, rng, block: int) -> None:
         rows = [n + extra for extra in extras]
         for extra in extras:
             problems = random_problems(n=n, m=6, extra=extra, count=10 if quick else 60, seed=n + extra)
-            stats = run_scene(problems, 1 if quick else 2, rng, qp_names=list(DIRECT), block=block)
+            stats = run_scene(problems, 1 if quick else 2, rng, qp_names=list(DIRECT), block=block, evict=evict)
             for method in ("sns", *DIRECT, "daqp (call)"):
                 medians.setdefault(method, []).append(stats[method]["median"])
         for method, values in medians.items():
@@ -211,6 +221,13 @@ def main() -> None:
         help="problems per turn of a method: 1 (default) makes every call a cold one, after nine other"
         " solvers; 100 times each method as a loop calling it step after step",
     )
+    parser.add_argument(
+        "--evict",
+        type=float,
+        default=0.0,
+        metavar="MB",
+        help="read a buffer of MB megabytes before every timed call (0, the default: never)",
+    )
     parser.add_argument("--scenes", nargs="*", default=list(SCENES), choices=list(SCENES))
     parser.add_argument("--json", help="save the figures to this file")
     parser.add_argument("--plot", help="save the time-against-rows plot to this PNG")
@@ -221,16 +238,26 @@ def main() -> None:
         return
     rng = np.random.default_rng(0)
     rounds = 1 if args.quick else args.rounds
-    print(f"machine: {machine()}; times in microseconds; {args.block} problem(s) per turn of a method")
-    report = {"machine": machine(), "rounds": rounds, "block": args.block, "quick": args.quick, "scenes": {}}
+    evict = np.ones(int(args.evict * 2**20) // 8) if args.evict > 0 else None
+    emptied = f"a {args.evict:g} MB read" if evict is not None else "no"
+    print(f"machine: {machine()}; times in microseconds; {args.block} problem(s) per turn of a method;")
+    print(f"caches emptied before every call: {emptied}")
+    report = {
+        "machine": machine(),
+        "rounds": rounds,
+        "block": args.block,
+        "evict_mb": args.evict,
+        "quick": args.quick,
+        "scenes": {},
+    }
     for name in args.scenes:
         problems = SCENES[name](args.quick)
-        stats = run_scene(problems, rounds, rng, block=args.block)
+        stats = run_scene(problems, rounds, rng, block=args.block, evict=evict)
         report["scenes"][name] = stats
         print_scene(name, len(problems), stats)
     print_summary(report)
     if args.plot:
-        plot_rows(args.plot, args.quick, rng, args.block)
+        plot_rows(args.plot, args.quick, rng, args.block, evict)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(report, indent=1))

@@ -55,9 +55,9 @@ class Layout:
         translation_source = [3 * frames.index(p.frame_id) + axis for p in points for axis in p.axes]
         integers = (task_rows, joints.v_index, joints.q_index)
         arrays = (
-            *(np.asarray(a, dtype=np.int64) for a in integers),
-            np.asarray(joints.gain, dtype=float),
-            np.asarray(joints.offset, dtype=float),
+            *(np.array(a, dtype=np.int64) for a in integers),
+            np.array(joints.gain, dtype=float),
+            np.array(joints.offset, dtype=float),
             np.array(point_source, dtype=np.int64),
             np.array(translation_source, dtype=np.int64),
             np.array([getattr(limits, f) for f in RowLimits.__dataclass_fields__], dtype=float),
