@@ -80,6 +80,10 @@ def test_rows_and_names_line_up():
     assert problem.J.shape == (3, 7)
     with pytest.raises(ValueError):
         problem.A[0, 0] = 1.0  # read-only
+    with pytest.raises(ValueError):  # the limits were read when the controller was built: no silent no-op
+        controller.limits.velocity_max[0] = 0.01
+    with pytest.raises(ValueError):
+        controller.joint_rows.gain[0] = 2.0
 
 
 def test_bad_configuration_or_task_velocity_raise_named_errors():

@@ -387,3 +387,15 @@ def test_more_bad_input(argument, kwargs):
     arguments.update(kwargs)
     with pytest.raises(InputError, match=f"^{argument}:"):
         solve(**arguments)
+
+
+@pytest.mark.parametrize("solver", [solve, reference.solve], ids=["kernel", "reference"])
+def test_an_answer_too_long_to_square_still_keeps_its_bounds(solver):
+    """Found by review: with J = 1e-100 and xdot = 1e60 the answer is 1e160 long, its
+    square overflows, and the noise floor (E5), the tolerance of a locked row (E17)
+    and the final check's rounding allowance all became inf: status OK, bound broken."""
+    result = solver([[1e-100]], [1e60], [[1.0]], [-1.0], [1.0])
+    assert result.status is SNSStatus.SCALED and result.scale == pytest.approx(1e-160, rel=1e-12)
+    assert result.dq[0] == pytest.approx(1.0) and result.max_violation == 0.0
+    locked = solver([[1e-100, 1e-100]], [1e60], [[1.0, 1.0]], [0.0], [0.0])  # dq_1 + dq_2 = 0: J dq = 0
+    assert locked.scale == 0.0 and np.all(locked.dq == 0.0) and locked.max_violation == 0.0

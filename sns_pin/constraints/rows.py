@@ -39,6 +39,8 @@ class RowLimits:
         velocity_min, velocity_max: Velocity box, rad/s / m/s, contains 0.
         acceleration: Braking acceleration, rad/s^2 / m/s^2; inf = none.
         margin: Distance kept from the position box, rad / m.
+
+    The arrays are read-only: a controller reads them once, when it is built.
     """
 
     position_min: np.ndarray
@@ -47,6 +49,9 @@ class RowLimits:
     velocity_max: np.ndarray
     acceleration: np.ndarray
     margin: np.ndarray
+
+    def __post_init__(self) -> None:
+        _read_only(self)
 
     @classmethod
     def stack(cls, *blocks: RowLimits) -> RowLimits:
@@ -58,7 +63,7 @@ class JointRows:
     """Rows ``a_r = gain_r * q[q_index_r] + offset_r`` with ``A_r = gain_r * e[v_index_r]``.
 
     ``q_index_r = -1`` marks a row without a scalar position (continuous or
-    multi-dof joint); its position box is unbounded.
+    multi-dof joint); its position box is unbounded. The arrays are read-only.
     """
 
     names: tuple[str, ...]
@@ -67,6 +72,9 @@ class JointRows:
     gain: np.ndarray
     offset: np.ndarray
     limits: RowLimits
+
+    def __post_init__(self) -> None:
+        _read_only(self)
 
 
 @dataclass(frozen=True)
@@ -81,6 +89,12 @@ class ControlPoint:
     @property
     def row_names(self) -> tuple[str, ...]:
         return tuple(f"{self.name}.{'xyz'[axis]}" for axis in self.axes)
+
+
+def _read_only(rows) -> None:
+    for value in rows.__dict__.values():
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False
 
 
 def dof_names(joint: str, nv: int) -> list[str]:

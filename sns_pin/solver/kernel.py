@@ -56,8 +56,9 @@ ALPHA, BETA, NORM, LOWER, UPPER, TOL, HI, EXCESS = range(8)
 ACTIVE, BEST_ACTIVE, FREE, UNIT = range(4)
 
 # error_model="numpy": a division by zero gives inf, as in numpy, caught by the checks; no exception paths.
-# _fast (reassociated sums) for the products and sums of squares of J, A, Z and M and the QR; never
-# where a chain of divisions could be folded into one (sigma^2 underflows at 1e-170) or in the decisions.
+# _fast (reassociated sums) only for the products and sums of squares of J, A, Z and M: never in the
+# factorisations, whose certificates decide, nor where a chain of divisions could be folded into one
+# (t / sigma / sigma into t / sigma^2, which underflows at 1e-170).
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 _fast = nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
 
@@ -213,7 +214,7 @@ def jacobi_svd(G, k, V, vm):
         vm[SIGMA, j] = math.sqrt(total) * big
 
 
-@_fast
+@_jit
 def _qr_certified(G, k, R_inv, vm, threshold):
     """Householder QR of ``M^T`` from its rows ``G[:, :k]`` (m, k), ``k >= m``, in place.
 
@@ -340,7 +341,7 @@ def _row_values(A, vi, vn, vc):
     c, n = A.shape
     for h in range(c):
         unit = vi[UNIT, h]
-        if unit >= 0:  # a joint row: the products with its zeros are exact zeros
+        if unit >= 0:  # a joint row: the products with its zeros are exact zeros (for finite d)
             vc[ALPHA, h] = vn[D_TASK, unit]
             vc[BETA, h] = vn[D_NULL, unit]
             continue
@@ -359,6 +360,25 @@ def _squares(values):
     for i in range(values.size):
         total += values[i] * values[i]
     return total
+
+
+@_jit
+def _length(vn, row, count):
+    """``|vn[row, :count]|``, rescaled when the squares overflow: J^# xdot may be 1e160 long."""
+    total = 0.0
+    for i in range(count):
+        total += vn[row, i] * vn[row, i]
+    if total < np.inf:
+        return math.sqrt(total)
+    big = 0.0
+    for i in range(count):
+        big = max(big, abs(vn[row, i]))
+    if not big < np.inf:
+        return big
+    total = 0.0
+    for i in range(count):
+        total += (vn[row, i] / big) ** 2
+    return big * math.sqrt(total)
 
 
 @_fast
@@ -434,18 +454,16 @@ def _inside(A, vi, vn, row, b_min, b_max, vc):
     the rows' units.
     """
     inside = True
-    size = 0.0
     for i in range(vn.shape[1]):
         if not np.isfinite(vn[row, i]):
             inside = False
-        size += vn[row, i] ** 2
-    size = math.sqrt(size)
+    size = _length(vn, row, vn.shape[1])
     violation = 0.0
     for h in range(A.shape[0]):
         unit = vi[UNIT, h]
         value = vn[row, unit] if unit >= 0 else _row_dot(A, h, vn, row)
         slack = vc[TOL, h] + ROUNDING * vc[NORM, h] * size
-        if value > b_max[h] + slack or value < b_min[h] - slack:
+        if not b_min[h] - slack <= value <= b_max[h] + slack:  # NaN (inf - inf in A dq) is outside
             inside = False
         violation = max(violation, b_min[h] - value, value - b_max[h])
     return inside, violation
@@ -549,10 +567,7 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
         _in_basis(Zt, first, vn)
         _row_values(A, vi, vn, vc)
         if iterations == 1:  # E17: one tolerance per row, from |J^# xdot|
-            speed = 0.0
-            for j in range(k):
-                speed += vn[Y, j] ** 2
-            speed = math.sqrt(speed)
+            speed = _length(vn, Y, k)
             for h in range(c):
                 magnitude = 0.0
                 if np.isfinite(b_min[h]):
@@ -608,10 +623,7 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
             solved = True
             break
         if highest >= lowest:  # E6: a scale keeps every row inside
-            speed = 0.0
-            for i in range(n):
-                speed += vn[D_TASK, i] ** 2
-            noise = NOISE * math.sqrt(speed)  # times |A_h|: alpha_h below it is rounding (E5)
+            noise = NOISE * _length(vn, D_TASK, n)  # times |A_h|: alpha_h below it is rounding (E5)
             exact = 1.0  # the largest s <= 1 reaching no exact bound (E17)
             for h in range(c):
                 a = vc[ALPHA, h]

@@ -52,6 +52,16 @@ def solve(
     return _Solve(*arrays, options).run()
 
 
+def length(v: np.ndarray) -> float:
+    """``|v|``, rescaled when the squares overflow (numpy's norm squares first): J^# xdot may be 1e160 long."""
+    with np.errstate(over="ignore"):
+        total = float(v @ v)
+    if total < np.inf:
+        return float(np.sqrt(total))
+    big = float(np.abs(v).max())
+    return big * float(np.linalg.norm(v / big)) if big < np.inf else big
+
+
 def row_tolerances(A, b_min, b_max, speed: float, bound_tol: float) -> np.ndarray:
     """Per-row bound tolerance (E17), in the row's units.
 
@@ -129,7 +139,7 @@ class _Solve:
         self.rank_threshold = self.options.rank_tol * sigma[0]
         task_rank = int(np.count_nonzero(sigma > self.rank_threshold))
         task, singular = self._achievable_task(u[:, :task_rank])
-        speed = float(np.linalg.norm((u[:, :task_rank].T @ task) / sigma[:task_rank]))  # |J^# xdot|
+        speed = length((u[:, :task_rank].T @ task) / sigma[:task_rank])  # |J^# xdot|
         tol = row_tolerances(A, self.b_min, self.b_max, speed, self.options.bound_tol)
         # The loop decides with half the tolerance; the final check accepts all of
         # it, which leaves tol/2 for the rounding of the returned dq.
@@ -159,7 +169,7 @@ class _Solve:
                 return self._result(d_task + d_null, 1.0, saturated, iterations, task_rank, task, singular)
             lowest = lo.max()
             if hi.min() >= lowest:  # E6: a scale keeps every row inside
-                noise = NOISE * self.row_norms * np.linalg.norm(d_task)
+                noise = NOISE * self.row_norms * length(d_task)
                 s_candidate = max(self._exact_scale(alpha, beta, free, noise), lowest) + 0.0  # no -0.0
                 dq_candidate = s_candidate * d_task + d_null
                 better = best is None or s_candidate > best[0] + TIE  # equal scales: the first stays
@@ -263,7 +273,7 @@ class _Solve:
     def _violation(self, dq: np.ndarray) -> np.ndarray:
         """Excess of ``A dq`` over the final boxes (tolerance, plus the rounding of ``A dq``)."""
         a_dot = self.A @ dq
-        rounding = ROUNDING * self.row_norms * np.linalg.norm(dq)
+        rounding = ROUNDING * self.row_norms * length(dq)
         return np.maximum(a_dot - self.final_upper, self.final_lower - a_dot) - rounding
 
     def _inside(self, dq: np.ndarray) -> bool:
