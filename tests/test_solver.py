@@ -7,6 +7,7 @@ import pytest
 
 from sns_pin import InputError, SNSResult, SNSStatus, solve
 from sns_pin.solver import kernel, reference, scale_intervals
+from sns_pin.solver.result import DEFAULT_OPTIONS
 from tests.problems import Problem, lp_scale, make_problem
 
 TOL = 1e-9
@@ -399,3 +400,28 @@ def test_an_answer_too_long_to_square_still_keeps_its_bounds(solver):
     assert result.dq[0] == pytest.approx(1.0) and result.max_violation == 0.0
     locked = solver([[1e-100, 1e-100]], [1e60], [[1.0, 1.0]], [0.0], [0.0])  # dq_1 + dq_2 = 0: J dq = 0
     assert locked.scale == 0.0 and np.all(locked.dq == 0.0) and locked.max_violation == 0.0
+
+
+# A dq far outside its box (1e150 against [-1, 1]) whose rounding allowance 16 eps |A_h| |dq|
+# overflows (1e100 * 1e250), and rows whose A dq overflows (inf, and inf - inf = NaN).
+FINAL_CHECK_CASES = {
+    "allowance_overflows": ([[1e100, 1e-100]], [0.0, 1e250], [-1.0], [1.0]),
+    "value_overflows_into_an_open_box": ([[1e100, 0.0]], [1e300, 0.0], [-np.inf], [np.inf]),
+    "value_is_inf_minus_inf": ([[1e100, -1e100]], [1e300, 1e300], [-np.inf], [np.inf]),
+}
+
+
+@pytest.mark.parametrize("case", FINAL_CHECK_CASES)
+def test_the_final_check_rejects_what_it_cannot_certify(case):
+    A, dq, b_min, b_max = (np.array(x, dtype=float) for x in FINAL_CHECK_CASES[case])
+    vn = np.zeros((kernel.DQ + 1, 2))
+    vn[kernel.DQ] = dq
+    vi = np.full((kernel.UNIT + 1, 1), -1)
+    vc = np.zeros((kernel.EXCESS + 1, 1))
+    vc[kernel.NORM] = np.linalg.norm(A, axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # run as Python: numpy warns where the compiled code does not
+        inside, _ = kernel._inside.py_func(A, vi, vn, kernel.DQ, b_min, b_max, vc)
+    assert not inside
+    slow = reference._Solve(np.ones((1, 2)), np.ones(1), A, b_min, b_max, DEFAULT_OPTIONS)
+    slow.final_lower, slow.final_upper = b_min, b_max
+    assert not slow._inside(dq)

@@ -463,7 +463,8 @@ def _inside(A, vi, vn, row, b_min, b_max, vc):
         unit = vi[UNIT, h]
         value = vn[row, unit] if unit >= 0 else _row_dot(A, h, vn, row)
         slack = vc[TOL, h] + ROUNDING * vc[NORM, h] * size
-        if not b_min[h] - slack <= value <= b_max[h] + slack:  # NaN (inf - inf in A dq) is outside
+        # Outside: NaN or inf in A dq (inf - inf), and an allowance that overflowed (|A_h| |dq| > 1e322).
+        if not (abs(value) < np.inf and slack < np.inf and b_min[h] - slack <= value <= b_max[h] + slack):
             inside = False
         violation = max(violation, b_min[h] - value, value - b_max[h])
     return inside, violation

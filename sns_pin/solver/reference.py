@@ -271,10 +271,16 @@ class _Solve:
         )
 
     def _violation(self, dq: np.ndarray) -> np.ndarray:
-        """Excess of ``A dq`` over the final boxes (tolerance, plus the rounding of ``A dq``)."""
-        a_dot = self.A @ dq
-        rounding = ROUNDING * self.row_norms * length(dq)
-        return np.maximum(a_dot - self.final_upper, self.final_lower - a_dot) - rounding
+        """Excess of ``A dq`` over the final boxes (tolerance, plus the rounding of ``A dq``).
+
+        NaN where ``A dq`` overflowed (inf - inf), inf where the rounding allowance
+        did (``|A_h| |dq| > 1e322``): both count as outside.
+        """
+        with np.errstate(over="ignore", invalid="ignore"):
+            a_dot = self.A @ dq
+            rounding = ROUNDING * self.row_norms * length(dq)
+            excess = np.maximum(a_dot - self.final_upper, self.final_lower - a_dot) - rounding
+        return np.where(np.isfinite(rounding), excess, np.inf)
 
     def _inside(self, dq: np.ndarray) -> bool:
         return bool(np.isfinite(dq).all() and (self._violation(dq) <= 0.0).all())
