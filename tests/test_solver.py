@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from fractions import Fraction
+
 import numpy as np
 import pytest
 
@@ -425,3 +428,37 @@ def test_the_final_check_rejects_what_it_cannot_certify(case):
     slow = reference._Solve(np.ones((1, 2)), np.ones(1), A, b_min, b_max, DEFAULT_OPTIONS)
     slow.final_lower, slow.final_upper = b_min, b_max
     assert not slow._inside(dq)
+
+
+# Found by fuzzing entries from 1e-300 to 1e100 (every one an accepted input): J^# xdot up to
+# 1e220 long, rows of A of 1e-160, and a locked row whose |A_h| |J^# xdot| exceeds 1e308.
+EXTREME = {
+    "tiny_J_zero_row": (([[1e-155]], [1.0], [[0.0]], [-np.inf], [np.inf]), SNSStatus.OK, 1.0),
+    "tiny_J_free_row": (([[1e-164]], [1.0], [[1.0]], [-np.inf], [np.inf]), SNSStatus.OK, 1.0),
+    "tiny_J_zero_locked_row": (([[1e-289]], [1.0], [[0.0]], [0.0], [0.0]), SNSStatus.OK, 1.0),
+    "answer_1e220_long": (([[1e-120]], [1e100], [[0.0]], [-np.inf], [np.inf]), SNSStatus.OK, 1.0),
+    "tiny_J_boxed": (([[1e-164]], [1.0], [[1.0]], [-1.0], [1.0]), SNSStatus.SCALED, 1e-164),
+    "tiny_locked_row": (([[1.0, 0.0]], [1.0], [[1e-160, 0.0]], [0.0], [0.0]), SNSStatus.SCALED, 0.0),
+    "locked_row_beyond_1e308": (([[1e-200, 0.0]], [1e97], [[1e10, 1e12]], [0.0], [0.0]), None, None),
+}
+
+
+@pytest.mark.parametrize("solver", [solve, reference.solve], ids=["kernel", "reference"])
+@pytest.mark.parametrize("case", EXTREME)
+def test_extreme_magnitudes_keep_every_bound_and_the_answer(solver, case):
+    """Every row holds to 1e-9 of its size plus the rounding of A_h dq, checked in exact arithmetic."""
+    arrays, status, scale = EXTREME[case]
+    J, xdot, A, b_min, b_max = (np.array(x, dtype=float) for x in arrays)
+    result = solver(J, xdot, A, b_min, b_max)
+    assert result.status is not SNSStatus.INFEASIBLE and np.isfinite(result.dq).all()
+    if status is not None:
+        assert result.status is status and result.scale == pytest.approx(scale, rel=1e-9, abs=0.0)
+    size = Fraction(math.hypot(*result.dq))  # hypot does not overflow
+    for row, low, high in zip(A, b_min, b_max, strict=True):
+        value = sum(Fraction(a) * Fraction(d) for a, d in zip(row, result.dq, strict=True))
+        below = Fraction(low) - value if np.isfinite(low) else 0
+        above = value - Fraction(high) if np.isfinite(high) else 0
+        norm = Fraction(math.hypot(*row))
+        ends = Fraction(max([abs(b) for b in (low, high) if np.isfinite(b)] + [0.0]))
+        allowed = Fraction(1e-9) * max(ends, norm * size) + Fraction(16 * np.finfo(float).eps) * norm * size
+        assert max(below, above) <= allowed

@@ -41,6 +41,9 @@ NOISE = 64 * EPS
 #: The final check accepts ``ROUNDING |A_h| |dq|`` beyond the tolerance: the rounding of ``A_h dq``
 #: (a row held at a box of 1e-12 by the projections of a dq of size 1 is held to about eps |dq|).
 ROUNDING = 16 * EPS
+#: A sum of squares below this has lost digits to underflow (its terms are below 1e-140): lengths are
+#: then taken rescaled, as they are when the sum overflows (J^# xdot may be 1e160 long, A's rows 1e-160).
+FEW_SQUARES = 1e-280
 
 # Fault codes of value_fault.
 NAN, TOO_LARGE, INFINITE, POSINF_MIN, NEGINF_MAX, EMPTY_BOX, SHAPE = range(1, 8)
@@ -218,26 +221,29 @@ def jacobi_svd(G, k, V, vm):
 def _qr_certified(G, k, R_inv, vm, threshold):
     """Householder QR of ``M^T`` from its rows ``G[:, :k]`` (m, k), ``k >= m``, in place.
 
-    Returns True when rank ``m`` is certified: ``1 / |R^{-1}|_F > threshold``.
-    Reflector ``j`` stays in ``G[j, j:k]`` with ``vm[BETAS, j]``;
+    Returns True when rank ``m`` is certified: ``1 / |R^{-1}|_F > threshold``
+    (False, for the SVD to decide, also when a column's squares underflow).
+    Reflector ``j`` stays in ``G[j, j:k]``, of unit length, with ``vm[BETAS, j] = 2``;
     ``R[j, l] = G[l, j]`` for ``l > j`` and ``R[j, j] = vm[DIAGONAL, j]``;
     ``R_inv`` receives ``R^{-1}``.
     """
     m = G.shape[0]
     for j in range(m):
-        norm = 0.0
+        squares = 0.0
         for r in range(j, k):
-            norm += G[j, r] * G[j, r]
-        norm = math.sqrt(norm)
-        if norm == 0.0:
+            squares += G[j, r] * G[j, r]
+        if not squares >= FEW_SQUARES:  # zero, or digits lost to underflow: the SVD decides
             return False
         head = G[j, j]
-        vm[DIAGONAL, j] = -math.copysign(norm, head)
-        G[j, j] = head - vm[DIAGONAL, j]  # the reflector v = x - r_jj e_j
-        vv = 0.0
+        vm[DIAGONAL, j] = -math.copysign(math.sqrt(squares), head)
+        G[j, j] = head - vm[DIAGONAL, j]  # the reflector v = x - r_jj e_j, then v / |v|:
+        vv = 0.0  # no 2 / |v|^2 to overflow when J is 1e-120
         for r in range(j, k):
             vv += G[j, r] * G[j, r]
-        vm[BETAS, j] = 2.0 / vv
+        length = math.sqrt(vv)
+        for r in range(j, k):
+            G[j, r] /= length
+        vm[BETAS, j] = 2.0
         for row in range(j + 1, m):
             dot = 0.0
             for r in range(j, k):
@@ -295,11 +301,10 @@ def _apply_pinv(vm, G, k, R_inv, V, threshold, certified, vn):
             for i in range(m):
                 task += V[i, j] * vm[TASK, i]
                 rhs += V[i, j] * vm[RHS, i]
-            task = task / sigma / sigma
-            rhs = rhs / sigma / sigma
+            task, rhs = task / sigma, rhs / sigma  # then times u_j = G_j / sigma: no 1 / sigma^2 to overflow
             for row in range(k):
-                vn[Y, row] += task * G[j, row]
-                vn[U, row] += rhs * G[j, row]
+                vn[Y, row] += task * G[j, row] / sigma
+                vn[U, row] += rhs * G[j, row] / sigma
 
 
 @_fast
@@ -327,7 +332,7 @@ def _rows_into(A, vi, vc):
             squares += A[h, j] * A[h, j]
             total += A[h, j]
             count += A[h, j] != 0.0
-        vc[NORM, h] = math.sqrt(squares)
+        vc[NORM, h] = math.sqrt(squares) if squares >= FEW_SQUARES else _length(A, h, n)
         vi[UNIT, h] = -1
         if count == 1 and total == 1.0:
             for j in range(n):
@@ -363,21 +368,21 @@ def _squares(values):
 
 
 @_jit
-def _length(vn, row, count):
-    """``|vn[row, :count]|``, rescaled when the squares overflow: J^# xdot may be 1e160 long."""
+def _length(matrix, row, count):
+    """``|matrix[row, :count]|``, rescaled when the sum of squares over- or underflows (FEW_SQUARES)."""
     total = 0.0
     for i in range(count):
-        total += vn[row, i] * vn[row, i]
-    if total < np.inf:
+        total += matrix[row, i] * matrix[row, i]
+    if FEW_SQUARES <= total < np.inf:
         return math.sqrt(total)
     big = 0.0
     for i in range(count):
-        big = max(big, abs(vn[row, i]))
-    if not big < np.inf:
+        big = max(big, abs(matrix[row, i]))
+    if big == 0.0 or not big < np.inf:
         return big
     total = 0.0
     for i in range(count):
-        total += (vn[row, i] / big) ** 2
+        total += (matrix[row, i] / big) ** 2
     return big * math.sqrt(total)
 
 
@@ -397,11 +402,15 @@ def _saturate_basis(Zt, M, first, vn, size):
     ``vn[Y, :k] = Z^T a`` (norm ``size > 0``) for the entering row ``a``; the
     Householder reflector ``H`` mapping it to ``-sign(y_0)|y| e_0`` gives
     ``Z H``, whose first column is orthogonal to the saturated rows and whose
-    other columns span the new null space. ``vn[U]`` is scratch.
+    other columns span the new null space. The reflector is built from
+    ``y / size`` (``|v|^2`` in [2, 4]: no underflow for a row of 1e-160).
+    ``vn[Y]`` and ``vn[U]`` are scratch.
     """
     n = Zt.shape[0]
     k = n - first
-    vn[Y, 0] += math.copysign(size, vn[Y, 0])
+    for j in range(k):
+        vn[Y, j] /= size
+    vn[Y, 0] += math.copysign(1.0, vn[Y, 0])
     vv = 0.0
     for j in range(k):
         vv += vn[Y, j] * vn[Y, j]
@@ -575,7 +584,8 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
                     magnitude = abs(b_min[h])
                 if np.isfinite(b_max[h]):
                     magnitude = max(magnitude, abs(b_max[h]))
-                vc[TOL, h] = bound_tol * (magnitude if magnitude > 0.0 else vc[NORM, h] * speed)
+                tol = bound_tol * magnitude if magnitude > 0.0 else bound_tol * vc[NORM, h] * speed
+                vc[TOL, h] = tol if tol < np.inf else 0.0  # no size to go by (0 inf, or beyond 1e308): exact
                 vc[LOWER, h] = b_min[h] - vc[TOL, h] / 2
                 vc[UPPER, h] = b_max[h] + vc[TOL, h] / 2
 
@@ -645,7 +655,6 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
 
         h = critical
         unit = vi[UNIT, h]
-        size = 0.0
         for j in range(k):  # y = Z^T A_h
             if unit >= 0:
                 value = Zt[first + j, unit]
@@ -654,8 +663,7 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
                 for i in range(n):
                     value += Zt[first + j, i] * A[h, i]
             vn[Y, j] = value
-            size += value * value
-        size = math.sqrt(size)
+        size = _length(vn, Y, k)
         if size <= dependence_tol * vc[NORM, h]:
             break  # E11: row h is fixed by the saturated rows, a conflict
         at_one = vc[ALPHA, h] + vc[BETA, h]  # E2, E14: the bound row h crosses

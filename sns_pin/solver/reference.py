@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from sns_pin.solver.inputs import coerced, raise_fault
-from sns_pin.solver.kernel import NOISE, ROUNDING, TIE, value_fault
+from sns_pin.solver.kernel import FEW_SQUARES, NOISE, ROUNDING, TIE, value_fault
 from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSResult, SNSStatus
 
 
@@ -53,13 +53,18 @@ def solve(
 
 
 def length(v: np.ndarray) -> float:
-    """``|v|``, rescaled when the squares overflow (numpy's norm squares first): J^# xdot may be 1e160 long."""
-    with np.errstate(over="ignore"):
+    """``|v|``, rescaled when the sum of squares over- or underflows (numpy's norm squares first)."""
+    with np.errstate(over="ignore", under="ignore"):
         total = float(v @ v)
-    if total < np.inf:
+    if FEW_SQUARES <= total < np.inf:
         return float(np.sqrt(total))
-    big = float(np.abs(v).max())
-    return big * float(np.linalg.norm(v / big)) if big < np.inf else big
+    big = float(np.abs(v).max(initial=0.0))
+    return big * float(np.linalg.norm(v / big)) if 0.0 < big < np.inf else big
+
+
+def row_lengths(A: np.ndarray) -> np.ndarray:
+    """``|A_h|`` of every row, as :func:`length` takes them."""
+    return np.array([length(row) for row in A], dtype=float)
 
 
 def row_tolerances(A, b_min, b_max, speed: float, bound_tol: float) -> np.ndarray:
@@ -69,14 +74,17 @@ def row_tolerances(A, b_min, b_max, speed: float, bound_tol: float) -> np.ndarra
     relative to the row's own box, so it scales with the problem. A row whose
     finite bounds are all 0 (a locked row, or ``[0, inf)``) has no size of its
     own; it gets ``bound_tol * |A_h| * speed``, with ``speed = |J^# xdot|`` the
-    size of the unconstrained answer.
+    size of the unconstrained answer, or 0 (the row is held exactly) when that
+    product is not a number (``0 * inf``) or beyond 1e308.
     """
     magnitude = np.maximum(
         np.where(np.isfinite(b_min), np.abs(b_min), 0.0),
         np.where(np.isfinite(b_max), np.abs(b_max), 0.0),
     )
-    fallback = np.linalg.norm(A, axis=1) * speed
-    return bound_tol * np.where(magnitude > 0.0, magnitude, fallback)
+    with np.errstate(over="ignore", invalid="ignore"):
+        fallback = bound_tol * row_lengths(A) * speed
+    fallback = np.where(fallback < np.inf, fallback, 0.0)  # no size to go by (0 inf, or beyond 1e308): exact
+    return np.where(magnitude > 0.0, bound_tol * magnitude, fallback)
 
 
 def scale_intervals(alpha, beta, lower, upper):
@@ -130,7 +138,7 @@ class _Solve:
         self.J, self.xdot, self.A = J, xdot, A
         self.b_min, self.b_max = b_min, b_max
         self.options = options
-        self.row_norms = np.linalg.norm(A, axis=1)
+        self.row_norms = row_lengths(A)
 
     def run(self) -> SNSResult:
         J, A = self.J, self.A
@@ -177,7 +185,7 @@ class _Solve:
                     best = (s_candidate, dq_candidate, tuple(saturated))
             k = self._most_critical(violated, hi, alpha + beta)  # E8
             row_in_null = A[k] @ basis  # A_k Z
-            size = np.linalg.norm(row_in_null)
+            size = length(row_in_null)
             if size <= self.options.dependence_tol * self.row_norms[k]:
                 break  # E11: row k is fixed by the saturated rows, a conflict
             value = self._crossed_bound(k, alpha[k], beta[k])  # E2, E14
@@ -296,8 +304,8 @@ def _saturate(basis, dq_null, row, row_in_null, size, value):
     ``t = (value - row . dq_N) / (row . z)`` is the minimum-norm velocity
     holding every saturated row, the new one included.
     """
-    v = row_in_null.copy()
-    v[0] += np.copysign(size, v[0])
+    v = row_in_null / size  # |v|^2 in [2, 4]: no underflow for a row of 1e-160
+    v[0] += np.copysign(1.0, v[0])
     reflected = basis - np.outer(basis @ v, v * (2.0 / (v @ v)))  # Z H
     direction = reflected[:, 0]
     step = (value - row @ dq_null) / (row @ direction)
