@@ -240,9 +240,9 @@ def _qr_certified(G, k, R_inv, vm, threshold):
         vv = 0.0  # no 2 / |v|^2 to overflow when J is 1e-120
         for r in range(j, k):
             vv += G[j, r] * G[j, r]
-        length = math.sqrt(vv)
+        inverse = 1.0 / math.sqrt(vv)
         for r in range(j, k):
-            G[j, r] /= length
+            G[j, r] *= inverse
         vm[BETAS, j] = 2.0
         for row in range(j + 1, m):
             dot = 0.0
@@ -408,8 +408,9 @@ def _saturate_basis(Zt, M, first, vn, size):
     """
     n = Zt.shape[0]
     k = n - first
+    inverse = 1.0 / size
     for j in range(k):
-        vn[Y, j] /= size
+        vn[Y, j] *= inverse
     vn[Y, 0] += math.copysign(1.0, vn[Y, 0])
     vv = 0.0
     for j in range(k):
