@@ -113,6 +113,7 @@ def test_a_control_step_takes_the_compiled_path_only(monkeypatch):
     from pathlib import Path
 
     from sns_pin import Controller
+    from sns_pin.constraints.assembly import assemble
     from sns_pin.constraints.bounds import bounds_into
     from sns_pin.solver import sns
 
@@ -124,7 +125,8 @@ def test_a_control_step_takes_the_compiled_path_only(monkeypatch):
     q = controller.robot.q_reference
     controller.step(q, np.array([0.3, -0.2]))
     controller.solve(controller.problem(q), np.array([0.3, -0.2]))
-    assert all(len(entry.signatures) == 1 for entry in (kernel.solve_kernel, kernel.value_fault, bounds_into))
+    compiled = (kernel.solve_kernel, kernel.value_fault, bounds_into, assemble)
+    assert all(len(entry.signatures) == 1 for entry in compiled)
 
 
 # Found by review (fuzzing kernel against reference); each once made the two differ or stall.
