@@ -408,9 +408,8 @@ def _saturate_basis(Zt, M, first, vn, size):
     """
     n = Zt.shape[0]
     k = n - first
-    inverse = 1.0 / size
     for j in range(k):
-        vn[Y, j] *= inverse
+        vn[Y, j] /= size  # a division: 1 / size overflows when the row is subnormal (1e-310)
     vn[Y, 0] += math.copysign(1.0, vn[Y, 0])
     vv = 0.0
     for j in range(k):
