@@ -63,8 +63,13 @@ def length(v: np.ndarray) -> float:
 
 
 def row_lengths(A: np.ndarray) -> np.ndarray:
-    """``|A_h|`` of every row, as :func:`length` takes them."""
-    return np.array([length(row) for row in A], dtype=float)
+    """``|A_h|`` of every row, as :func:`length` takes them (rescaled only where the squares need it)."""
+    with np.errstate(over="ignore", under="ignore"):
+        squares = np.einsum("ij,ij->i", A, A)
+    lengths = np.sqrt(squares)
+    for h in np.flatnonzero(~((squares >= FEW_SQUARES) & (squares < np.inf))):
+        lengths[h] = length(A[h])
+    return lengths
 
 
 def row_tolerances(A, b_min, b_max, speed: float, bound_tol: float) -> np.ndarray:
