@@ -319,10 +319,18 @@ def test_final_check_of_the_reference_never_returns_a_broken_bound(monkeypatch):
     assert result.scale == 0.0 and np.all(result.dq == 0.0)
 
 
+def _kernel_as_python(J, xdot, A, b_min, b_max):
+    """``dq`` and the scale of the kernel's solve run as Python (``py_func``), so that its helpers can be patched."""
+    dq = np.empty(J.shape[1])
+    ints = np.zeros(kernel.HEADER + A.shape[0], dtype=np.int64)
+    floats = np.zeros(kernel.FLOATS)
+    kernel._solve_into.py_func(J, xdot, A, b_min, b_max, 1e-10, 1e-10, 1e-7, dq, ints, floats)
+    return dq, floats[kernel.SCALE]
+
+
 def test_final_check_of_the_kernel_never_returns_a_broken_bound(monkeypatch):
-    """The same for the compiled kernel, run as Python (``py_func``) with row
-    velocities under-reported, so that the loop accepts a velocity that
-    breaks the boxes."""
+    """The same for the compiled kernel, run as Python with row velocities
+    under-reported, so that the loop accepts a velocity that breaks the boxes."""
     original = kernel._row_values
 
     def under_reported(A, vi, vn, vc):
@@ -331,11 +339,11 @@ def test_final_check_of_the_kernel_never_returns_a_broken_bound(monkeypatch):
 
     monkeypatch.setattr(kernel, "_row_values", under_reported)
     b = np.array([0.2, 0.6, 1.0])
-    out, scale, status, *_ = kernel.solve_kernel.py_func(CHAIN_J, CHAIN_X, np.eye(3), -b, b, 1e-10, 1e-10, 1e-7)
-    assert scale == 0.0 and np.all(out == 0.0)
+    dq, scale = _kernel_as_python(CHAIN_J, CHAIN_X, np.eye(3), -b, b)
+    assert scale == 0.0 and np.all(dq == 0.0)
     monkeypatch.undo()
-    out, scale, *_ = kernel.solve_kernel.py_func(CHAIN_J, CHAIN_X, np.eye(3), -b, b, 1e-10, 1e-10, 1e-7)
-    assert scale == 1.0 and np.all(np.abs(out[:3]) <= b + 1e-12)  # unpatched: the real answer
+    dq, scale = _kernel_as_python(CHAIN_J, CHAIN_X, np.eye(3), -b, b)
+    assert scale == 1.0 and np.all(np.abs(dq) <= b + 1e-12)  # unpatched: the real answer
 
 
 def test_a_row_bounded_on_one_side_only_is_held_at_that_side():

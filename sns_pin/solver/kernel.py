@@ -479,30 +479,32 @@ def _inside(A, vi, vn, row, b_min, b_max, vc):
     return inside, violation
 
 
-# Compiled once, for C-contiguous float64 arrays (writable ones convert): any
-# other argument is a TypeError, which sns_pin.solve answers by converting it.
-# The output array comes back read-only, as SNSResult.dq is.
+# The report of _solve_into: ints[:HEADER] (then the active rows, in the order they entered) and floats.
+STATUS, ITERATIONS, TASK_RANK, COUNT, FAULT, FAULT_ARGUMENT, FAULT_INDEX = range(7)
+HEADER = 7
+SCALE, MAX_VIOLATION, TASK_RESIDUAL = range(3)
+FLOATS = 3
+
 _i8, _f8 = nb.int64, nb.float64
-RESULT = nb.types.Tuple((_ro1, _f8, _i8, _i8, _i8, _f8, _f8, _i8, _i8, _i8))
-SIGNATURE = RESULT(*ARRAYS, _f8, _f8, _f8)
+_w1 = nb.types.Array(nb.float64, 1, "C")
+_wi = nb.types.Array(nb.int64, 1, "C")
 
 
-@nb.njit([SIGNATURE], cache=True, nogil=True, error_model="numpy")
-def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
-    """SNS solve; see :func:`sns_pin.solve` for the meaning of the outputs.
+@nb.njit([nb.void(*ARRAYS, _f8, _f8, _f8, _w1, _wi, _w1)], cache=True, nogil=True, error_model="numpy")
+def _solve_into(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol, dq, ints, floats):
+    """SNS solve into the caller's buffers; see :func:`sns_pin.solve` for the outputs' meaning.
 
-    Returns:
-        ``(out, scale, status, iterations, task_rank, max_violation,
-        task_residual, fault, fault_argument, fault_index)``: ``out`` holds
-        ``dq`` (n) followed by the active rows in the order they entered; the
-        last three are :func:`value_fault`'s, and when
-        ``fault`` is nonzero nothing else is meaningful.
+    Writes ``dq`` (n), ``ints`` (``HEADER + c``: the report, indexed by
+    STATUS ... FAULT_INDEX, then the active rows) and ``floats`` (FLOATS: SCALE,
+    MAX_VIOLATION, TASK_RESIDUAL). When ``ints[FAULT]`` is nonzero (a
+    :func:`value_fault` code) nothing else is meaningful.
     """
     m, n = J.shape
     c = A.shape[0]
     fault, fault_argument, fault_index = value_fault(J, xdot, A, b_min, b_max)
+    ints[FAULT], ints[FAULT_ARGUMENT], ints[FAULT_INDEX] = fault, fault_argument, fault_index
     if fault:
-        return np.zeros(0), 0.0, INFEASIBLE, 0, 0, 0.0, 0.0, fault, fault_argument, fault_index
+        return
 
     Zt = np.eye(n)  # rows first..n-1: orthonormal basis of null(A_S)
     M = J.copy()  # columns first..n-1: J Z
@@ -719,9 +721,71 @@ def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
         for j in range(n):
             value += J[i, j] * vn[DQ, j]
         residual += value * value
+    for i in range(n):
+        dq[i] = vn[DQ, i]
+    for j in range(count):
+        ints[HEADER + j] = vi[ACTIVE, j]
+    ints[STATUS], ints[ITERATIONS], ints[TASK_RANK], ints[COUNT] = status, iterations, task_rank, count
+    floats[SCALE], floats[MAX_VIOLATION], floats[TASK_RESIDUAL] = scale, max_violation, math.sqrt(residual)
+
+
+_p8, _pi = nb.types.CPointer(nb.float64), nb.types.CPointer(nb.int64)
+
+
+ENTRY_SIGNATURE = nb.void(_p8, _p8, _p8, _p8, _p8, _i8, _i8, _i8, _f8, _f8, _f8, _p8, _pi, _p8)
+
+
+@nb.cfunc(ENTRY_SIGNATURE, cache=True, error_model="numpy")
+def solve_entry(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, dq, ints, floats):
+    """:func:`_solve_into` for C callers (``sns_pin.solver._entry``): data pointers and sizes, no Python objects.
+
+    ``J`` (m, n) and ``A`` (c, n) are C-contiguous; ``ints`` holds ``HEADER + c``.
+    """
+    _solve_into(
+        nb.carray(J, (m, n)),
+        nb.carray(xdot, m),
+        nb.carray(A, (c, n)),
+        nb.carray(b_min, c),
+        nb.carray(b_max, c),
+        bound_tol,
+        rank_tol,
+        dependence_tol,
+        nb.carray(dq, n),
+        nb.carray(ints, HEADER + c),
+        nb.carray(floats, FLOATS),
+    )
+
+
+# Compiled once, for C-contiguous float64 arrays (writable ones convert): any
+# other argument is a TypeError, which sns_pin.solve answers by converting it.
+# The output array comes back read-only, as SNSResult.dq is.
+RESULT = nb.types.Tuple((_ro1, _f8, _i8, _i8, _i8, _f8, _f8, _i8, _i8, _i8))
+SIGNATURE = RESULT(*ARRAYS, _f8, _f8, _f8)
+
+
+@nb.njit([SIGNATURE], cache=True, nogil=True, error_model="numpy")
+def solve_kernel(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
+    """SNS solve through numba's dispatcher (what :func:`sns_pin.solve` uses without the C entry).
+
+    Returns:
+        ``(out, scale, status, iterations, task_rank, max_violation,
+        task_residual, fault, fault_argument, fault_index)``: ``out`` holds
+        ``dq`` (n) followed by the active rows in the order they entered; the
+        last three are :func:`value_fault`'s, and when
+        ``fault`` is nonzero nothing else is meaningful.
+    """
+    n = J.shape[1]
+    dq = np.empty(n)
+    ints = np.zeros(HEADER + A.shape[0], dtype=np.int64)
+    floats = np.zeros(FLOATS)
+    _solve_into(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol, dq, ints, floats)
+    if ints[FAULT]:
+        return np.zeros(0), 0.0, INFEASIBLE, 0, 0, 0.0, 0.0, ints[FAULT], ints[FAULT_ARGUMENT], ints[FAULT_INDEX]
+    count = ints[COUNT]
     out = np.empty(n + count)  # dq, then the active rows (as floats: one array to box, not two)
     for i in range(n):
-        out[i] = vn[DQ, i]
+        out[i] = dq[i]
     for j in range(count):
-        out[n + j] = vi[ACTIVE, j]
-    return out, scale, status, iterations, task_rank, max_violation, math.sqrt(residual), 0, 0, 0
+        out[n + j] = ints[HEADER + j]
+    report = ints[STATUS], ints[ITERATIONS], ints[TASK_RANK], floats[MAX_VIOLATION], floats[TASK_RESIDUAL]
+    return (out, floats[SCALE], *report, 0, 0, 0)

@@ -2,16 +2,30 @@
 
 The loop runs in the compiled :mod:`sns_pin.solver.kernel`; its answers are
 those of the numpy :mod:`sns_pin.solver.reference`, which states the algorithm.
+Plain arguments (aligned C-contiguous float64 arrays of matching shapes) go
+through the C entry ``sns_pin.solver._entry`` when it was built at install;
+everything else, and every call without it, through numba's dispatcher:
+same kernel, same answers.
 """
 
 from __future__ import annotations
 
 from sns_pin.solver.inputs import coerced, raise_fault
-from sns_pin.solver.kernel import solve_kernel
+from sns_pin.solver.kernel import FLOATS, HEADER, solve_entry, solve_kernel
 from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSResult, SNSStatus
 
 _STATUS = tuple(SNSStatus)  # indexed by the kernel's status codes
 _new = tuple.__new__  # builds the SNSResult without its keyword handling
+
+try:
+    from sns_pin.solver import _entry
+except ImportError:  # built without a C compiler: numba's dispatcher only
+    _entry = None
+else:
+    _entry.bind(solve_entry.address, SNSResult, _STATUS, HEADER, FLOATS)
+#: Whether :func:`solve` has the C entry (``False``: the extension was not built at install).
+C_ENTRY = _entry is not None
+_c_solve = _entry.solve if C_ENTRY else None
 
 
 def solve(
@@ -48,6 +62,15 @@ def solve(
         InputError: (a ``ValueError``) naming the argument that has a wrong shape,
             holds NaN, or holds an infinity where none is allowed.
     """
+    if _c_solve is not None:
+        result = _c_solve(J, xdot, A, b_min, b_max, options.bound_tol, options.rank_tol, options.dependence_tol)
+        if result is not None:
+            return result
+    return _through_numba(J, xdot, A, b_min, b_max, options)
+
+
+def _through_numba(J, xdot, A, b_min, b_max, options: SNSOptions) -> SNSResult:
+    """:func:`solve` through numba's dispatcher: converts or rejects what the C entry does not take."""
     try:  # C-contiguous float64 arrays go straight in
         out = solve_kernel(J, xdot, A, b_min, b_max, options.bound_tol, options.rank_tol, options.dependence_tol)
     except (TypeError, ValueError):  # anything else (lists, ints, views...) is converted or rejected first
