@@ -7,8 +7,9 @@ For the kernel, cProfile sees one call, so the time is split by measurement:
 
 * ``call floor``: a compiled function with the kernel's signature that does
   nothing (numba's dispatch and the boxing of the result);
-* ``kernel``: ``solve_kernel`` called from Python; ``solve``: the public entry
-  (argument checks, the result type); both interleaved with the floor;
+* ``kernel``: ``solve_kernel`` called from Python; ``numba path``: ``solve``
+  through numba's dispatcher (what it is without the C entry); ``solve``: the
+  public entry, through the C entry when it was built; all interleaved;
 * ``compute``: the kernel called from compiled code, no Python at all,
   fitted as ``fixed + per_pass * passes`` over the problems.
 """
@@ -27,7 +28,7 @@ from scenes import SCENES
 from timing import machine
 
 from sns_pin import solve
-from sns_pin.solver import reference
+from sns_pin.solver import reference, sns
 from sns_pin.solver.kernel import SIGNATURE, solve_kernel
 
 TOLERANCES = (1e-10, 1e-10, 1e-7)
@@ -62,6 +63,7 @@ def python_side(problems, rounds: int) -> dict[str, float]:
     calls = {
         "call floor": lambda p: _floor(p.J, p.xdot, p.A, p.b_min, p.b_max, *TOLERANCES),
         "kernel": lambda p: solve_kernel(p.J, p.xdot, p.A, p.b_min, p.b_max, *TOLERANCES),
+        "numba path": lambda p: sns._through_numba(p.J, p.xdot, p.A, p.b_min, p.b_max, sns.DEFAULT_OPTIONS),
         "solve": lambda p: solve(p.J, p.xdot, p.A, p.b_min, p.b_max),
     }
     times = {name: [] for name in calls}
@@ -108,7 +110,9 @@ def main() -> None:
         side = python_side(problems, 1 if args.quick else 5)
         fixed, per_pass, median = compute(problems)
         print("compiled kernel, median per solve:")
-        print(f"  solve (public entry)       {side['solve']:8.2f}")
+        label = "solve (public, C entry)" if sns.C_ENTRY else "solve (public, no C entry)"
+        print(f"  {label:<27s}{side['solve']:8.2f}")
+        print(f"  solve through numba        {side['numba path']:8.2f}")
         print(f"  kernel called from Python  {side['kernel']:8.2f}")
         print(f"  call floor (dispatch, box) {side['call floor']:8.2f}")
         print(f"  compute (no Python)        {median:8.2f}  = {fixed:.2f} fixed + {per_pass:.2f} per pass")

@@ -12,6 +12,7 @@ from rich.table import Table
 
 from sns_pin.controller import Controller
 from sns_pin.exceptions import SNSPinError
+from sns_pin.solver import sns
 
 
 def _interval(low: float, high: float) -> str:
@@ -36,6 +37,8 @@ def check(path: str, console: Console) -> None:
         f" (m = {len(config.task.components)})"
     )
     console.print(f"T          {controller.sampling_time:g} s")
+    entry = "C entry" if sns.C_ENTRY else "numba's dispatcher (the C entry was not built: no C compiler at install)"
+    console.print(f"solver     SNS kernel through {entry}")
     console.print(
         f"rows       {len(controller.row_names)} = {controller.joint_row_count} joint"
         f" + {len(controller.row_names) - controller.joint_row_count} Cartesian"

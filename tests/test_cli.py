@@ -11,6 +11,7 @@ import pytest
 from sns_pin import Controller
 from sns_pin.cli import main
 from sns_pin.simulation import Trajectory, simulate
+from sns_pin.solver import sns
 from sns_pin.viewer import serve_trajectory
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
@@ -21,6 +22,7 @@ def test_check_prints_the_resolved_configuration(capsys):
     out = capsys.readouterr().out
     assert "valid" in out and "rows       11 = 6 joint + 5 Cartesian" in out
     assert "cp6.y" in out and "[-1.1, 1]" in out and "[-0.8, 0.8]" in out
+    assert ("SNS kernel through C entry" in out) == sns.C_ENTRY
 
 
 def test_check_reports_a_broken_file_and_exits_2(tmp_path, capsys):
