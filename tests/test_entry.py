@@ -68,6 +68,15 @@ def test_more_rows_than_the_report_keeps_on_the_stack():
     assert_identical(result, sns._through_numba(J, xdot, A, -b, b, DEFAULT_OPTIONS))
 
 
+@needs_entry
+def test_no_constraint_rows_go_through_the_c_entry():
+    p = make_problem(5, FAMILIES[0])
+    args = (p.J, p.xdot, np.zeros((0, p.J.shape[1])), np.zeros(0), np.zeros(0))
+    result = sns._c_solve(*args, 1e-10, 1e-10, 1e-7)
+    assert result is not None and result.status is SNSStatus.OK and result.active == ()
+    assert_identical(result, sns._through_numba(*args, DEFAULT_OPTIONS))
+
+
 def _variants():
     """Arguments the C entry does not take (it returns None), with what ``solve`` must make of them."""
     p = make_problem(7, FAMILIES[0])

@@ -108,8 +108,9 @@ def test_solves_run_in_parallel_threads():
 
 def test_a_control_step_takes_the_compiled_path_only(monkeypatch):
     """The controller hands the kernel arrays it takes as they are (no conversion,
-    which would mean a type the kernel was not compiled for), and every compiled
-    entry point keeps the one signature it got at import."""
+    which would mean a type the kernel was not compiled for; with the C entry, not
+    even numba's dispatcher), and every compiled entry point keeps the one
+    signature it got at import."""
     from pathlib import Path
 
     from sns_pin import Controller
@@ -120,8 +121,13 @@ def test_a_control_step_takes_the_compiled_path_only(monkeypatch):
     def no_conversion(*args):
         raise AssertionError("solve converted its arguments")
 
+    def no_dispatcher(*args):
+        raise AssertionError("solve left the C entry for numba's dispatcher")
+
     controller = Controller.from_yaml(Path(__file__).parent.parent / "robots" / "planar_6r.yaml")
     monkeypatch.setattr(sns, "coerced", no_conversion)
+    if sns.C_ENTRY:  # and with the C entry, the controller's arrays are ones it takes
+        monkeypatch.setattr(sns, "_through_numba", no_dispatcher)
     q = controller.robot.q_reference
     controller.step(q, np.array([0.3, -0.2]))
     controller.solve(controller.problem(q), np.array([0.3, -0.2]))
