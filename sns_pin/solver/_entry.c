@@ -104,6 +104,7 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         }
     }
     double floats[FLOATS];
+    ints[STATUS] = -1; /* stays -1 if the kernel stops early (an allocation failed): the general path raises */
     Py_BEGIN_ALLOW_THREADS;
     entry(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), m, n, c,
           tolerances[0], tolerances[1], tolerances[2], PyArray_DATA((PyArrayObject *)dq), ints, floats);
