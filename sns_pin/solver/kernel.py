@@ -15,10 +15,16 @@ rows of ``Zt = Z^T``):
 * otherwise (rank in doubt) the pass takes a one-sided Jacobi SVD of ``M`` and
   decides the rank as the reference does, with ``rank_tol * sigma_max(J)``.
 
-Speed comes from doing nothing else: a few allocations per solve, vectors
-kept as rows of a handful of 2-D arrays and addressed by index (array views
-cost reference counting), sums reassociated (vectorised) in the linear algebra
-but never in the decisions.
+The solve itself is ``_solve_into``, which writes into the caller's buffers.
+There are two ways in: ``solve_entry``, a C function (numba ``cfunc``) that
+the C entry ``sns_pin.solver._entry`` calls with data pointers; and
+``solve_kernel``, through numba's dispatcher, for every other call.
+
+Speed comes from doing nothing else: a few allocations per solve (one
+workspace carved into views measured 10-20% slower, likely because the compiler
+can no longer tell the arrays apart), vectors kept as rows of a handful of 2-D
+arrays and addressed by index, sums reassociated (vectorised) in the linear
+algebra but never in the decisions.
 """
 
 from __future__ import annotations
