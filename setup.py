@@ -2,7 +2,7 @@
 
 ``optional=True``: without a C compiler or the Python headers the install
 still succeeds, and ``sns_pin.solve`` calls the kernel through numba's
-dispatcher instead (same answers, about 2 us more per call).
+dispatcher instead (same answers, about 2-3 us more per call).
 """
 
 import numpy

@@ -1,6 +1,6 @@
 /* The C entry of sns_pin.solve: Python objects in, SNSResult out, around the compiled kernel.
  *
- * numba's dispatcher costs about 2 us a call (typing and unboxing of eight
+ * numba's dispatcher costs about 2-3 us a call (typing and unboxing of eight
  * arguments, boxing of a ten-item tuple), more than the kernel's own work on a
  * 6-7 DoF problem. This module does that part in C: it checks that the five
  * arguments are aligned, C-contiguous float64 arrays of matching shapes, calls
@@ -8,9 +8,10 @@
  * whose address is handed over once by bind()) with the GIL released, and
  * builds the SNSResult itself.
  *
- * Anything else (lists, views, wrong shapes, values the kernel rejects)
- * returns None, and sns_pin.solve takes its general path, which converts the
- * arguments or raises the InputError that names them.
+ * Anything else (lists, strided views, other dtypes, wrong shapes, values
+ * the kernel rejects) returns None, and sns_pin.solve takes its general path,
+ * which converts the arguments or raises the InputError that names them.
+ * C-contiguous views, read-only arrays and ndarray subclasses are taken.
  */
 #define PY_SSIZE_T_CLEAN
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
@@ -104,7 +105,9 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         }
     }
     double floats[FLOATS];
-    ints[STATUS] = -1; /* stays -1 if the kernel stops early (an allocation failed): the general path raises */
+    /* Stays -1 if the kernel stops early: an allocation failed, which numba's cfunc reports as an
+     * "Exception ignored" MemoryError on stderr; the general path then raises the MemoryError. */
+    ints[STATUS] = -1;
     Py_BEGIN_ALLOW_THREADS;
     entry(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), m, n, c,
           tolerances[0], tolerances[1], tolerances[2], PyArray_DATA((PyArrayObject *)dq), ints, floats);
@@ -127,22 +130,13 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
             goto done;
         PyTuple_SET_ITEM(active, j, row);
     }
-    PyObject *fields[RESULT_FIELDS] = {
-        dq,
-        PyFloat_FromDouble(floats[SCALE]),
-        PyTuple_GET_ITEM(statuses, status),
-        active,
-        PyLong_FromLongLong(ints[ITERATIONS]),
-        PyLong_FromLongLong(ints[TASK_RANK]),
-        PyFloat_FromDouble(floats[MAX_VIOLATION]),
-        PyFloat_FromDouble(floats[TASK_RESIDUAL]),
-    };
+    PyObject *fields[RESULT_FIELDS] = {dq, NULL, PyTuple_GET_ITEM(statuses, status), active};
     Py_INCREF(fields[2]);
     dq = active = NULL; /* owned by fields now */
-    int complete = 1;
-    for (int i = 0; i < RESULT_FIELDS; i++)
-        complete &= fields[i] != NULL;
-    if (complete)
+    /* one at a time: none is made once one has failed (an exception is then set) */
+    if ((fields[1] = PyFloat_FromDouble(floats[SCALE])) && (fields[4] = PyLong_FromLongLong(ints[ITERATIONS])) &&
+        (fields[5] = PyLong_FromLongLong(ints[TASK_RANK])) && (fields[6] = PyFloat_FromDouble(floats[MAX_VIOLATION])) &&
+        (fields[7] = PyFloat_FromDouble(floats[TASK_RESIDUAL])))
         result = result_type->tp_alloc(result_type, RESULT_FIELDS);
     if (result == NULL) {
         for (int i = 0; i < RESULT_FIELDS; i++)
