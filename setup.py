@@ -1,8 +1,10 @@
-"""Build of the optional C entry ``sns_pin.solver._entry`` (everything else is in pyproject.toml).
+"""Build of the C kernel and its entry, ``sns_pin.solver._entry`` (everything else is in pyproject.toml).
 
 ``optional=True``: without a C compiler or the Python headers the install
-still succeeds, and ``sns_pin.solve`` calls the kernel through numba's
-dispatcher instead (same answers, about 2-3 us more per call).
+still succeeds, and ``sns_pin.solve`` runs the numpy reference instead (same
+answers, 10-100x slower); ``sns-pin check`` says which one runs.
+``-ffp-contract=off``: no fused multiply-adds, so the rounding (and the
+agreement with the reference) does not depend on the compiler's choices.
 """
 
 import numpy
@@ -12,9 +14,10 @@ setup(
     ext_modules=[
         Extension(
             "sns_pin.solver._entry",
-            ["sns_pin/solver/_entry.c"],
+            ["sns_pin/solver/_entry.c", "sns_pin/solver/_kernel.c"],
+            depends=["sns_pin/solver/_kernel.h"],
             include_dirs=[numpy.get_include()],
-            extra_compile_args=["-O2"],
+            extra_compile_args=["-O3", "-ffp-contract=off"],
             optional=True,
         )
     ]

@@ -1,17 +1,20 @@
-"""Where a solve's time goes: the numpy reference (cProfile) and the compiled kernel (by stage).
+"""Where a solve's time goes: the numpy reference (cProfile) and the C kernel (by measurement).
 
-    python benchmarks/profile_solve.py                 # planar6r and random_n7_m6_c15 scenes
+    python benchmarks/profile_solve.py                 # planar6r, random_n7_m6_c15 and random_n30_m6_c70
     python benchmarks/profile_solve.py --quick         # fewer problems (CI)
 
-For the kernel, cProfile sees one call, so the time is split by measurement:
+cProfile sees the C kernel as one call, so its time is split by measurement,
+interleaved per problem (all but ``converted``, timed apart: its list
+conversions would cool the caches of the others):
 
-* ``call floor``: a compiled function with the kernel's signature that does
-  nothing (numba's dispatch and the boxing of the result);
-* ``kernel``: ``solve_kernel`` called from Python; ``numba path``: ``solve``
-  through numba's dispatcher (what it is without the C entry); ``solve``: the
-  public entry, through the C entry when it was built; all interleaved;
-* ``compute``: the kernel called from compiled code, no Python at all,
-  fitted as ``fixed + per_pass * passes`` over the problems.
+* ``solve``: the public entry (through the C entry when the kernel was built);
+* ``C entry``: ``sns_pin.solver._entry.solve`` called directly (no Python
+  function around it);
+* ``converted``: ``solve`` on lists, which converts them first;
+* ``entry floor``: the C entry on arguments it refuses at once (the cost of a
+  call from Python that does no work);
+* ``kernel``: the C entry minus its floor, fitted as ``fixed + per_pass *
+  passes`` over the problems.
 """
 
 from __future__ import annotations
@@ -22,29 +25,14 @@ import io
 import pstats
 import time
 
-import numba as nb
 import numpy as np
 from scenes import SCENES
 from timing import machine
 
 from sns_pin import solve
 from sns_pin.solver import reference, sns
-from sns_pin.solver.kernel import SIGNATURE, solve_kernel
 
 TOLERANCES = (1e-10, 1e-10, 1e-7)
-
-
-@nb.njit([SIGNATURE], cache=True)
-def _floor(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol):
-    return np.zeros(J.shape[1]), 1.0, 0, 1, J.shape[0], 0.0, 0.0, 0, 0, 0
-
-
-@nb.njit(cache=True)
-def _repeat(J, xdot, A, b_min, b_max, repeats):
-    passes = 0
-    for _ in range(repeats):
-        passes = solve_kernel(J, xdot, A, b_min, b_max, 1e-10, 1e-10, 1e-7)[3]
-    return passes
 
 
 def reference_profile(problems, top: int = 10) -> str:
@@ -58,40 +46,30 @@ def reference_profile(problems, top: int = 10) -> str:
     return out.getvalue()
 
 
-def python_side(problems, rounds: int) -> dict[str, float]:
-    """Median us of the floor, the raw kernel and ``solve``, interleaved per problem."""
+def timed(problems, rounds: int) -> tuple[dict[str, float], np.ndarray, np.ndarray]:
+    """Median us per way of calling, interleaved; and the C entry's median time and passes per problem."""
+    entry = sns._c_solve
     calls = {
-        "call floor": lambda p: _floor(p.J, p.xdot, p.A, p.b_min, p.b_max, *TOLERANCES),
-        "kernel": lambda p: solve_kernel(p.J, p.xdot, p.A, p.b_min, p.b_max, *TOLERANCES),
-        "numba path": lambda p: sns._through_numba(p.J, p.xdot, p.A, p.b_min, p.b_max, sns.DEFAULT_OPTIONS),
-        "solve": lambda p: solve(p.J, p.xdot, p.A, p.b_min, p.b_max),
+        "solve": lambda p, _: solve(p.J, p.xdot, p.A, p.b_min, p.b_max),
+        "C entry": lambda p, _: entry(p.J, p.xdot, p.A, p.b_min, p.b_max, *TOLERANCES),
+        "entry floor": lambda p, _: entry(None, None, None, None, None, *TOLERANCES),
+        "converted": lambda p, lists: solve(*lists),
     }
-    times = {name: [] for name in calls}
-    for _ in range(rounds):
-        for p in problems:
-            for name, call in calls.items():
-                start = time.perf_counter()
-                call(p)
-                times[name].append(time.perf_counter() - start)
-    return {name: float(np.median(values) * 1e6) for name, values in times.items()}
-
-
-def compute(problems, repeats: int = 50) -> tuple[float, float, float]:
-    """``(fixed, per_pass, median)`` in us of the kernel called from compiled code."""
-    passes, seconds = [], []
-    for p in problems:
-        args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
-        count = _repeat(*args, 1)
-        best = np.inf
-        for _ in range(3):
-            start = time.perf_counter()
-            _repeat(*args, repeats)
-            best = min(best, (time.perf_counter() - start) / repeats)
-        passes.append(count)
-        seconds.append(best)
-    us = np.array(seconds) * 1e6
-    per_pass, fixed = np.polyfit(np.array(passes, dtype=float), us, 1) if len(set(passes)) > 1 else (0.0, us.mean())
-    return float(fixed), float(per_pass), float(np.median(us))
+    if entry is None:  # no C kernel: solve is the reference
+        calls = {"solve": calls["solve"], "converted": calls["converted"]}
+    times = {name: [[] for _ in problems] for name in calls}
+    lists = [[a.tolist() for a in (p.J, p.xdot, p.A, p.b_min, p.b_max)] for p in problems]
+    for group in ([name for name in calls if name != "converted"], ["converted"]):
+        for _ in range(rounds):
+            for index, p in enumerate(problems):
+                for name in group:
+                    start = time.perf_counter()
+                    calls[name](p, lists[index])
+                    times[name][index].append(time.perf_counter() - start)
+    medians = {name: float(np.median(np.concatenate(values)) * 1e6) for name, values in times.items()}
+    per_problem = np.array([np.median(t) for t in times.get("C entry", times["solve"])]) * 1e6
+    passes = np.array([solve(p.J, p.xdot, p.A, p.b_min, p.b_max).iterations for p in problems], dtype=float)
+    return medians, per_problem, passes
 
 
 def main() -> None:
@@ -107,15 +85,14 @@ def main() -> None:
         print(f"\n== {name}: {len(problems)} problems ==")
         print("numpy reference, cProfile (tottime):")
         print(reference_profile(problems))
-        side = python_side(problems, 1 if args.quick else 5)
-        fixed, per_pass, median = compute(problems)
-        print("compiled kernel, median per solve:")
-        label = "solve (public, C entry)" if sns.C_ENTRY else "solve (public, no C entry)"
-        print(f"  {label:<27s}{side['solve']:8.2f}")
-        print(f"  solve through numba        {side['numba path']:8.2f}")
-        print(f"  kernel called from Python  {side['kernel']:8.2f}")
-        print(f"  call floor (dispatch, box) {side['call floor']:8.2f}")
-        print(f"  compute (no Python)        {median:8.2f}  = {fixed:.2f} fixed + {per_pass:.2f} per pass")
+        medians, per_problem, passes = timed(problems, 3 if args.quick else 15)
+        print("median per solve:" if sns.C_KERNEL else "median per solve (no C kernel: the reference):")
+        for label, value in medians.items():
+            print(f"  {label:<14s}{value:8.2f}")
+        if sns.C_KERNEL:
+            work = per_problem - medians["entry floor"]
+            per_pass, fixed = np.polyfit(passes, work, 1) if len(set(passes)) > 1 else (0.0, work.mean())
+            print(f"  {'kernel':<14s}{np.median(work):8.2f}  = {fixed:.2f} fixed + {per_pass:.2f} per pass")
 
 
 if __name__ == "__main__":

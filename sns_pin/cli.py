@@ -37,8 +37,13 @@ def check(path: str, console: Console) -> None:
         f" (m = {len(config.task.components)})"
     )
     console.print(f"T          {controller.sampling_time:g} s")
-    entry = "C entry" if sns.C_ENTRY else "numba's dispatcher (the C entry was not built: no C compiler at install)"
-    console.print(f"solver     SNS kernel through {entry}")
+    if sns.C_KERNEL:
+        console.print("solver     SNS kernel in C")
+    else:
+        console.print(
+            "solver     [yellow]numpy reference[/yellow] (the C kernel was not built at install: no C compiler"
+            " or Python headers; same answers, 10-100x slower)"
+        )
     console.print(
         f"rows       {len(controller.row_names)} = {controller.joint_row_count} joint"
         f" + {len(controller.row_names) - controller.joint_row_count} Cartesian"

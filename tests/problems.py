@@ -5,11 +5,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pytest
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
+from sns_pin.solver import sns
+
 #: Test tolerance on bounds and task, relative to the size of the row or task.
 TEST_TOL = 1e-9
+
+#: For tests of the C kernel itself (without it, ``sns_pin.solve`` is the reference).
+needs_kernel = pytest.mark.skipif(not sns.C_KERNEL, reason="the C kernel was not built (no C compiler at install)")
 
 FAMILIES = (
     "plain",  # random rows and boxes

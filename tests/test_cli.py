@@ -22,7 +22,7 @@ def test_check_prints_the_resolved_configuration(capsys):
     out = capsys.readouterr().out
     assert "valid" in out and "rows       11 = 6 joint + 5 Cartesian" in out
     assert "cp6.y" in out and "[-1.1, 1]" in out and "[-0.8, 0.8]" in out
-    assert ("SNS kernel through C entry" in out) == sns.C_ENTRY
+    assert ("SNS kernel in C" in out) == sns.C_KERNEL and ("numpy reference" in out) != sns.C_KERNEL
 
 
 def test_check_reports_a_broken_file_and_exits_2(tmp_path, capsys):

@@ -1,27 +1,27 @@
-"""The C entry of ``sns_pin.solve`` (``sns_pin/solver/_entry.c``) against numba's dispatcher: the same kernel,
-so the same answers to the bit, with the same types; whatever it does not take goes the general way."""
+"""The C entry of ``sns_pin.solve`` (``sns_pin/solver/_entry.c``): the result it builds, what it refuses
+(converted or named by the general path), the kernel's value scan against numpy's, and its final check."""
 
 from __future__ import annotations
 
 import os
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from sns_pin import InputError, SNSResult, SNSStatus, solve
-from sns_pin.solver import kernel, sns
-from sns_pin.solver.result import DEFAULT_OPTIONS
-from tests.problems import FAMILIES, make_problem
+from sns_pin import InputError, SNSOptions, SNSResult, SNSStatus, solve
+from sns_pin.solver import numerics, reference, sns
+from tests.problems import FAMILIES, make_problem, needs_kernel
 
-needs_entry = pytest.mark.skipif(not sns.C_ENTRY, reason="the C entry was not built (no C compiler at install)")
+TOLERANCES = (1e-10, 1e-10, 1e-7)
 
 
-def test_the_c_entry_was_built_where_it_is_required():
+def test_the_c_kernel_was_built_where_it_is_required():
     # CI sets SNS_PIN_REQUIRE_EXTENSION=1: a build that failed quietly (optional=True) fails here.
     if os.environ.get("SNS_PIN_REQUIRE_EXTENSION") != "1":
         pytest.skip("SNS_PIN_REQUIRE_EXTENSION is not set")
-    assert sns.C_ENTRY
+    assert sns.C_KERNEL
 
 
 def assert_identical(fast: SNSResult, slow: SNSResult):
@@ -33,48 +33,97 @@ def assert_identical(fast: SNSResult, slow: SNSResult):
     for name in ("scale", "active", "iterations", "task_rank", "max_violation", "task_residual"):
         a, b = getattr(fast, name), getattr(slow, name)
         assert a == b and type(a) is type(b), name
-    assert all(type(row) is int for row in fast.active)
 
 
-@needs_entry
+def assert_close(fast: SNSResult, slow: SNSResult):
+    """Same decisions as the reference, values to 1e-9 (the kernel's promise, tests/test_kernel.py)."""
+    assert (fast.status, fast.active, fast.iterations, fast.task_rank) == (
+        slow.status,
+        slow.active,
+        slow.iterations,
+        slow.task_rank,
+    )
+    np.testing.assert_allclose(fast.dq, slow.dq, rtol=0.0, atol=1e-9)
+    assert fast.scale == pytest.approx(slow.scale, abs=1e-9)
+
+
+@needs_kernel
 @pytest.mark.parametrize("family", FAMILIES)
-def test_the_c_entry_gives_numbas_answers_to_the_bit(family):
+def test_the_c_entry_builds_the_result_of_the_reference_types(family):
     for seed in range(60):
         p = make_problem(seed, family)
-        args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
-        result = sns._c_solve(*args, 1e-10, 1e-10, 1e-7)
-        assert result is not None  # the problems are plain arrays: the C entry takes them
-        assert result.dq.flags.owndata  # dq is the C entry's own array, not a view of numba's
-        assert_identical(result, sns._through_numba(*args, DEFAULT_OPTIONS))
+        result = sns._c_solve(p.J, p.xdot, p.A, p.b_min, p.b_max, *TOLERANCES)
+        assert type(result) is SNSResult  # the problems are plain arrays: the C entry takes them
+        slow = reference.solve(p.J, p.xdot, p.A, p.b_min, p.b_max)
+        assert result.dq.flags.owndata and not result.dq.flags.writeable
+        assert result.dq.dtype == np.float64 and result.dq.shape == slow.dq.shape
+        assert result.status in SNSStatus
+        for name in ("scale", "active", "iterations", "task_rank", "max_violation", "task_residual"):
+            assert type(getattr(result, name)) is type(getattr(slow, name)), name
+        assert all(type(row) is int for row in result.active)
 
 
-@needs_entry
+@needs_kernel
 def test_the_c_entry_takes_the_options():
-    p = make_problem(4, FAMILIES[0])
-    options = sns.SNSOptions(bound_tol=1e-3, rank_tol=1e-6, dependence_tol=1e-4)
-    args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
-    assert_identical(solve(*args, options=options), sns._through_numba(*args, options))
+    options = SNSOptions(bound_tol=1e-3, rank_tol=1e-6, dependence_tol=1e-4)
+    args = ([[1.0, 0.0]], [1.0001], np.eye(2), [-1.0, -1.0], [1.0, 1.0])  # 1e-4 beyond the box of joint 0
+    loose, default = solve(*args, options=options), solve(*args)
+    assert_close(loose, reference.solve(*args, options=options))
+    assert loose.status is SNSStatus.OK and default.status is SNSStatus.SCALED  # bound_tol reached the kernel
+    p = make_problem(4, "near_limit")
+    arrays = (p.J, p.xdot, p.A, p.b_min, p.b_max)
+    assert_close(solve(*arrays, options=options), reference.solve(*arrays, options=options))
 
 
-@needs_entry
-def test_more_rows_than_the_report_keeps_on_the_stack():
-    # 240 rows: the report (HEADER + c entries) no longer fits the entry's 128 on the stack.
+@needs_kernel
+def test_more_rows_than_the_entry_keeps_on_the_stack():
+    # 240 rows: the active rows no longer fit the entry's 128 on the stack.
     rng = np.random.default_rng(0)
     J, xdot = rng.standard_normal((5, 6)), rng.standard_normal(5)
     A = np.vstack([np.eye(6)] * 20 + [rng.standard_normal((120, 6))])
     b = np.full(len(A), 0.01)
-    result = sns._c_solve(J, xdot, A, -b, b, 1e-10, 1e-10, 1e-7)
-    assert result is not None and result.status is SNSStatus.SCALED and result.active
-    assert_identical(result, sns._through_numba(J, xdot, A, -b, b, DEFAULT_OPTIONS))
+    result = sns._c_solve(J, xdot, A, -b, b, *TOLERANCES)
+    assert type(result) is SNSResult and result.status is SNSStatus.SCALED and result.active
+    assert_close(result, reference.solve(J, xdot, A, -b, b))
 
 
-@needs_entry
+@needs_kernel
+def test_work_arrays_beyond_the_stack_come_from_the_heap():
+    # n = 60: Zt alone (3600 floats) exceeds the kernel's 4096 on the stack with the rest.
+    p = make_problem(0, "plain")
+    rng = np.random.default_rng(1)
+    J = rng.standard_normal((6, 60))
+    A = np.vstack([np.eye(60), rng.standard_normal((20, 60))])
+    b = np.full(len(A), 0.05)
+    xdot = rng.standard_normal(6)
+    assert_close(sns._c_solve(J, xdot, A, -b, b, *TOLERANCES), reference.solve(J, xdot, A, -b, b))
+    # and a small problem after it is back on the stack
+    assert_close(solve(p.J, p.xdot, p.A, p.b_min, p.b_max), reference.solve(p.J, p.xdot, p.A, p.b_min, p.b_max))
+
+
+def _overcommits() -> bool:
+    """Whether this Linux hands out any allocation (vm.overcommit_memory = 1): then malloc never fails."""
+    try:
+        return Path("/proc/sys/vm/overcommit_memory").read_text().strip() == "1"
+    except OSError:
+        return False
+
+
+@needs_kernel
+@pytest.mark.skipif(_overcommits(), reason="malloc never fails here")
+def test_work_arrays_that_cannot_be_allocated_are_a_memory_error():
+    n = 200_000  # Zt alone: 320 GB
+    with pytest.raises(MemoryError):
+        solve(np.ones((1, n)), [1.0], np.zeros((0, n)), [], [])
+
+
+@needs_kernel
 def test_no_constraint_rows_go_through_the_c_entry():
     p = make_problem(5, FAMILIES[0])
     args = (p.J, p.xdot, np.zeros((0, p.J.shape[1])), np.zeros(0), np.zeros(0))
-    result = sns._c_solve(*args, 1e-10, 1e-10, 1e-7)
-    assert result is not None and result.status is SNSStatus.OK and result.active == ()
-    assert_identical(result, sns._through_numba(*args, DEFAULT_OPTIONS))
+    result = sns._c_solve(*args, *TOLERANCES)
+    assert type(result) is SNSResult and result.status is SNSStatus.OK and result.active == ()
+    assert_close(result, reference.solve(*args))
 
 
 def _variants():
@@ -91,35 +140,79 @@ def _variants():
     return {"fortran": fortran, "byte-swapped": swapped, "list": as_list, "unaligned": unaligned, "strided": strided}
 
 
-@needs_entry
+@needs_kernel
 @pytest.mark.parametrize("name", list(_variants()))
-def test_arrays_the_c_entry_does_not_take_go_the_general_way(name):
+def test_arrays_the_c_entry_does_not_take_are_converted(name):
     args = _variants()[name]
-    assert sns._c_solve(*args, 1e-10, 1e-10, 1e-7) is None
-    expected = sns._through_numba(*[np.ascontiguousarray(a, dtype=np.float64) for a in args], DEFAULT_OPTIONS)
+    assert sns._c_solve(*args, *TOLERANCES) is None
+    expected = sns._c_solve(*[np.require(a, np.float64, ("C", "A")) for a in args], *TOLERANCES)
     assert_identical(solve(*args), expected)
 
 
-@needs_entry
+@needs_kernel
 @pytest.mark.parametrize(
-    ("change", "argument"),
+    ("change", "argument", "refused"),
     [
-        (lambda a: a.__setitem__(1, np.full(4, np.nan)), "xdot"),  # a value fault
-        (lambda a: a.__setitem__(1, np.zeros(5)), "xdot"),  # a shape that does not match J
-        (lambda a: a.__setitem__(4, a[4][:-1]), "b_max"),
-        (lambda a: a.__setitem__(0, np.zeros((0, 3))), "J"),  # no task rows
+        (lambda a: a.__setitem__(1, np.full(4, np.nan)), "xdot", (numerics.NAN, 1, 0)),  # a value fault
+        (lambda a: a.__setitem__(3, np.array([-1.0, 2.0, -1.0])), "b_min", (numerics.EMPTY_BOX, 3, 1)),
+        (lambda a: a.__setitem__(1, np.zeros(5)), "xdot", None),  # a shape that does not match J
+        (lambda a: a.__setitem__(4, a[4][:-1]), "b_max", None),
+        (lambda a: a.__setitem__(0, np.zeros((0, 3))), "J", None),  # no task rows
     ],
 )
-def test_inputs_the_c_entry_refuses_are_named_by_the_general_path(change, argument):
+def test_inputs_the_c_entry_refuses_are_named_by_the_general_path(change, argument, refused):
     J = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0]])
     args = [J, np.ones(4), np.eye(3), -np.ones(3), np.ones(3)]
     change(args)
-    assert sns._c_solve(*args, 1e-10, 1e-10, 1e-7) is None
+    assert sns._c_solve(*args, *TOLERANCES) == refused  # None: shapes, for the general path to name
     with pytest.raises(InputError, match=argument):
         solve(*args)
 
 
-@needs_entry
+def _faulty(rng) -> list[np.ndarray]:
+    """A small problem with a few entries set to NaN, infinities, huge values or crossed boxes."""
+    m, n, c = rng.integers(1, 4), rng.integers(1, 5), rng.integers(0, 5)
+    arrays = [rng.standard_normal((m, n)), rng.standard_normal(m), rng.standard_normal((c, n))]
+    low = -rng.uniform(0.0, 1.0, c)
+    arrays += [low, -low]
+    specials = (np.nan, np.inf, -np.inf, 1e101, -1e150, 1e100, 0.5)
+    for _ in range(rng.integers(0, 4)):
+        target = arrays[rng.integers(0, 5)]
+        if target.size:
+            target.flat[rng.integers(0, target.size)] = specials[rng.integers(0, len(specials))]
+    return arrays
+
+
+@needs_kernel
+def test_the_kernels_value_scan_is_numpys():
+    rng = np.random.default_rng(11)
+    faults = set()
+    for _ in range(3000):
+        arrays = _faulty(rng)
+        expected = numerics.value_fault(*arrays)
+        got = sns._c_solve(*arrays, *TOLERANCES)
+        if expected[0]:
+            assert got == expected, arrays
+            faults.add(expected[0])
+        else:
+            assert type(got) is SNSResult, arrays
+    assert faults == {numerics.NAN, numerics.TOO_LARGE, numerics.INFINITE, numerics.POSINF_MIN,
+                      numerics.NEGINF_MAX, numerics.EMPTY_BOX}  # fmt: skip
+
+
+@needs_kernel
+def test_the_final_check_accepts_a_velocity_inside_and_measures_the_violation():
+    A = np.array([[1.0, 0.0], [1.0, 1.0]])
+    b_min, b_max, tol = np.array([-1.0, -1.0]), np.array([1.0, 1.0]), np.zeros(2)
+    assert sns._entry.inside(A, np.array([0.5, 0.25]), b_min, b_max, tol) == (True, 0.0)
+    inside, violation = sns._entry.inside(A, np.array([0.5, 0.75]), b_min, b_max, tol)
+    assert not inside and violation == pytest.approx(0.25)
+    assert sns._entry.inside(A, np.array([0.5, 0.75]), b_min, b_max, np.array([0.0, 0.3]))[0]  # within tol
+    with pytest.raises(ValueError, match="inside"):
+        sns._entry.inside(A, np.zeros(3), b_min, b_max, tol)
+
+
+@needs_kernel
 def test_a_tolerance_that_is_not_a_number_is_a_type_error():
     p = make_problem(1, FAMILIES[0])
     with pytest.raises(TypeError):
@@ -128,21 +221,31 @@ def test_a_tolerance_that_is_not_a_number_is_a_type_error():
         sns._c_solve(p.J, p.xdot, p.A, p.b_min, p.b_max)
 
 
-@needs_entry
-def test_bind_refuses_a_report_layout_it_was_not_built_for():
-    with pytest.raises(ValueError, match="layout"):
-        sns._entry.bind(kernel.solve_entry.address, SNSResult, tuple(SNSStatus), kernel.HEADER + 1, kernel.FLOATS)
+@needs_kernel
+def test_bind_refuses_what_it_cannot_build_results_from():
     with pytest.raises(TypeError, match="tuple subclass"):
-        sns._entry.bind(kernel.solve_entry.address, dict, tuple(SNSStatus), kernel.HEADER, kernel.FLOATS)
-    solve(*(lambda p: (p.J, p.xdot, p.A, p.b_min, p.b_max))(make_problem(2, FAMILIES[0])))  # still bound
+        sns._entry.bind(dict, tuple(SNSStatus))
+    with pytest.raises(ValueError, match="status"):
+        sns._entry.bind(SNSResult, tuple(SNSStatus)[:-1])
+    p = make_problem(2, FAMILIES[0])
+    assert type(solve(p.J, p.xdot, p.A, p.b_min, p.b_max)) is SNSResult  # still bound
 
 
-@needs_entry
+@needs_kernel
+def test_the_kernels_constants_are_numerics():
+    assert sns._entry.constants() == {
+        name: getattr(numerics, name) for name in ("LARGEST", "TIE", "NOISE", "ROUNDING", "FEW_SQUARES")
+    }
+
+
+@needs_kernel
 def test_the_c_entry_keeps_no_references():
-    p = make_problem(3, "near_limit" if "near_limit" in FAMILIES else FAMILIES[0])
+    p = make_problem(3, "near_limit")
     args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
+    faulty = (p.J, np.full_like(p.xdot, np.nan), p.A, p.b_min, p.b_max)
     counts = [sys.getrefcount(x) for x in (*args, *SNSStatus)]
     for _ in range(2000):
         result = solve(*args)
+        sns._c_solve(*faulty, *TOLERANCES)
     del result
     assert [sys.getrefcount(x) for x in (*args, *SNSStatus)] == counts

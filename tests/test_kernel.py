@@ -1,4 +1,4 @@
-"""The compiled kernel against the numpy reference: same answers, same decisions."""
+"""The C kernel against the numpy reference: same answers, same decisions."""
 
 from __future__ import annotations
 
@@ -9,8 +9,10 @@ import pytest
 from hypothesis import given, settings
 
 from sns_pin import InputError
-from sns_pin.solver import kernel, reference, solve
-from tests.problems import FAMILIES, make_problem, problems
+from sns_pin.solver import reference, solve
+from tests.problems import FAMILIES, make_problem, needs_kernel, problems
+
+pytestmark = needs_kernel  # without the C kernel, solve is the reference
 
 IDENTICAL = 1e-9  # the issue's bar for "identical", on dq and scale
 
@@ -44,20 +46,6 @@ def test_kernel_matches_the_reference_on_every_family(family):
 @given(problems(IDENTICAL_FAMILIES))
 def test_kernel_matches_the_reference(problem):
     assert_same(problem)
-
-
-def test_jacobi_svd_gives_the_singular_values_and_vectors():
-    rng = np.random.default_rng(3)
-    for m, k in ((1, 4), (3, 7), (5, 5), (6, 3)):  # wide, square and tall (rank k)
-        G = rng.normal(size=(m, k)) @ np.diag(10.0 ** rng.uniform(-6, 2, size=k))
-        work, V, vm = G.copy(), np.empty((m, m)), np.empty((kernel.TASK + 1, m))
-        kernel.jacobi_svd(work, k, V, vm)
-        np.testing.assert_allclose(V @ work, G, atol=1e-13 * np.abs(G).max())
-        np.testing.assert_allclose(V.T @ V, np.eye(m), atol=1e-13)
-        rows = work @ work.T
-        np.testing.assert_allclose(rows - np.diag(np.diag(rows)), 0.0, atol=1e-13 * np.abs(G).max() ** 2)
-        expected = np.linalg.svd(G, compute_uv=False)
-        np.testing.assert_allclose(np.sort(vm[kernel.SIGMA])[::-1][: len(expected)], expected, rtol=1e-10, atol=1e-14)
 
 
 def test_rank_in_doubt_takes_the_svd_path_and_agrees():
@@ -106,11 +94,10 @@ def test_solves_run_in_parallel_threads():
             np.testing.assert_array_equal(got, want)
 
 
-def test_a_control_step_takes_the_compiled_path_only(monkeypatch):
+def test_a_control_step_takes_the_c_kernel_as_it_is(monkeypatch):
     """The controller hands the kernel arrays it takes as they are (no conversion,
-    which would mean a type the kernel was not compiled for; with the C entry, not
-    even numba's dispatcher), and every compiled entry point keeps the one
-    signature it got at import."""
+    and never the reference), and its compiled constraint functions keep the one
+    signature they got at import."""
     from pathlib import Path
 
     from sns_pin import Controller
@@ -121,18 +108,16 @@ def test_a_control_step_takes_the_compiled_path_only(monkeypatch):
     def no_conversion(*args):
         raise AssertionError("solve converted its arguments")
 
-    def no_dispatcher(*args):
-        raise AssertionError("solve left the C entry for numba's dispatcher")
+    def no_reference(*args, **kwargs):
+        raise AssertionError("solve ran the reference")
 
     controller = Controller.from_yaml(Path(__file__).parent.parent / "robots" / "planar_6r.yaml")
     monkeypatch.setattr(sns, "coerced", no_conversion)
-    if sns.C_ENTRY:  # and with the C entry, the controller's arrays are ones it takes
-        monkeypatch.setattr(sns, "_through_numba", no_dispatcher)
+    monkeypatch.setattr(sns.reference, "solve", no_reference)
     q = controller.robot.q_reference
     controller.step(q, np.array([0.3, -0.2]))
     controller.solve(controller.problem(q), np.array([0.3, -0.2]))
-    compiled = (kernel.solve_kernel, kernel.value_fault, bounds_into, assemble)
-    assert all(len(entry.signatures) == 1 for entry in compiled)
+    assert all(len(entry.signatures) == 1 for entry in (bounds_into, assemble))
 
 
 # Found by review (fuzzing kernel against reference); each once made the two differ or stall.

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sns_pin import InputError, SNSResult, SNSStatus, solve
-from sns_pin.solver import kernel, reference, scale_intervals
+from sns_pin.solver import reference, scale_intervals, sns
 from sns_pin.solver.result import DEFAULT_OPTIONS
 from tests.problems import Problem, lp_scale, make_problem
 
@@ -298,7 +298,7 @@ def test_result_is_immutable():
     with pytest.raises(AttributeError):
         result.scale = 0.5
     saturated = solve(CHAIN_J, CHAIN_X, np.eye(3), [-0.01, -np.inf, -np.inf], [0.01, np.inf, np.inf])
-    assert saturated.active  # dq is then a slice of the kernel's output: still read-only
+    assert saturated.active  # a solve that saturated rows returns a read-only dq too
     with pytest.raises(ValueError):
         saturated.dq[0] = 1.0
 
@@ -317,33 +317,6 @@ def test_final_check_of_the_reference_never_returns_a_broken_bound(monkeypatch):
     result = reference.solve(CHAIN_J, CHAIN_X, np.eye(3), -b, b)
     assert result.max_violation == 0.0
     assert result.scale == 0.0 and np.all(result.dq == 0.0)
-
-
-def _kernel_as_python(J, xdot, A, b_min, b_max):
-    """``dq`` and the scale of the kernel's solve run as Python (``py_func``), so that its helpers can be patched."""
-    dq = np.empty(J.shape[1])
-    ints = np.zeros(kernel.HEADER + A.shape[0], dtype=np.int64)
-    floats = np.zeros(kernel.FLOATS)
-    kernel._solve_into.py_func(J, xdot, A, b_min, b_max, 1e-10, 1e-10, 1e-7, dq, ints, floats)
-    return dq, floats[kernel.SCALE]
-
-
-def test_final_check_of_the_kernel_never_returns_a_broken_bound(monkeypatch):
-    """The same for the compiled kernel, run as Python with row velocities
-    under-reported, so that the loop accepts a velocity that breaks the boxes."""
-    original = kernel._row_values
-
-    def under_reported(A, vi, vn, vc):
-        original(A, vi, vn, vc)
-        vc[kernel.ALPHA] *= 0.1
-
-    monkeypatch.setattr(kernel, "_row_values", under_reported)
-    b = np.array([0.2, 0.6, 1.0])
-    dq, scale = _kernel_as_python(CHAIN_J, CHAIN_X, np.eye(3), -b, b)
-    assert scale == 0.0 and np.all(dq == 0.0)
-    monkeypatch.undo()
-    dq, scale = _kernel_as_python(CHAIN_J, CHAIN_X, np.eye(3), -b, b)
-    assert scale == 1.0 and np.all(np.abs(dq) <= b + 1e-12)  # unpatched: the real answer
 
 
 def test_a_row_bounded_on_one_side_only_is_held_at_that_side():
@@ -425,14 +398,9 @@ FINAL_CHECK_CASES = {
 @pytest.mark.parametrize("case", FINAL_CHECK_CASES)
 def test_the_final_check_rejects_what_it_cannot_certify(case):
     A, dq, b_min, b_max = (np.array(x, dtype=float) for x in FINAL_CHECK_CASES[case])
-    vn = np.zeros((kernel.DQ + 1, 2))
-    vn[kernel.DQ] = dq
-    vi = np.full((kernel.UNIT + 1, 1), -1)
-    vc = np.zeros((kernel.EXCESS + 1, 1))
-    vc[kernel.NORM] = np.linalg.norm(A, axis=1)
-    with np.errstate(over="ignore", invalid="ignore"):  # run as Python: numpy warns where the compiled code does not
-        inside, _ = kernel._inside.py_func(A, vi, vn, kernel.DQ, b_min, b_max, vc)
-    assert not inside
+    if sns.C_KERNEL:
+        inside, _ = sns._entry.inside(A, dq, b_min, b_max, np.zeros(len(A)))
+        assert not inside
     slow = reference._Solve(np.ones((1, 2)), np.ones(1), A, b_min, b_max, DEFAULT_OPTIONS)
     slow.final_lower, slow.final_upper = b_min, b_max
     assert not slow._inside(dq)

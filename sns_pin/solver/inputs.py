@@ -1,8 +1,8 @@
 """Checks of the solver's arguments: shapes in Python, values in compiled code.
 
 :func:`coerced` turns the five arguments into C-contiguous float64 arrays of
-consistent shapes (no copy when they already are). The kernel's
-``value_fault`` scans their values in one compiled pass; :func:`raise_fault`
+consistent shapes (no copy when they already are). The kernel scans their
+values (as :func:`sns_pin.solver.numerics.value_fault` does); :func:`raise_fault`
 turns what it found into an :class:`~sns_pin.exceptions.InputError` that
 names the argument and index.
 """
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from sns_pin.exceptions import InputError
-from sns_pin.solver.kernel import (
+from sns_pin.solver.numerics import (
     INFINITE,
     LARGEST,
     NAN,
@@ -26,8 +26,9 @@ NAMES = ("J", "xdot", "A", "b_min", "b_max")
 
 
 def _as_array(name: str, value, ndim: int) -> np.ndarray:
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == ndim and value.flags.c_contiguous:
-        return value  # the common case, no copy
+    flags = getattr(value, "flags", None)
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == ndim and flags.carray:
+        return value  # the common case (aligned, C-contiguous), no copy
     try:
         complex_values = np.iscomplexobj(value)
         array = None if complex_values else np.asarray(value, dtype=np.float64)
@@ -37,7 +38,7 @@ def _as_array(name: str, value, ndim: int) -> np.ndarray:
         raise InputError(name, "holds complex numbers; expected real ones")
     if array.ndim != ndim:
         raise InputError(name, f"expected a {ndim}-D array, got shape {array.shape}")
-    return np.ascontiguousarray(array)
+    return np.require(array, np.float64, ("C", "A"))  # C-contiguous and aligned
 
 
 def coerced(J, xdot, A, b_min, b_max):

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from sns_pin.solver.inputs import coerced, raise_fault
-from sns_pin.solver.kernel import FEW_SQUARES, NOISE, ROUNDING, TIE, value_fault
+from sns_pin.solver.numerics import FEW_SQUARES, NOISE, ROUNDING, TIE, value_fault
 from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSResult, SNSStatus
 
 
@@ -42,7 +42,8 @@ def solve(
     """The numpy reference of :func:`sns_pin.solve`: same contract, same answers.
 
     It spells the algorithm out with numpy (one SVD of ``J Z`` per pass) and is
-    the specification the compiled kernel is checked against; use
+    the specification the C kernel is checked against (and what
+    :func:`sns_pin.solve` runs where the kernel was not built); use
     :func:`sns_pin.solve` in a control loop.
     """
     arrays = coerced(J, xdot, A, b_min, b_max)

@@ -1,31 +1,31 @@
 """The SNS solver's entry point: arguments in, :class:`SNSResult` out.
 
-The loop runs in the compiled :mod:`sns_pin.solver.kernel`; its answers are
-those of the numpy :mod:`sns_pin.solver.reference`, which states the algorithm.
-Plain arguments (aligned C-contiguous float64 arrays of matching shapes) go
-through the C entry ``sns_pin.solver._entry`` when it was built at install;
-everything else, and every call without it, through numba's dispatcher:
-same kernel, same answers.
+The loop runs in the C kernel (``sns_pin/solver/_kernel.c``, built at install
+with its entry ``sns_pin.solver._entry``); its answers are those of the numpy
+:mod:`sns_pin.solver.reference`, which states the algorithm. Arrays that are
+not plain (aligned C-contiguous float64 of matching shapes) are converted
+first. Where the extension was not built (no C compiler at install), the
+reference solves instead: the same answers, 10-100x slower.
 """
 
 from __future__ import annotations
 
+from sns_pin.solver import numerics, reference
 from sns_pin.solver.inputs import coerced, raise_fault
-from sns_pin.solver.kernel import FLOATS, HEADER, solve_entry, solve_kernel
 from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSResult, SNSStatus
-
-_STATUS = tuple(SNSStatus)  # indexed by the kernel's status codes
-_new = tuple.__new__  # builds the SNSResult without its keyword handling
 
 try:
     from sns_pin.solver import _entry
-except ImportError:  # built without a C compiler: numba's dispatcher only
+except ImportError:  # built without a C compiler: the numpy reference solves
     _entry = None
 else:
-    _entry.bind(solve_entry.address, SNSResult, _STATUS, HEADER, FLOATS)
-#: Whether :func:`solve` has the C entry (``False``: the extension was not built at install).
-C_ENTRY = _entry is not None
-_c_solve = _entry.solve if C_ENTRY else None
+    _entry.bind(SNSResult, tuple(SNSStatus))
+    _differ = {name: value for name, value in _entry.constants().items() if getattr(numerics, name) != value}
+    if _differ:
+        raise ImportError(f"sns_pin.solver._entry was built with other constants than numerics.py: {_differ}")
+#: Whether :func:`solve` runs the C kernel (``False``: the extension was not built at install).
+C_KERNEL = _entry is not None
+_c_solve = _entry.solve if C_KERNEL else None
 
 
 def solve(
@@ -61,27 +61,22 @@ def solve(
     Raises:
         InputError: (a ``ValueError``) naming the argument that has a wrong shape,
             holds NaN, or holds an infinity where none is allowed.
+        MemoryError: The kernel's work arrays (about ``n^2 + 2 m n + 8 c``
+            floats) could not be allocated.
     """
     if _c_solve is not None:
         result = _c_solve(J, xdot, A, b_min, b_max, options.bound_tol, options.rank_tol, options.dependence_tol)
-        if result is not None:
+        if type(result) is SNSResult:
             return result
-    return _through_numba(J, xdot, A, b_min, b_max, options)
+        return _converted(J, xdot, A, b_min, b_max, options, result)
+    return reference.solve(J, xdot, A, b_min, b_max, options=options)
 
 
-def _through_numba(J, xdot, A, b_min, b_max, options: SNSOptions) -> SNSResult:
-    """:func:`solve` through numba's dispatcher: converts or rejects what the C entry does not take."""
-    try:  # C-contiguous float64 arrays go straight in
-        out = solve_kernel(J, xdot, A, b_min, b_max, options.bound_tol, options.rank_tol, options.dependence_tol)
-    except (TypeError, ValueError):  # anything else (lists, ints, views...) is converted or rejected first
-        J, xdot, A, b_min, b_max = coerced(J, xdot, A, b_min, b_max)
-        out = solve_kernel(J, xdot, A, b_min, b_max, options.bound_tol, options.rank_tol, options.dependence_tol)
-    dq, scale, status, iterations, rank, violation, residual, fault, argument, index = out
-    if fault:
-        raise_fault((fault, argument, index), coerced(J, xdot, A, b_min, b_max))
-    n = J.shape[1]
-    active = ()
-    if len(dq) > n:  # the active rows follow dq
-        active = tuple(map(int, dq[n:].tolist()))
-        dq = dq[:n]
-    return _new(SNSResult, (dq, scale, _STATUS[status], active, iterations, rank, violation, residual))
+def _converted(J, xdot, A, b_min, b_max, options: SNSOptions, refused) -> SNSResult:
+    """:func:`solve` for what the C entry refused: ``None`` (arrays to convert) or a value fault."""
+    arrays = coerced(J, xdot, A, b_min, b_max)  # or the InputError that names the argument
+    if refused is None:
+        refused = _c_solve(*arrays, options.bound_tol, options.rank_tol, options.dependence_tol)
+        if type(refused) is SNSResult:
+            return refused
+    raise_fault(refused, arrays)  # a value fault: (code, argument index, flat index)

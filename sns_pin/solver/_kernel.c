@@ -1,0 +1,736 @@
+/* The SNS kernel: the algorithm of sns_pin/solver/reference.py (the numpy specification), in C.
+ *
+ * Same passes, same decisions, same answers (to rounding) as the reference; what changes is how the
+ * pseudo-inverse of M = J Z is applied (Z: orthonormal basis of the null space of the saturated rows,
+ * kept as the rows of Zt = Z^T):
+ *
+ *  - Zt and M are updated with the Householder reflection of each saturation (O(n k)) instead of
+ *    being recomputed;
+ *  - each pass factors M^T = Q R (Householder QR, O(k m^2)) and applies M^# r = Q R^{-T} r. This is
+ *    exact when M has full row rank, which is certified by 1 / |R^{-1}|_F <= sigma_min(M): when the
+ *    bound clears rank_tol |J|_F (at least the reference's threshold rank_tol sigma_max(J)) no
+ *    singular value can fall below it;
+ *  - otherwise (rank in doubt) the pass takes a one-sided Jacobi SVD of M and decides the rank as the
+ *    reference does, with rank_tol sigma_max(J).
+ *
+ * E-numbers refer to ERRATA.md, as in the reference. Sums are taken in order (no reassociation) and
+ * built with -ffp-contract=off: the rounding does not depend on the compiler's choices. Work arrays:
+ * one block, on the stack up to STACK_DOUBLES, else from malloc. max and min are Python's (the first
+ * argument unless the second compares greater, or smaller), as in the reference.
+ */
+#include "_kernel.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define MAX_SWEEPS 60
+#define EPS SNS_EPS
+#define LARGEST SNS_LARGEST
+#define TIE SNS_TIE
+#define NOISE SNS_NOISE
+#define ROUNDING SNS_ROUNDING
+#define FEW_SQUARES SNS_FEW_SQUARES
+
+/* Rows of the work arrays: of size m, of size n, of size c (floats) and of size c (ints). */
+enum { SIGMA, BETAS, DIAGONAL, RHS, TASK, VM_ROWS };
+enum { Y, U, D_TASK, D_NULL, DQ_NULL, BEST_DQ, DQ, VN_ROWS };
+enum { ALPHA, BETA, NORM, LOWER, UPPER, TOL, HI, EXCESS, VC_ROWS };
+enum { BEST_ACTIVE, FREE, UNIT, VI_ROWS };
+enum { STACK_DOUBLES = 4096 }; /* 32 KB: n = 30, c = 70 fits */
+
+typedef int64_t idx;
+
+static inline double pmax(double a, double b) { return b > a ? b : a; }
+static inline double pmin(double a, double b) { return b < a ? b : a; }
+
+static idx irregular(const double *v, idx size) {
+    idx count = 0;
+    for (idx i = 0; i < size; i++)
+        count += !(fabs(v[i]) <= LARGEST);
+    return count;
+}
+
+static idx bad_boxes(const double *lo, const double *hi, idx c) {
+    idx count = 0;
+    for (idx h = 0; h < c; h++) {
+        double low = lo[h], high = hi[h];
+        count += !((low <= high) & (low <= LARGEST) & (high >= -LARGEST) & ((low >= -LARGEST) | (low == -INFINITY)) &
+                   ((high <= LARGEST) | (high == INFINITY)));
+    }
+    return count;
+}
+
+typedef struct {
+    idx code, argument, index;
+} fault_t;
+
+static fault_t scan(const double *v, idx size, idx array_id, int finite_only) {
+    fault_t none = {0, 0, 0};
+    idx suspect = -1;
+    for (idx i = 0; i < size; i++)
+        if (!(fabs(v[i]) <= LARGEST)) {
+            suspect = i;
+            break;
+        }
+    if (suspect < 0)
+        return none;
+    for (idx i = suspect; i < size; i++)
+        if (isnan(v[i]))
+            return (fault_t){SNS_NAN, array_id, i};
+    for (idx i = suspect; i < size; i++)
+        if (isfinite(v[i]) && fabs(v[i]) > LARGEST)
+            return (fault_t){SNS_TOO_LARGE, array_id, i};
+    if (finite_only)
+        return (fault_t){SNS_INFINITE, array_id, suspect};
+    return none;
+}
+
+static fault_t value_fault(const double *J, const double *xdot, const double *A, const double *b_min,
+                           const double *b_max, idx m, idx n, idx c) {
+    fault_t none = {0, 0, 0};
+    if (m == 0 || n == 0)
+        return (fault_t){SNS_SHAPE, 0, 0};
+    if (irregular(J, m * n) + irregular(xdot, m) + irregular(A, c * n) + bad_boxes(b_min, b_max, c) == 0)
+        return none;
+    fault_t faults[3] = {scan(J, m * n, 0, 1), scan(xdot, m, 1, 1), scan(A, c * n, 2, 1)};
+    for (int i = 0; i < 3; i++)
+        if (faults[i].code && faults[i].code != SNS_INFINITE)
+            return faults[i];
+    fault_t f = scan(b_min, c, 3, 0);
+    if (f.code)
+        return f;
+    f = scan(b_max, c, 4, 0);
+    if (f.code)
+        return f;
+    for (int i = 0; i < 3; i++)
+        if (faults[i].code)
+            return faults[i];
+    for (idx h = 0; h < c; h++)
+        if (b_min[h] == INFINITY)
+            return (fault_t){SNS_POSINF_MIN, 3, h};
+    for (idx h = 0; h < c; h++)
+        if (b_max[h] == -INFINITY)
+            return (fault_t){SNS_NEGINF_MAX, 4, h};
+    for (idx h = 0; h < c; h++)
+        if (b_min[h] > b_max[h])
+            return (fault_t){SNS_EMPTY_BOX, 3, h};
+    return none;
+}
+
+/* G: m rows of stride ld, first k columns; V: m x m; sigma: m. */
+static void jacobi_svd(double *G, idx m, idx ld, idx k, double *V, double *sigma) {
+    double big = 0.0;
+    for (idx i = 0; i < m; i++) {
+        for (idx j = 0; j < m; j++)
+            V[i * m + j] = i == j ? 1.0 : 0.0;
+        for (idx r = 0; r < k; r++)
+            big = pmax(big, fabs(G[i * ld + r]));
+    }
+    if (big == 0.0) {
+        for (idx j = 0; j < m; j++)
+            sigma[j] = 0.0;
+        return;
+    }
+    double negligible = 0.0;
+    for (idx i = 0; i < m; i++)
+        for (idx r = 0; r < k; r++) {
+            G[i * ld + r] /= big;
+            negligible += G[i * ld + r] * G[i * ld + r];
+        }
+    negligible *= EPS * EPS;
+    for (int sweep = 0; sweep < MAX_SWEEPS; sweep++) {
+        int rotated = 0;
+        for (idx i = 0; i < m - 1; i++)
+            for (idx j = i + 1; j < m; j++) {
+                double alpha = 0.0, beta = 0.0, gamma = 0.0;
+                double *gi = G + i * ld, *gj = G + j * ld;
+                for (idx r = 0; r < k; r++) {
+                    alpha += gi[r] * gi[r];
+                    beta += gj[r] * gj[r];
+                    gamma += gi[r] * gj[r];
+                }
+                if (alpha <= negligible || beta <= negligible || fabs(gamma) <= EPS * sqrt(alpha) * sqrt(beta))
+                    continue;
+                rotated = 1;
+                double zeta = (beta - alpha) / (2.0 * gamma), t;
+                if (fabs(zeta) > 1e150)
+                    t = 0.5 / zeta;
+                else
+                    t = copysign(1.0, zeta) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
+                double cs = 1.0 / sqrt(1.0 + t * t), sn = cs * t;
+                for (idx r = 0; r < k; r++) {
+                    double a = gi[r], b = gj[r];
+                    gi[r] = cs * a - sn * b;
+                    gj[r] = sn * a + cs * b;
+                }
+                for (idx r = 0; r < m; r++) {
+                    double a = V[r * m + i], b = V[r * m + j];
+                    V[r * m + i] = cs * a - sn * b;
+                    V[r * m + j] = sn * a + cs * b;
+                }
+            }
+        if (!rotated)
+            break;
+    }
+    for (idx j = 0; j < m; j++) {
+        double total = 0.0;
+        for (idx r = 0; r < k; r++) {
+            total += G[j * ld + r] * G[j * ld + r];
+            G[j * ld + r] *= big;
+        }
+        sigma[j] = sqrt(total) * big;
+    }
+}
+
+static int qr_certified(double *G, idx m, idx ld, idx k, double *R_inv, double *betas, double *diagonal,
+                        double threshold) {
+    for (idx j = 0; j < m; j++) {
+        double *gj = G + j * ld;
+        double squares = 0.0;
+        for (idx r = j; r < k; r++)
+            squares += gj[r] * gj[r];
+        if (!(squares >= FEW_SQUARES))
+            return 0;
+        double head = gj[j];
+        diagonal[j] = -copysign(sqrt(squares), head);
+        gj[j] = head - diagonal[j];
+        double vv = 0.0;
+        for (idx r = j; r < k; r++)
+            vv += gj[r] * gj[r];
+        double inverse = 1.0 / sqrt(vv);
+        for (idx r = j; r < k; r++)
+            gj[r] *= inverse;
+        betas[j] = 2.0;
+        for (idx row = j + 1; row < m; row++) {
+            double *g = G + row * ld;
+            double dot = 0.0;
+            for (idx r = j; r < k; r++)
+                dot += gj[r] * g[r];
+            dot *= betas[j];
+            for (idx r = j; r < k; r++)
+                g[r] -= dot * gj[r];
+        }
+    }
+    double total = 0.0;
+    for (idx col = 0; col < m; col++) {
+        for (idx row = col; row >= 0; row--) {
+            double value = row == col ? 1.0 : 0.0;
+            for (idx inner = row + 1; inner < col + 1; inner++)
+                value -= G[inner * ld + row] * R_inv[inner * m + col];
+            R_inv[row * m + col] = value / diagonal[row];
+            total += R_inv[row * m + col] * R_inv[row * m + col];
+        }
+        for (idx row = col + 1; row < m; row++)
+            R_inv[row * m + col] = 0.0;
+    }
+    return 0.0 < total && total < INFINITY && 1.0 / sqrt(total) > threshold;
+}
+
+static void apply_pinv(double *vm, idx m, const double *G, idx ld, idx k, const double *R_inv, const double *V,
+                       double threshold, int certified, double *vn, idx n) {
+    double *y = vn + Y * n, *u = vn + U * n;
+    const double *task_r = vm + TASK * m, *rhs_r = vm + RHS * m, *betas = vm + BETAS * m, *sigma_r = vm + SIGMA * m;
+    for (idx row = 0; row < k; row++) {
+        y[row] = 0.0;
+        u[row] = 0.0;
+    }
+    if (certified) {
+        for (idx i = 0; i < m; i++) {
+            double task = 0.0, rhs = 0.0;
+            for (idx j = 0; j < i + 1; j++) {
+                task += R_inv[j * m + i] * task_r[j];
+                rhs += R_inv[j * m + i] * rhs_r[j];
+            }
+            y[i] = task;
+            u[i] = rhs;
+        }
+        for (idx j = m - 1; j >= 0; j--) {
+            const double *gj = G + j * ld;
+            double task = 0.0, rhs = 0.0;
+            for (idx row = j; row < k; row++) {
+                task += gj[row] * y[row];
+                rhs += gj[row] * u[row];
+            }
+            task *= betas[j];
+            rhs *= betas[j];
+            for (idx row = j; row < k; row++) {
+                y[row] -= task * gj[row];
+                u[row] -= rhs * gj[row];
+            }
+        }
+        return;
+    }
+    for (idx j = 0; j < m; j++) {
+        double sigma = sigma_r[j];
+        if (sigma > threshold) {
+            double task = 0.0, rhs = 0.0;
+            for (idx i = 0; i < m; i++) {
+                task += V[i * m + j] * task_r[i];
+                rhs += V[i * m + j] * rhs_r[i];
+            }
+            task = task / sigma;
+            rhs = rhs / sigma;
+            const double *gj = G + j * ld;
+            for (idx row = 0; row < k; row++) {
+                y[row] += task * gj[row] / sigma;
+                u[row] += rhs * gj[row] / sigma;
+            }
+        }
+    }
+}
+
+static double length(const double *v, idx count) {
+    double total = 0.0;
+    for (idx i = 0; i < count; i++)
+        total += v[i] * v[i];
+    if (FEW_SQUARES <= total && total < INFINITY)
+        return sqrt(total);
+    double big = 0.0;
+    for (idx i = 0; i < count; i++)
+        big = pmax(big, fabs(v[i]));
+    if (big == 0.0 || !(big < INFINITY))
+        return big;
+    total = 0.0;
+    for (idx i = 0; i < count; i++) {
+        double x = v[i] / big;
+        total += x * x;
+    }
+    return big * sqrt(total);
+}
+
+static double row_dot(const double *a, const double *v, idx n) {
+    double value = 0.0;
+    for (idx j = 0; j < n; j++)
+        value += a[j] * v[j];
+    return value;
+}
+
+static void in_basis(const double *Zt, idx n, idx first, double *vn) {
+    double *dt = vn + D_TASK * n, *dn = vn + D_NULL * n;
+    const double *y = vn + Y * n, *u = vn + U * n, *dqn = vn + DQ_NULL * n;
+    for (idx i = 0; i < n; i++) {
+        dt[i] = 0.0;
+        dn[i] = dqn[i];
+    }
+    for (idx j = 0; j < n - first; j++) {
+        double task = y[j], rhs = u[j];
+        const double *z = Zt + (first + j) * n;
+        for (idx i = 0; i < n; i++) {
+            dt[i] += task * z[i];
+            dn[i] -= rhs * z[i];
+        }
+    }
+}
+
+/* norm[h] = |A_h|; unit[h] = j when row h is exactly e_j (a joint row), else -1. */
+static void rows_into(const double *A, idx c, idx n, int64_t *unit, double *norm) {
+    for (idx h = 0; h < c; h++) {
+        const double *a = A + h * n;
+        double squares = 0.0, total = 0.0;
+        idx count = 0;
+        for (idx j = 0; j < n; j++) {
+            squares += a[j] * a[j];
+            total += a[j];
+            count += a[j] != 0.0;
+        }
+        norm[h] = squares >= FEW_SQUARES ? sqrt(squares) : length(a, n);
+        unit[h] = -1;
+        if (count == 1 && total == 1.0)
+            for (idx j = 0; j < n; j++)
+                if (a[j] != 0.0)
+                    unit[h] = j;
+    }
+}
+
+static void row_values(const double *A, idx c, idx n, const int64_t *vi, const double *vn, double *vc) {
+    const double *dt = vn + D_TASK * n, *dn = vn + D_NULL * n;
+    for (idx h = 0; h < c; h++) {
+        idx unit = vi[UNIT * c + h];
+        if (unit >= 0) {
+            vc[ALPHA * c + h] = dt[unit];
+            vc[BETA * c + h] = dn[unit];
+            continue;
+        }
+        const double *a = A + h * n;
+        double alpha = 0.0, beta = 0.0;
+        for (idx j = 0; j < n; j++) {
+            alpha += a[j] * dt[j];
+            beta += a[j] * dn[j];
+        }
+        vc[ALPHA * c + h] = alpha;
+        vc[BETA * c + h] = beta;
+    }
+}
+
+static void saturate_basis(double *Zt, double *M, idx m, idx n, idx first, double *vn, double size) {
+    idx k = n - first;
+    double *y = vn + Y * n, *u = vn + U * n;
+    for (idx j = 0; j < k; j++)
+        y[j] /= size;
+    y[0] += copysign(1.0, y[0]);
+    double vv = 0.0;
+    for (idx j = 0; j < k; j++)
+        vv += y[j] * y[j];
+    double scale = 2.0 / vv;
+    for (idx i = 0; i < n; i++)
+        u[i] = 0.0;
+    for (idx j = 0; j < k; j++) {
+        double weight = y[j];
+        const double *z = Zt + (first + j) * n;
+        for (idx i = 0; i < n; i++)
+            u[i] += weight * z[i];
+    }
+    for (idx j = 0; j < k; j++) {
+        double factor = scale * y[j];
+        double *z = Zt + (first + j) * n;
+        for (idx i = 0; i < n; i++)
+            z[i] -= factor * u[i];
+    }
+    for (idx row = 0; row < m; row++) {
+        double *mr = M + row * n + first;
+        double dot = 0.0;
+        for (idx j = 0; j < k; j++)
+            dot += mr[j] * y[j];
+        dot *= scale;
+        for (idx j = 0; j < k; j++)
+            mr[j] -= dot * y[j];
+    }
+}
+
+static void columns_into(const double *M, idx m, idx n, idx first, double *G) {
+    for (idx i = 0; i < m; i++)
+        for (idx j = first; j < n; j++)
+            G[i * n + j - first] = M[i * n + j];
+}
+
+static double largest_singular_value(const double *J, idx m, idx n, double *G, double *V, double *sigma) {
+    memcpy(G, J, sizeof(double) * m * n);
+    jacobi_svd(G, m, n, n, V, sigma);
+    double best = sigma[0];
+    for (idx j = 1; j < m; j++)
+        best = sigma[j] > best || sigma[j] != sigma[j] ? sigma[j] : best; /* numpy's max: NaN wins */
+    return best;
+}
+
+/* Whether dq is finite and inside the final boxes b_min - slack <= A dq <= b_max + slack (E10, E17), with
+ * slack = tol + ROUNDING |A_h| |dq| (the rounding of A_h dq); *violation: the largest violation of the exact
+ * bounds, max(b_min - A dq, A dq - b_max, 0), in the rows' units. */
+static int inside(const double *A, idx c, idx n, const int64_t *unit, const double *norm, const double *tol,
+                  const double *dq, const double *b_min, const double *b_max, double *violation) {
+    int ok = 1;
+    for (idx i = 0; i < n; i++)
+        if (!isfinite(dq[i]))
+            ok = 0;
+    double size = length(dq, n), largest = 0.0;
+    for (idx h = 0; h < c; h++) {
+        double value = unit[h] >= 0 ? dq[unit[h]] : row_dot(A + h * n, dq, n);
+        double slack = tol[h] + ROUNDING * norm[h] * size;
+        /* Outside: NaN or inf in A dq (inf - inf), and an allowance that overflowed (|A_h| |dq| > 1e322). */
+        if (!(fabs(value) < INFINITY && slack < INFINITY && b_min[h] - slack <= value && value <= b_max[h] + slack))
+            ok = 0;
+        largest = pmax(pmax(largest, b_min[h] - value), value - b_max[h]);
+    }
+    *violation = largest;
+    return ok;
+}
+
+int sns_inside(const double *A, const double *dq, const double *b_min, const double *b_max, const double *tol,
+               int64_t n, int64_t c, double *violation) {
+    int64_t *unit = malloc(sizeof(int64_t) * (c ? c : 1));
+    double *norm = malloc(sizeof(double) * (c ? c : 1));
+    int ok = -1;
+    if (unit != NULL && norm != NULL) {
+        rows_into(A, c, n, unit, norm);
+        ok = inside(A, c, n, unit, norm, tol, dq, b_min, b_max, violation);
+    }
+    free(unit);
+    free(norm);
+    return ok;
+}
+
+void sns_solve(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
+               int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol, double *dq,
+               int64_t *active_v, sns_report *report) {
+    fault_t fault = value_fault(J, xdot, A, b_min, b_max, m, n, c);
+    report->fault = fault.code;
+    report->fault_argument = fault.argument;
+    report->fault_index = fault.index;
+    report->status = SNS_NO_MEMORY;
+    if (fault.code)
+        return;
+    idx doubles = n * n + 2 * m * n + 2 * m * m + VM_ROWS * m + VN_ROWS * n + VC_ROWS * c + VI_ROWS * c;
+    double stack[STACK_DOUBLES];
+    double *work = doubles > STACK_DOUBLES ? malloc(sizeof(double) * doubles) : stack;
+    if (work == NULL)
+        return;
+    double *Zt = work, *M = Zt + n * n, *G = M + m * n, *V = G + m * n, *R_inv = V + m * m, *vm = R_inv + m * m;
+    double *vn = vm + VM_ROWS * m, *vc = vn + VN_ROWS * n;
+    int64_t *vi = (int64_t *)(vc + VC_ROWS * c);
+    for (idx i = 0; i < n; i++)
+        for (idx j = 0; j < n; j++)
+            Zt[i * n + j] = i == j ? 1.0 : 0.0;
+    memcpy(M, J, sizeof(double) * m * n);
+    memset(vn, 0, sizeof(double) * VN_ROWS * n);
+    memset(vc, 0, sizeof(double) * VC_ROWS * c);
+    memset(vi, 0, sizeof(int64_t) * VI_ROWS * c);
+    double *sigma_v = vm + SIGMA * m, *task_v = vm + TASK * m, *rhs_v = vm + RHS * m;
+    for (idx i = 0; i < m; i++)
+        task_v[i] = xdot[i];
+    double squares = 0.0;
+    for (idx i = 0; i < m * n; i++)
+        squares += J[i] * J[i];
+    double frobenius = sqrt(squares);
+    int64_t *free_v = vi + FREE * c, *unit_v = vi + UNIT * c, *best_active = vi + BEST_ACTIVE * c;
+    double *alpha_v = vc + ALPHA * c, *beta_v = vc + BETA * c, *norm_v = vc + NORM * c, *lower_v = vc + LOWER * c,
+           *upper_v = vc + UPPER * c, *tol_v = vc + TOL * c, *hi_v = vc + HI * c, *excess_v = vc + EXCESS * c;
+    double *y = vn + Y * n, *d_task = vn + D_TASK * n, *d_null = vn + D_NULL * n, *dq_null = vn + DQ_NULL * n,
+           *best_dq = vn + BEST_DQ * n, *dq_v = vn + DQ * n;
+    for (idx h = 0; h < c; h++)
+        free_v[h] = 1;
+    rows_into(A, c, n, unit_v, norm_v);
+    double sigma_max = -1.0;
+    idx first = 0, task_rank = m, best_count = 0, iterations = 0;
+    int singular = 0, solved = 0;
+    double best_scale = -1.0, scale = 0.0;
+    for (;;) {
+        iterations++;
+        idx k = n - first;
+        if (iterations > 1 && k < task_rank)
+            break;
+        columns_into(M, m, n, first, G);
+        int certified = k >= m && qr_certified(G, m, n, k, R_inv, vm + BETAS * m, vm + DIAGONAL * m, rank_tol * frobenius);
+        double threshold = 0.0;
+        idx rank = m;
+        if (!certified) {
+            if (sigma_max < 0.0)
+                sigma_max = largest_singular_value(J, m, n, G, V, sigma_v);
+            threshold = rank_tol * sigma_max;
+            columns_into(M, m, n, first, G);
+            jacobi_svd(G, m, n, k, V, sigma_v);
+            rank = 0;
+            for (idx j = 0; j < m; j++)
+                if (sigma_v[j] > threshold)
+                    rank++;
+        }
+        if (iterations == 1) {
+            task_rank = rank;
+            if (rank < m) {
+                for (idx i = 0; i < m; i++)
+                    task_v[i] = 0.0;
+                for (idx j = 0; j < m; j++)
+                    if (sigma_v[j] > threshold) {
+                        double weight = 0.0;
+                        for (idx i = 0; i < m; i++)
+                            weight += V[i * m + j] * xdot[i];
+                        for (idx i = 0; i < m; i++)
+                            task_v[i] += weight * V[i * m + j];
+                    }
+                double outside = 0.0, size = 0.0;
+                for (idx i = 0; i < m; i++) {
+                    double d = xdot[i] - task_v[i];
+                    outside += d * d;
+                    size += xdot[i] * xdot[i];
+                }
+                singular = sqrt(outside) > rank_tol * pmax(sqrt(size), 1e-300);
+            }
+        } else if (rank < task_rank)
+            break;
+
+        for (idx i = 0; i < m; i++) {
+            double value = 0.0;
+            for (idx j = 0; j < n; j++)
+                value += J[i * n + j] * dq_null[j];
+            rhs_v[i] = value;
+        }
+        apply_pinv(vm, m, G, n, k, R_inv, V, threshold, certified, vn, n);
+        in_basis(Zt, n, first, vn);
+        row_values(A, c, n, vi, vn, vc);
+        if (iterations == 1) {
+            double speed = length(y, k);
+            for (idx h = 0; h < c; h++) {
+                double magnitude = 0.0;
+                if (isfinite(b_min[h]))
+                    magnitude = fabs(b_min[h]);
+                if (isfinite(b_max[h]))
+                    magnitude = pmax(magnitude, fabs(b_max[h]));
+                double tol = magnitude > 0.0 ? bound_tol * magnitude : bound_tol * norm_v[h] * speed;
+                tol_v[h] = tol < INFINITY ? tol : 0.0;
+                lower_v[h] = b_min[h] - tol_v[h] / 2;
+                upper_v[h] = b_max[h] + tol_v[h] / 2;
+            }
+        }
+        double lowest = 0.0, highest = 1.0, smallest = INFINITY;
+        for (idx h = 0; h < c; h++) {
+            if (!free_v[h])
+                continue;
+            double a = alpha_v[h], b = beta_v[h], lower = lower_v[h], upper = upper_v[h], lo, hi;
+            if (a != 0.0) {
+                double to_lower = (lower - b) / a, to_upper = (upper - b) / a;
+                if (a > 0.0) {
+                    lo = to_lower;
+                    hi = to_upper;
+                } else {
+                    lo = to_upper;
+                    hi = to_lower;
+                }
+            } else if (lower <= b && b <= upper) {
+                lo = 0.0;
+                hi = 1.0;
+            } else {
+                lo = INFINITY;
+                hi = -INFINITY;
+            }
+            lo = pmax(lo, 0.0);
+            hi = pmin(hi, 1.0);
+            if (lo > hi) {
+                lo = INFINITY;
+                hi = -INFINITY;
+            }
+            lowest = pmax(lowest, lo);
+            highest = pmin(highest, hi);
+            hi_v[h] = hi;
+            if (hi < 1.0)
+                smallest = pmin(smallest, hi);
+        }
+        idx critical = -1;
+        double largest = -INFINITY;
+        for (idx h = 0; h < c; h++) {
+            if (free_v[h] && hi_v[h] < 1.0 && hi_v[h] <= smallest + TIE) {
+                double at_one = alpha_v[h] + beta_v[h];
+                double excess = pmax(at_one - upper_v[h], lower_v[h] - at_one) / pmax(norm_v[h], 1e-300);
+                excess_v[h] = excess;
+                largest = pmax(largest, excess);
+                critical = h;
+            }
+        }
+        if (critical >= 0) {
+            for (idx h = 0; h < c; h++) {
+                int tied = free_v[h] && hi_v[h] < 1.0 && hi_v[h] <= smallest + TIE;
+                if (tied && excess_v[h] >= largest - TIE * pmax(fabs(largest), 1.0)) {
+                    critical = h;
+                    break;
+                }
+            }
+        }
+        if (critical < 0) {
+            for (idx i = 0; i < n; i++)
+                dq_v[i] = d_task[i] + d_null[i];
+            scale = 1.0;
+            solved = 1;
+            break;
+        }
+        if (highest >= lowest) {
+            double noise = NOISE * length(d_task, n);
+            double exact = 1.0;
+            for (idx h = 0; h < c; h++) {
+                double a = alpha_v[h];
+                if (free_v[h] && fabs(a) > noise * norm_v[h]) {
+                    double bound = a > 0.0 ? b_max[h] : b_min[h];
+                    exact = pmin(exact, (bound - beta_v[h]) / a);
+                }
+            }
+            double candidate = pmax(exact, lowest) + 0.0;
+            if (candidate > best_scale + TIE) {
+                for (idx i = 0; i < n; i++)
+                    dq_v[i] = candidate * d_task[i] + d_null[i];
+                double unused;
+                if (inside(A, c, n, unit_v, norm_v, tol_v, dq_v, b_min, b_max, &unused)) { /* E10 */
+                    best_scale = candidate;
+                    for (idx i = 0; i < n; i++)
+                        best_dq[i] = dq_v[i];
+                    for (idx j = 0; j < first; j++)
+                        best_active[j] = active_v[j];
+                    best_count = first;
+                }
+            }
+        }
+        idx h = critical, unit = unit_v[h];
+        const double *a_h = A + h * n;
+        for (idx j = 0; j < k; j++) {
+            double value;
+            const double *z = Zt + (first + j) * n;
+            if (unit >= 0)
+                value = z[unit];
+            else {
+                value = 0.0;
+                for (idx i = 0; i < n; i++)
+                    value += z[i] * a_h[i];
+            }
+            y[j] = value;
+        }
+        double size = length(y, k);
+        if (size <= dependence_tol * norm_v[h])
+            break;
+        double at_one = alpha_v[h] + beta_v[h], value;
+        if (at_one > upper_v[h])
+            value = b_max[h];
+        else if (at_one < lower_v[h])
+            value = b_min[h];
+        else if (alpha_v[h] > 0.0 || (alpha_v[h] == 0.0 && beta_v[h] > 0.0))
+            value = b_max[h];
+        else
+            value = b_min[h];
+        saturate_basis(Zt, M, m, n, first, vn, size);
+        const double *z0 = Zt + first * n;
+        double along;
+        if (unit >= 0)
+            along = z0[unit];
+        else {
+            along = 0.0;
+            for (idx i = 0; i < n; i++)
+                along += a_h[i] * z0[i];
+        }
+        double start = unit >= 0 ? dq_null[unit] : row_dot(a_h, dq_null, n);
+        double step = (value - start) / along;
+        for (idx i = 0; i < n; i++)
+            dq_null[i] += step * z0[i];
+        active_v[first] = h;
+        free_v[h] = 0;
+        first++;
+    }
+    idx count = first;
+    if (!solved) {
+        count = best_count;
+        scale = pmax(best_scale, 0.0);
+        for (idx i = 0; i < n; i++)
+            dq_v[i] = best_scale >= 0.0 ? best_dq[i] : 0.0;
+        for (idx j = 0; j < count; j++)
+            active_v[j] = best_active[j];
+    }
+    double max_violation;
+    int ok = inside(A, c, n, unit_v, norm_v, tol_v, dq_v, b_min, b_max, &max_violation);
+    if (!ok) {
+        for (idx i = 0; i < n; i++)
+            dq_v[i] = 0.0;
+        scale = 0.0;
+        count = 0;
+        ok = inside(A, c, n, unit_v, norm_v, tol_v, dq_v, b_min, b_max, &max_violation);
+    }
+    idx status;
+    if (!ok)
+        status = SNS_INFEASIBLE;
+    else if (singular) {
+        status = SNS_SINGULAR;
+        scale = 0.0;
+    } else
+        status = scale >= 1.0 ? SNS_OK : SNS_SCALED;
+    double residual = 0.0;
+    for (idx i = 0; i < m; i++) {
+        double value = -scale * xdot[i];
+        for (idx j = 0; j < n; j++)
+            value += J[i * n + j] * dq_v[j];
+        residual += value * value;
+    }
+    for (idx i = 0; i < n; i++)
+        dq[i] = dq_v[i];
+    report->status = status;
+    report->iterations = iterations;
+    report->task_rank = task_rank;
+    report->count = count;
+    report->scale = scale;
+    report->max_violation = max_violation;
+    report->task_residual = sqrt(residual);
+    if (work != stack)
+        free(work);
+}

@@ -1,0 +1,40 @@
+/* The SNS kernel (_kernel.c): plain C, no Python. Arrays are C-contiguous float64, row-major. */
+#ifndef SNS_KERNEL_H
+#define SNS_KERNEL_H
+
+#include <stdint.h>
+
+/* Shared with sns_pin/solver/numerics.py; _entry.constants() hands them over for the check at import. */
+#define SNS_EPS 2.220446049250313e-16
+#define SNS_LARGEST 1e100
+#define SNS_TIE 1e-12
+#define SNS_NOISE (64 * SNS_EPS)
+#define SNS_ROUNDING (16 * SNS_EPS)
+#define SNS_FEW_SQUARES 1e-280
+
+/* Status codes, in the order of SNSStatus's members; SNS_NO_MEMORY: the work arrays could not be allocated. */
+enum { SNS_OK, SNS_SCALED, SNS_INFEASIBLE, SNS_SINGULAR, SNS_NO_MEMORY = -1 };
+
+/* Fault codes of the value scan (numerics.value_fault's). */
+enum { SNS_NAN = 1, SNS_TOO_LARGE, SNS_INFINITE, SNS_POSINF_MIN, SNS_NEGINF_MAX, SNS_EMPTY_BOX, SNS_SHAPE };
+
+typedef struct {
+    int64_t fault, fault_argument, fault_index; /* fault 0: none; else nothing below is meaningful */
+    int64_t status, iterations, task_rank, count; /* count: the rows in active[] */
+    double scale, max_violation, task_residual;
+} sns_report;
+
+/* SNS solve of J dq = s xdot, b_min <= A dq <= b_max, 0 <= s <= 1 (see sns_pin.solve).
+ * J: m x n, xdot: m, A: c x n, b_min, b_max: c. Writes dq (n), active (c: the saturated rows, in the
+ * order they entered; the first report->count are meaningful) and the report. Thread-safe, no state. */
+void sns_solve(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
+               int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol, double *dq,
+               int64_t *active, sns_report *report);
+
+/* The solve's final check of a velocity dq (n) against rows A (c x n) with boxes [b_min - tol, b_max + tol]
+ * (tol: c, in the rows' units), widened by the rounding of A_h dq. Returns whether dq is finite and
+ * inside; *violation receives max(b_min - A dq, A dq - b_max, 0). Returns -1 when out of memory. */
+int sns_inside(const double *A, const double *dq, const double *b_min, const double *b_max, const double *tol,
+               int64_t n, int64_t c, double *violation);
+
+#endif

@@ -1,0 +1,76 @@
+"""The numbers the SNS kernel (``_kernel.c``) and the numpy reference share, and the scan of the arguments' values.
+
+The C kernel defines the same constants; ``sns_pin.solver.sns`` checks at
+import that they match (see ``_entry.constants()``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+EPS = float(np.finfo(np.float64).eps)
+#: Entries beyond this size are rejected: the tolerances and norms would overflow.
+LARGEST = 1e100
+#: Two rows tie for "most critical" when their scales (dimensionless) differ by
+#: at most this, and their excesses by at most this, relatively (E8); a new
+#: candidate scale replaces the best one only when larger by more than this.
+TIE = 1e-12
+#: A row velocity ``|alpha_h|`` below ``NOISE |A_h| |d_task|`` is rounding: the row does not move with s (E5).
+NOISE = 64 * EPS
+#: The final check accepts ``ROUNDING |A_h| |dq|`` beyond the tolerance: the rounding of ``A_h dq``
+#: (a row held at a box of 1e-12 by the projections of a dq of size 1 is held to about eps |dq|).
+ROUNDING = 16 * EPS
+#: A sum of squares below this has lost digits to underflow (its terms are below 1e-140): lengths are
+#: then taken rescaled, as they are when the sum overflows (J^# xdot may be 1e160 long, A's rows 1e-160).
+FEW_SQUARES = 1e-280
+
+#: Fault codes of :func:`value_fault` (and of the C kernel's report).
+NAN, TOO_LARGE, INFINITE, POSINF_MIN, NEGINF_MAX, EMPTY_BOX, SHAPE = range(1, 8)
+
+
+def _scan(values: np.ndarray, array_id: int, finite_only: bool) -> tuple[int, int, int]:
+    """First NaN, else first entry beyond LARGEST (else, if ``finite_only``, first infinity); code 0: none."""
+    irregular = np.flatnonzero(~(np.abs(values) <= LARGEST))  # NaN, an infinity or a huge entry
+    if irregular.size == 0:
+        return 0, 0, 0
+    nan = np.flatnonzero(np.isnan(values))
+    if nan.size:
+        return NAN, array_id, int(nan[0])
+    huge = np.flatnonzero(np.isfinite(values) & (np.abs(values) > LARGEST))
+    if huge.size:
+        return TOO_LARGE, array_id, int(huge[0])
+    if finite_only:
+        return INFINITE, array_id, int(irregular[0])
+    return 0, 0, 0
+
+
+def value_fault(J, xdot, A, b_min, b_max) -> tuple[int, int, int]:
+    """First fault of the arguments, as ``(code, argument index in NAMES, flat index)``; code 0: none.
+
+    The arguments are float64 arrays. Checked in this order: shapes; NaN,
+    then entries beyond ``LARGEST``, argument by argument (with infinities in
+    ``J``, ``xdot``, ``A``); ``+inf`` in ``b_min``; ``-inf`` in ``b_max``;
+    ``b_min > b_max``. The C kernel makes the same scan, in the same order.
+    """
+    m, n = J.shape
+    c = A.shape[0]
+    if m == 0 or n == 0 or xdot.size != m or A.shape[1] != n or b_min.size != c or b_max.size != c:
+        return SHAPE, 0, 0
+    faults = (_scan(J.ravel(), 0, True), _scan(xdot, 1, True), _scan(A.ravel(), 2, True))
+    for fault in faults:
+        if fault[0] and fault[0] != INFINITE:
+            return fault
+    for fault in (_scan(b_min, 3, False), _scan(b_max, 4, False)):
+        if fault[0]:
+            return fault
+    for fault in faults:
+        if fault[0]:
+            return fault
+    for code, argument, rows in (
+        (POSINF_MIN, 3, b_min == np.inf),
+        (NEGINF_MAX, 4, b_max == -np.inf),
+        (EMPTY_BOX, 3, b_min > b_max),
+    ):
+        if rows.any():
+            return code, argument, int(np.argmax(rows))
+    return 0, 0, 0
