@@ -41,9 +41,19 @@ enum { STACK_DOUBLES = 4096 }; /* 32 KB: n = 30, c = 70 fits */
 
 typedef int64_t idx;
 
+/* On x86-64 with GCC and glibc, the solve and its final check are also compiled for x86-64-v3 (AVX2), and
+ * the loader picks the one the CPU runs (an ifunc). -ffp-contract=off and no reassociation: both run the
+ * same operations in the same order, so they give the same answers to the bit. */
+#if defined(__x86_64__) && defined(__GLIBC__) && defined(__GNUC__) && !defined(__clang__)
+#define WIDE __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define WIDE
+#endif
+
 static inline double pmax(double a, double b) { return b > a ? b : a; }
 static inline double pmin(double a, double b) { return b < a ? b : a; }
 
+/* How many entries are NaN, infinite or beyond LARGEST in size (one pass, no branch). */
 static idx irregular(const double *v, idx size) {
     idx count = 0;
     for (idx i = 0; i < size; i++)
@@ -51,6 +61,8 @@ static idx irregular(const double *v, idx size) {
     return count;
 }
 
+/* How many boxes are not b_min <= b_max with ends in {-inf} U [-LARGEST, LARGEST] and
+ * [-LARGEST, LARGEST] U {+inf} (NaN counts). */
 static idx bad_boxes(const double *lo, const double *hi, idx c) {
     idx count = 0;
     for (idx h = 0; h < c; h++) {
@@ -65,6 +77,7 @@ typedef struct {
     idx code, argument, index;
 } fault_t;
 
+/* First NaN, else first entry beyond LARGEST (else, if finite_only, first infinity); code 0: none. */
 static fault_t scan(const double *v, idx size, idx array_id, int finite_only) {
     fault_t none = {0, 0, 0};
     idx suspect = -1;
@@ -86,6 +99,9 @@ static fault_t scan(const double *v, idx size, idx array_id, int finite_only) {
     return none;
 }
 
+/* First fault of the arguments, in numerics.value_fault's order: shapes; NaN, then entries beyond
+ * LARGEST, argument by argument (with infinities in J, xdot, A); +inf in b_min; -inf in b_max;
+ * b_min > b_max. The common case (no fault) takes one pass over the values. */
 static fault_t value_fault(const double *J, const double *xdot, const double *A, const double *b_min,
                            const double *b_max, idx m, idx n, idx c) {
     fault_t none = {0, 0, 0};
@@ -118,7 +134,9 @@ static fault_t value_fault(const double *J, const double *xdot, const double *A,
     return none;
 }
 
-/* G: m rows of stride ld, first k columns; V: m x m; sigma: m. */
+/* One-sided Jacobi SVD of G[:, :k] (m rows of stride ld), in place; singular values in sigma (m).
+ * On return G_in = V G_out with V (m x m) orthogonal and the rows of G_out mutually orthogonal: row j
+ * is sigma_j u_j^T, so G_in = V diag(sigma) U^T. Singular values have high relative accuracy. */
 static void jacobi_svd(double *G, idx m, idx ld, idx k, double *V, double *sigma) {
     double big = 0.0;
     for (idx i = 0; i < m; i++) {
@@ -183,6 +201,10 @@ static void jacobi_svd(double *G, idx m, idx ld, idx k, double *V, double *sigma
     }
 }
 
+/* Householder QR of M^T from its rows G[:, :k] (m rows of stride ld), k >= m, in place.
+ * Returns whether rank m is certified: 1 / |R^{-1}|_F > threshold (not, for the SVD to decide, also when
+ * a column's squares underflow). Reflector j stays in G[j, j:k], of unit length, with betas[j] = 2;
+ * R[j, l] = G[l, j] for l > j and R[j, j] = diagonal[j]; R_inv (m x m) receives R^{-1}. */
 static int qr_certified(double *G, idx m, idx ld, idx k, double *R_inv, double *betas, double *diagonal,
                         double threshold) {
     for (idx j = 0; j < m; j++) {
@@ -227,6 +249,8 @@ static int qr_certified(double *G, idx m, idx ld, idx k, double *R_inv, double *
     return 0.0 < total && total < INFINITY && 1.0 / sqrt(total) > threshold;
 }
 
+/* vn[Y, :k] = M^# vm[TASK] and vn[U, :k] = M^# vm[RHS], from the pass's factors: QR when certified,
+ * else the SVD (singular values above threshold). Both right-hand sides go through the factors together. */
 static void apply_pinv(double *vm, idx m, const double *G, idx ld, idx k, const double *R_inv, const double *V,
                        double threshold, int certified, double *vn, idx n) {
     double *y = vn + Y * n, *u = vn + U * n;
@@ -280,6 +304,7 @@ static void apply_pinv(double *vm, idx m, const double *G, idx ld, idx k, const 
     }
 }
 
+/* |v[:count]|, rescaled when the sum of squares over- or underflows (FEW_SQUARES). */
 static double length(const double *v, idx count) {
     double total = 0.0;
     for (idx i = 0; i < count; i++)
@@ -306,6 +331,7 @@ static double row_dot(const double *a, const double *v, idx n) {
     return value;
 }
 
+/* d_task = Z vn[Y] and d_null = dq_N - Z vn[U], with Z = Zt[first:]^T. */
 static void in_basis(const double *Zt, idx n, idx first, double *vn) {
     double *dt = vn + D_TASK * n, *dn = vn + D_NULL * n;
     const double *y = vn + Y * n, *u = vn + U * n, *dqn = vn + DQ_NULL * n;
@@ -343,6 +369,7 @@ static void rows_into(const double *A, idx c, idx n, int64_t *unit, double *norm
     }
 }
 
+/* alpha = A d_task and beta = A d_null, in one pass over A; a joint row reads the joint's entry. */
 static void row_values(const double *A, idx c, idx n, const int64_t *vi, const double *vn, double *vc) {
     const double *dt = vn + D_TASK * n, *dn = vn + D_NULL * n;
     for (idx h = 0; h < c; h++) {
@@ -363,6 +390,11 @@ static void row_values(const double *A, idx c, idx n, const int64_t *vi, const d
     }
 }
 
+/* Reflect Zt[first:] and M[:, first:] so that basis row `first` is P a / |P a|.
+ * vn[Y, :k] = Z^T a (norm size > 0) for the entering row a; the Householder reflector H mapping it to
+ * -sign(y_0)|y| e_0 gives Z H, whose first column is orthogonal to the saturated rows and whose other
+ * columns span the new null space. Built from y / size (|v|^2 in [2, 4]: no underflow for a row of
+ * 1e-160); vn[Y] and vn[U] are scratch. */
 static void saturate_basis(double *Zt, double *M, idx m, idx n, idx first, double *vn, double size) {
     idx k = n - first;
     double *y = vn + Y * n, *u = vn + U * n;
@@ -398,25 +430,27 @@ static void saturate_basis(double *Zt, double *M, idx m, idx n, idx first, doubl
     }
 }
 
+/* G[:, :k] = M[:, first:], k = n - first. */
 static void columns_into(const double *M, idx m, idx n, idx first, double *G) {
     for (idx i = 0; i < m; i++)
         for (idx j = first; j < n; j++)
             G[i * n + j - first] = M[i * n + j];
 }
 
+/* sigma_max(J), by the Jacobi SVD of a copy in G (V and sigma are scratch). numpy's max: NaN wins. */
 static double largest_singular_value(const double *J, idx m, idx n, double *G, double *V, double *sigma) {
     memcpy(G, J, sizeof(double) * m * n);
     jacobi_svd(G, m, n, n, V, sigma);
     double best = sigma[0];
     for (idx j = 1; j < m; j++)
-        best = sigma[j] > best || sigma[j] != sigma[j] ? sigma[j] : best; /* numpy's max: NaN wins */
+        best = sigma[j] > best || sigma[j] != sigma[j] ? sigma[j] : best;
     return best;
 }
 
 /* Whether dq is finite and inside the final boxes b_min - slack <= A dq <= b_max + slack (E10, E17), with
  * slack = tol + ROUNDING |A_h| |dq| (the rounding of A_h dq); *violation: the largest violation of the exact
  * bounds, max(b_min - A dq, A dq - b_max, 0), in the rows' units. */
-static int inside(const double *A, idx c, idx n, const int64_t *unit, const double *norm, const double *tol,
+WIDE static int inside(const double *A, idx c, idx n, const int64_t *unit, const double *norm, const double *tol,
                   const double *dq, const double *b_min, const double *b_max, double *violation) {
     int ok = 1;
     for (idx i = 0; i < n; i++)
@@ -449,7 +483,7 @@ int sns_inside(const double *A, const double *dq, const double *b_min, const dou
     return ok;
 }
 
-void sns_solve(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
+WIDE void sns_solve(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
                int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol, double *dq,
                int64_t *active_v, sns_report *report) {
     fault_t fault = value_fault(J, xdot, A, b_min, b_max, m, n, c);
@@ -464,6 +498,8 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
     double *work = doubles > STACK_DOUBLES ? malloc(sizeof(double) * doubles) : stack;
     if (work == NULL)
         return;
+    /* Zt: rows first..n-1 an orthonormal basis of null(A_S); M: columns first..n-1 are J Z; G: the pass's
+     * factors of M^T (QR or SVD), first k columns; vm, vn, vc, vi: vectors of size m, n, c, c (by row). */
     double *Zt = work, *M = Zt + n * n, *G = M + m * n, *V = G + m * n, *R_inv = V + m * m, *vm = R_inv + m * m;
     double *vn = vm + VM_ROWS * m, *vc = vn + VN_ROWS * n;
     int64_t *vi = (int64_t *)(vc + VC_ROWS * c);
@@ -489,15 +525,15 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
     for (idx h = 0; h < c; h++)
         free_v[h] = 1;
     rows_into(A, c, n, unit_v, norm_v);
-    double sigma_max = -1.0;
+    double sigma_max = -1.0; /* computed only when a pass needs the SVD */
     idx first = 0, task_rank = m, best_count = 0, iterations = 0;
     int singular = 0, solved = 0;
-    double best_scale = -1.0, scale = 0.0;
-    for (;;) {
+    double best_scale = -1.0, scale = 0.0; /* best_scale < 0: no candidate yet (E9) */
+    for (;;) { /* E1: repeat while a free row is violated; E13: rows enter once */
         iterations++;
-        idx k = n - first;
+        idx k = n - first; /* free directions */
         if (iterations > 1 && k < task_rank)
-            break;
+            break; /* E12: rank(J Z) <= k, fewer free directions than task rows */
         columns_into(M, m, n, first, G);
         int certified = k >= m && qr_certified(G, m, n, k, R_inv, vm + BETAS * m, vm + DIAGONAL * m, rank_tol * frobenius);
         double threshold = 0.0;
@@ -515,7 +551,7 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
         }
         if (iterations == 1) {
             task_rank = rank;
-            if (rank < m) {
+            if (rank < m) { /* E12: the achievable part of xdot, in range(J) = span of V's columns */
                 for (idx i = 0; i < m; i++)
                     task_v[i] = 0.0;
                 for (idx j = 0; j < m; j++)
@@ -535,8 +571,9 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
                 singular = sqrt(outside) > rank_tol * pmax(sqrt(size), 1e-300);
             }
         } else if (rank < task_rank)
-            break;
+            break; /* E12: the saturated rows took a task direction */
 
+        /* d_task = (J Z)^# xdot and d_null = dq_N - (J Z)^# J dq_N, through the same factors */
         for (idx i = 0; i < m; i++) {
             double value = 0.0;
             for (idx j = 0; j < n; j++)
@@ -546,7 +583,7 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
         apply_pinv(vm, m, G, n, k, R_inv, V, threshold, certified, vn, n);
         in_basis(Zt, n, first, vn);
         row_values(A, c, n, vi, vn, vc);
-        if (iterations == 1) {
+        if (iterations == 1) { /* E17: one tolerance per row, from |J^# xdot| */
             double speed = length(y, k);
             for (idx h = 0; h < c; h++) {
                 double magnitude = 0.0;
@@ -555,12 +592,13 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
                 if (isfinite(b_max[h]))
                     magnitude = pmax(magnitude, fabs(b_max[h]));
                 double tol = magnitude > 0.0 ? bound_tol * magnitude : bound_tol * norm_v[h] * speed;
-                tol_v[h] = tol < INFINITY ? tol : 0.0;
+                tol_v[h] = tol < INFINITY ? tol : 0.0; /* no size to go by (0 inf, or beyond 1e308): exact */
                 lower_v[h] = b_min[h] - tol_v[h] / 2;
                 upper_v[h] = b_max[h] + tol_v[h] / 2;
             }
         }
-        double lowest = 0.0, highest = 1.0, smallest = INFINITY;
+        /* Scale intervals of the free rows (E4-E8); saturated rows hold for every s. */
+        double lowest = 0.0, highest = 1.0, smallest = INFINITY; /* smallest: of the hi of violated rows */
         for (idx h = 0; h < c; h++) {
             if (!free_v[h])
                 continue;
@@ -593,6 +631,8 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
             if (hi < 1.0)
                 smallest = pmin(smallest, hi);
         }
+        /* Most critical (E8): smallest hi, then the largest excess per unit norm, then the lowest index,
+         * with the reference's tie tolerance TIE. */
         idx critical = -1;
         double largest = -INFINITY;
         for (idx h = 0; h < c; h++) {
@@ -620,9 +660,9 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
             solved = 1;
             break;
         }
-        if (highest >= lowest) {
-            double noise = NOISE * length(d_task, n);
-            double exact = 1.0;
+        if (highest >= lowest) { /* E6: a scale keeps every row inside */
+            double noise = NOISE * length(d_task, n); /* times |A_h|: alpha_h below it is rounding (E5) */
+            double exact = 1.0;                       /* the largest s <= 1 reaching no exact bound (E17) */
             for (idx h = 0; h < c; h++) {
                 double a = alpha_v[h];
                 if (free_v[h] && fabs(a) > noise * norm_v[h]) {
@@ -630,12 +670,13 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
                     exact = pmin(exact, (bound - beta_v[h]) / a);
                 }
             }
-            double candidate = pmax(exact, lowest) + 0.0;
-            if (candidate > best_scale + TIE) {
+            double candidate = pmax(exact, lowest) + 0.0; /* no -0.0 */
+            if (candidate > best_scale + TIE) {          /* equal scales: the first candidate stays */
                 for (idx i = 0; i < n; i++)
                     dq_v[i] = candidate * d_task[i] + d_null[i];
                 double unused;
-                if (inside(A, c, n, unit_v, norm_v, tol_v, dq_v, b_min, b_max, &unused)) { /* E10 */
+                /* E10: only a candidate that holds every row (dq_v is scratch until the loop ends) */
+                if (inside(A, c, n, unit_v, norm_v, tol_v, dq_v, b_min, b_max, &unused)) {
                     best_scale = candidate;
                     for (idx i = 0; i < n; i++)
                         best_dq[i] = dq_v[i];
@@ -647,7 +688,7 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
         }
         idx h = critical, unit = unit_v[h];
         const double *a_h = A + h * n;
-        for (idx j = 0; j < k; j++) {
+        for (idx j = 0; j < k; j++) { /* y = Z^T A_h */
             double value;
             const double *z = Zt + (first + j) * n;
             if (unit >= 0)
@@ -661,8 +702,8 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
         }
         double size = length(y, k);
         if (size <= dependence_tol * norm_v[h])
-            break;
-        double at_one = alpha_v[h] + beta_v[h], value;
+            break; /* E11: row h is fixed by the saturated rows, a conflict */
+        double at_one = alpha_v[h] + beta_v[h], value; /* E2, E14: the bound row h crosses */
         if (at_one > upper_v[h])
             value = b_max[h];
         else if (at_one < lower_v[h])
@@ -672,6 +713,7 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
         else
             value = b_min[h];
         saturate_basis(Zt, M, m, n, first, vn, size);
+        /* dq_N + t z with z = Zt[first]: the minimum-norm velocity holding row h at its bound too */
         const double *z0 = Zt + first * n;
         double along;
         if (unit >= 0)
@@ -700,7 +742,7 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
     }
     double max_violation;
     int ok = inside(A, c, n, unit_v, norm_v, tol_v, dq_v, b_min, b_max, &max_violation);
-    if (!ok) {
+    if (!ok) { /* E10, E17: never return a broken bound */
         for (idx i = 0; i < n; i++)
             dq_v[i] = 0.0;
         scale = 0.0;
