@@ -100,7 +100,7 @@ class Controller:
             self._task_frame, self._task_rows, self.joint_rows, self.control_points, self.limits
         )
         self._data = model.createData()
-        # Warm-up: the kernels are compiled at import, but the first few steps still
+        # Warm-up: nothing compiles here (the assembly at import), but the first few steps still
         # pay one-time costs (about a millisecond) that belong here, not in a control loop.
         for _ in range(3):
             self.step(self.robot.q_reference, np.zeros(len(self._task_rows)))

@@ -118,6 +118,29 @@ def test_work_arrays_that_cannot_be_allocated_are_a_memory_error():
 
 
 @needs_kernel
+@pytest.mark.skipif(_overcommits(), reason="malloc never fails here")
+def test_a_work_size_beyond_what_int64_counts_is_a_memory_error():
+    # Found by review: with m = 2^31, 2 m^2 wrapped negative and the solve wrote past its stack buffer.
+    m = 2**31
+    try:
+        J, xdot = np.zeros((m, 1)), np.zeros(m)  # 32 GB of untouched zero pages, no RAM
+    except MemoryError:
+        pytest.skip("this machine does not hand out 32 GB of address space")
+    with pytest.raises(MemoryError):
+        solve(J, xdot, np.zeros((0, 1)), [], [])
+
+
+@needs_kernel
+def test_a_pass_with_no_free_direction_saturates_nothing_whatever_the_tolerances():
+    # Found by review: with k = 0 and a negative dependence_tol (SNSOptions refuses it, _entry.solve
+    # does not check) the pass saturated a row through a basis row past the end of Zt.
+    args = (np.zeros((1, 1)), np.ones(1), np.array([[1.0], [2.0]]), np.array([1.0, 5.0]), np.array([2.0, 6.0]))
+    expected = sns._c_solve(*args, *TOLERANCES)
+    assert expected.iterations == 2
+    assert_identical(sns._c_solve(*args, 1e-10, 1e-10, -1.0), expected)
+
+
+@needs_kernel
 def test_no_constraint_rows_go_through_the_c_entry():
     p = make_problem(5, FAMILIES[0])
     args = (p.J, p.xdot, np.zeros((0, p.J.shape[1])), np.zeros(0), np.zeros(0))

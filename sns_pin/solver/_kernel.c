@@ -493,7 +493,13 @@ WIDE void sns_solve(const double *J, const double *xdot, const double *A, const 
     report->status = SNS_NO_MEMORY;
     if (fault.code)
         return;
-    idx doubles = n * n + 2 * m * n + 2 * m * m + VM_ROWS * m + VN_ROWS * n + VC_ROWS * c + VI_ROWS * c;
+    /* The work arrays' size in doubles, counted in floating point: no integer overflow, and beyond 2^40
+     * (8 TB) no allocation can succeed. */
+    double wanted = (double)n * n + 2.0 * m * n + 2.0 * m * m + VM_ROWS * (double)m + VN_ROWS * (double)n +
+                    (VC_ROWS + VI_ROWS) * (double)c;
+    if (!(wanted <= 0x1p40))
+        return;
+    idx doubles = (idx)wanted;
     double stack[STACK_DOUBLES];
     double *work = doubles > STACK_DOUBLES ? malloc(sizeof(double) * doubles) : stack;
     if (work == NULL)
@@ -701,7 +707,7 @@ WIDE void sns_solve(const double *J, const double *xdot, const double *A, const 
             y[j] = value;
         }
         double size = length(y, k);
-        if (size <= dependence_tol * norm_v[h])
+        if (k == 0 || !(size > dependence_tol * norm_v[h]))
             break; /* E11: row h is fixed by the saturated rows, a conflict */
         double at_one = alpha_v[h] + beta_v[h], value; /* E2, E14: the bound row h crosses */
         if (at_one > upper_v[h])
