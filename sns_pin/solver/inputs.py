@@ -26,8 +26,7 @@ NAMES = ("J", "xdot", "A", "b_min", "b_max")
 
 
 def _as_array(name: str, value, ndim: int) -> np.ndarray:
-    flags = getattr(value, "flags", None)
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == ndim and flags.carray:
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == ndim and value.flags.carray:
         return value  # the common case (aligned, C-contiguous), no copy
     try:
         complex_values = np.iscomplexobj(value)
