@@ -30,7 +30,7 @@ def assert_same(problem):
 
 
 # Boxes of 1e-12 sit below the rounding of A dq: which of two equally valid answers
-# comes out is rounding's choice there (2 problems in 1000 differ), so that family
+# comes out is rounding's choice there (3 problems in 1000 differ), so that family
 # is held to the solver's promises (tests/test_solver_properties.py), not to identity.
 DECIDED_BY_ROUNDING = ("tiny_boxes",)
 IDENTICAL_FAMILIES = tuple(f for f in FAMILIES if f not in DECIDED_BY_ROUNDING)
