@@ -2,7 +2,7 @@
 
 ``optional=True``: without a C compiler or the Python headers the install
 still succeeds, and ``sns_pin.solve`` runs the numpy reference instead (same
-answers, 10-100x slower); ``sns-pin check`` says which one runs.
+answers, 30-200x slower); ``sns-pin check`` says which one runs.
 ``-ffp-contract=off``: no fused multiply-adds, so the rounding (and the
 agreement with the reference) does not depend on the compiler's choices.
 """

@@ -31,8 +31,9 @@ from timing import machine
 
 from sns_pin import solve
 from sns_pin.solver import reference, sns
+from sns_pin.solver.result import DEFAULT_OPTIONS
 
-TOLERANCES = (1e-10, 1e-10, 1e-7)
+TOLERANCES = (DEFAULT_OPTIONS.bound_tol, DEFAULT_OPTIONS.rank_tol, DEFAULT_OPTIONS.dependence_tol)
 
 
 def reference_profile(problems, top: int = 10) -> str:

@@ -42,7 +42,7 @@ def check(path: str, console: Console) -> None:
     else:
         console.print(
             "solver     [yellow]numpy reference[/yellow] (the C kernel was not built at install: no C compiler"
-            " or Python headers; same answers, 10-100x slower)"
+            " or Python headers; same answers, 30-200x slower)"
         )
     console.print(
         f"rows       {len(controller.row_names)} = {controller.joint_row_count} joint"

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import sys
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -12,9 +13,10 @@ import pytest
 
 from sns_pin import InputError, SNSOptions, SNSResult, SNSStatus, solve
 from sns_pin.solver import numerics, reference, sns
+from sns_pin.solver.result import DEFAULT_OPTIONS
 from tests.problems import FAMILIES, make_problem, needs_kernel
 
-TOLERANCES = (1e-10, 1e-10, 1e-7)
+TOLERANCES = (DEFAULT_OPTIONS.bound_tol, DEFAULT_OPTIONS.rank_tol, DEFAULT_OPTIONS.dependence_tol)
 
 
 def test_the_c_kernel_was_built_where_it_is_required():
@@ -63,16 +65,38 @@ def test_the_c_entry_builds_the_result_of_the_reference_types(family):
         assert all(type(row) is int for row in result.active)
 
 
+# For each tolerance, a problem whose answer it decides: (options, arguments, (status, active) by default,
+# (status, active) with the options).
+DECIDED_BY = {
+    "bound_tol": (  # joint 0 asked for 1e-4 beyond its box
+        SNSOptions(bound_tol=1e-3),
+        ([[1.0, 0.0]], [1.0001], np.eye(2), [-1.0, -1.0], [1.0, 1.0]),
+        (SNSStatus.SCALED, ()),
+        (SNSStatus.OK, ()),
+    ),
+    "rank_tol": (  # singular values 1 and 1e-11: rank 1 by default, 2 with rank_tol 1e-12
+        SNSOptions(rank_tol=1e-12),
+        ([[1.0, 0.0], [0.0, 1e-11]], [0.1, 1.0], np.eye(2), [-1.0, -1.0], [1.0, 1.0]),
+        (SNSStatus.SINGULAR, ()),
+        (SNSStatus.SCALED, ()),
+    ),
+    "dependence_tol": (  # row 1 is row 0 to 1e-6: saturated by default, a conflict (E11) at 1e-4
+        SNSOptions(dependence_tol=1e-4),
+        ([[1.0, 1.0, 1.0]], [3.0], [[1.0, -1e-6, 0.0], [1.0, 0.0, 0.0]], [-0.5, -0.5000006], [0.5, 0.5000006]),
+        (SNSStatus.OK, (0, 1)),
+        (SNSStatus.SCALED, (0,)),
+    ),
+}
+
+
 @needs_kernel
-def test_the_c_entry_takes_the_options():
-    options = SNSOptions(bound_tol=1e-3, rank_tol=1e-6, dependence_tol=1e-4)
-    args = ([[1.0, 0.0]], [1.0001], np.eye(2), [-1.0, -1.0], [1.0, 1.0])  # 1e-4 beyond the box of joint 0
-    loose, default = solve(*args, options=options), solve(*args)
-    assert_close(loose, reference.solve(*args, options=options))
-    assert loose.status is SNSStatus.OK and default.status is SNSStatus.SCALED  # bound_tol reached the kernel
-    p = make_problem(4, "near_limit")
-    arrays = (p.J, p.xdot, p.A, p.b_min, p.b_max)
-    assert_close(solve(*arrays, options=options), reference.solve(*arrays, options=options))
+@pytest.mark.parametrize("name", DECIDED_BY)
+def test_the_c_entry_takes_each_option(name):
+    options, args, by_default, with_options = DECIDED_BY[name]
+    default, chosen = solve(*args), solve(*args, options=options)
+    assert (default.status, default.active) == by_default
+    assert (chosen.status, chosen.active) == with_options
+    assert_close(chosen, reference.solve(*args, options=options))
 
 
 @needs_kernel
@@ -118,9 +142,9 @@ def test_work_arrays_that_cannot_be_allocated_are_a_memory_error():
 
 
 @needs_kernel
-@pytest.mark.skipif(_overcommits(), reason="malloc never fails here")
 def test_a_work_size_beyond_what_int64_counts_is_a_memory_error():
     # Found by review: with m = 2^31, 2 m^2 wrapped negative and the solve wrote past its stack buffer.
+    # Refused before any allocation, so it holds where malloc never fails too.
     m = 2**31
     try:
         J, xdot = np.zeros((m, 1)), np.zeros(m)  # 32 GB of untouched zero pages, no RAM
@@ -131,13 +155,16 @@ def test_a_work_size_beyond_what_int64_counts_is_a_memory_error():
 
 
 @needs_kernel
-def test_a_pass_with_no_free_direction_saturates_nothing_whatever_the_tolerances():
-    # Found by review: with k = 0 and a negative dependence_tol (SNSOptions refuses it, _entry.solve
-    # does not check) the pass saturated a row through a basis row past the end of Zt.
-    args = (np.zeros((1, 1)), np.ones(1), np.array([[1.0], [2.0]]), np.array([1.0, 5.0]), np.array([2.0, 6.0]))
-    expected = sns._c_solve(*args, *TOLERANCES)
-    assert expected.iterations == 2
-    assert_identical(sns._c_solve(*args, 1e-10, 1e-10, -1.0), expected)
+@pytest.mark.parametrize("tolerance", [-1.0, 0.0, 1.0, np.nan, np.inf])
+def test_the_c_entry_refuses_tolerances_outside_0_1(tolerance):
+    # Found by review: a negative dependence_tol let a pass with no free direction left saturate a row
+    # through a basis row past the end of Zt; a NaN rank_tol returned OK for dq = 0.
+    p = make_problem(0, "plain")
+    for position in range(3):
+        tolerances = list(TOLERANCES)
+        tolerances[position] = tolerance
+        with pytest.raises(ValueError, match="must be a number in"):
+            sns._c_solve(p.J, p.xdot, p.A, p.b_min, p.b_max, *tolerances)
 
 
 @needs_kernel
@@ -188,8 +215,9 @@ def test_inputs_the_c_entry_refuses_are_named_by_the_general_path(change, argume
     args = [J, np.ones(4), np.eye(3), -np.ones(3), np.ones(3)]
     change(args)
     assert sns._c_solve(*args, *TOLERANCES) == refused  # None: shapes, for the general path to name
-    with pytest.raises(InputError, match=argument):
+    with pytest.raises(InputError, match=f"^{argument}:") as error:
         solve(*args)
+    assert error.value.argument == argument
 
 
 def _faulty(rng) -> list[np.ndarray]:
@@ -254,6 +282,18 @@ def test_bind_refuses_what_it_cannot_build_results_from():
     assert type(solve(p.J, p.xdot, p.A, p.b_min, p.b_max)) is SNSResult  # still bound
 
 
+def test_without_the_kernel_solve_is_the_reference(monkeypatch):
+    p = make_problem(2, "near_limit")
+    args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
+    expected = reference.solve(*args)
+    monkeypatch.setattr(sns, "_c_solve", None)  # as where the extension was not built
+    result = solve(*args)
+    np.testing.assert_array_equal(result.dq, expected.dq)
+    assert (result.status, result.active, result.scale) == (expected.status, expected.active, expected.scale)
+    with pytest.raises(InputError, match="^xdot:"):
+        solve(p.J, np.full_like(p.xdot, np.nan), p.A, p.b_min, p.b_max)
+
+
 @needs_kernel
 def test_the_kernels_constants_are_numerics():
     assert sns._entry.constants() == {
@@ -262,13 +302,24 @@ def test_the_kernels_constants_are_numerics():
 
 
 @needs_kernel
-def test_the_c_entry_keeps_no_references():
+def test_the_c_entry_keeps_no_references_and_leaks_nothing():
     p = make_problem(3, "near_limit")
     args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
     faulty = (p.J, np.full_like(p.xdot, np.nan), p.A, p.b_min, p.b_max)
+
+    def solves(count):
+        for _ in range(count):
+            solve(*args)
+            sns._c_solve(*faulty, *TOLERANCES)
+
     counts = [sys.getrefcount(x) for x in (*args, *SNSStatus)]
-    for _ in range(2000):
-        result = solve(*args)
-        sns._c_solve(*faulty, *TOLERANCES)
-    del result
+    solves(200)
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        solves(2000)
+        grown = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    assert grown < 2000 * 8  # a result (dq alone is 96 bytes of data) kept per solve would be far more
     assert [sys.getrefcount(x) for x in (*args, *SNSStatus)] == counts

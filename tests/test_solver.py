@@ -365,6 +365,7 @@ def test_ill_conditioned_task_keeps_its_direction():
         ("A", {"A": np.zeros((0, 5)), "b_min": [], "b_max": []}),
         ("xdot", {"xdot": [1.0 + 1.0j]}),
         ("A", {"A": [[1e160, 0.0]]}),
+        ("J", {"J": [[10**400, 1.0]]}),  # an int beyond float's range (found by review)
     ],
 )
 def test_more_bad_input(argument, kwargs):

@@ -57,11 +57,16 @@ static PyArrayObject *plain(PyObject *object, int ndim) {
     return array;
 }
 
+/* bound_tol, rank_tol, dependence_tol: numbers in (0, 1), as SNSOptions requires. */
 static int tolerances_of(PyObject *const *args, double *tolerances) {
     for (int i = 0; i < 3; i++) {
         tolerances[i] = PyFloat_AsDouble(args[i]);
         if (tolerances[i] == -1.0 && PyErr_Occurred())
             return -1;
+        if (!(tolerances[i] > 0.0 && tolerances[i] < 1.0)) {
+            PyErr_Format(PyExc_ValueError, "solve: tolerance %d must be a number in (0, 1), got %R", i, args[i]);
+            return -1;
+        }
     }
     return 0;
 }

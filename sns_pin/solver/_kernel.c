@@ -44,10 +44,17 @@ typedef int64_t idx;
 /* On x86-64 with GCC and glibc, the solve and its final check are also compiled for x86-64-v3 (AVX2), and
  * the loader picks the one the CPU runs (an ifunc). -ffp-contract=off and no reassociation: both run the
  * same operations in the same order, so they give the same answers to the bit. */
-#if defined(__x86_64__) && defined(__GLIBC__) && defined(__GNUC__) && !defined(__clang__)
-#define WIDE __attribute__((target_clones("arch=x86-64-v3", "default")))
+#if defined(__x86_64__) && defined(__GLIBC__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 11
+#define ALSO_X86_64_V3 __attribute__((target_clones("arch=x86-64-v3", "default"))) /* GCC 11 has the level */
 #else
-#define WIDE
+#define ALSO_X86_64_V3
+#endif
+
+/* Fault injection for tests/test_kernel_faults.py only, which builds its own copy of this file with
+ * -DSNS_TEST_ALPHA_FACTOR=0.1: the row velocities of every pass are under-reported, so that the loop
+ * accepts a velocity that breaks the boxes and the final check must refuse it. Never set in a build. */
+#ifndef SNS_TEST_ALPHA_FACTOR
+#define SNS_TEST_ALPHA_FACTOR 1.0
 #endif
 
 static inline double pmax(double a, double b) { return b > a ? b : a; }
@@ -450,7 +457,7 @@ static double largest_singular_value(const double *J, idx m, idx n, double *G, d
 /* Whether dq is finite and inside the final boxes b_min - slack <= A dq <= b_max + slack (E10, E17), with
  * slack = tol + ROUNDING |A_h| |dq| (the rounding of A_h dq); *violation: the largest violation of the exact
  * bounds, max(b_min - A dq, A dq - b_max, 0), in the rows' units. */
-WIDE static int inside(const double *A, idx c, idx n, const int64_t *unit, const double *norm, const double *tol,
+ALSO_X86_64_V3 static int inside(const double *A, idx c, idx n, const int64_t *unit, const double *norm, const double *tol,
                   const double *dq, const double *b_min, const double *b_max, double *violation) {
     int ok = 1;
     for (idx i = 0; i < n; i++)
@@ -483,7 +490,7 @@ int sns_inside(const double *A, const double *dq, const double *b_min, const dou
     return ok;
 }
 
-WIDE void sns_solve(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
+ALSO_X86_64_V3 void sns_solve(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
                int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol, double *dq,
                int64_t *active_v, sns_report *report) {
     fault_t fault = value_fault(J, xdot, A, b_min, b_max, m, n, c);
@@ -589,6 +596,9 @@ WIDE void sns_solve(const double *J, const double *xdot, const double *A, const 
         apply_pinv(vm, m, G, n, k, R_inv, V, threshold, certified, vn, n);
         in_basis(Zt, n, first, vn);
         row_values(A, c, n, vi, vn, vc);
+        if (SNS_TEST_ALPHA_FACTOR != 1.0)
+            for (idx h = 0; h < c; h++)
+                alpha_v[h] *= SNS_TEST_ALPHA_FACTOR;
         if (iterations == 1) { /* E17: one tolerance per row, from |J^# xdot| */
             double speed = length(y, k);
             for (idx h = 0; h < c; h++) {

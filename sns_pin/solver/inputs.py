@@ -1,4 +1,4 @@
-"""Checks of the solver's arguments: shapes in Python, values in compiled code.
+"""Checks of the solver's arguments: shapes here, values in the kernel (or numpy's scan, numerics.py).
 
 :func:`coerced` turns the five arguments into C-contiguous float64 arrays of
 consistent shapes (no copy when they already are). The kernel scans their
@@ -31,7 +31,7 @@ def _as_array(name: str, value, ndim: int) -> np.ndarray:
     try:
         complex_values = np.iscomplexobj(value)
         array = None if complex_values else np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
+    except (TypeError, ValueError, OverflowError) as error:  # OverflowError: an int beyond float's range
         raise InputError(name, f"cannot be read as a float array ({error})") from None
     if complex_values:
         raise InputError(name, "holds complex numbers; expected real ones")

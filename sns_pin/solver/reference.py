@@ -50,7 +50,10 @@ def solve(
     fault = value_fault(*arrays)
     if fault[0]:
         raise_fault(fault, arrays)
-    return _Solve(*arrays, options).run()
+    # Lengths beyond 1e308 (|J^# xdot| for entries near 1e-300 and 1e100) are handled by the checks, which
+    # count what overflowed as outside its box; numpy's warnings about them would only be noise.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _Solve(*arrays, options).run()
 
 
 def length(v: np.ndarray) -> float:

@@ -5,7 +5,7 @@ with its entry ``sns_pin.solver._entry``); its answers are those of the numpy
 :mod:`sns_pin.solver.reference`, which states the algorithm. Arrays that are
 not plain (aligned C-contiguous float64 of matching shapes) are converted
 first. Where the extension was not built (no C compiler at install), the
-reference solves instead: the same answers, 10-100x slower.
+reference solves instead: the same answers, 30-200x slower.
 """
 
 from __future__ import annotations
@@ -19,10 +19,14 @@ try:
 except ImportError:  # built without a C compiler: the numpy reference solves
     _entry = None
 else:
-    _entry.bind(SNSResult, tuple(SNSStatus))
-    _differ = {name: value for name, value in _entry.constants().items() if getattr(numerics, name) != value}
-    if _differ:
-        raise ImportError(f"sns_pin.solver._entry was built with other constants than numerics.py: {_differ}")
+    try:
+        _entry.bind(SNSResult, tuple(SNSStatus))
+        _built_with = _entry.constants()
+    except (AttributeError, TypeError) as error:  # an extension left from an older checkout
+        stale = f"sns_pin.solver._entry is from an older build ({error}): reinstall, pip install -e ."
+        raise ImportError(stale) from None
+    if any(getattr(numerics, name) != value for name, value in _built_with.items()):
+        raise ImportError(f"sns_pin.solver._entry was built with other constants than numerics.py: {_built_with}")
 #: Whether :func:`solve` runs the C kernel (``False``: the extension was not built at install).
 C_KERNEL = _entry is not None
 _c_solve = _entry.solve if C_KERNEL else None
@@ -61,7 +65,7 @@ def solve(
     Raises:
         InputError: (a ``ValueError``) naming the argument that has a wrong shape,
             holds NaN, or holds an infinity where none is allowed.
-        MemoryError: The kernel's work arrays (about ``n^2 + 2 m n + 8 c``
+        MemoryError: The kernel's work arrays (about ``n^2 + 2 m n + 2 m^2 + 12 c``
             floats) could not be allocated.
     """
     if _c_solve is not None:
