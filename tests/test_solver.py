@@ -366,6 +366,9 @@ def test_ill_conditioned_task_keeps_its_direction():
         ("xdot", {"xdot": [1.0 + 1.0j]}),
         ("A", {"A": [[1e160, 0.0]]}),
         ("J", {"J": [[10**400, 1.0]]}),  # an int beyond float's range (found by review)
+        ("J", {"J": np.array([["2020-01-01", "2020-01-02"]], dtype="datetime64[D]")}),  # dates are not numbers
+        ("b_min", {"b_min": ["-1"]}),  # nor are strings, even of numbers
+        ("A", {"A": np.zeros((0, 2, 1)), "b_min": [], "b_max": []}),  # no rows, but not 2-D
     ],
 )
 def test_more_bad_input(argument, kwargs):
@@ -373,6 +376,19 @@ def test_more_bad_input(argument, kwargs):
     arguments.update(kwargs)
     with pytest.raises(InputError, match=f"^{argument}:"):
         solve(**arguments)
+
+
+@pytest.mark.parametrize(
+    ("J", "message"),
+    [
+        ([[1.0, 2e101]], "^J: holds 2e\\+101 at index \\[0, 1\\]"),
+        ([[1.0, np.inf]], "^J: holds an infinity at index \\[0, 1\\]"),
+    ],
+)
+def test_a_value_out_of_range_is_named_with_its_index(J, message):
+    for solver in (solve, reference.solve):
+        with pytest.raises(InputError, match=message):
+            solver(J, [1.0], [[1.0, 0.0]], [-1.0], [1.0])
 
 
 @pytest.mark.parametrize("solver", [solve, reference.solve], ids=["kernel", "reference"])

@@ -23,6 +23,9 @@ from sns_pin.solver.numerics import (
 )
 
 NAMES = ("J", "xdot", "A", "b_min", "b_max")
+#: dtype kinds taken as numbers: bool, int, unsigned int, float; an object array (Python ints beyond int64,
+#: Fractions...) is converted or refused by numpy. Dates, durations and strings are refused.
+_NUMBERS = "biufO"
 
 
 def _as_array(name: str, value, ndim: int) -> np.ndarray:
@@ -30,11 +33,14 @@ def _as_array(name: str, value, ndim: int) -> np.ndarray:
         return value  # the common case (aligned, C-contiguous), no copy
     try:
         complex_values = np.iscomplexobj(value)
-        array = None if complex_values else np.asarray(value, dtype=np.float64)
+        kind = np.asarray(value).dtype.kind
+        array = None if complex_values or kind not in _NUMBERS else np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError) as error:  # OverflowError: an int beyond float's range
         raise InputError(name, f"cannot be read as a float array ({error})") from None
     if complex_values:
         raise InputError(name, "holds complex numbers; expected real ones")
+    if array is None:
+        raise InputError(name, f"holds {np.asarray(value).dtype} values; expected numbers (bool, int or float)")
     if array.ndim != ndim:
         raise InputError(name, f"expected a {ndim}-D array, got shape {array.shape}")
     return np.require(array, np.float64, ("C", "A"))  # C-contiguous and aligned
@@ -56,6 +62,8 @@ def coerced(J, xdot, A, b_min, b_max):
         no_rows = np.size(A) == 0
     except (TypeError, ValueError):  # ragged: _as_array names it
         no_rows = False
+    if no_rows and np.ndim(A) > 2:
+        raise InputError("A", f"expected a 2-D array, got shape {np.shape(A)}")
     if no_rows:  # no constraint rows: [] or an array of shape (0, n)
         A = np.zeros(np.shape(A) if np.ndim(A) == 2 else (0, n))
     else:
@@ -90,10 +98,10 @@ def raise_fault(fault, arrays) -> None:
     if code == NAN:
         raise InputError(name, f"holds NaN at index {where}")
     if code == TOO_LARGE:
-        largest = np.abs(array[np.isfinite(array)]).max()
-        raise InputError(name, f"holds {largest:.3g}; entries beyond {LARGEST:g} are rejected")
+        value = array.flat[index]
+        raise InputError(name, f"holds {value:.3g} at index {where}; entries beyond {LARGEST:g} are rejected")
     if code == INFINITE:
-        raise InputError(name, "holds an infinity; only b_min may hold -inf and b_max +inf")
+        raise InputError(name, f"holds an infinity at index {where}; only b_min may hold -inf and b_max +inf")
     if code == POSINF_MIN:
         raise InputError("b_min", f"holds +inf at row {index}")
     if code == NEGINF_MAX:
