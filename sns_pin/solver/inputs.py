@@ -32,15 +32,15 @@ def _as_array(name: str, value, ndim: int) -> np.ndarray:
     if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == ndim and value.flags.carray:
         return value  # the common case (aligned, C-contiguous), no copy
     try:
-        complex_values = np.iscomplexobj(value)
-        kind = np.asarray(value).dtype.kind
-        array = None if complex_values or kind not in _NUMBERS else np.asarray(value, dtype=np.float64)
+        given = np.asarray(value)
+        kind = given.dtype.kind
+        array = given.astype(np.float64, copy=False) if kind in _NUMBERS else None
     except (TypeError, ValueError, OverflowError) as error:  # OverflowError: an int beyond float's range
         raise InputError(name, f"cannot be read as a float array ({error})") from None
-    if complex_values:
+    if kind == "c":
         raise InputError(name, "holds complex numbers; expected real ones")
     if array is None:
-        raise InputError(name, f"holds {np.asarray(value).dtype} values; expected numbers (bool, int or float)")
+        raise InputError(name, f"holds {given.dtype} values; expected numbers (bool, int or float)")
     if array.ndim != ndim:
         raise InputError(name, f"expected a {ndim}-D array, got shape {array.shape}")
     return np.require(array, np.float64, ("C", "A"))  # C-contiguous and aligned
