@@ -38,7 +38,7 @@ def check(path: str, console: Console) -> None:
     )
     console.print(f"T          {controller.sampling_time:g} s")
     if sns.C_KERNEL:
-        console.print("solver     SNS kernel in C")
+        console.print(f"solver     SNS kernel in C ({sns.KERNEL_BUILD} build)")
     else:
         console.print(
             "solver     [yellow]numpy reference[/yellow] (the C kernel was not built at install: no C compiler"

@@ -42,6 +42,8 @@ static PyObject *bind(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
+static PyObject *build(PyObject *self, PyObject *unused) { return PyUnicode_FromString(sns_build()); }
+
 static PyObject *constants(PyObject *self, PyObject *unused) {
     return Py_BuildValue("{sdsdsdsdsd}", "LARGEST", SNS_LARGEST, "TIE", SNS_TIE, "NOISE", SNS_NOISE, "ROUNDING",
                          SNS_ROUNDING, "FEW_SQUARES", SNS_FEW_SQUARES);
@@ -177,6 +179,7 @@ static PyObject *inside(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 
 static PyMethodDef methods[] = {
     {"bind", bind, METH_VARARGS, "bind(result_type, statuses): the result's type and tuple(SNSStatus)."},
+    {"build", build, METH_NOARGS, "The kernel build that runs on this CPU: 'x86-64-v3' or 'portable'."},
     {"constants", constants, METH_NOARGS, "The kernel's tolerances and limits, by their names in numerics.py."},
     {"solve", (PyCFunction)(void (*)(void))solve, METH_FASTCALL,
      "solve(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol) -> SNSResult; None for arguments "

@@ -41,13 +41,11 @@ enum { STACK_DOUBLES = 4096 }; /* 32 KB: n = 30, c = 70 fits */
 
 typedef int64_t idx;
 
-/* On x86-64 with GCC and glibc, the solve and its final check are also compiled for x86-64-v3 (AVX2), and
- * the loader picks the one the CPU runs (an ifunc). -ffp-contract=off and no reassociation: both run the
- * same operations in the same order, so they give the same answers to the bit. */
-#if defined(__x86_64__) && defined(__GLIBC__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 11
-#define ALSO_X86_64_V3 __attribute__((target_clones("arch=x86-64-v3", "default"))) /* GCC 11 has the level */
-#else
-#define ALSO_X86_64_V3
+/* The two functions of _kernel.h are named through SNS_NAME: this file builds them as sns_solve_portable and
+ * sns_inside_portable, and _kernel_x86_64_v3.c builds the whole file again for x86-64-v3 (AVX2), which
+ * sns_solve and sns_inside (at the end) call on a CPU that has it. */
+#ifndef SNS_NAME
+#define SNS_NAME(name) name##_portable
 #endif
 
 /* Fault injection for tests/test_kernel_faults.py only, which builds its own copy of this file with
@@ -463,7 +461,7 @@ static double largest_singular_value(const double *J, idx m, idx n, double *G, d
 /* Whether dq is finite and inside the final boxes b_min - slack <= A dq <= b_max + slack (E10, E17), with
  * slack = tol + ROUNDING |A_h| |dq| (the rounding of A_h dq); *violation: the largest violation of the exact
  * bounds, max(b_min - A dq, A dq - b_max, 0), in the rows' units. */
-ALSO_X86_64_V3 static int inside(const double *A, idx c, idx n, const int64_t *unit, const double *norm, const double *tol,
+static int inside(const double *A, idx c, idx n, const int64_t *unit, const double *norm, const double *tol,
                   const double *dq, const double *b_min, const double *b_max, double *violation) {
     int ok = 1;
     for (idx i = 0; i < n; i++)
@@ -482,7 +480,7 @@ ALSO_X86_64_V3 static int inside(const double *A, idx c, idx n, const int64_t *u
     return ok;
 }
 
-int sns_inside(const double *A, const double *dq, const double *b_min, const double *b_max, const double *tol,
+int SNS_NAME(sns_inside)(const double *A, const double *dq, const double *b_min, const double *b_max, const double *tol,
                int64_t n, int64_t c, double *violation) {
     int64_t *unit = malloc(sizeof(int64_t) * (c ? c : 1));
     double *norm = malloc(sizeof(double) * (c ? c : 1));
@@ -496,7 +494,7 @@ int sns_inside(const double *A, const double *dq, const double *b_min, const dou
     return ok;
 }
 
-ALSO_X86_64_V3 void sns_solve(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
+void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
                int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol, double *dq,
                int64_t *active_v, sns_report *report) {
     fault_t fault = value_fault(J, xdot, A, b_min, b_max, m, n, c);
@@ -791,3 +789,52 @@ ALSO_X86_64_V3 void sns_solve(const double *J, const double *xdot, const double 
     if (work != stack)
         free(work);
 }
+
+#ifndef SNS_VARIANT /* once, in the portable build: the entry points, which pick a build for the CPU */
+#if SNS_X86_64_V3
+void sns_solve_x86_64_v3(const double *J, const double *xdot, const double *A, const double *b_min,
+                         const double *b_max, int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol,
+                         double dependence_tol, double *dq, int64_t *active, sns_report *report);
+int sns_inside_x86_64_v3(const double *A, const double *dq, const double *b_min, const double *b_max,
+                         const double *tol, int64_t n, int64_t c, double *violation);
+
+static int has_x86_64_v3(void) {
+    static int answer = -1; /* racing threads all write the same value */
+    if (answer < 0) {
+        __builtin_cpu_init();
+        answer = __builtin_cpu_supports("x86-64-v3") > 0;
+    }
+    return answer;
+}
+#endif
+
+const char *sns_build(void) {
+#if SNS_X86_64_V3
+    if (has_x86_64_v3())
+        return "x86-64-v3";
+#endif
+    return "portable";
+}
+
+void sns_solve(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
+               int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol, double *dq,
+               int64_t *active, sns_report *report) {
+#if SNS_X86_64_V3
+    if (has_x86_64_v3()) {
+        sns_solve_x86_64_v3(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, dq, active,
+                            report);
+        return;
+    }
+#endif
+    sns_solve_portable(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, dq, active, report);
+}
+
+int sns_inside(const double *A, const double *dq, const double *b_min, const double *b_max, const double *tol,
+               int64_t n, int64_t c, double *violation) {
+#if SNS_X86_64_V3
+    if (has_x86_64_v3())
+        return sns_inside_x86_64_v3(A, dq, b_min, b_max, tol, n, c, violation);
+#endif
+    return sns_inside_portable(A, dq, b_min, b_max, tol, n, c, violation);
+}
+#endif

@@ -18,6 +18,18 @@ enum { SNS_OK, SNS_SCALED, SNS_INFEASIBLE, SNS_SINGULAR, SNS_NO_MEMORY = -1 };
 /* Fault codes of the value scan (numerics.value_fault's). */
 enum { SNS_NAN = 1, SNS_TOO_LARGE, SNS_INFINITE, SNS_POSINF_MIN, SNS_NEGINF_MAX, SNS_EMPTY_BOX, SNS_SHAPE };
 
+/* Whether the kernel is also built for x86-64-v3 (AVX2, in _kernel_x86_64_v3.c): GCC 12 or newer on x86-64.
+ * That build runs the same operations in the same order (-ffp-contract=off, no reassociation), so both
+ * give the same answers to the bit; the entry points below run it on a CPU that has x86-64-v3. */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12
+#define SNS_X86_64_V3 1
+#else
+#define SNS_X86_64_V3 0
+/* The build the entry points run: "x86-64-v3" or "portable". */
+const char *sns_build(void);
+
+#endif
+
 typedef struct {
     int64_t fault, fault_argument, fault_index; /* fault 0: none; else nothing below is meaningful */
     int64_t status, iterations, task_rank, count; /* count: the rows in active[] */
@@ -36,5 +48,8 @@ void sns_solve(const double *J, const double *xdot, const double *A, const doubl
  * inside; *violation receives max(b_min - A dq, A dq - b_max, 0). Returns -1 when out of memory. */
 int sns_inside(const double *A, const double *dq, const double *b_min, const double *b_max, const double *tol,
                int64_t n, int64_t c, double *violation);
+
+/* The build the entry points run: "x86-64-v3" or "portable". */
+const char *sns_build(void);
 
 #endif

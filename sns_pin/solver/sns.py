@@ -17,11 +17,12 @@ from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSResult, SNSSta
 try:
     from sns_pin.solver import _entry
 except ImportError:  # built without a C compiler: the numpy reference solves
-    _entry = None
+    _entry = _kernel_build = None
 else:
     try:
         _entry.bind(SNSResult, tuple(SNSStatus))
         _built_with = _entry.constants()
+        _kernel_build = _entry.build()
     except (AttributeError, TypeError) as error:  # an extension left from an older checkout
         stale = f"sns_pin.solver._entry is from an older build ({error}): reinstall, pip install -e ."
         raise ImportError(stale) from None
@@ -29,6 +30,8 @@ else:
         raise ImportError(f"sns_pin.solver._entry was built with other constants than numerics.py: {_built_with}")
 #: Whether :func:`solve` runs the C kernel (``False``: the extension was not built at install).
 C_KERNEL = _entry is not None
+#: The kernel build that runs on this CPU, ``"x86-64-v3"`` (AVX2) or ``"portable"``; None without the kernel.
+KERNEL_BUILD = _kernel_build
 _c_solve = _entry.solve if C_KERNEL else None
 
 

@@ -1,0 +1,62 @@
+"""A test copy of the C kernel, built from ``sns_pin/solver`` with the tests' own flags and called through ctypes.
+
+The copy is built like the extension (``_kernel.c`` and ``_kernel_x86_64_v3.c``, ``-ffp-contract=off``),
+so that a test can reach what the extension does not expose: a build with a test macro, or one of the
+two builds by name.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shlex
+import shutil
+import subprocess
+import sysconfig
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sns_pin.solver
+
+SOURCES = Path(sns_pin.solver.__file__).parent
+COMPILER = shlex.split(sysconfig.get_config_var("CC") or "cc")
+
+
+class Report(ctypes.Structure):
+    """``sns_report`` of ``_kernel.h``."""
+
+    _fields_ = [
+        *((name, ctypes.c_int64) for name in ("fault", "fault_argument", "fault_index", "status")),
+        *((name, ctypes.c_int64) for name in ("iterations", "task_rank", "count")),
+        *((name, ctypes.c_double) for name in ("scale", "max_violation", "task_residual")),
+    ]
+
+
+def built(directory: Path, *defines: str) -> ctypes.CDLL:
+    """The kernel built into ``directory`` with ``-D`` for each of ``defines``; skips without a C compiler."""
+    if shutil.which(COMPILER[0]) is None:
+        pytest.skip(f"no C compiler ({COMPILER[0]}) to build the kernel's test copy")
+    library = directory / f"kernel_{abs(hash(defines))}.so"
+    flags = ["-O2", "-shared", "-fPIC", "-ffp-contract=off", *(f"-D{define}" for define in defines)]
+    sources = [str(SOURCES / name) for name in ("_kernel.c", "_kernel_x86_64_v3.c")]
+    subprocess.run([*COMPILER, *flags, "-I", str(SOURCES), *sources, "-o", str(library), "-lm"], check=True)
+    return ctypes.CDLL(str(library))
+
+
+def solved(sns_solve, J, xdot, A, b_min, b_max) -> tuple[np.ndarray, np.ndarray, Report]:
+    """``(dq, active, report)`` of the kernel function ``sns_solve`` (default tolerances)."""
+    J, xdot, A, b_min, b_max = (np.ascontiguousarray(x, dtype=np.float64) for x in (J, xdot, A, b_min, b_max))
+    (m, n), c = J.shape, A.shape[0]
+    dq, active, report = np.empty(n), np.zeros(max(c, 1), dtype=np.int64), Report()
+    pointer = np.ctypeslib.as_ctypes
+    sns_solve.restype = None
+    sns_solve(
+        *(pointer(x) for x in (J, xdot, A, b_min, b_max)),
+        *(ctypes.c_int64(size) for size in (m, n, c)),
+        *(ctypes.c_double(tol) for tol in (1e-10, 1e-10, 1e-7)),
+        pointer(dq),
+        pointer(active),
+        ctypes.byref(report),
+    )
+    return dq, active[: report.count], report
