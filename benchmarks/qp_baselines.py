@@ -5,6 +5,10 @@ r"""The QP a user would otherwise solve, with daqp, quadprog and proxsuite calle
     \min_{\dot q} \; |J \dot q - \dot x|^2 + \epsilon |\dot q|^2
     \quad \text{s.t.} \quad b_{min} \le A \dot q \le b_{max}
 
+``daqp[bounds]`` is daqp given the joint rows of ``A`` (rows that are exactly
+``e_j``) as its simple bounds on ``dq`` and only the other rows as ``A``, the
+form daqp's documentation gives for bounds on the variables.
+
 Each solver has a ``prepare`` (from the inputs SNS gets, ``(J, xdot, A,
 b_min, b_max)``, to the matrices the solver wants: ``H = J^T J + eps I``,
 ``f = -J^T xdot`` and its own form of the constraints) and a ``call`` (the
@@ -56,6 +60,24 @@ def _daqp_prepare(problem):
     return H, f, _writable(problem.A), _writable(problem.b_max), _writable(problem.b_min)
 
 
+def _daqp_bounds_prepare(problem):
+    H, f = _cost(problem)
+    A, n = problem.A, problem.A.shape[1]
+    joint = (np.count_nonzero(A, axis=1) == 1) & (A.sum(axis=1) == 1.0)
+    joints = np.argmax(A[joint], axis=1)
+    upper, lower = np.full(n, np.inf), np.full(n, -np.inf)  # daqp's simple bounds are on dq[0], ..., dq[n - 1]
+    np.minimum.at(upper, joints, problem.b_max[joint])  # a joint with two rows: the narrower box
+    np.maximum.at(lower, joints, problem.b_min[joint])
+    general = ~joint
+    return (
+        H,
+        f,
+        np.ascontiguousarray(A[general]),
+        np.concatenate([upper, problem.b_max[general]]),
+        np.concatenate([lower, problem.b_min[general]]),
+    )
+
+
 def _daqp_call(H, f, A, upper, lower):
     x, _, exitflag, _ = daqp.solve(H, f, A, upper, lower)
     return x if exitflag >= 1 else None
@@ -103,6 +125,7 @@ def _qpsolvers_call(solver: str):
 
 DIRECT = {
     "daqp": QPSolver(_daqp_prepare, _daqp_call),
+    "daqp[bounds]": QPSolver(_daqp_bounds_prepare, _daqp_call),
     "quadprog": QPSolver(_quadprog_prepare, _quadprog_call),
     "proxsuite": QPSolver(_proxsuite_prepare, _proxsuite_call),
 }

@@ -9,11 +9,11 @@
 Times are per solve in microseconds (median, p95, p99, max) over every problem
 of a scene and ``--rounds`` rounds; in each round the methods take turns, in a
 shuffled order, on each block of ``--block`` problems, so that a noisy machine
-hurts them alike. With ``--block 1`` (the default) every call comes after nine
+hurts them alike. With ``--block 1`` (the default) every call comes after eleven
 other solvers have run: caches are cold, as for a solver called once in a
 busy loop. With ``--block 100`` each method runs a hundred problems in a row,
 as in a tight control loop. But the cold calls of ``--block 1`` are not all
-equally cold: three of the ten methods run daqp's code, which so stays warmer
+equally cold: five of the twelve methods run daqp's code, which so stays warmer
 than SNS's. ``--evict MB`` reads a buffer of that many megabytes before every
 timed call, so that each method starts from caches emptied of its own code and
 data (32 MB clears this machine's 2 MB L2 many times over; its 300 MB L3 keeps
@@ -218,7 +218,7 @@ def main() -> None:
         "--block",
         type=int,
         default=1,
-        help="problems per turn of a method: 1 (default) makes every call a cold one, after nine other"
+        help="problems per turn of a method: 1 (default) makes every call a cold one, after eleven other"
         " solvers; 100 times each method as a loop calling it step after step",
     )
     parser.add_argument(
