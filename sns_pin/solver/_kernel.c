@@ -798,13 +798,11 @@ void sns_solve_x86_64_v3(const double *J, const double *xdot, const double *A, c
 int sns_inside_x86_64_v3(const double *A, const double *dq, const double *b_min, const double *b_max,
                          const double *tol, int64_t n, int64_t c, double *violation);
 
+/* libgcc's constructor has read the CPU's features by the time any code of this library runs; the init
+ * call returns at once then. */
 static int has_x86_64_v3(void) {
-    static int answer = -1; /* racing threads all write the same value */
-    if (answer < 0) {
-        __builtin_cpu_init();
-        answer = __builtin_cpu_supports("x86-64-v3") > 0;
-    }
-    return answer;
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("x86-64-v3") > 0;
 }
 #endif
 
