@@ -33,14 +33,17 @@ class Report(ctypes.Structure):
     ]
 
 
-def built(directory: Path, *defines: str) -> ctypes.CDLL:
-    """The kernel built into ``directory`` with ``-D`` for each of ``defines``; skips without a C compiler."""
+def built(directory: Path, *defines: str, sources: Path = SOURCES, optimise: str = "-O2") -> ctypes.CDLL:
+    """The kernel in ``sources`` built into ``directory`` with ``-D`` for each of ``defines``.
+
+    Skips the calling test when there is no C compiler.
+    """
     if shutil.which(COMPILER[0]) is None:
         pytest.skip(f"no C compiler ({COMPILER[0]}) to build the kernel's test copy")
     library = directory / f"kernel_{abs(hash(defines))}.so"
-    flags = ["-O2", "-shared", "-fPIC", "-ffp-contract=off", *(f"-D{define}" for define in defines)]
-    sources = [str(SOURCES / name) for name in ("_kernel.c", "_kernel_x86_64_v3.c")]
-    subprocess.run([*COMPILER, *flags, "-I", str(SOURCES), *sources, "-o", str(library), "-lm"], check=True)
+    flags = [optimise, "-shared", "-fPIC", "-ffp-contract=off", *(f"-D{define}" for define in defines)]
+    files = [str(sources / name) for name in ("_kernel.c", "_kernel_x86_64_v3.c")]
+    subprocess.run([*COMPILER, *flags, "-I", str(sources), *files, "-o", str(library), "-lm"], check=True)
     return ctypes.CDLL(str(library))
 
 
@@ -49,7 +52,10 @@ def solved(sns_solve, J, xdot, A, b_min, b_max) -> tuple[np.ndarray, np.ndarray,
     J, xdot, A, b_min, b_max = (np.ascontiguousarray(x, dtype=np.float64) for x in (J, xdot, A, b_min, b_max))
     (m, n), c = J.shape, A.shape[0]
     dq, active, report = np.empty(n), np.zeros(max(c, 1), dtype=np.int64), Report()
-    pointer = np.ctypeslib.as_ctypes
+
+    def pointer(array):  # read-only arrays too
+        return array.ctypes.data_as(ctypes.POINTER(np.ctypeslib.as_ctypes_type(array.dtype)))
+
     sns_solve.restype = None
     sns_solve(
         *(pointer(x) for x in (J, xdot, A, b_min, b_max)),
