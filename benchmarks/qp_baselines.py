@@ -61,13 +61,17 @@ def _daqp_prepare(problem):
 
 
 def _daqp_bounds_prepare(problem):
+    """Its time includes finding the joint rows, which a user who knows them would not pay."""
     H, f = _cost(problem)
     A, n = problem.A, problem.A.shape[1]
     joint = (np.count_nonzero(A, axis=1) == 1) & (A.sum(axis=1) == 1.0)
-    joints = np.argmax(A[joint], axis=1)
+    joints = A[joint].argmax(axis=1)
     upper, lower = np.full(n, np.inf), np.full(n, -np.inf)  # daqp's simple bounds are on dq[0], ..., dq[n - 1]
-    np.minimum.at(upper, joints, problem.b_max[joint])  # a joint with two rows: the narrower box
-    np.maximum.at(lower, joints, problem.b_min[joint])
+    if np.bincount(joints, minlength=n).max(initial=0) > 1:  # a joint with two rows: the narrower box
+        np.minimum.at(upper, joints, problem.b_max[joint])
+        np.maximum.at(lower, joints, problem.b_min[joint])
+    else:
+        upper[joints], lower[joints] = problem.b_max[joint], problem.b_min[joint]
     general = ~joint
     return (
         H,

@@ -180,7 +180,13 @@ def plot_rows(path: str, quick: bool, rng, block: int, evict: np.ndarray | None)
         for extra in extras:
             problems = random_problems(n=n, m=6, extra=extra, count=10 if quick else 60, seed=n + extra)
             stats = run_scene(problems, 1 if quick else 2, rng, qp_names=list(DIRECT), block=block, evict=evict)
-            for method in ("sns", *DIRECT, "daqp (call)"):
+            # daqp[bounds] by its call alone: from the inputs, its time is mostly numpy finding the joint rows
+            for method in (
+                "sns",
+                *(name for name in DIRECT if name != "daqp[bounds]"),
+                "daqp (call)",
+                "daqp[bounds] (call)",
+            ):
                 medians.setdefault(method, []).append(stats[method]["median"])
         for method, values in medians.items():
             label = method if method == "sns" or "(call)" in method else f"{method} (with H, f)"
