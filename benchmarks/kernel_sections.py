@@ -6,10 +6,11 @@
 Builds a copy of ``sns_pin/solver/_kernel.c`` (both builds, as the extension
 runs them: ``-O3 -ffp-contract=off``) with a time-stamp-counter read
 (``__rdtsc``) before each of the statements in ``SECTIONS``, calls it through
-ctypes on every problem of a scene and prints the time between consecutive
-reads, per solve: each section is the code from its statement to the next one,
-summed over the passes, in µs per solve. The reads cost a few ns each, so the
-total is a little above the kernel's own time. A statement that is no longer in the kernel stops
+ctypes on every problem of a scene and prints, in µs per solve, the time each
+section ran: from its statement until the next read (the next statement of
+the list, or a later one where the code jumps ahead or leaves the loop),
+summed over the passes. The reads cost a few ns each, so the total is a little
+above the kernel's own time. A statement that is no longer in the kernel stops
 the script with its name: keep ``SECTIONS`` in step with the kernel.
 """
 
@@ -47,16 +48,17 @@ SECTIONS = (
     ("idx h = critical, unit = unit_v[h];", "Z^T A_h"),
     ("double size = length(y, k);", "dependence test, bound crossed (E11, E14)"),
     ("saturate_basis(Zt, M, m, n, first, vn, size);", "basis and J Z reflected"),
-    ("const double *z0 = Zt + first * n;", "step to the bound"),
+    ("const double *z0 = Zt + first * n;", "step to the bound, next pass's first checks"),
     ("idx count = first;", "final check and report"),
 )
 PROBES = """
 #include <x86intrin.h>
 static unsigned long long sns_ticks[64], sns_last;
+static int sns_section = 63; /* before a solve: not counted */
 unsigned long long *SNS_NAME(sns_sections)(void) { return sns_ticks; }
 unsigned long long SNS_NAME(sns_now)(void) { return __rdtsc(); }
-#define SNS_PROBE(section) do { unsigned long long now_ = __rdtsc(); sns_ticks[section] += now_ - sns_last; \\
-    sns_last = now_; } while (0)
+#define SNS_PROBE(section) do { unsigned long long now_ = __rdtsc(); sns_ticks[sns_section] += now_ - sns_last; \\
+    sns_last = now_; sns_section = section; } while (0)
 """
 
 
@@ -66,10 +68,10 @@ def probed_source(directory: Path) -> None:
     out = []
     for line in lines:
         if placed < len(SECTIONS) and line.strip().startswith(SECTIONS[placed][0]):
-            out.append(f"    SNS_PROBE({placed});")  # closes the section before (0: time before the solve)
+            out.append(f"    SNS_PROBE({placed});")  # the time since the last probe goes to the section it opened
             placed += 1
         elif line.strip() == "if (work != stack)":
-            out.append(f"    SNS_PROBE({len(SECTIONS)});")
+            out.append("    SNS_PROBE(63);")  # the end of the solve
         out.append(line)
     if placed < len(SECTIONS):
         sys.exit(f"kernel_sections.py: no statement '{SECTIONS[placed][0]}' in _kernel.c after the one before it")
@@ -100,7 +102,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         directory = Path(folder)
         probed_source(directory)
-        kernel = built(directory, sources=directory, optimise="-O3")
+        kernel = built(directory, sources=directory)
     kernel.sns_build.restype = ctypes.c_char_p
     build = kernel.sns_build().decode()
     suffix = "x86_64_v3" if build == "x86-64-v3" else "portable"
@@ -109,7 +111,7 @@ def main() -> None:
     counters, rate = sections().contents, ticks_per_us(now)
     print(f"kernel build: {build}; time-stamp counter: {rate:.0f} ticks per us; times in us per solve")
     for name in args.scenes:
-        problems = SCENES[name](True)[: 20 if args.quick else 300]
+        problems = SCENES[name](args.quick)[: 20 if args.quick else 300]
         rounds = 2 if args.quick else 20
         for p in problems:  # warm-up
             solved(kernel.sns_solve, p.J, p.xdot, p.A, p.b_min, p.b_max)
@@ -120,7 +122,7 @@ def main() -> None:
             for p in problems
         )
         solves = rounds * len(problems)
-        spent = np.array(counters[1 : len(SECTIONS) + 1], dtype=float) / rate / solves
+        spent = np.array(counters[: len(SECTIONS)], dtype=float) / rate / solves
         print(f"\n{name}: {len(problems)} problems, {passes / solves:.2f} passes per solve")
         for (_, label), value in zip(SECTIONS, spent, strict=True):
             print(f"  {label:52} {value:7.3f} {100 * value / spent.sum():5.1f}%")

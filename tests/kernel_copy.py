@@ -1,6 +1,6 @@
 """A test copy of the C kernel, built from ``sns_pin/solver`` with the tests' own flags and called through ctypes.
 
-The copy is built like the extension (``_kernel.c`` and ``_kernel_x86_64_v3.c``, ``-ffp-contract=off``),
+The copy is built like the extension (``_kernel.c`` and ``_kernel_x86_64_v3.c``, ``-O3 -ffp-contract=off``),
 so that a test can reach what the extension does not expose: a build with a test macro, or one of the
 two builds by name.
 """
@@ -33,14 +33,14 @@ class Report(ctypes.Structure):
     ]
 
 
-def built(directory: Path, *defines: str, sources: Path = SOURCES, optimise: str = "-O2") -> ctypes.CDLL:
+def built(directory: Path, *defines: str, sources: Path = SOURCES, optimise: str = "-O3") -> ctypes.CDLL:
     """The kernel in ``sources`` built into ``directory`` with ``-D`` for each of ``defines``.
 
     Skips the calling test when there is no C compiler.
     """
     if shutil.which(COMPILER[0]) is None:
         pytest.skip(f"no C compiler ({COMPILER[0]}) to build the kernel's test copy")
-    library = directory / f"kernel_{abs(hash(defines))}.so"
+    library = directory / f"kernel_{abs(hash((defines, str(sources), optimise)))}.so"  # ctypes keeps what it loaded
     flags = [optimise, "-shared", "-fPIC", "-ffp-contract=off", *(f"-D{define}" for define in defines)]
     files = [str(sources / name) for name in ("_kernel.c", "_kernel_x86_64_v3.c")]
     subprocess.run([*COMPILER, *flags, "-I", str(sources), *files, "-o", str(library), "-lm"], check=True)

@@ -792,12 +792,6 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
 
 #ifndef SNS_VARIANT /* once, in the portable build: the entry points, which pick a build for the CPU */
 #if SNS_X86_64_V3
-void sns_solve_x86_64_v3(const double *J, const double *xdot, const double *A, const double *b_min,
-                         const double *b_max, int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol,
-                         double dependence_tol, double *dq, int64_t *active, sns_report *report);
-int sns_inside_x86_64_v3(const double *A, const double *dq, const double *b_min, const double *b_max,
-                         const double *tol, int64_t n, int64_t c, double *violation);
-
 /* libgcc's constructor has read the CPU's features by the time any code of this library runs; the init
  * call returns at once then. */
 static int has_x86_64_v3(void) {

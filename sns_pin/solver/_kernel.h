@@ -21,13 +21,10 @@ enum { SNS_NAN = 1, SNS_TOO_LARGE, SNS_INFINITE, SNS_POSINF_MIN, SNS_NEGINF_MAX,
 /* Whether the kernel is also built for x86-64-v3 (AVX2, in _kernel_x86_64_v3.c): GCC 12 or newer on x86-64.
  * That build runs the same operations in the same order (-ffp-contract=off, no reassociation), so both
  * give the same answers to the bit; the entry points below run it on a CPU that has x86-64-v3. */
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12
-#define SNS_X86_64_V3 1
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12 && !defined(_WIN32)
+#define SNS_X86_64_V3 1 /* not on Windows, where GCC may spill AVX registers to misaligned stack slots */
 #else
 #define SNS_X86_64_V3 0
-/* The build the entry points run: "x86-64-v3" or "portable". */
-const char *sns_build(void);
-
 #endif
 
 typedef struct {
@@ -36,18 +33,27 @@ typedef struct {
     double scale, max_violation, task_residual;
 } sns_report;
 
-/* SNS solve of J dq = s xdot, b_min <= A dq <= b_max, 0 <= s <= 1 (see sns_pin.solve).
+/* The kernel's two functions, declared for the entry points (no suffix) and for each build (_portable,
+ * _x86_64_v3), so that every definition is checked against one declaration.
+ *
+ * sns_solve: SNS solve of J dq = s xdot, b_min <= A dq <= b_max, 0 <= s <= 1 (see sns_pin.solve).
  * J: m x n, xdot: m, A: c x n, b_min, b_max: c. Writes dq (n), active (c: the saturated rows, in the
- * order they entered; the first report->count are meaningful) and the report. Thread-safe, no state. */
-void sns_solve(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
-               int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol, double *dq,
-               int64_t *active, sns_report *report);
-
-/* The solve's final check of a velocity dq (n) against rows A (c x n) with boxes [b_min - tol, b_max + tol]
- * (tol: c, in the rows' units), widened by the rounding of A_h dq. Returns whether dq is finite and
- * inside; *violation receives max(b_min - A dq, A dq - b_max, 0). Returns -1 when out of memory. */
-int sns_inside(const double *A, const double *dq, const double *b_min, const double *b_max, const double *tol,
-               int64_t n, int64_t c, double *violation);
+ * order they entered; the first report->count are meaningful) and the report. Thread-safe, no state.
+ *
+ * sns_inside: the solve's final check of a velocity dq (n) against rows A (c x n) with boxes
+ * [b_min - tol, b_max + tol] (tol: c, in the rows' units), widened by the rounding of A_h dq. Returns
+ * whether dq is finite and inside; *violation receives max(b_min - A dq, A dq - b_max, 0). Returns -1
+ * when out of memory. */
+#define SNS_DECLARE(suffix)                                                                                  \
+    void sns_solve##suffix(const double *J, const double *xdot, const double *A, const double *b_min,      \
+                           const double *b_max, int64_t m, int64_t n, int64_t c, double bound_tol,          \
+                           double rank_tol, double dependence_tol, double *dq, int64_t *active,             \
+                           sns_report *report);                                                            \
+    int sns_inside##suffix(const double *A, const double *dq, const double *b_min, const double *b_max,    \
+                           const double *tol, int64_t n, int64_t c, double *violation);
+SNS_DECLARE()
+SNS_DECLARE(_portable)
+SNS_DECLARE(_x86_64_v3)
 
 /* The build the entry points run: "x86-64-v3" or "portable". */
 const char *sns_build(void);

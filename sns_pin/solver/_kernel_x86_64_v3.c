@@ -7,6 +7,9 @@
 
 #if SNS_X86_64_V3
 #pragma GCC target("arch=x86-64-v3")
+#ifndef __AVX2__
+#error "the target pragma was not applied: this build would be the portable one again"
+#endif
 #define SNS_VARIANT
 #define SNS_NAME(name) name##_x86_64_v3
 #include "_kernel.c"
