@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import sns_pin.solver
+from sns_pin.solver.result import DEFAULT_OPTIONS
 
 SOURCES = Path(sns_pin.solver.__file__).parent
 COMPILER = shlex.split(sysconfig.get_config_var("CC") or "cc")
@@ -60,7 +61,10 @@ def solved(sns_solve, J, xdot, A, b_min, b_max) -> tuple[np.ndarray, np.ndarray,
     sns_solve(
         *(pointer(x) for x in (J, xdot, A, b_min, b_max)),
         *(ctypes.c_int64(size) for size in (m, n, c)),
-        *(ctypes.c_double(tol) for tol in (1e-10, 1e-10, 1e-7)),
+        *(
+            ctypes.c_double(tol)
+            for tol in (DEFAULT_OPTIONS.bound_tol, DEFAULT_OPTIONS.rank_tol, DEFAULT_OPTIONS.dependence_tol)
+        ),
         pointer(dq),
         pointer(active),
         ctypes.byref(report),
