@@ -7,6 +7,7 @@ family; the extension's entry points run the x86-64-v3 one on a CPU that has the
 from __future__ import annotations
 
 import ctypes
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,17 @@ from tests.kernel_copy import built, solved
 from tests.problems import FAMILIES, make_problem, needs_kernel
 
 FIELDS = ("status", "iterations", "task_rank", "count", "scale", "max_violation", "task_residual")
+#: The CPU flags of x86-64-v3 as Linux names them (abm: lzcnt), read apart from the kernel's own check.
+X86_64_V3_FLAGS = {"avx", "avx2", "bmi1", "bmi2", "f16c", "fma", "abm", "movbe", "xsave"}
+
+
+def cpu_has_x86_64_v3() -> bool:
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+    flags = next((line.split(":", 1)[1].split() for line in info.splitlines() if line.startswith("flags")), [])
+    return set(flags) >= X86_64_V3_FLAGS
 
 
 @pytest.fixture(scope="module")
@@ -24,8 +36,8 @@ def kernel(tmp_path_factory):
     library.sns_build.restype = ctypes.c_char_p
     if not hasattr(library, "sns_solve_x86_64_v3"):
         pytest.skip("this compiler builds no x86-64-v3 kernel (GCC 12 or newer on x86-64 does)")
-    if library.sns_build() != b"x86-64-v3":
-        pytest.skip("this CPU does not run x86-64-v3")
+    if not cpu_has_x86_64_v3():
+        pytest.skip("this CPU does not run x86-64-v3 (or its flags cannot be read from /proc/cpuinfo)")
     return library
 
 
@@ -48,4 +60,5 @@ def test_both_builds_give_the_same_bits_on_every_family(kernel):
 
 @needs_kernel
 def test_the_extension_runs_the_build_the_cpu_has(kernel):
+    assert kernel.sns_build() == b"x86-64-v3"
     assert sns.KERNEL_BUILD == "x86-64-v3"
