@@ -12,6 +12,8 @@
  *    singular value can fall below it;
  *  - otherwise (rank in doubt) the pass takes a one-sided Jacobi SVD of M and decides the rank as the
  *    reference does, with rank_tol sigma_max(J).
+ *  - the passes' candidate velocities (E9, E10) are checked against the boxes after the loop, and only
+ *    when it ends below scale 1, largest scale first (best_candidate); the reference checks each in its pass.
  *
  * E-numbers refer to ERRATA.md, as in the reference. Sums are taken in order (no reassociation) and
  * built with -ffp-contract=off: the rounding does not depend on the compiler's choices. Work arrays:
@@ -34,9 +36,9 @@
 
 /* Rows of the work arrays: of size m, of size n, of size c (floats) and of size c (ints). */
 enum { SIGMA, BETAS, DIAGONAL, RHS, TASK, VM_ROWS };
-enum { Y, U, D_TASK, D_NULL, DQ_NULL, BEST_DQ, DQ, VN_ROWS };
+enum { Y, U, D_TASK, D_NULL, DQ_NULL, DQ, VN_ROWS };
 enum { ALPHA, BETA, NORM, LOWER, UPPER, TOL, HI, EXCESS, VC_ROWS };
-enum { BEST_ACTIVE, FREE, UNIT, VI_ROWS };
+enum { FREE, UNIT, VI_ROWS };
 enum { STACK_DOUBLES = 4096 }; /* 32 KB: n = 30, c = 70 fits */
 
 typedef int64_t idx;
@@ -53,6 +55,11 @@ typedef int64_t idx;
  * accepts a velocity that breaks the boxes and the final check must refuse it. Never set in a build. */
 #ifndef SNS_TEST_ALPHA_FACTOR
 #define SNS_TEST_ALPHA_FACTOR 1.0
+#endif
+/* For tests/test_kernel_candidates.py only: best_candidate always runs the loop's rule in pass order, the
+ * answer its shortcut must give. Never set in a build. */
+#ifndef SNS_TEST_CANDIDATES_IN_ORDER
+#define SNS_TEST_CANDIDATES_IN_ORDER 0
 #endif
 
 static inline double pmax(double a, double b) { return b > a ? b : a; }
@@ -494,6 +501,44 @@ int SNS_NAME(sns_inside)(const double *A, const double *dq, const double *b_min,
     return ok;
 }
 
+/* The candidate the loop keeps (E9, E10), or -1: candidate i (in pass order) replaces the kept one when its
+ * scale exceeds the kept one's by more than TIE and it holds every row. The rule is applied after the loop,
+ * to the passes' candidates (scales, velocities dqs of n), so that a solve reaching scale 1 checks none.
+ * held[i]: -1 (not checked yet), 0 or 1. First the largest scale that holds, j: when no other candidate
+ * that holds comes within TIE of it, the rule keeps j (every one that holds before j is more than TIE
+ * below it, none after it is above it); else the rule is run in pass order. */
+static idx best_candidate(const double *A, idx c, idx n, const int64_t *unit, const double *norm, const double *tol,
+                          const double *b_min, const double *b_max, const double *scales, const double *dqs,
+                          int64_t *held, idx count) {
+    double unused;
+#define HOLDS(i)                                                                                                        \
+    (held[i] < 0 ? (held[i] = inside(A, c, n, unit, norm, tol, dqs + (i) * n, b_min, b_max, &unused)) : held[i])
+    idx j = -1;
+    for (;;) {
+        idx top = -1;
+        for (idx i = 0; i < count; i++)
+            if (held[i] < 0 && (top < 0 || scales[i] > scales[top]))
+                top = i;
+        if (top < 0 || HOLDS(top)) {
+            j = top;
+            break;
+        }
+    }
+    if (j < 0)
+        return -1;
+    int near = 0;
+    for (idx i = 0; i < count && !near; i++)
+        near = i != j && !(scales[j] > scales[i] + TIE) && HOLDS(i);
+    if (!near && !SNS_TEST_CANDIDATES_IN_ORDER)
+        return j;
+    j = -1;
+    for (idx i = 0; i < count; i++)
+        if ((j < 0 || scales[i] > scales[j] + TIE) && HOLDS(i))
+            j = i;
+#undef HOLDS
+    return j;
+}
+
 void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
                int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol, double *dq,
                int64_t *active_v, sns_report *report) {
@@ -507,7 +552,7 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
     /* The work arrays' size in doubles, counted in floating point: no integer overflow, and beyond 2^40
      * (8 TB) no allocation can succeed. */
     double wanted = (double)n * n + 2.0 * m * n + 2.0 * m * m + VM_ROWS * (double)m + VN_ROWS * (double)n +
-                    (VC_ROWS + VI_ROWS) * (double)c;
+                    (VC_ROWS + VI_ROWS) * (double)c + (n + 1.0) * (n + 3.0);
     if (!(wanted <= 0x1p40))
         return;
     idx doubles = (idx)wanted;
@@ -520,6 +565,9 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
     double *Zt = work, *M = Zt + n * n, *G = M + m * n, *V = G + m * n, *R_inv = V + m * m, *vm = R_inv + m * m;
     double *vn = vm + VM_ROWS * m, *vc = vn + VN_ROWS * n;
     int64_t *vi = (int64_t *)(vc + VC_ROWS * c);
+    /* The passes' candidates (at most n + 1): whether each holds (-1: not checked), scale, velocity (n). */
+    int64_t *held = vi + VI_ROWS * c, *counts = held + n + 1;
+    double *scales = (double *)(counts + n + 1), *dqs = scales + n + 1;
     for (idx i = 0; i < n; i++)
         for (idx j = 0; j < n; j++)
             Zt[i * n + j] = i == j ? 1.0 : 0.0;
@@ -534,18 +582,18 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
     for (idx i = 0; i < m * n; i++)
         squares += J[i] * J[i];
     double frobenius = sqrt(squares);
-    int64_t *free_v = vi + FREE * c, *unit_v = vi + UNIT * c, *best_active = vi + BEST_ACTIVE * c;
+    int64_t *free_v = vi + FREE * c, *unit_v = vi + UNIT * c;
     double *alpha_v = vc + ALPHA * c, *beta_v = vc + BETA * c, *norm_v = vc + NORM * c, *lower_v = vc + LOWER * c,
            *upper_v = vc + UPPER * c, *tol_v = vc + TOL * c, *hi_v = vc + HI * c, *excess_v = vc + EXCESS * c;
     double *y = vn + Y * n, *d_task = vn + D_TASK * n, *d_null = vn + D_NULL * n, *dq_null = vn + DQ_NULL * n,
-           *best_dq = vn + BEST_DQ * n, *dq_v = vn + DQ * n;
+           *dq_v = vn + DQ * n;
     for (idx h = 0; h < c; h++)
         free_v[h] = 1;
     rows_into(A, c, n, unit_v, norm_v);
     double sigma_max = -1.0; /* computed only when a pass needs the SVD */
-    idx first = 0, task_rank = m, best_count = 0, iterations = 0;
+    idx first = 0, task_rank = m, candidates = 0, iterations = 0;
     int singular = 0, solved = 0;
-    double best_scale = -1.0, scale = 0.0; /* best_scale < 0: no candidate yet (E9) */
+    double scale = 0.0;
     for (;;) { /* E1: repeat while a free row is violated; E13: rows enter once */
         iterations++;
         idx k = n - first; /* free directions */
@@ -691,20 +739,12 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
                 }
             }
             double candidate = pmax(exact, lowest) + 0.0; /* no -0.0 */
-            if (candidate > best_scale + TIE) {          /* equal scales: the first candidate stays */
-                for (idx i = 0; i < n; i++)
-                    dq_v[i] = candidate * d_task[i] + d_null[i];
-                double unused;
-                /* E10: only a candidate that holds every row (dq_v is scratch until the loop ends) */
-                if (inside(A, c, n, unit_v, norm_v, tol_v, dq_v, b_min, b_max, &unused)) {
-                    best_scale = candidate;
-                    for (idx i = 0; i < n; i++)
-                        best_dq[i] = dq_v[i];
-                    for (idx j = 0; j < first; j++)
-                        best_active[j] = active_v[j];
-                    best_count = first;
-                }
-            }
+            held[candidates] = -1; /* E10: checked after the loop, if the loop does not reach scale 1 */
+            scales[candidates] = candidate;
+            counts[candidates] = first; /* its saturated rows: active_v[:first], which later passes extend */
+            for (idx i = 0; i < n; i++)
+                dqs[candidates * n + i] = candidate * d_task[i] + d_null[i];
+            candidates++;
         }
         idx h = critical, unit = unit_v[h];
         const double *a_h = A + h * n;
@@ -746,12 +786,11 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
     }
     idx count = first;
     if (!solved) {
-        count = best_count;
-        scale = pmax(best_scale, 0.0);
+        idx best = best_candidate(A, c, n, unit_v, norm_v, tol_v, b_min, b_max, scales, dqs, held, candidates);
+        count = best >= 0 ? counts[best] : 0;
+        scale = best >= 0 ? scales[best] : 0.0;
         for (idx i = 0; i < n; i++)
-            dq_v[i] = best_scale >= 0.0 ? best_dq[i] : 0.0;
-        for (idx j = 0; j < count; j++)
-            active_v[j] = best_active[j];
+            dq_v[i] = best >= 0 ? dqs[best * n + i] : 0.0;
     }
     double max_violation;
     int ok = inside(A, c, n, unit_v, norm_v, tol_v, dq_v, b_min, b_max, &max_violation);
