@@ -38,7 +38,7 @@
 enum { SIGMA, BETAS, DIAGONAL, RHS, TASK, VM_ROWS };
 enum { Y, U, D_TASK, D_NULL, DQ_NULL, DQ, VN_ROWS };
 enum { ALPHA, BETA, NORM, LOWER, UPPER, TOL, HI, EXCESS, VC_ROWS };
-enum { FREE, UNIT, VI_ROWS };
+enum { FREE, UNIT, VIOLATED, VI_ROWS };
 enum { STACK_DOUBLES = 4096 }; /* 32 KB: n = 30, c = 70 fits */
 
 typedef int64_t idx;
@@ -217,8 +217,8 @@ static void jacobi_svd(double *G, idx m, idx ld, idx k, double *V, double *sigma
  * Returns whether rank m is certified: 1 / |R^{-1}|_F > threshold (not, for the SVD to decide, also when
  * a column's squares underflow). Reflector j stays in G[j, j:k], of unit length, with betas[j] = 2;
  * R[j, l] = G[l, j] for l > j and R[j, j] = diagonal[j]; R_inv (m x m) receives R^{-1}. */
-static int qr_certified(double *G, idx m, idx ld, idx k, double *R_inv, double *betas, double *diagonal,
-                        double threshold) {
+static int qr_certified(double *restrict G, idx m, idx ld, idx k, double *restrict R_inv, double *restrict betas,
+                        double *restrict diagonal, double threshold) {
     for (idx j = 0; j < m; j++) {
         double *gj = G + j * ld;
         double squares = 0.0;
@@ -237,7 +237,7 @@ static int qr_certified(double *G, idx m, idx ld, idx k, double *R_inv, double *
             gj[r] *= inverse;
         betas[j] = 2.0;
         for (idx row = j + 1; row < m; row++) {
-            double *g = G + row * ld;
+            double *restrict g = G + row * ld; /* row > j: apart from gj */
             double dot = 0.0;
             for (idx r = j; r < k; r++)
                 dot += gj[r] * g[r];
@@ -263,9 +263,10 @@ static int qr_certified(double *G, idx m, idx ld, idx k, double *R_inv, double *
 
 /* vn[Y, :k] = M^# vm[TASK] and vn[U, :k] = M^# vm[RHS], from the pass's factors: QR when certified,
  * else the SVD (singular values above threshold). Both right-hand sides go through the factors together. */
-static void apply_pinv(double *vm, idx m, const double *G, idx ld, idx k, const double *R_inv, const double *V,
-                       double threshold, int certified, double *vn, idx n) {
-    double *y = vn + Y * n, *u = vn + U * n;
+static void apply_pinv(const double *restrict vm, idx m, const double *restrict G, idx ld, idx k,
+                       const double *restrict R_inv, const double *restrict V, double threshold, int certified,
+                       double *restrict vn, idx n) {
+    double *restrict y = vn + Y * n, *restrict u = vn + U * n;
     const double *task_r = vm + TASK * m, *rhs_r = vm + RHS * m, *betas = vm + BETAS * m, *sigma_r = vm + SIGMA * m;
     for (idx row = 0; row < k; row++) {
         y[row] = 0.0;
@@ -350,8 +351,8 @@ static inline double row_times(const double *a, idx unit, const double *v, idx n
 }
 
 /* d_task = Z vn[Y] and d_null = dq_N - Z vn[U], with Z = Zt[first:]^T. */
-static void in_basis(const double *Zt, idx n, idx first, double *vn) {
-    double *dt = vn + D_TASK * n, *dn = vn + D_NULL * n;
+static void in_basis(const double *restrict Zt, idx n, idx first, double *restrict vn) {
+    double *restrict dt = vn + D_TASK * n, *restrict dn = vn + D_NULL * n;
     const double *y = vn + Y * n, *u = vn + U * n, *dqn = vn + DQ_NULL * n;
     for (idx i = 0; i < n; i++) {
         dt[i] = 0.0;
@@ -388,7 +389,8 @@ static void rows_into(const double *A, idx c, idx n, int64_t *unit, double *norm
 }
 
 /* alpha = A d_task and beta = A d_null, in one pass over A; a joint row reads the joint's entry. */
-static void row_values(const double *A, idx c, idx n, const int64_t *vi, const double *vn, double *vc) {
+static void row_values(const double *restrict A, idx c, idx n, const int64_t *restrict vi, const double *restrict vn,
+                       double *restrict vc) {
     const double *dt = vn + D_TASK * n, *dn = vn + D_NULL * n;
     for (idx h = 0; h < c; h++) {
         idx unit = vi[UNIT * c + h];
@@ -413,9 +415,10 @@ static void row_values(const double *A, idx c, idx n, const int64_t *vi, const d
  * -sign(y_0)|y| e_0 gives Z H, whose first column is orthogonal to the saturated rows and whose other
  * columns span the new null space. Built from y / size (|v|^2 in [2, 4]: no underflow for a row of
  * 1e-160); vn[Y] and vn[U] are scratch. */
-static void saturate_basis(double *Zt, double *M, idx m, idx n, idx first, double *vn, double size) {
+static void saturate_basis(double *restrict Zt, double *restrict M, idx m, idx n, idx first, double *restrict vn,
+                           double size) {
     idx k = n - first;
-    double *y = vn + Y * n, *u = vn + U * n;
+    double *restrict y = vn + Y * n, *restrict u = vn + U * n;
     for (idx j = 0; j < k; j++)
         y[j] /= size;
     y[0] += copysign(1.0, y[0]);
@@ -449,7 +452,7 @@ static void saturate_basis(double *Zt, double *M, idx m, idx n, idx first, doubl
 }
 
 /* G[:, :k] = M[:, first:], k = n - first. */
-static void columns_into(const double *M, idx m, idx n, idx first, double *G) {
+static void columns_into(const double *restrict M, idx m, idx n, idx first, double *restrict G) {
     for (idx i = 0; i < m; i++)
         for (idx j = first; j < n; j++)
             G[i * n + j - first] = M[i * n + j];
@@ -582,7 +585,7 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
     for (idx i = 0; i < m * n; i++)
         squares += J[i] * J[i];
     double frobenius = sqrt(squares);
-    int64_t *free_v = vi + FREE * c, *unit_v = vi + UNIT * c;
+    int64_t *free_v = vi + FREE * c, *unit_v = vi + UNIT * c, *violated_v = vi + VIOLATED * c;
     double *alpha_v = vc + ALPHA * c, *beta_v = vc + BETA * c, *norm_v = vc + NORM * c, *lower_v = vc + LOWER * c,
            *upper_v = vc + UPPER * c, *tol_v = vc + TOL * c, *hi_v = vc + HI * c, *excess_v = vc + EXCESS * c;
     double *y = vn + Y * n, *d_task = vn + D_TASK * n, *d_null = vn + D_NULL * n, *dq_null = vn + DQ_NULL * n,
@@ -667,6 +670,7 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
         }
         /* Scale intervals of the free rows (E4-E8); saturated rows hold for every s. */
         double lowest = 0.0, highest = 1.0, smallest = INFINITY; /* smallest: of the hi of violated rows */
+        idx violated = 0; /* violated_v[:violated]: the free rows with hi < 1, by index */
         for (idx h = 0; h < c; h++) {
             if (!free_v[h])
                 continue;
@@ -696,15 +700,18 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
             lowest = pmax(lowest, lo);
             highest = pmin(highest, hi);
             hi_v[h] = hi;
-            if (hi < 1.0)
+            if (hi < 1.0) {
                 smallest = pmin(smallest, hi);
+                violated_v[violated++] = h;
+            }
         }
         /* Most critical (E8): smallest hi, then the largest excess per unit norm, then the lowest index,
          * with the reference's tie tolerance TIE. */
         idx critical = -1;
         double largest = -INFINITY;
-        for (idx h = 0; h < c; h++) {
-            if (free_v[h] && hi_v[h] < 1.0 && hi_v[h] <= smallest + TIE) {
+        for (idx v = 0; v < violated; v++) {
+            idx h = violated_v[v];
+            if (hi_v[h] <= smallest + TIE) {
                 double at_one = alpha_v[h] + beta_v[h];
                 double excess = pmax(at_one - upper_v[h], lower_v[h] - at_one) / pmax(norm_v[h], 1e-300);
                 excess_v[h] = excess;
@@ -713,9 +720,9 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
             }
         }
         if (critical >= 0) {
-            for (idx h = 0; h < c; h++) {
-                int tied = free_v[h] && hi_v[h] < 1.0 && hi_v[h] <= smallest + TIE;
-                if (tied && excess_v[h] >= largest - TIE * pmax(fabs(largest), 1.0)) {
+            for (idx v = 0; v < violated; v++) {
+                idx h = violated_v[v];
+                if (hi_v[h] <= smallest + TIE && excess_v[h] >= largest - TIE * pmax(fabs(largest), 1.0)) {
                     critical = h;
                     break;
                 }
