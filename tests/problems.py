@@ -55,10 +55,16 @@ class Problem:
         return bool(np.linalg.norm(residual) <= 1e-9 * max(np.linalg.norm(self.xdot), 1e-300))
 
 
-def make_problem(seed: int, family: str) -> Problem:
-    """A reproducible random problem of the given family."""
+#: Joints of the wide problems, for ``make_problem(..., joints=)``: the kernel sums 8 terms and more in four
+#: partial sums (``dot`` in ``_kernel.c``), fewer in order.
+WIDE = (8, 11, 16, 23, 30, 41)
+
+
+def make_problem(seed: int, family: str, joints: int | None = None) -> Problem:
+    """A reproducible random problem of the given family, of 2 to 9 joints (or ``joints``)."""
     rng = np.random.default_rng(seed)
-    n = int(rng.integers(2, 10))
+    n = int(rng.integers(2, 10))  # drawn also when joints is given, so that the rest of the draws stay the same
+    n = n if joints is None else joints
     m = n if family == "square" else int(rng.integers(1, min(n, 6) + 1))
     if family in ("rank_deficient", "out_of_range"):
         m = max(m, 2)

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 
 from sns_pin import InputError
 from sns_pin.solver import reference, solve
-from tests.problems import FAMILIES, make_problem, needs_kernel, problems
+from tests.problems import FAMILIES, WIDE, make_problem, needs_kernel, problems
 
 pytestmark = needs_kernel  # without the C kernel, solve is the reference
 
@@ -40,6 +40,12 @@ IDENTICAL_FAMILIES = tuple(f for f in FAMILIES if f not in DECIDED_BY_ROUNDING)
 def test_kernel_matches_the_reference_on_every_family(family):
     for seed in range(150):
         assert_same(make_problem(seed, family))
+
+
+@pytest.mark.parametrize("family", IDENTICAL_FAMILIES)
+def test_kernel_matches_the_reference_on_wide_problems(family):
+    for seed in range(24):
+        assert_same(make_problem(seed, family, joints=WIDE[seed % len(WIDE)]))
 
 
 @settings(max_examples=300, deadline=None, derandomize=True)

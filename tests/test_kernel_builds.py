@@ -14,7 +14,7 @@ import pytest
 
 from sns_pin.solver import sns
 from tests.kernel_copy import built, solved
-from tests.problems import FAMILIES, make_problem, needs_kernel
+from tests.problems import FAMILIES, WIDE, make_problem, needs_kernel
 
 FIELDS = ("status", "iterations", "task_rank", "count", "scale", "max_violation", "task_residual")
 #: The CPU flags of x86-64-v3 as Linux names them (abm: lzcnt), read apart from the kernel's own check.
@@ -41,21 +41,27 @@ def kernel(tmp_path_factory):
     return library
 
 
-def test_both_builds_give_the_same_bits_on_every_family(kernel):
-    compared = 0
-    for family in FAMILIES:
-        for seed in range(40):
-            p = make_problem(seed, family)
-            args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
-            dq_portable, active_portable, portable = solved(kernel.sns_solve_portable, *args)
-            dq_v3, active_v3, v3 = solved(kernel.sns_solve_x86_64_v3, *args)
-            assert dq_portable.tobytes() == dq_v3.tobytes(), (family, seed)
-            assert active_portable.tolist() == active_v3.tolist(), (family, seed)
-            for field in FIELDS:
-                first, second = getattr(portable, field), getattr(v3, field)
-                assert first == second or (np.isnan(first) and np.isnan(second)), (family, seed, field)
-            compared += 1
-    assert compared == 40 * len(FAMILIES)
+def assert_same_bits(kernel, p, seed: int) -> None:
+    args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
+    dq_portable, active_portable, portable = solved(kernel.sns_solve_portable, *args)
+    dq_v3, active_v3, v3 = solved(kernel.sns_solve_x86_64_v3, *args)
+    assert dq_portable.tobytes() == dq_v3.tobytes(), (p.family, seed)
+    assert active_portable.tolist() == active_v3.tolist(), (p.family, seed)
+    for field in FIELDS:
+        first, second = getattr(portable, field), getattr(v3, field)
+        assert first == second or (np.isnan(first) and np.isnan(second)), (p.family, seed, field)
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_both_builds_give_the_same_bits_on_every_family(kernel, family):
+    for seed in range(40):
+        assert_same_bits(kernel, make_problem(seed, family), seed)
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_both_builds_give_the_same_bits_on_wide_problems(kernel, family):  # sums in four partial sums
+    for seed in range(24):
+        assert_same_bits(kernel, make_problem(seed, family, joints=WIDE[seed % len(WIDE)]), seed)
 
 
 @needs_kernel

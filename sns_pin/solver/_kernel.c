@@ -15,8 +15,9 @@
  *  - the passes' candidate velocities (E9, E10) are checked against the boxes after the loop, and only
  *    when it ends below scale 1, largest scale first (best_candidate); the reference checks each in its pass.
  *
- * E-numbers refer to ERRATA.md, as in the reference. Sums are taken in order (no reassociation) and
- * built with -ffp-contract=off: the rounding does not depend on the compiler's choices. Work arrays:
+ * E-numbers refer to ERRATA.md, as in the reference. Sums are taken in a fixed order (dot: in order below
+ * 8 terms, else in four interleaved partial sums) and built with -ffp-contract=off: the rounding does not
+ * depend on the compiler's choices. Work arrays:
  * one block, on the stack up to STACK_DOUBLES, else from malloc. max and min are Python's (the first
  * argument unless the second compares greater, or smaller), as in the reference.
  */
@@ -146,6 +147,89 @@ static fault_t value_fault(const double *J, const double *xdot, const double *A,
     return none;
 }
 
+/* Sums of products a . b: of fewer than LANES_FROM terms in order; of more in four interleaved partial sums,
+ * term r into part r mod 4 (the tail after the last full four in order, after the parts were added as
+ * (p0 + p1) + (p2 + p3)). GCC and Clang run the four parts as one vector (two in the portable build), other
+ * compilers as four scalars: the same operations on every lane, so the same rounding. */
+enum { LANES_FROM = 8 };
+
+#if defined(__GNUC__)
+typedef double lanes __attribute__((vector_size(4 * sizeof(double))));
+#define LOAD(v, p) __builtin_memcpy(&(v), (p), sizeof(v))
+#endif
+
+static inline double dot(const double *restrict a, const double *restrict b, idx count) {
+    double total = 0.0;
+    if (count < LANES_FROM) {
+        for (idx r = 0; r < count; r++)
+            total += a[r] * b[r];
+        return total;
+    }
+    idx r = 0;
+    {
+#if defined(__GNUC__)
+        lanes part = {0.0, 0.0, 0.0, 0.0}, x, y;
+        for (; r + 4 <= count; r += 4) {
+            LOAD(x, a + r);
+            LOAD(y, b + r);
+            part += x * y;
+        }
+#else
+        double part[4] = {0.0, 0.0, 0.0, 0.0};
+        for (; r + 4 <= count; r += 4)
+            for (int l = 0; l < 4; l++)
+                part[l] += a[r + l] * b[r + l];
+#endif
+        total = (part[0] + part[1]) + (part[2] + part[3]);
+    }
+    for (; r < count; r++)
+        total += a[r] * b[r];
+    return total;
+}
+
+/* *first = a . b and *second = a . d, each summed as dot sums it, in one pass over a. */
+static inline void dot2(const double *restrict a, const double *restrict b, const double *restrict d, idx count,
+                        double *first, double *second) {
+    double one = 0.0, two = 0.0;
+    if (count < LANES_FROM) {
+        for (idx r = 0; r < count; r++) {
+            one += a[r] * b[r];
+            two += a[r] * d[r];
+        }
+        *first = one;
+        *second = two;
+        return;
+    }
+    idx r = 0;
+    {
+#if defined(__GNUC__)
+        lanes part = {0.0, 0.0, 0.0, 0.0}, other = part, x, y, z;
+        for (; r + 4 <= count; r += 4) {
+            LOAD(x, a + r);
+            LOAD(y, b + r);
+            LOAD(z, d + r);
+            part += x * y;
+            other += x * z;
+        }
+#else
+        double part[4] = {0.0, 0.0, 0.0, 0.0}, other[4] = {0.0, 0.0, 0.0, 0.0};
+        for (; r + 4 <= count; r += 4)
+            for (int l = 0; l < 4; l++) {
+                part[l] += a[r + l] * b[r + l];
+                other[l] += a[r + l] * d[r + l];
+            }
+#endif
+        one = (part[0] + part[1]) + (part[2] + part[3]);
+        two = (other[0] + other[1]) + (other[2] + other[3]);
+    }
+    for (; r < count; r++) {
+        one += a[r] * b[r];
+        two += a[r] * d[r];
+    }
+    *first = one;
+    *second = two;
+}
+
 /* One-sided Jacobi SVD of G[:, :k] (m rows of stride ld), in place; singular values in sigma (m).
  * On return G_in = V G_out with V (m x m) orthogonal and the rows of G_out mutually orthogonal: row j
  * is sigma_j u_j^T, so G_in = V diag(sigma) U^T. Singular values have high relative accuracy. */
@@ -221,29 +305,22 @@ static int qr_certified(double *restrict G, idx m, idx ld, idx k, double *restri
                         double *restrict diagonal, double threshold) {
     for (idx j = 0; j < m; j++) {
         double *gj = G + j * ld;
-        double squares = 0.0;
-        for (idx r = j; r < k; r++)
-            squares += gj[r] * gj[r];
+        double squares = dot(gj + j, gj + j, k - j);
         if (!(squares >= FEW_SQUARES))
             return 0;
         double head = gj[j];
         diagonal[j] = -copysign(sqrt(squares), head);
         gj[j] = head - diagonal[j];
-        double vv = 0.0;
-        for (idx r = j; r < k; r++)
-            vv += gj[r] * gj[r];
+        double vv = dot(gj + j, gj + j, k - j);
         double inverse = 1.0 / sqrt(vv);
         for (idx r = j; r < k; r++)
             gj[r] *= inverse;
         betas[j] = 2.0;
         for (idx row = j + 1; row < m; row++) {
             double *restrict g = G + row * ld; /* row > j: apart from gj */
-            double dot = 0.0;
+            double along = dot(gj + j, g + j, k - j) * betas[j];
             for (idx r = j; r < k; r++)
-                dot += gj[r] * g[r];
-            dot *= betas[j];
-            for (idx r = j; r < k; r++)
-                g[r] -= dot * gj[r];
+                g[r] -= along * gj[r];
         }
     }
     double total = 0.0;
@@ -284,11 +361,8 @@ static void apply_pinv(const double *restrict vm, idx m, const double *restrict 
         }
         for (idx j = m - 1; j >= 0; j--) {
             const double *gj = G + j * ld;
-            double task = 0.0, rhs = 0.0;
-            for (idx row = j; row < k; row++) {
-                task += gj[row] * y[row];
-                rhs += gj[row] * u[row];
-            }
+            double task, rhs;
+            dot2(gj + j, y + j, u + j, k - j, &task, &rhs);
             task *= betas[j];
             rhs *= betas[j];
             for (idx row = j; row < k; row++) {
@@ -319,9 +393,7 @@ static void apply_pinv(const double *restrict vm, idx m, const double *restrict 
 
 /* |v[:count]|, rescaled when the sum of squares over- or underflows (FEW_SQUARES). */
 static double length(const double *v, idx count) {
-    double total = 0.0;
-    for (idx i = 0; i < count; i++)
-        total += v[i] * v[i];
+    double total = dot(v, v, count);
     if (FEW_SQUARES <= total && total < INFINITY)
         return sqrt(total);
     double big = 0.0;
@@ -337,17 +409,10 @@ static double length(const double *v, idx count) {
     return big * sqrt(total);
 }
 
-static inline double row_dot(const double *a, const double *v, idx n) {
-    double value = 0.0;
-    for (idx j = 0; j < n; j++)
-        value += a[j] * v[j];
-    return value;
-}
-
 /* a . v for a row a of A; a joint row (unit >= 0: a = e_unit) reads v[unit], the products with its zeros
  * being exact zeros for finite v. */
 static inline double row_times(const double *a, idx unit, const double *v, idx n) {
-    return unit >= 0 ? v[unit] : row_dot(a, v, n);
+    return unit >= 0 ? v[unit] : dot(a, v, n);
 }
 
 /* d_task = Z vn[Y] and d_null = dq_N - Z vn[U], with Z = Zt[first:]^T. */
@@ -372,10 +437,9 @@ static void in_basis(const double *restrict Zt, idx n, idx first, double *restri
 static void rows_into(const double *A, idx c, idx n, int64_t *unit, double *norm) {
     for (idx h = 0; h < c; h++) {
         const double *a = A + h * n;
-        double squares = 0.0, total = 0.0;
+        double squares = dot(a, a, n), total = 0.0;
         idx count = 0;
         for (idx j = 0; j < n; j++) {
-            squares += a[j] * a[j];
             total += a[j];
             count += a[j] != 0.0;
         }
@@ -399,14 +463,7 @@ static void row_values(const double *restrict A, idx c, idx n, const int64_t *re
             vc[BETA * c + h] = dn[unit];
             continue;
         }
-        const double *a = A + h * n;
-        double alpha = 0.0, beta = 0.0;
-        for (idx j = 0; j < n; j++) {
-            alpha += a[j] * dt[j];
-            beta += a[j] * dn[j];
-        }
-        vc[ALPHA * c + h] = alpha;
-        vc[BETA * c + h] = beta;
+        dot2(A + h * n, dt, dn, n, vc + ALPHA * c + h, vc + BETA * c + h);
     }
 }
 
@@ -422,10 +479,7 @@ static void saturate_basis(double *restrict Zt, double *restrict M, idx m, idx n
     for (idx j = 0; j < k; j++)
         y[j] /= size;
     y[0] += copysign(1.0, y[0]);
-    double vv = 0.0;
-    for (idx j = 0; j < k; j++)
-        vv += y[j] * y[j];
-    double scale = 2.0 / vv;
+    double scale = 2.0 / dot(y, y, k);
     for (idx i = 0; i < n; i++)
         u[i] = 0.0;
     for (idx j = 0; j < k; j++) {
@@ -442,12 +496,9 @@ static void saturate_basis(double *restrict Zt, double *restrict M, idx m, idx n
     }
     for (idx row = 0; row < m; row++) {
         double *mr = M + row * n + first;
-        double dot = 0.0;
+        double along = dot(mr, y, k) * scale;
         for (idx j = 0; j < k; j++)
-            dot += mr[j] * y[j];
-        dot *= scale;
-        for (idx j = 0; j < k; j++)
-            mr[j] -= dot * y[j];
+            mr[j] -= along * y[j];
     }
 }
 
@@ -642,12 +693,8 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
             break; /* E12: the saturated rows took a task direction */
 
         /* d_task = (J Z)^# xdot and d_null = dq_N - (J Z)^# J dq_N, through the same factors */
-        for (idx i = 0; i < m; i++) {
-            double value = 0.0;
-            for (idx j = 0; j < n; j++)
-                value += J[i * n + j] * dq_null[j];
-            rhs_v[i] = value;
-        }
+        for (idx i = 0; i < m; i++)
+            rhs_v[i] = dot(J + i * n, dq_null, n);
         apply_pinv(vm, m, G, n, k, R_inv, V, threshold, certified, vn, n);
         in_basis(Zt, n, first, vn);
         row_values(A, c, n, vi, vn, vc);
@@ -755,20 +802,13 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
         }
         idx h = critical, unit = unit_v[h];
         const double *a_h = A + h * n;
-        /* y = Z^T A_h: row_times written out, which measured 3-4% faster than calling it here on random
-         * n = 7, m = 3, 21 rows (GCC 12, -O3); the same operations in the same order */
-        for (idx j = 0; j < k; j++) {
-            double value;
-            const double *z = Zt + (first + j) * n;
-            if (unit >= 0)
-                value = z[unit];
-            else {
-                value = 0.0;
-                for (idx i = 0; i < n; i++)
-                    value += z[i] * a_h[i];
-            }
-            y[j] = value;
-        }
+        /* y = Z^T A_h, the test for a joint row taken once, not per basis row as row_times would */
+        if (unit >= 0)
+            for (idx j = 0; j < k; j++)
+                y[j] = Zt[(first + j) * n + unit];
+        else
+            for (idx j = 0; j < k; j++)
+                y[j] = dot(Zt + (first + j) * n, a_h, n);
         double size = length(y, k);
         if (k == 0 || !(size > dependence_tol * norm_v[h]))
             break; /* E11: row h is fixed by the saturated rows, a conflict */
