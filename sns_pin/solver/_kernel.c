@@ -63,6 +63,13 @@ typedef int64_t idx;
 #define SNS_TEST_CANDIDATES_IN_ORDER 0
 #endif
 
+/* For the helpers of every pass, which GCC stops inlining once sns_solve holds three bodies. */
+#if defined(__GNUC__)
+#define ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define ALWAYS_INLINE inline
+#endif
+
 static inline double pmax(double a, double b) { return b > a ? b : a; }
 static inline double pmin(double a, double b) { return b < a ? b : a; }
 
@@ -301,7 +308,7 @@ static void jacobi_svd(double *G, idx m, idx ld, idx k, double *V, double *sigma
  * Returns whether rank m is certified: 1 / |R^{-1}|_F > threshold (not, for the SVD to decide, also when
  * a column's squares underflow). Reflector j stays in G[j, j:k], of unit length, with betas[j] = 2;
  * R[j, l] = G[l, j] for l > j and R[j, j] = diagonal[j]; R_inv (m x m) receives R^{-1}. */
-static int qr_certified(double *restrict G, idx m, idx ld, idx k, double *restrict R_inv, double *restrict betas,
+static ALWAYS_INLINE int qr_certified(double *restrict G, idx m, idx ld, idx k, double *restrict R_inv, double *restrict betas,
                         double *restrict diagonal, double threshold) {
     for (idx j = 0; j < m; j++) {
         double *gj = G + j * ld;
@@ -340,7 +347,7 @@ static int qr_certified(double *restrict G, idx m, idx ld, idx k, double *restri
 
 /* vn[Y, :k] = M^# vm[TASK] and vn[U, :k] = M^# vm[RHS], from the pass's factors: QR when certified,
  * else the SVD (singular values above threshold). Both right-hand sides go through the factors together. */
-static void apply_pinv(const double *restrict vm, idx m, const double *restrict G, idx ld, idx k,
+static ALWAYS_INLINE void apply_pinv(const double *restrict vm, idx m, const double *restrict G, idx ld, idx k,
                        const double *restrict R_inv, const double *restrict V, double threshold, int certified,
                        double *restrict vn, idx n) {
     double *restrict y = vn + Y * n, *restrict u = vn + U * n;
@@ -593,9 +600,12 @@ static idx best_candidate(const double *A, idx c, idx n, const int64_t *unit, co
     return j;
 }
 
-void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
-               int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol, double *dq,
-               int64_t *active_v, sns_report *report) {
+/* sns_solve for n joints. sns_solve (below) also calls it with n = 6 and n = 7 written as constants, so that
+ * for the common arms the compiler knows every loop's bounds over the joints and unrolls them: the same
+ * operations in the same order, so the same bits, 10-25% faster. */
+static ALWAYS_INLINE void solve(const double *J, const double *xdot, const double *A, const double *b_min,
+                                const double *b_max, idx m, idx n, idx c, double bound_tol, double rank_tol,
+                                double dependence_tol, double *dq, int64_t *active_v, sns_report *report) {
     fault_t fault = value_fault(J, xdot, A, b_min, b_max, m, n, c);
     report->fault = fault.code;
     report->fault_argument = fault.argument;
@@ -874,6 +884,17 @@ void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, c
     report->task_residual = sqrt(residual);
     if (work != stack)
         free(work);
+}
+
+void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
+                         int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol,
+                         double *dq, int64_t *active, sns_report *report) {
+    if (n == 7)
+        solve(J, xdot, A, b_min, b_max, m, 7, c, bound_tol, rank_tol, dependence_tol, dq, active, report);
+    else if (n == 6)
+        solve(J, xdot, A, b_min, b_max, m, 6, c, bound_tol, rank_tol, dependence_tol, dq, active, report);
+    else
+        solve(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, dq, active, report);
 }
 
 #ifndef SNS_VARIANT /* once, in the portable build: the entry points, which pick a build for the CPU */

@@ -19,8 +19,9 @@ enum { SNS_OK, SNS_SCALED, SNS_INFEASIBLE, SNS_SINGULAR, SNS_NO_MEMORY = -1 };
 enum { SNS_NAN = 1, SNS_TOO_LARGE, SNS_INFINITE, SNS_POSINF_MIN, SNS_NEGINF_MAX, SNS_EMPTY_BOX, SNS_SHAPE };
 
 /* Whether the kernel is also built for x86-64-v3 (AVX2, in _kernel_x86_64_v3.c): GCC 12 or newer on x86-64.
- * That build runs the same operations in the same order (-ffp-contract=off, no reassociation), so both
- * give the same answers to the bit; the entry points below run it on a CPU that has x86-64-v3. */
+ * That build runs the same operations in the same order (-ffp-contract=off, no reassociation beyond the
+ * kernel's own fixed partial sums), so both give the same answers to the bit; the entry points below run it
+ * on a CPU that has x86-64-v3. */
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12 && !defined(_WIN32)
 #define SNS_X86_64_V3 1 /* not on Windows, where GCC may spill AVX registers to misaligned stack slots */
 #else
