@@ -5,6 +5,8 @@ still succeeds, and ``sns_pin.solve`` runs the numpy reference instead (same
 answers, 30-200x slower); ``sns-pin check`` says which one runs.
 ``-ffp-contract=off``: no fused multiply-adds, so the rounding (and the
 agreement with the reference) does not depend on the compiler's choices.
+``-fno-trapping-math``: the kernel reads no floating-point exception flag, so
+GCC may turn its per-row comparisons into vector selects (same values).
 ``_kernel_x86_64_v3.c`` builds the kernel a second time for x86-64-v3 (AVX2;
 GCC 12 or newer on x86-64, else it is empty), which runs on CPUs that have it.
 """
@@ -19,7 +21,7 @@ setup(
             ["sns_pin/solver/_entry.c", "sns_pin/solver/_kernel.c", "sns_pin/solver/_kernel_x86_64_v3.c"],
             depends=["sns_pin/solver/_kernel.h"],
             include_dirs=[numpy.get_include()],
-            extra_compile_args=["-O3", "-ffp-contract=off"],
+            extra_compile_args=["-O3", "-ffp-contract=off", "-fno-trapping-math"],
             optional=True,
         )
     ]

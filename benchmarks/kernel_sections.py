@@ -3,8 +3,8 @@
     python benchmarks/kernel_sections.py            # planar6r, random_n7_m6_c15, random_n7_m3_c21, random_n30_m6_c70
     python benchmarks/kernel_sections.py --quick    # fewer problems (CI)
 
-Builds a copy of ``sns_pin/solver/_kernel.c`` (both builds, as the extension
-runs them: ``-O3 -ffp-contract=off``) with a time-stamp-counter read
+Builds a copy of ``sns_pin/solver/_kernel.c`` (both builds, with setup.py's
+flags, as the extension) with a time-stamp-counter read
 (``__rdtsc``) before each of the statements in ``SECTIONS``, calls it through
 ctypes on every problem of a scene and prints, in µs per solve, the time each
 section ran: from its statement until the next read (the next statement of
@@ -42,14 +42,14 @@ SECTIONS = (
     ("in_basis(Zt, n, first, vn);", "d_task, d_null in the basis"),
     ("row_values(A, c, n, vi, vn, vc);", "alpha = A d_task, beta = A d_null"),
     ("if (iterations == 1) { /* E17", "first pass: row tolerances"),
-    ("double lowest = 0.0, highest = 1.0", "scale intervals (E4-E8)"),
+    ("double noise = NOISE", "scale intervals, exact-bound scales (E4-E8, E17)"),
     ("idx critical = -1;", "most critical row"),
-    ("if (highest >= lowest) {", "best scale so far: candidate and its check (E6, E10)"),
+    ("if (highest >= lowest) {", "candidate velocity kept (E6)"),
     ("idx h = critical, unit = unit_v[h];", "Z^T A_h"),
     ("double size = length(y, k);", "dependence test, bound crossed (E11, E14)"),
     ("saturate_basis(Zt, M, m, n, first, vn, size);", "basis and J Z reflected"),
     ("const double *z0 = Zt + first * n;", "step to the bound, next pass's first checks"),
-    ("idx count = first;", "final check and report"),
+    ("idx count = first;", "candidates checked (E10), final check, report"),
 )
 PROBES = """
 #include <x86intrin.h>

@@ -1,12 +1,13 @@
-"""A test copy of the C kernel, built from ``sns_pin/solver`` with the tests' own flags and called through ctypes.
+"""A test copy of the C kernel, built from ``sns_pin/solver`` and called through ctypes.
 
-The copy is built like the extension (``_kernel.c`` and ``_kernel_x86_64_v3.c``, ``-O3 -ffp-contract=off``),
-so that a test can reach what the extension does not expose: a build with a test macro, or one of the
-two builds by name.
+The copy is built like the extension: ``_kernel.c`` and ``_kernel_x86_64_v3.c`` with the flags of
+``setup.py`` (its ``extra_compile_args``, read from it), so that a test can reach what the extension does
+not expose: a build with a test macro, or one of the two builds by name.
 """
 
 from __future__ import annotations
 
+import ast
 import ctypes
 import shlex
 import shutil
@@ -22,6 +23,15 @@ from sns_pin.solver.result import DEFAULT_OPTIONS
 
 SOURCES = Path(sns_pin.solver.__file__).parent
 COMPILER = shlex.split(sysconfig.get_config_var("CC") or "cc")
+SETUP = Path(__file__).resolve().parents[1] / "setup.py"
+
+
+def extension_flags() -> list[str]:
+    """``extra_compile_args`` of the extension in ``setup.py``."""
+    for node in ast.walk(ast.parse(SETUP.read_text())):
+        if isinstance(node, ast.keyword) and node.arg == "extra_compile_args":
+            return list(ast.literal_eval(node.value))
+    raise LookupError(f"{SETUP}: no extra_compile_args")
 
 
 class Report(ctypes.Structure):
@@ -34,15 +44,15 @@ class Report(ctypes.Structure):
     ]
 
 
-def built(directory: Path, *defines: str, sources: Path = SOURCES, optimise: str = "-O3") -> ctypes.CDLL:
+def built(directory: Path, *defines: str, sources: Path = SOURCES) -> ctypes.CDLL:
     """The kernel in ``sources`` built into ``directory`` with ``-D`` for each of ``defines``.
 
     Skips the calling test when there is no C compiler.
     """
     if shutil.which(COMPILER[0]) is None:
         pytest.skip(f"no C compiler ({COMPILER[0]}) to build the kernel's test copy")
-    library = directory / f"kernel_{abs(hash((defines, str(sources), optimise)))}.so"  # ctypes keeps what it loaded
-    flags = [optimise, "-shared", "-fPIC", "-ffp-contract=off", *(f"-D{define}" for define in defines)]
+    library = directory / f"kernel_{abs(hash((defines, str(sources))))}.so"  # ctypes keeps what it loaded
+    flags = [*extension_flags(), "-shared", "-fPIC", *(f"-D{define}" for define in defines)]
     files = [str(sources / name) for name in ("_kernel.c", "_kernel_x86_64_v3.c")]
     subprocess.run([*COMPILER, *flags, "-I", str(sources), *files, "-o", str(library), "-lm"], check=True)
     return ctypes.CDLL(str(library))

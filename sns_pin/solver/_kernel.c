@@ -38,7 +38,7 @@
 /* Rows of the work arrays: of size m, of size n, of size c (floats) and of size c (ints). */
 enum { SIGMA, BETAS, DIAGONAL, RHS, TASK, VM_ROWS };
 enum { Y, U, D_TASK, D_NULL, DQ_NULL, DQ, VN_ROWS };
-enum { ALPHA, BETA, NORM, LOWER, UPPER, TOL, HI, EXCESS, VC_ROWS };
+enum { ALPHA, BETA, NORM, LOWER, UPPER, TOL, LO, HI, REACH, EXCESS, VC_ROWS };
 enum { FREE, UNIT, VIOLATED, VI_ROWS };
 enum { STACK_DOUBLES = 4096 }; /* 32 KB: n = 30, c = 70 fits */
 
@@ -474,6 +474,29 @@ static void row_values(const double *restrict A, idx c, idx n, const int64_t *re
     }
 }
 
+/* The scales of every row h for the pass's alpha and beta, without branches (so that the loop runs in
+ * vectors; the divisions by alpha_h = 0 are computed and not used):
+ *  - lo[h], hi[h]: the s in [0, 1] with lower_h <= s alpha_h + beta_h <= upper_h (E4-E8); none: lo = inf, hi = -inf;
+ *  - reach[h]: the s at which row h reaches its exact bound, (b_h - beta_h) / alpha_h, when |alpha_h| is above
+ *    noise |A_h| (rounding, E5), else inf (E6, E17). */
+static void row_scales(const double *restrict vc, const double *restrict b_min, const double *restrict b_max, idx c,
+                       double noise, double *restrict lo_v, double *restrict hi_v, double *restrict reach_v) {
+    const double *alpha = vc + ALPHA * c, *beta = vc + BETA * c, *norm = vc + NORM * c;
+    const double *lower = vc + LOWER * c, *upper = vc + UPPER * c;
+    for (idx h = 0; h < c; h++) {
+        double a = alpha[h], b = beta[h], to_lower = (lower[h] - b) / a, to_upper = (upper[h] - b) / a;
+        int holds = (lower[h] <= b) & (b <= upper[h]); /* at every s, when a = 0 */
+        double lo = a != 0.0 ? (a > 0.0 ? to_lower : to_upper) : (holds ? 0.0 : INFINITY);
+        double hi = a != 0.0 ? (a > 0.0 ? to_upper : to_lower) : (holds ? 1.0 : -INFINITY);
+        lo = pmax(lo, 0.0);
+        hi = pmin(hi, 1.0);
+        lo_v[h] = lo > hi ? INFINITY : lo;
+        hi_v[h] = lo > hi ? -INFINITY : hi;
+        double to_bound = ((a > 0.0 ? b_max[h] : b_min[h]) - b) / a;
+        reach_v[h] = fabs(a) > noise * norm[h] ? to_bound : INFINITY;
+    }
+}
+
 /* Reflect Zt[first:] and M[:, first:] so that basis row `first` is P a / |P a|.
  * vn[Y, :k] = Z^T a (norm size > 0) for the entering row a; the Householder reflector H mapping it to
  * -sign(y_0)|y| e_0 gives Z H, whose first column is orthogonal to the saturated rows and whose other
@@ -648,7 +671,8 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
     double frobenius = sqrt(squares);
     int64_t *free_v = vi + FREE * c, *unit_v = vi + UNIT * c, *violated_v = vi + VIOLATED * c;
     double *alpha_v = vc + ALPHA * c, *beta_v = vc + BETA * c, *norm_v = vc + NORM * c, *lower_v = vc + LOWER * c,
-           *upper_v = vc + UPPER * c, *tol_v = vc + TOL * c, *hi_v = vc + HI * c, *excess_v = vc + EXCESS * c;
+           *upper_v = vc + UPPER * c, *tol_v = vc + TOL * c, *lo_v = vc + LO * c, *hi_v = vc + HI * c,
+           *reach_v = vc + REACH * c, *excess_v = vc + EXCESS * c;
     double *y = vn + Y * n, *d_task = vn + D_TASK * n, *d_null = vn + D_NULL * n, *dq_null = vn + DQ_NULL * n,
            *dq_v = vn + DQ * n;
     for (idx h = 0; h < c; h++)
@@ -726,39 +750,19 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
             }
         }
         /* Scale intervals of the free rows (E4-E8); saturated rows hold for every s. */
+        double noise = NOISE * length(d_task, n); /* times |A_h|: alpha_h below it is rounding (E5) */
+        row_scales(vc, b_min, b_max, c, noise, lo_v, hi_v, reach_v);
         double lowest = 0.0, highest = 1.0, smallest = INFINITY; /* smallest: of the hi of violated rows */
-        idx violated = 0; /* violated_v[:violated]: the free rows with hi < 1, by index */
+        double exact = 1.0;       /* the largest s <= 1 reaching no exact bound (E17), for E6's candidate */
+        idx violated = 0;         /* violated_v[:violated]: the free rows with hi < 1, by index */
         for (idx h = 0; h < c; h++) {
             if (!free_v[h])
                 continue;
-            double a = alpha_v[h], b = beta_v[h], lower = lower_v[h], upper = upper_v[h], lo, hi;
-            if (a != 0.0) {
-                double to_lower = (lower - b) / a, to_upper = (upper - b) / a;
-                if (a > 0.0) {
-                    lo = to_lower;
-                    hi = to_upper;
-                } else {
-                    lo = to_upper;
-                    hi = to_lower;
-                }
-            } else if (lower <= b && b <= upper) {
-                lo = 0.0;
-                hi = 1.0;
-            } else {
-                lo = INFINITY;
-                hi = -INFINITY;
-            }
-            lo = pmax(lo, 0.0);
-            hi = pmin(hi, 1.0);
-            if (lo > hi) {
-                lo = INFINITY;
-                hi = -INFINITY;
-            }
-            lowest = pmax(lowest, lo);
-            highest = pmin(highest, hi);
-            hi_v[h] = hi;
-            if (hi < 1.0) {
-                smallest = pmin(smallest, hi);
+            lowest = pmax(lowest, lo_v[h]);
+            highest = pmin(highest, hi_v[h]);
+            exact = pmin(exact, reach_v[h]);
+            if (hi_v[h] < 1.0) {
+                smallest = pmin(smallest, hi_v[h]);
                 violated_v[violated++] = h;
             }
         }
@@ -793,15 +797,6 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
             break;
         }
         if (highest >= lowest) { /* E6: a scale keeps every row inside */
-            double noise = NOISE * length(d_task, n); /* times |A_h|: alpha_h below it is rounding (E5) */
-            double exact = 1.0;                       /* the largest s <= 1 reaching no exact bound (E17) */
-            for (idx h = 0; h < c; h++) {
-                double a = alpha_v[h];
-                if (free_v[h] && fabs(a) > noise * norm_v[h]) {
-                    double bound = a > 0.0 ? b_max[h] : b_min[h];
-                    exact = pmin(exact, (bound - beta_v[h]) / a);
-                }
-            }
             double candidate = pmax(exact, lowest) + 0.0; /* no -0.0 */
             held[candidates] = -1; /* E10: checked after the loop, if the loop does not reach scale 1 */
             scales[candidates] = candidate;
