@@ -1,25 +1,25 @@
 /* The SNS kernel: the algorithm of sns_pin/solver/reference.py (the numpy specification), in C.
  *
  * Same passes, same decisions, same answers (to rounding) as the reference; what changes is how the
- * pseudo-inverse of M = J Z is applied (Z: orthonormal basis of the null space of the saturated rows,
- * kept as the rows of Zt = Z^T):
+ * pseudo-inverse of M = J Z is applied (Z: orthonormal basis of the null space of the saturated rows):
  *
- *  - Zt and M are updated with the Householder reflection of each saturation (O(n k)) instead of
- *    being recomputed;
+ *  - Z and M are updated with the Householder reflection of each saturation instead of being
+ *    recomputed; Z is kept explicitly up to 7 joints (O(n k) a pass), as its reflectors from 8 on
+ *    (O(n first), see in_basis);
  *  - each pass factors M^T = Q R (Householder QR, O(k m^2)) and applies M^# r = Q R^{-T} r. This is
  *    exact when M has full row rank, which is certified by 1 / |R^{-1}|_F <= sigma_min(M): when the
  *    bound clears rank_tol |J|_F (at least the reference's threshold rank_tol sigma_max(J)) no
  *    singular value can fall below it;
  *  - otherwise (rank in doubt) the pass takes a one-sided Jacobi SVD of M and decides the rank as the
- *    reference does, with rank_tol sigma_max(J).
+ *    reference does, with rank_tol sigma_max(J);
  *  - the passes' candidate velocities (E9, E10) are checked against the boxes after the loop, and only
  *    when it ends below scale 1, largest scale first (best_candidate); the reference checks each in its pass.
  *
  * E-numbers refer to ERRATA.md, as in the reference. Sums are taken in a fixed order (dot: in order below
  * 8 terms, else in four interleaved partial sums) and built with -ffp-contract=off: the rounding does not
- * depend on the compiler's choices. Work arrays:
- * one block, on the stack up to STACK_DOUBLES, else from malloc. max and min are Python's (the first
- * argument unless the second compares greater, or smaller), as in the reference.
+ * depend on the compiler's choices. Work arrays: one block, on the stack up to STACK_DOUBLES, else from
+ * malloc. max and min are Python's (the first argument unless the second compares greater, or smaller), as
+ * in the reference.
  */
 #include "_kernel.h"
 
@@ -37,7 +37,7 @@
 
 /* Rows of the work arrays: of size m, of size n, of size c (floats) and of size c (ints). */
 enum { SIGMA, BETAS, DIAGONAL, RHS, TASK, VM_ROWS };
-enum { Y, U, D_TASK, D_NULL, DQ_NULL, DQ, VN_ROWS };
+enum { Y, U, D_TASK, D_NULL, DQ_NULL, DQ, REFLECT, W, VN_ROWS };
 enum { ALPHA, BETA, NORM, LOWER, UPPER, TOL, LO, HI, REACH, EXCESS, VC_ROWS };
 enum { FREE, UNIT, VIOLATED, VI_ROWS };
 enum { STACK_DOUBLES = 4096 }; /* 32 KB: n = 30, c = 70 fits */
@@ -422,17 +422,56 @@ static inline double row_times(const double *a, idx unit, const double *v, idx n
     return unit >= 0 ? v[unit] : dot(a, v, n);
 }
 
-/* d_task = Z vn[Y] and d_null = dq_N - Z vn[U], with Z = Zt[first:]^T. */
-static void in_basis(const double *restrict Zt, idx n, idx first, double *restrict vn) {
+/* The null-space basis Z (n x k, k = n - first) is kept in one of two forms in the n x n block B:
+ *  - explicit (n < PRODUCT_FROM): B = Zt, rows first..n-1 are Z's columns, reflected at each saturation;
+ *  - product (n >= PRODUCT_FROM): Z = Q[:, first:], Q = H_0 H_1 ... H_{first-1}; H_i = I - r_i v_i v_i^T
+ *    acts on coordinates i..n-1, v_i in B[i, i:], r_i in vn[REFLECT, i]. Applying Z costs O(first n) instead
+ *    of O(k n), which pays once the arm is wider than 7 joints (few saturations against many free
+ *    directions); both forms give the same Z to rounding. */
+enum { PRODUCT_FROM = 8 };
+
+/* w <- H_i w for the reflectors i of B (product form) from `from` up to `to` - 1, or down when from > to. */
+static void reflected(double *restrict w, const double *restrict B, const double *restrict r, idx from, idx to,
+                      idx n) {
+    for (idx i = from; i != to; i += from < to ? 1 : -1) {
+        const double *v = B + i * n;
+        double along = dot(v + i, w + i, n - i) * r[i];
+        for (idx j = i; j < n; j++)
+            w[j] -= along * v[j];
+    }
+}
+
+/* d_task = Z vn[Y] and d_null = dq_N - Z vn[U]. */
+static void in_basis(const double *restrict B, int product, idx n, idx first, double *restrict vn) {
     double *restrict dt = vn + D_TASK * n, *restrict dn = vn + D_NULL * n;
     const double *y = vn + Y * n, *u = vn + U * n, *dqn = vn + DQ_NULL * n;
+    if (product) {
+        for (idx i = 0; i < n; i++) {
+            dt[i] = i < first ? 0.0 : y[i - first];
+            dn[i] = i < first ? 0.0 : u[i - first];
+        }
+        for (idx i = first - 1; i >= 0; i--) { /* Q [0; y] and Q [0; u], one reflector at a time */
+            const double *v = B + i * n;
+            double task, rhs;
+            dot2(v + i, dt + i, dn + i, n - i, &task, &rhs);
+            task *= vn[REFLECT * n + i];
+            rhs *= vn[REFLECT * n + i];
+            for (idx j = i; j < n; j++) {
+                dt[j] -= task * v[j];
+                dn[j] -= rhs * v[j];
+            }
+        }
+        for (idx i = 0; i < n; i++)
+            dn[i] = dqn[i] - dn[i];
+        return;
+    }
     for (idx i = 0; i < n; i++) {
         dt[i] = 0.0;
         dn[i] = dqn[i];
     }
     for (idx j = 0; j < n - first; j++) {
         double task = y[j], rhs = u[j];
-        const double *z = Zt + (first + j) * n;
+        const double *z = B + (first + j) * n;
         for (idx i = 0; i < n; i++) {
             dt[i] += task * z[i];
             dn[i] -= rhs * z[i];
@@ -497,19 +536,9 @@ static void row_scales(const double *restrict vc, const double *restrict b_min, 
     }
 }
 
-/* Reflect Zt[first:] and M[:, first:] so that basis row `first` is P a / |P a|.
- * vn[Y, :k] = Z^T a (norm size > 0) for the entering row a; the Householder reflector H mapping it to
- * -sign(y_0)|y| e_0 gives Z H, whose first column is orthogonal to the saturated rows and whose other
- * columns span the new null space. Built from y / size (|v|^2 in [2, 4]: no underflow for a row of
- * 1e-160); vn[Y] and vn[U] are scratch. */
-static void saturate_basis(double *restrict Zt, double *restrict M, idx m, idx n, idx first, double *restrict vn,
-                           double size) {
-    idx k = n - first;
-    double *restrict y = vn + Y * n, *restrict u = vn + U * n;
-    for (idx j = 0; j < k; j++)
-        y[j] /= size;
-    y[0] += copysign(1.0, y[0]);
-    double scale = 2.0 / dot(y, y, k);
+/* Zt[first:] <- H Zt[first:] for H = I - scale y y^T (explicit form); u: scratch of n. */
+static void reflect_rows(double *restrict Zt, idx n, idx first, idx k, const double *restrict y, double *restrict u,
+                         double scale) {
     for (idx i = 0; i < n; i++)
         u[i] = 0.0;
     for (idx j = 0; j < k; j++) {
@@ -524,6 +553,27 @@ static void saturate_basis(double *restrict Zt, double *restrict M, idx m, idx n
         for (idx i = 0; i < n; i++)
             z[i] -= factor * u[i];
     }
+}
+
+/* Reflect Z and M[:, first:] so that basis column `first` is P a / |P a|.
+ * vn[Y, :k] = Z^T a (norm size > 0) for the entering row a; the Householder reflector H mapping it to
+ * -sign(y_0)|y| e_0 gives Z H, whose first column is orthogonal to the saturated rows and whose other
+ * columns span the new null space. Built from y / size (|v|^2 in [2, 4]: no underflow for a row of
+ * 1e-160); vn[Y] and vn[U] are scratch. */
+static void saturate_basis(double *restrict B, int product, double *restrict M, idx m, idx n, idx first,
+                           double *restrict vn, double size) {
+    idx k = n - first;
+    double *restrict y = vn + Y * n, *restrict u = vn + U * n;
+    for (idx j = 0; j < k; j++)
+        y[j] /= size;
+    y[0] += copysign(1.0, y[0]);
+    double scale = 2.0 / dot(y, y, k);
+    if (product) { /* H_first, in Q's coordinates first..n-1 */
+        for (idx j = 0; j < k; j++)
+            B[first * n + first + j] = y[j];
+        vn[REFLECT * n + first] = scale;
+    } else
+        reflect_rows(B, n, first, k, y, u, scale);
     for (idx row = 0; row < m; row++) {
         double *mr = M + row * n + first;
         double along = dot(mr, y, k) * scale;
@@ -647,17 +697,19 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
     double *work = doubles > STACK_DOUBLES ? malloc(sizeof(double) * doubles) : stack;
     if (work == NULL)
         return;
-    /* Zt: rows first..n-1 an orthonormal basis of null(A_S); M: columns first..n-1 are J Z; G: the pass's
-     * factors of M^T (QR or SVD), first k columns; vm, vn, vc, vi: vectors of size m, n, c, c (by row). */
-    double *Zt = work, *M = Zt + n * n, *G = M + m * n, *V = G + m * n, *R_inv = V + m * m, *vm = R_inv + m * m;
+    /* B: the basis Z of null(A_S), explicit or in product form (in_basis); M: columns first..n-1 are J Z;
+     * G: the pass's factors of M^T (QR or SVD), first k columns; vm, vn, vc, vi: vectors of size m, n, c, c. */
+    int product = n >= PRODUCT_FROM;
+    double *B = work, *M = B + n * n, *G = M + m * n, *V = G + m * n, *R_inv = V + m * m, *vm = R_inv + m * m;
     double *vn = vm + VM_ROWS * m, *vc = vn + VN_ROWS * n;
     int64_t *vi = (int64_t *)(vc + VC_ROWS * c);
     /* The passes' candidates (at most n + 1): whether each holds (-1: not checked), scale, velocity (n). */
     int64_t *held = vi + VI_ROWS * c, *counts = held + n + 1;
     double *scales = (double *)(counts + n + 1), *dqs = scales + n + 1;
-    for (idx i = 0; i < n; i++)
-        for (idx j = 0; j < n; j++)
-            Zt[i * n + j] = i == j ? 1.0 : 0.0;
+    if (!product)
+        for (idx i = 0; i < n; i++)
+            for (idx j = 0; j < n; j++)
+                B[i * n + j] = i == j ? 1.0 : 0.0;
     memcpy(M, J, sizeof(double) * m * n);
     memset(vn, 0, sizeof(double) * VN_ROWS * n);
     memset(vc, 0, sizeof(double) * VC_ROWS * c);
@@ -730,7 +782,7 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         for (idx i = 0; i < m; i++)
             rhs_v[i] = dot(J + i * n, dq_null, n);
         apply_pinv(vm, m, G, n, k, R_inv, V, threshold, certified, vn, n);
-        in_basis(Zt, n, first, vn);
+        in_basis(B, product, n, first, vn);
         row_values(A, c, n, vi, vn, vc);
         if (SNS_TEST_ALPHA_FACTOR != 1.0)
             for (idx h = 0; h < c; h++)
@@ -807,13 +859,21 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         }
         idx h = critical, unit = unit_v[h];
         const double *a_h = A + h * n;
-        /* y = Z^T A_h, the test for a joint row taken once, not per basis row as row_times would */
-        if (unit >= 0)
+        /* y = Z^T A_h: (Q^T A_h)[first:] in product form; explicit, the test for a joint row taken once,
+         * not per basis row as row_times would */
+        double *w = vn + W * n;
+        if (product) {
+            for (idx i = 0; i < n; i++)
+                w[i] = unit < 0 ? a_h[i] : i == unit ? 1.0 : 0.0;
+            reflected(w, B, vn + REFLECT * n, 0, first, n);
             for (idx j = 0; j < k; j++)
-                y[j] = Zt[(first + j) * n + unit];
+                y[j] = w[first + j];
+        } else if (unit >= 0)
+            for (idx j = 0; j < k; j++)
+                y[j] = B[(first + j) * n + unit];
         else
             for (idx j = 0; j < k; j++)
-                y[j] = dot(Zt + (first + j) * n, a_h, n);
+                y[j] = dot(B + (first + j) * n, a_h, n);
         double size = length(y, k);
         if (k == 0 || !(size > dependence_tol * norm_v[h]))
             break; /* E11: row h is fixed by the saturated rows, a conflict */
@@ -826,9 +886,16 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
             value = b_max[h];
         else
             value = b_min[h];
-        saturate_basis(Zt, M, m, n, first, vn, size);
-        /* dq_N + t z with z = Zt[first]: the minimum-norm velocity holding row h at its bound too */
-        const double *z0 = Zt + first * n;
+        saturate_basis(B, product, M, m, n, first, vn, size);
+        /* dq_N + t z with z = Z e_0 (Q e_first, or row first of Zt): the minimum-norm velocity holding row h
+         * at its bound too */
+        const double *z0 = B + first * n;
+        if (product) {
+            for (idx i = 0; i < n; i++)
+                w[i] = i == first ? 1.0 : 0.0;
+            reflected(w, B, vn + REFLECT * n, first, -1, n);
+            z0 = w;
+        }
         double step = (value - row_times(a_h, unit, dq_null, n)) / row_times(a_h, unit, z0, n);
         for (idx i = 0; i < n; i++)
             dq_null[i] += step * z0[i];
