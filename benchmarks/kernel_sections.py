@@ -39,7 +39,7 @@ SECTIONS = (
     ("if (iterations == 1) {", "first pass: task rank"),
     ("/* d_task = (J Z)^# xdot", "J dq_N"),
     ("apply_pinv(vm, m", "pseudo-inverse applied"),
-    ("in_basis(Zt, n, first, vn);", "d_task, d_null in the basis"),
+    ("in_basis(B, product, n, first, vn);", "d_task, d_null in the basis"),
     ("row_values(A, c, n, vi, vn, vc);", "alpha = A d_task, beta = A d_null"),
     ("if (iterations == 1) { /* E17", "first pass: row tolerances"),
     ("double noise = NOISE", "scale intervals, exact-bound scales (E4-E8, E17)"),
@@ -47,8 +47,8 @@ SECTIONS = (
     ("if (highest >= lowest) {", "candidate velocity kept (E6)"),
     ("idx h = critical, unit = unit_v[h];", "Z^T A_h"),
     ("double size = length(y, k);", "dependence test, bound crossed (E11, E14)"),
-    ("saturate_basis(Zt, M, m, n, first, vn, size);", "basis and J Z reflected"),
-    ("const double *z0 = Zt + first * n;", "step to the bound, next pass's first checks"),
+    ("saturate_basis(B, product, M, m, n, first, vn, size);", "basis and J Z reflected"),
+    ("const double *z0 = B + first * n;", "step to the bound, next pass's first checks"),
     ("idx count = first;", "candidates checked (E10), final check, report"),
 )
 PROBES = """
