@@ -308,8 +308,8 @@ static void jacobi_svd(double *G, idx m, idx ld, idx k, double *V, double *sigma
  * Returns whether rank m is certified: 1 / |R^{-1}|_F > threshold (not, for the SVD to decide, also when
  * a column's squares underflow). Reflector j stays in G[j, j:k], of unit length, with betas[j] = 2;
  * R[j, l] = G[l, j] for l > j and R[j, j] = diagonal[j]; R_inv (m x m) receives R^{-1}. */
-static ALWAYS_INLINE int qr_certified(double *restrict G, idx m, idx ld, idx k, double *restrict R_inv, double *restrict betas,
-                        double *restrict diagonal, double threshold) {
+static ALWAYS_INLINE int qr_certified(double *restrict G, idx m, idx ld, idx k, double *restrict R_inv,
+                                      double *restrict betas, double *restrict diagonal, double threshold) {
     for (idx j = 0; j < m; j++) {
         double *gj = G + j * ld;
         double squares = dot(gj + j, gj + j, k - j);
@@ -348,8 +348,8 @@ static ALWAYS_INLINE int qr_certified(double *restrict G, idx m, idx ld, idx k, 
 /* vn[Y, :k] = M^# vm[TASK] and vn[U, :k] = M^# vm[RHS], from the pass's factors: QR when certified,
  * else the SVD (singular values above threshold). Both right-hand sides go through the factors together. */
 static ALWAYS_INLINE void apply_pinv(const double *restrict vm, idx m, const double *restrict G, idx ld, idx k,
-                       const double *restrict R_inv, const double *restrict V, double threshold, int certified,
-                       double *restrict vn, idx n) {
+                                     const double *restrict R_inv, const double *restrict V, double threshold,
+                                     int certified, double *restrict vn, idx n) {
     double *restrict y = vn + Y * n, *restrict u = vn + U * n;
     const double *task_r = vm + TASK * m, *rhs_r = vm + RHS * m, *betas = vm + BETAS * m, *sigma_r = vm + SIGMA * m;
     for (idx row = 0; row < k; row++) {
@@ -645,7 +645,7 @@ static idx best_candidate(const double *A, idx c, idx n, const int64_t *unit, co
                           const double *b_min, const double *b_max, const double *scales, const double *dqs,
                           int64_t *held, idx count) {
     double unused;
-#define HOLDS(i)                                                                                                        \
+#define HOLDS(i)                                                                                                    \
     (held[i] < 0 ? (held[i] = inside(A, c, n, unit, norm, tol, dqs + (i) * n, b_min, b_max, &unused)) : held[i])
     idx j = -1;
     for (;;) {
