@@ -1,8 +1,9 @@
 """A test copy of the C kernel, built from ``sns_pin/solver`` and called through ctypes.
 
 The copy is built like the extension: ``_kernel.c`` and ``_kernel_x86_64_v3.c`` with the flags of
-``setup.py`` (its ``extra_compile_args``, read from it), so that a test can reach what the extension does
-not expose: a build with a test macro, or one of the two builds by name.
+``setup.py`` (its ``extra_compile_args``, read from it; not Python's own ``CFLAGS``, which setuptools adds
+and which touch no floating point), so that a test can reach what the extension does not expose: a build
+with a test macro, one of the two builds by name, or a static helper through a probe.
 """
 
 from __future__ import annotations
@@ -49,12 +50,27 @@ def built(directory: Path, *defines: str, sources: Path = SOURCES) -> ctypes.CDL
 
     Skips the calling test when there is no C compiler.
     """
+    library = directory / f"kernel_{abs(hash((defines, str(sources))))}.so"  # ctypes keeps what it loaded
+    return _compiled(library, [sources / name for name in ("_kernel.c", "_kernel_x86_64_v3.c")], defines, sources)
+
+
+def probe_built(directory: Path, name: str, code: str) -> ctypes.CDLL:
+    """``code`` (C that includes ``_kernel.c`` and calls its static functions) built as ``directory/name.so``.
+
+    The kernel is included as a build of its own (``SNS_VARIANT``, functions suffixed ``_probe``), so that
+    the probe reaches the helpers the extension does not export. Skips when there is no C compiler.
+    """
+    source = directory / f"{name}.c"
+    source.write_text(f'#define SNS_VARIANT\n#define SNS_NAME(name) name##_probe\n#include "_kernel.c"\n{code}')
+    return _compiled(directory / f"{name}.so", [source], (), SOURCES)
+
+
+def _compiled(library: Path, files: list[Path], defines: tuple[str, ...], sources: Path) -> ctypes.CDLL:
     if shutil.which(COMPILER[0]) is None:
         pytest.skip(f"no C compiler ({COMPILER[0]}) to build the kernel's test copy")
-    library = directory / f"kernel_{abs(hash((defines, str(sources))))}.so"  # ctypes keeps what it loaded
     flags = [*extension_flags(), "-shared", "-fPIC", *(f"-D{define}" for define in defines)]
-    files = [str(sources / name) for name in ("_kernel.c", "_kernel_x86_64_v3.c")]
-    subprocess.run([*COMPILER, *flags, "-I", str(sources), *files, "-o", str(library), "-lm"], check=True)
+    command = [*COMPILER, *flags, "-I", str(sources), *map(str, files), "-o", str(library), "-lm"]
+    subprocess.run(command, check=True)
     return ctypes.CDLL(str(library))
 
 
