@@ -17,9 +17,9 @@
  *
  * E-numbers refer to ERRATA.md, as in the reference. Sums are taken in a fixed order (dot: in order below
  * 8 terms, else in four interleaved partial sums) and built with -ffp-contract=off: the rounding does not
- * depend on the compiler's choices. Work arrays: one block, on the stack up to STACK_DOUBLES, else from
- * malloc. max and min are Python's (the first argument unless the second compares greater, or smaller), as
- * in the reference.
+ * depend on the compiler's choices. Work arrays: doubles and int64s, on the stack up to STACK_DOUBLES and
+ * STACK_INTS, else in one block from malloc. max and min are Python's (the first argument unless the second
+ * compares greater, or smaller), as in the reference.
  */
 #include "_kernel.h"
 
@@ -40,7 +40,7 @@ enum { SIGMA, BETAS, DIAGONAL, RHS, TASK, VM_ROWS };
 enum { Y, U, D_TASK, D_NULL, DQ_NULL, DQ, REFLECT, W, VN_ROWS };
 enum { ALPHA, BETA, NORM, LOWER, UPPER, TOL, LO, HI, REACH, EXCESS, VC_ROWS };
 enum { FREE, UNIT, VIOLATED, VI_ROWS };
-enum { STACK_DOUBLES = 4096 }; /* 32 KB: n = 30, c = 70 fits */
+enum { STACK_DOUBLES = 4096, STACK_INTS = 512 }; /* 36 KB: n = 30, c = 70 fits */
 
 typedef int64_t idx;
 
@@ -689,12 +689,16 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
     /* The work arrays' size in doubles, counted in floating point: no integer overflow, and beyond 2^40
      * (8 TB) no allocation can succeed. */
     double wanted = (double)n * n + 2.0 * m * n + 2.0 * m * m + VM_ROWS * (double)m + VN_ROWS * (double)n +
-                    (VC_ROWS + VI_ROWS) * (double)c + (n + 1.0) * (n + 3.0);
-    if (!(wanted <= 0x1p40))
+                    VC_ROWS * (double)c + (n + 1.0) * (n + 1.0);
+    double wanted_ints = VI_ROWS * (double)c + 2.0 * (n + 1.0);
+    if (!(wanted + wanted_ints <= 0x1p40))
         return;
-    idx doubles = (idx)wanted;
+    idx doubles = (idx)wanted, ints = (idx)wanted_ints;
+    /* doubles and int64s in arrays of their own type on the stack; one malloc'd block holds both */
     double stack[STACK_DOUBLES];
-    double *work = doubles > STACK_DOUBLES ? malloc(sizeof(double) * doubles) : stack;
+    int64_t stack_ints[STACK_INTS];
+    int on_stack = doubles <= STACK_DOUBLES && ints <= STACK_INTS;
+    double *work = on_stack ? stack : malloc(sizeof(double) * doubles + sizeof(int64_t) * ints);
     if (work == NULL)
         return;
     /* B: the basis Z of null(A_S), explicit or in product form (in_basis); M: columns first..n-1 are J Z;
@@ -702,10 +706,10 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
     int product = n >= PRODUCT_FROM;
     double *B = work, *M = B + n * n, *G = M + m * n, *V = G + m * n, *R_inv = V + m * m, *vm = R_inv + m * m;
     double *vn = vm + VM_ROWS * m, *vc = vn + VN_ROWS * n;
-    int64_t *vi = (int64_t *)(vc + VC_ROWS * c);
+    int64_t *vi = on_stack ? stack_ints : (int64_t *)(work + doubles);
     /* The passes' candidates (at most n + 1): whether each holds (-1: not checked), scale, velocity (n). */
     int64_t *held = vi + VI_ROWS * c, *counts = held + n + 1;
-    double *scales = (double *)(counts + n + 1), *dqs = scales + n + 1;
+    double *scales = vc + VC_ROWS * c, *dqs = scales + n + 1;
     if (!product)
         for (idx i = 0; i < n; i++)
             for (idx j = 0; j < n; j++)
@@ -944,7 +948,7 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
     report->scale = scale;
     report->max_violation = max_violation;
     report->task_residual = sqrt(residual);
-    if (work != stack)
+    if (!on_stack)
         free(work);
 }
 
