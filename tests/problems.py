@@ -55,8 +55,8 @@ class Problem:
         return bool(np.linalg.norm(residual) <= 1e-9 * max(np.linalg.norm(self.xdot), 1e-300))
 
 
-#: Joints of the wide problems, for ``make_problem(..., joints=)``: the kernel sums 8 terms and more in four
-#: partial sums (``dot`` in ``_kernel.c``), fewer in order.
+#: Joints of the wide problems, for ``make_problem(..., joints=)``: from 8 joints the kernel sums in four
+#: partial sums (``dot`` in ``_kernel.c``) and keeps the null-space basis in product form (``in_basis``).
 WIDE = (8, 11, 16, 23, 30, 41)
 
 

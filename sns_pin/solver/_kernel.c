@@ -450,17 +450,8 @@ static void in_basis(const double *restrict B, int product, idx n, idx first, do
             dt[i] = i < first ? 0.0 : y[i - first];
             dn[i] = i < first ? 0.0 : u[i - first];
         }
-        for (idx i = first - 1; i >= 0; i--) { /* Q [0; y] and Q [0; u], one reflector at a time */
-            const double *v = B + i * n;
-            double task, rhs;
-            dot2(v + i, dt + i, dn + i, n - i, &task, &rhs);
-            task *= vn[REFLECT * n + i];
-            rhs *= vn[REFLECT * n + i];
-            for (idx j = i; j < n; j++) {
-                dt[j] -= task * v[j];
-                dn[j] -= rhs * v[j];
-            }
-        }
+        reflected(dt, B, vn + REFLECT * n, first - 1, -1, n); /* Q [0; y] */
+        reflected(dn, B, vn + REFLECT * n, first - 1, -1, n); /* Q [0; u] */
         for (idx i = 0; i < n; i++)
             dn[i] = dqn[i] - dn[i];
         return;
