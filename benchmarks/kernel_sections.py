@@ -34,8 +34,8 @@ from tests.kernel_copy import COMPILER, SOURCES, built, solved
 SECTIONS = (
     ("fault_t fault = value_fault(", "value scan, work arrays, identity basis"),
     ("rows_into(A, c, n, unit_v, norm_v);", "row norms and joint rows"),
-    ("columns_into(M, m, n, first, G);", "copy J Z into the factors"),
-    ("int certified = k >= m", "QR of (J Z)^T, rank certificate (SVD if in doubt)"),
+    ("int certified = downdate", "QR downdated from the last pass, certificate"),
+    ("columns_into(M, m, n, first, G);", "QR of (J Z)^T afresh, certificate (SVD if in doubt)"),
     ("if (iterations == 1) {", "first pass: task rank"),
     ("/* d_task = (J Z)^# xdot", "J dq_N"),
     ("apply_pinv(vm, m", "pseudo-inverse applied"),
@@ -51,6 +51,8 @@ SECTIONS = (
     ("const double *z0 = B + first * n;", "step to the bound, next pass's first checks"),
     ("idx count = first;", "candidates checked (E10), final check, report"),
 )
+#: The statement that ends a solve (its work arrays freed), where the last section stops.
+END = "if (!on_stack)"
 PROBES = """
 #include <x86intrin.h>
 static unsigned long long sns_ticks[64], sns_last;
@@ -64,17 +66,20 @@ unsigned long long SNS_NAME(sns_now)(void) { return __rdtsc(); }
 
 def probed_source(directory: Path) -> None:
     """The kernel's three files in ``directory``, ``_kernel.c`` with a probe before each statement of SECTIONS."""
-    lines, placed = (SOURCES / "_kernel.c").read_text().splitlines(), 0
+    lines, placed, ended = (SOURCES / "_kernel.c").read_text().splitlines(), 0, False
     out = []
     for line in lines:
         if placed < len(SECTIONS) and line.strip().startswith(SECTIONS[placed][0]):
             out.append(f"    SNS_PROBE({placed});")  # the time since the last probe goes to the section it opened
             placed += 1
-        elif line.strip() == "if (work != stack)":
+        elif line.strip() == END:
             out.append("    SNS_PROBE(63);")  # the end of the solve
+            ended = True
         out.append(line)
     if placed < len(SECTIONS):
         sys.exit(f"kernel_sections.py: no statement '{SECTIONS[placed][0]}' in _kernel.c after the one before it")
+    if not ended:
+        sys.exit(f"kernel_sections.py: no statement '{END}' (the solve's end) in _kernel.c")
     naming = "#define SNS_NAME(name) name##_portable\n#endif\n"  # the probes' names need SNS_NAME
     text = "\n".join(out).replace(naming, naming + PROBES, 1)
     (directory / "_kernel.c").write_text(text)

@@ -31,6 +31,7 @@ FAMILIES = (
     "zero_outside",  # 0 lies outside some boxes (rows violated at rest)
     "twin_rows",  # a joint with a zero Jacobian column at its limit, and two identical rows with one box
     "tiny_boxes",  # boxes like [0, 1e-9] or [-1e-12, inf): below the rounding of a loose tolerance
+    "task_aligned",  # rows within 1e-6..1 (or 0) of a task row's combination: saturating them takes task directions
 )
 
 
@@ -103,6 +104,11 @@ def make_problem(seed: int, family: str, joints: int | None = None) -> Problem:
         null_basis = np.linalg.svd(J)[2][np.linalg.matrix_rank(J) :]
         if null_basis.shape[0]:
             rows.append(rng.normal(size=(int(rng.integers(1, 4)), null_basis.shape[0])) @ null_basis)
+    if family == "task_aligned":  # J M^# near rank loss after a saturation: the kernel's downdated QR gives way
+        for _ in range(int(rng.integers(1, 4))):
+            row = rng.normal(size=m) @ J
+            offset = 10.0 ** rng.uniform(-6, 0) * rng.integers(0, 2)
+            rows.append((row / np.linalg.norm(row) + offset * rng.normal(size=n) / np.sqrt(n))[None])
     A = np.vstack(rows) if sum(r.shape[0] for r in rows) else np.zeros((0, n))
     c = A.shape[0]
 

@@ -30,9 +30,12 @@ def assert_same(problem):
 
 
 # Boxes of 1e-12 sit below the rounding of A dq: which of two equally valid answers
-# comes out is rounding's choice there (3 problems in 1000 differ), so that family
-# is held to the solver's promises (tests/test_solver_properties.py), not to identity.
-DECIDED_BY_ROUNDING = ("tiny_boxes",)
+# comes out is rounding's choice there (3 problems in 1000 differ). Rows within 1e-6
+# of the task's rows leave J Z conditioned up to 1e6: velocities differ by up to 1e-5,
+# and rounding picks between candidates of one scale (1 problem in 100 differs, as
+# with the kernel before it downdated its QR). Those families are held to the
+# solver's promises (tests/test_solver_properties.py), not to identity.
+DECIDED_BY_ROUNDING = ("tiny_boxes", "task_aligned")
 IDENTICAL_FAMILIES = tuple(f for f in FAMILIES if f not in DECIDED_BY_ROUNDING)
 
 

@@ -9,7 +9,9 @@
  *  - each pass factors M^T = Q R (Householder QR, O(k m^2)) and applies M^# r = Q R^{-T} r. This is
  *    exact when M has full row rank, which is certified by 1 / |R^{-1}|_F <= sigma_min(M): when the
  *    bound clears rank_tol |J|_F (at least the reference's threshold rank_tol sigma_max(J)) no
- *    singular value can fall below it;
+ *    singular value can fall below it. In product form (8 joints or more) a pass after a certified one
+ *    downdates R instead (O(m^2), downdated) and applies M^# r = M^T R^{-1} R^{-T} r, while M stays
+ *    well conditioned;
  *  - otherwise (rank in doubt) the pass takes a one-sided Jacobi SVD of M and decides the rank as the
  *    reference does, with rank_tol sigma_max(J);
  *  - the passes' candidate velocities (E9, E10) are checked against the boxes after the loop, and only
@@ -34,9 +36,20 @@
 #define NOISE SNS_NOISE
 #define ROUNDING SNS_ROUNDING
 #define FEW_SQUARES SNS_FEW_SQUARES
+/* In product form the QR of M^T is downdated from pass to pass (downdated) while 1 - |R^{-T} g|^2 stays above
+ * DOWNDATE_LEAST and M stays well conditioned: 1 / |R^{-1}|_F > |J|_F / DOWNDATE_CONDITION (|J|_F >= |M|_F).
+ * The semi-normal equations' rounding grows with M's condition (at 1e8 they gave velocities the final check
+ * refused); below 1e4 the answers stay within 1e-11 of fresh factors' (tests/test_kernel_downdate.py). Else
+ * the pass factors M^T afresh. */
+#define DOWNDATE_CONDITION 1e4
+/* tests/test_kernel_downdate.py builds a copy with -DDOWNDATE_LEAST=2 (never downdated), whose answers the
+ * downdates must give. Never set in a build. */
+#ifndef DOWNDATE_LEAST
+#define DOWNDATE_LEAST 1e-3
+#endif
 
 /* Rows of the work arrays: of size m, of size n, of size c (floats) and of size c (ints). */
-enum { SIGMA, BETAS, DIAGONAL, RHS, TASK, VM_ROWS };
+enum { SIGMA, BETAS, RHS, TASK, T_TASK, T_RHS, COSINE, SINE, FOLDED, VM_ROWS };
 enum { Y, U, D_TASK, D_NULL, DQ_NULL, DQ, REFLECT, W, VN_ROWS };
 enum { ALPHA, BETA, NORM, LOWER, UPPER, TOL, LO, HI, REACH, EXCESS, VC_ROWS };
 enum { FREE, UNIT, VIOLATED, VI_ROWS };
@@ -304,20 +317,19 @@ static void jacobi_svd(double *G, idx m, idx ld, idx k, double *V, double *sigma
     }
 }
 
-/* Householder QR of M^T from its rows G[:, :k] (m rows of stride ld), k >= m, in place.
- * Returns whether rank m is certified: 1 / |R^{-1}|_F > threshold (not, for the SVD to decide, also when
- * a column's squares underflow). Reflector j stays in G[j, j:k], of unit length, with betas[j] = 2;
- * R[j, l] = G[l, j] for l > j and R[j, j] = diagonal[j]; R_inv (m x m) receives R^{-1}. */
-static ALWAYS_INLINE int qr_certified(double *restrict G, idx m, idx ld, idx k, double *restrict R_inv,
-                                      double *restrict betas, double *restrict diagonal, double threshold) {
+/* Householder QR of M^T from its rows G[:, :k] (m rows of stride ld), k >= m, in place: R (m x m, upper
+ * triangle) with R^T R = M M^T. Returns 0 (for the SVD to decide) when a column's squares underflow.
+ * Reflector j stays in G[j, j:k], of unit length, with betas[j] = 2. */
+static ALWAYS_INLINE int householder(double *restrict G, idx m, idx ld, idx k, double *restrict R,
+                                     double *restrict betas) {
     for (idx j = 0; j < m; j++) {
         double *gj = G + j * ld;
         double squares = dot(gj + j, gj + j, k - j);
         if (!(squares >= FEW_SQUARES))
             return 0;
         double head = gj[j];
-        diagonal[j] = -copysign(sqrt(squares), head);
-        gj[j] = head - diagonal[j];
+        R[j * m + j] = -copysign(sqrt(squares), head);
+        gj[j] = head - R[j * m + j];
         double vv = dot(gj + j, gj + j, k - j);
         double inverse = 1.0 / sqrt(vv);
         for (idx r = j; r < k; r++)
@@ -328,15 +340,23 @@ static ALWAYS_INLINE int qr_certified(double *restrict G, idx m, idx ld, idx k, 
             double along = dot(gj + j, g + j, k - j) * betas[j];
             for (idx r = j; r < k; r++)
                 g[r] -= along * gj[r];
+            R[j * m + row] = g[j];
         }
     }
+    return 1;
+}
+
+/* R_inv = R^{-1} (upper triangular, m x m); returns whether rank m is certified: 1 / |R^{-1}|_F > threshold,
+ * a lower bound of sigma_min(R). */
+static ALWAYS_INLINE int certified_inverse(const double *restrict R, idx m, double *restrict R_inv,
+                                           double threshold) {
     double total = 0.0;
     for (idx col = 0; col < m; col++) {
         for (idx row = col; row >= 0; row--) {
             double value = row == col ? 1.0 : 0.0;
             for (idx inner = row + 1; inner < col + 1; inner++)
-                value -= G[inner * ld + row] * R_inv[inner * m + col];
-            R_inv[row * m + col] = value / diagonal[row];
+                value -= R[row * m + inner] * R_inv[inner * m + col];
+            R_inv[row * m + col] = value / R[row * m + row];
             total += R_inv[row * m + col] * R_inv[row * m + col];
         }
         for (idx row = col + 1; row < m; row++)
@@ -345,26 +365,95 @@ static ALWAYS_INLINE int qr_certified(double *restrict G, idx m, idx ld, idx k, 
     return 0.0 < total && total < INFINITY && 1.0 / sqrt(total) > threshold;
 }
 
-/* vn[Y, :k] = M^# vm[TASK] and vn[U, :k] = M^# vm[RHS], from the pass's factors: QR when certified,
- * else the SVD (singular values above threshold). Both right-hand sides go through the factors together. */
-static ALWAYS_INLINE void apply_pinv(const double *restrict vm, idx m, const double *restrict G, idx ld, idx k,
+/* R <- R' with R'^T R' = R^T R - g g^T, for g (m, stride ld) and R_inv = R^{-1} (LINPACK's dchdd): with
+ * a = R^{-T} g and alpha = sqrt(1 - |a|^2), the rotations that fold a into alpha, from the last entry up,
+ * turn [R; 0] into [R'; g^T]. Returns 0, R unchanged, when 1 - |a|^2 < DOWNDATE_LEAST: R' would be near
+ * singular and its rounding amplified by 1 / (1 - |a|^2), so the pass factors afresh. vm: COSINE, SINE, FOLDED. */
+static int downdated(double *restrict R, const double *restrict R_inv, idx m, const double *restrict g, idx ld,
+                     double *restrict vm) {
+    double *restrict cosine = vm + COSINE * m, *restrict sine = vm + SINE * m;
+    double squares = 0.0;
+    for (idx i = 0; i < m; i++) {
+        double value = 0.0;
+        for (idx j = 0; j < i + 1; j++)
+            value += R_inv[j * m + i] * g[j * ld];
+        sine[i] = value;
+        squares += value * value;
+    }
+    if (!(1.0 - squares >= DOWNDATE_LEAST))
+        return 0;
+    /* rotation i folds a_i into alpha_{i+1}: alpha_i^2 = alpha_{i+1}^2 + a_i^2 (all at most 1, no overflow),
+     * summed first so that the square roots and divisions do not wait on each other */
+    double *restrict folded = vm + FOLDED * m;
+    double alpha2 = 1.0 - squares;
+    for (idx i = m - 1; i >= 0; i--) {
+        cosine[i] = alpha2; /* alpha_{i+1}^2 for now */
+        alpha2 += sine[i] * sine[i];
+        folded[i] = alpha2;
+    }
+    for (idx i = 0; i < m; i++) {
+        double hypot = sqrt(folded[i]);
+        cosine[i] = sqrt(cosine[i]) / hypot;
+        sine[i] = sine[i] / hypot;
+    }
+    for (idx col = 0; col < m; col++) {
+        double carry = 0.0;
+        for (idx row = col; row >= 0; row--) {
+            double entry = R[row * m + col];
+            R[row * m + col] = cosine[row] * entry - sine[row] * carry;
+            carry = cosine[row] * carry + sine[row] * entry;
+        }
+    }
+    return 1;
+}
+
+/* How a pass applies M^#: by the QR's reflectors and R^{-1}; by M itself and R^{-1} alone (the semi-normal
+ * equations M^# r = M^T R^{-1} R^{-T} r, for an R downdated from the last pass, whose reflectors are gone);
+ * by the SVD. */
+enum { BY_REFLECTORS, BY_NORMAL_EQUATIONS, BY_SVD };
+
+/* vn[Y, :k] = M^# vm[TASK] and vn[U, :k] = M^# vm[RHS], from the pass's factors (`by`): G holds the QR's
+ * reflectors, M itself, or the SVD's rows (m rows of stride ld), R_inv = R^{-1}, and V the SVD's left factor
+ * (singular values above threshold count). Both right-hand sides go through the factors together. */
+static ALWAYS_INLINE void apply_pinv(double *restrict vm, idx m, const double *restrict G, idx ld, idx k,
                                      const double *restrict R_inv, const double *restrict V, double threshold,
-                                     int certified, double *restrict vn, idx n) {
+                                     int by, double *restrict vn, idx n) {
     double *restrict y = vn + Y * n, *restrict u = vn + U * n;
     const double *task_r = vm + TASK * m, *rhs_r = vm + RHS * m, *betas = vm + BETAS * m, *sigma_r = vm + SIGMA * m;
     for (idx row = 0; row < k; row++) {
         y[row] = 0.0;
         u[row] = 0.0;
     }
-    if (certified) {
+    if (by != BY_SVD) { /* R^{-T} r into y[:m] (reflectors) or vm[T_TASK], vm[T_RHS] (normal equations) */
+        double *restrict t_task = by == BY_REFLECTORS ? y : vm + T_TASK * m;
+        double *restrict t_rhs = by == BY_REFLECTORS ? u : vm + T_RHS * m;
         for (idx i = 0; i < m; i++) {
             double task = 0.0, rhs = 0.0;
             for (idx j = 0; j < i + 1; j++) {
                 task += R_inv[j * m + i] * task_r[j];
                 rhs += R_inv[j * m + i] * rhs_r[j];
             }
-            y[i] = task;
-            u[i] = rhs;
+            t_task[i] = task;
+            t_rhs[i] = rhs;
+        }
+        if (by == BY_NORMAL_EQUATIONS) { /* R^{-1} (R^{-T} r) in place, then M^T times it */
+            for (idx i = 0; i < m; i++) {
+                double task = 0.0, rhs = 0.0;
+                for (idx j = i; j < m; j++) {
+                    task += R_inv[i * m + j] * t_task[j];
+                    rhs += R_inv[i * m + j] * t_rhs[j];
+                }
+                t_task[i] = task;
+                t_rhs[i] = rhs;
+            }
+            for (idx i = 0; i < m; i++) {
+                const double *gi = G + i * ld;
+                for (idx row = 0; row < k; row++) {
+                    y[row] += t_task[i] * gi[row];
+                    u[row] += t_rhs[i] * gi[row];
+                }
+            }
+            return;
         }
         for (idx j = m - 1; j >= 0; j--) {
             const double *gj = G + j * ld;
@@ -679,7 +768,7 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         return;
     /* The work arrays' size in doubles, counted in floating point: no integer overflow, and beyond 2^40
      * (8 TB) no allocation can succeed. */
-    double wanted = (double)n * n + 2.0 * m * n + 2.0 * m * m + VM_ROWS * (double)m + VN_ROWS * (double)n +
+    double wanted = (double)n * n + 2.0 * m * n + 3.0 * m * m + VM_ROWS * (double)m + VN_ROWS * (double)n +
                     VC_ROWS * (double)c + (n + 1.0) * (n + 1.0);
     double wanted_ints = VI_ROWS * (double)c + 2.0 * (n + 1.0);
     if (!(wanted + wanted_ints <= 0x1p40))
@@ -693,9 +782,11 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
     if (work == NULL)
         return;
     /* B: the basis Z of null(A_S), explicit or in product form (in_basis); M: columns first..n-1 are J Z;
-     * G: the pass's factors of M^T (QR or SVD), first k columns; vm, vn, vc, vi: vectors of size m, n, c, c. */
+     * G: the pass's factors of M^T (QR or SVD), first k columns; V: the SVD's left factor; R, R_inv: the QR's
+     * triangle and its inverse; vm, vn, vc, vi: vectors of size m, n, c, c. */
     int product = n >= PRODUCT_FROM;
-    double *B = work, *M = B + n * n, *G = M + m * n, *V = G + m * n, *R_inv = V + m * m, *vm = R_inv + m * m;
+    double *B = work, *M = B + n * n, *G = M + m * n, *V = G + m * n, *R = V + m * m, *R_inv = R + m * m;
+    double *vm = R_inv + m * m;
     double *vn = vm + VM_ROWS * m, *vc = vn + VN_ROWS * n;
     int64_t *vi = on_stack ? stack_ints : (int64_t *)(work + doubles);
     /* The passes' candidates (at most n + 1): whether each holds (-1: not checked), scale, velocity (n). */
@@ -727,18 +818,30 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
     rows_into(A, c, n, unit_v, norm_v);
     double sigma_max = -1.0; /* computed only when a pass needs the SVD */
     idx first = 0, task_rank = m, candidates = 0, iterations = 0;
-    int singular = 0, solved = 0;
+    int singular = 0, solved = 0, downdate = 0; /* downdate: R and R_inv hold the last pass's factors */
     double scale = 0.0;
     for (;;) { /* E1: repeat while a free row is violated; E13: rows enter once */
         iterations++;
         idx k = n - first; /* free directions */
         if (iterations > 1 && k < task_rank)
             break; /* E12: rank(J Z) <= k, fewer free directions than task rows */
-        columns_into(M, m, n, first, G);
-        int certified = k >= m && qr_certified(G, m, n, k, R_inv, vm + BETAS * m, vm + DIAGONAL * m, rank_tol * frobenius);
+        /* In product form, R is downdated from the last pass when it was certified there (R^T R loses the
+         * column that the saturation took from M, M[:, first - 1]), and kept while M is well conditioned;
+         * else M^T is factored afresh. */
+        int certified = downdate && k >= m && downdated(R, R_inv, m, M + first - 1, n, vm) &&
+                        certified_inverse(R, m, R_inv, pmax(rank_tol, 1.0 / DOWNDATE_CONDITION) * frobenius);
+        int by = BY_NORMAL_EQUATIONS;
+        if (!certified) {
+            by = BY_REFLECTORS;
+            columns_into(M, m, n, first, G);
+            certified = k >= m && householder(G, m, n, k, R, vm + BETAS * m) &&
+                        certified_inverse(R, m, R_inv, rank_tol * frobenius);
+        }
+        downdate = product && certified;
         double threshold = 0.0;
         idx rank = m;
         if (!certified) {
+            by = BY_SVD;
             if (sigma_max < 0.0)
                 sigma_max = largest_singular_value(J, m, n, G, V, sigma_v);
             threshold = rank_tol * sigma_max;
@@ -776,7 +879,7 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         /* d_task = (J Z)^# xdot and d_null = dq_N - (J Z)^# J dq_N, through the same factors */
         for (idx i = 0; i < m; i++)
             rhs_v[i] = dot(J + i * n, dq_null, n);
-        apply_pinv(vm, m, G, n, k, R_inv, V, threshold, certified, vn, n);
+        apply_pinv(vm, m, by == BY_NORMAL_EQUATIONS ? M + first : G, n, k, R_inv, V, threshold, by, vn, n);
         in_basis(B, product, n, first, vn);
         row_values(A, c, n, vi, vn, vc);
         if (SNS_TEST_ALPHA_FACTOR != 1.0)

@@ -68,7 +68,7 @@ def solve(
     Raises:
         InputError: (a ``ValueError``) naming the argument that has a wrong shape,
             holds NaN, or holds an infinity where none is allowed.
-        MemoryError: The kernel's work arrays (about ``2 n^2 + 2 m n + 2 m^2 + 13 c``
+        MemoryError: The kernel's work arrays (about ``2 n^2 + 2 m n + 3 m^2 + 13 c``
             floats) could not be allocated.
     """
     if _c_solve is not None:
