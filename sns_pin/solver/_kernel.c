@@ -797,9 +797,7 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
             for (idx j = 0; j < n; j++)
                 B[i * n + j] = i == j ? 1.0 : 0.0;
     memcpy(M, J, sizeof(double) * m * n);
-    memset(vn, 0, sizeof(double) * VN_ROWS * n);
-    memset(vc, 0, sizeof(double) * VC_ROWS * c);
-    memset(vi, 0, sizeof(int64_t) * VI_ROWS * c);
+    memset(vn + DQ_NULL * n, 0, sizeof(double) * n); /* the other work vectors are written before they are read */
     double *sigma_v = vm + SIGMA * m, *task_v = vm + TASK * m, *rhs_v = vm + RHS * m;
     for (idx i = 0; i < m; i++)
         task_v[i] = xdot[i];
