@@ -563,18 +563,15 @@ static void in_basis(const double *restrict B, int product, idx n, idx first, do
 static void rows_into(const double *A, idx c, idx n, int64_t *unit, double *norm) {
     for (idx h = 0; h < c; h++) {
         const double *a = A + h * n;
-        double squares = dot(a, a, n), total = 0.0;
-        idx count = 0;
+        double squares = dot(a, a, n);
+        idx count = 0, last = 0; /* the nonzero entries, and the last of them */
         for (idx j = 0; j < n; j++) {
-            total += a[j];
-            count += a[j] != 0.0;
+            int nonzero = a[j] != 0.0;
+            count += nonzero;
+            last = nonzero ? j : last;
         }
         norm[h] = squares >= FEW_SQUARES ? sqrt(squares) : length(a, n);
-        unit[h] = -1;
-        if (count == 1 && total == 1.0)
-            for (idx j = 0; j < n; j++)
-                if (a[j] != 0.0)
-                    unit[h] = j;
+        unit[h] = count == 1 && a[last] == 1.0 ? last : -1;
     }
 }
 
