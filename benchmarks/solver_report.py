@@ -1,7 +1,7 @@
 """Solver figures: bound violations, share of LP-optimal scales, solve time on the planar arm.
 
-    python benchmarks/solver_report.py            # 13,000 random problems, 3,000 control steps
-    python benchmarks/solver_report.py --quick    # a few hundred, for CI
+    python benchmarks/solver_report.py            # 1,000 random problems per family, 3,000 control steps
+    python benchmarks/solver_report.py --quick    # 50 per family, for CI
 
 Bound violations are counted on the random problems whose boxes contain 0
 (where the solver promises every bound) with the tests' tolerance. The LP
@@ -92,7 +92,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small sets, for CI")
     args = parser.parse_args()
-    optimality(650 if args.quick else 13000)
+    optimality((50 if args.quick else 1000) * len(FAMILIES))
     planar_timing(300 if args.quick else 3000)
 
 
