@@ -89,3 +89,30 @@ def test_downdates_give_the_answers_of_factors_computed_afresh(tmp_path):
             np.testing.assert_allclose(dq, dq_afresh, rtol=0.0, atol=1e-9 * max(1.0, np.abs(dq_afresh).max()))
             rounding_apart += dq.tobytes() != dq_afresh.tobytes()
     assert rounding_apart >= 100  # the downdates ran: their rounding differs from that of fresh factors
+
+
+def saturating_arm(rng: np.random.Generator):
+    """n = 30 or 41 joints, m = 2..6 task rows with J conditioned 1..1e2, joint limits (and 3 Cartesian rows in
+    half of them) a fraction of |J^# xdot|: the joints saturate one by one, up to n - m downdates in a row."""
+    n, m = int(rng.choice([30, 41])), int(rng.integers(2, 7))
+    left, right = np.linalg.qr(rng.normal(size=(m, m)))[0], np.linalg.qr(rng.normal(size=(n, m)))[0]
+    J = left @ np.diag(np.geomspace(1.0, 10.0 ** -rng.uniform(0, 2), m)) @ right.T
+    xdot = rng.normal(size=m)
+    A = np.vstack([np.eye(n)] + ([rng.normal(size=(3, n))] if rng.random() < 0.5 else []))
+    limit = np.abs(np.linalg.pinv(J) @ xdot).max() * 10.0 ** rng.uniform(-2.5, -0.5)
+    b = limit * rng.uniform(0.5, 1.5, size=A.shape[0])
+    return J, xdot, A, -b, b
+
+
+def test_long_chains_of_downdates_stay_close_to_fresh_factors(tmp_path):
+    # The semi-normal equations lose accuracy as the square of J Z's condition: with DOWNDATE_CONDITION at 1e4
+    # these came out up to 2e-8 apart (relative), at 1e3 2e-11, at 3e2 (the kernel's) 7e-12.
+    downdating, afresh = built(tmp_path).sns_solve, built(tmp_path, "DOWNDATE_LEAST=2").sns_solve
+    rng, rounding_apart = np.random.default_rng(7), 0
+    for case in range(300):
+        args = saturating_arm(rng)
+        (dq, active, report), (dq_afresh, active_afresh, fresh) = solved(downdating, *args), solved(afresh, *args)
+        assert (report.iterations, active.tolist()) == (fresh.iterations, active_afresh.tolist()), case
+        assert np.abs(dq - dq_afresh).max() <= 1e-10 * np.abs(dq_afresh).max(), case
+        rounding_apart += dq.tobytes() != dq_afresh.tobytes()
+    assert rounding_apart >= 20  # the downdates ran (on about 1 in 10: the others' J Z is too ill-conditioned)

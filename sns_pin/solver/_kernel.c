@@ -38,10 +38,11 @@
 #define FEW_SQUARES SNS_FEW_SQUARES
 /* In product form the QR of M^T is downdated from pass to pass (downdated) while 1 - |R^{-T} g|^2 stays above
  * DOWNDATE_LEAST and M stays well conditioned: 1 / |R^{-1}|_F > |J|_F / DOWNDATE_CONDITION (|J|_F >= |M|_F).
- * The semi-normal equations' rounding grows with M's condition (at 1e8 they gave velocities the final check
- * refused); below 1e4 the answers stay within 1e-11 of fresh factors' (tests/test_kernel_downdate.py). Else
- * the pass factors M^T afresh. */
-#define DOWNDATE_CONDITION 1e4
+ * The semi-normal equations' rounding grows with the square of M's condition: on arms whose joints saturate one
+ * by one (tests/test_kernel_downdate.py) the velocities came out up to 2e-8 (relative) from those of fresh
+ * factors with a bound of 1e4, 2e-11 with 1e3 and 7e-12 with 3e2; at 1e8 some broke the final check. Else the
+ * pass factors M^T afresh. */
+#define DOWNDATE_CONDITION 3e2
 /* tests/test_kernel_downdate.py builds a copy with -DDOWNDATE_LEAST=2 (never downdated), whose answers the
  * downdates must give. Never set in a build. */
 #ifndef DOWNDATE_LEAST
@@ -821,10 +822,11 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         if (iterations > 1 && k < task_rank)
             break; /* E12: rank(J Z) <= k, fewer free directions than task rows */
         /* In product form, R is downdated from the last pass when it was certified there (R^T R loses the
-         * column that the saturation took from M, M[:, first - 1]), and kept while M is well conditioned;
-         * else M^T is factored afresh. */
+         * column that the saturation took from M, M[:, first - 1]), and kept while M is well conditioned (and
+         * clear of twice a large rank_tol, where rounding could certify it and not a fresh QR); else M^T is
+         * factored afresh. */
         int certified = downdate && k >= m && downdated(R, R_inv, m, M + first - 1, n, vm) &&
-                        certified_inverse(R, m, R_inv, pmax(rank_tol, 1.0 / DOWNDATE_CONDITION) * frobenius);
+                        certified_inverse(R, m, R_inv, pmax(2.0 * rank_tol, 1.0 / DOWNDATE_CONDITION) * frobenius);
         int by = BY_NORMAL_EQUATIONS;
         if (!certified) {
             by = BY_REFLECTORS;
