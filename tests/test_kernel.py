@@ -31,7 +31,7 @@ def assert_same(problem):
 
 # Boxes of 1e-12 sit below the rounding of A dq: which of two equally valid answers
 # comes out is rounding's choice there (3 problems in 1000 differ). Rows within 1e-6
-# of the task's rows leave J Z conditioned up to 1e6: velocities differ by up to 1e-5,
+# of the task's rows leave J Z conditioned up to 1e6: velocities differ by up to 3e-5,
 # and rounding picks between candidates of one scale (1 problem in 100 differs, as
 # with the kernel before it downdated its QR). Those families are held to the
 # solver's promises (tests/test_solver_properties.py), not to identity.

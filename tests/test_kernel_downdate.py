@@ -72,8 +72,15 @@ def test_downdated_triangle_factors_the_gram_matrix_less_g_g(downdate_of, m, see
 HELD_FAMILIES = tuple(family for family in FAMILIES if family != "tiny_boxes")
 
 
-def test_downdates_give_the_answers_of_factors_computed_afresh(tmp_path):
-    downdating, afresh = built(tmp_path).sns_solve, built(tmp_path, "DOWNDATE_LEAST=2").sns_solve
+@pytest.fixture(scope="module")
+def kernels(tmp_path_factory):
+    """``sns_solve`` of the kernel and of a copy that never downdates (``DOWNDATE_LEAST=2``)."""
+    directory = tmp_path_factory.mktemp("downdate")
+    return built(directory).sns_solve, built(directory, "DOWNDATE_LEAST=2").sns_solve
+
+
+def test_downdates_give_the_answers_of_factors_computed_afresh(kernels):
+    downdating, afresh = kernels
     rounding_apart = 0
     for family in HELD_FAMILIES:
         for seed in range(48):
@@ -104,10 +111,10 @@ def saturating_arm(rng: np.random.Generator):
     return J, xdot, A, -b, b
 
 
-def test_long_chains_of_downdates_stay_close_to_fresh_factors(tmp_path):
+def test_long_chains_of_downdates_stay_close_to_fresh_factors(kernels):
     # The semi-normal equations lose accuracy as the square of J Z's condition: with DOWNDATE_CONDITION at 1e4
     # these came out up to 2e-8 apart (relative), at 1e3 2e-11, at 3e2 (the kernel's) 7e-12.
-    downdating, afresh = built(tmp_path).sns_solve, built(tmp_path, "DOWNDATE_LEAST=2").sns_solve
+    downdating, afresh = kernels
     rng, rounding_apart = np.random.default_rng(7), 0
     for case in range(300):
         args = saturating_arm(rng)

@@ -383,18 +383,18 @@ static int downdated(double *restrict R, const double *restrict R_inv, idx m, co
     }
     if (!(1.0 - squares >= DOWNDATE_LEAST))
         return 0;
-    /* rotation i folds a_i into alpha_{i+1}: alpha_i^2 = alpha_{i+1}^2 + a_i^2 (all at most 1, no overflow),
-     * summed first so that the square roots and divisions do not wait on each other */
+    /* rotation i folds a_i into alpha_{i+1}: folded[i] = alpha_i^2 = alpha_{i+1}^2 + a_i^2 (all at most 1, no
+     * overflow; alpha_m^2 = 1 - |a|^2), summed first so that the square roots and divisions do not wait on each
+     * other */
     double *restrict folded = vm + FOLDED * m;
     double alpha2 = 1.0 - squares;
     for (idx i = m - 1; i >= 0; i--) {
-        cosine[i] = alpha2; /* alpha_{i+1}^2 for now */
         alpha2 += sine[i] * sine[i];
         folded[i] = alpha2;
     }
     for (idx i = 0; i < m; i++) {
         double hypot = sqrt(folded[i]);
-        cosine[i] = sqrt(cosine[i]) / hypot;
+        cosine[i] = sqrt(i + 1 < m ? folded[i + 1] : 1.0 - squares) / hypot;
         sine[i] = sine[i] / hypot;
     }
     for (idx col = 0; col < m; col++) {
