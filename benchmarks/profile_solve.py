@@ -7,9 +7,10 @@ cProfile sees the C kernel as one call, so its time is split by measurement,
 interleaved per problem (all but ``converted``, timed apart: its list
 conversions would cool the caches of the others):
 
-* ``solve``: the public entry (through the C entry when the kernel was built);
-* ``C entry``: ``sns_pin.solver._entry.solve`` called directly (no Python
-  function around it);
+* ``solve``: the public entry (the C entry's own function when the kernel was
+  built);
+* ``C entry``: ``sns_pin.solver._entry.solve_arrays``, the same solve on the
+  arrays and tolerances alone;
 * ``converted``: ``solve`` on lists, which converts them first;
 * ``entry floor``: the C entry on arguments it refuses at once (the cost of a
   call from Python that does no work);

@@ -274,24 +274,94 @@ def test_a_tolerance_that_is_not_a_number_is_a_type_error():
 
 @needs_kernel
 def test_bind_refuses_what_it_cannot_build_results_from():
+    bound = (SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, sns._refused, "doc")
     with pytest.raises(TypeError, match="tuple subclass"):
-        sns._entry.bind(dict, tuple(SNSStatus))
+        sns._entry.bind(dict, *bound[1:])
     with pytest.raises(ValueError, match="status"):
-        sns._entry.bind(SNSResult, tuple(SNSStatus)[:-1])
+        sns._entry.bind(SNSResult, tuple(SNSStatus)[:-1], *bound[2:])
+    with pytest.raises(TypeError, match="default options and a callable"):
+        sns._entry.bind(*bound[:3], SNSOptions, *bound[4:])
+    with pytest.raises(TypeError, match="default options and a callable"):
+        sns._entry.bind(*bound[:4], None, "doc")
     p = make_problem(2, FAMILIES[0])
     assert type(solve(p.J, p.xdot, p.A, p.b_min, p.b_max)) is SNSResult  # still bound
+
+
+def _solver_module_without_the_kernel(monkeypatch):
+    """A fresh copy of sns_pin.solver.sns, loaded as where the extension was not built."""
+    import importlib.util
+
+    import sns_pin.solver
+
+    monkeypatch.delattr(sns_pin.solver, "_entry")
+    monkeypatch.setitem(sys.modules, "sns_pin.solver._entry", None)  # the import fails, as without the build
+    spec = importlib.util.spec_from_file_location("sns_without_kernel", sns.__file__)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_without_the_kernel_solve_is_the_reference(monkeypatch):
     p = make_problem(2, "near_limit")
     args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
     expected = reference.solve(*args)
-    monkeypatch.setattr(sns, "_c_solve", None)  # as where the extension was not built
-    result = solve(*args)
-    np.testing.assert_array_equal(result.dq, expected.dq)
-    assert (result.status, result.active, result.scale) == (expected.status, expected.active, expected.scale)
+    fallback = _solver_module_without_the_kernel(monkeypatch)
+    assert not fallback.C_KERNEL and fallback.KERNEL_BUILD is None
+    for result in (fallback.solve(*args), fallback.solve(*args, options=None)):
+        np.testing.assert_array_equal(result.dq, expected.dq)
+        assert (result.status, result.active, result.scale) == (expected.status, expected.active, expected.scale)
     with pytest.raises(InputError, match="^xdot:"):
-        solve(p.J, np.full_like(p.xdot, np.nan), p.A, p.b_min, p.b_max)
+        fallback.solve(p.J, np.full_like(p.xdot, np.nan), p.A, p.b_min, p.b_max)
+
+
+@needs_kernel
+def test_solve_is_the_c_entry_with_the_signature_and_doc_of_the_python_one(monkeypatch):
+    import inspect
+
+    assert type(solve).__name__ == "builtin_function_or_method"  # no Python frame before the kernel
+    assert (solve.__name__, solve.__module__) == ("solve", "sns_pin.solver.sns")
+    fallback = _solver_module_without_the_kernel(monkeypatch)
+
+    def parameters(function):
+        return [(p.name, p.kind, p.default) for p in inspect.signature(function).parameters.values()]
+
+    assert parameters(solve) == parameters(fallback.solve)
+    assert solve.__doc__ == fallback.solve.__doc__ == sns.SOLVE_DOC
+
+
+@needs_kernel
+def test_solve_takes_its_arguments_as_a_def_of_its_signature_would():
+    p = make_problem(4, "near_limit")
+    args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
+    expected = solve(*args)
+    names = ("J", "xdot", "A", "b_min", "b_max")
+    options = SNSOptions(bound_tol=1e-9)
+    for result in (
+        solve(**dict(zip(names, args, strict=True))),
+        solve(*args[:2], **dict(zip(names[2:], args[2:], strict=True))),
+        solve(*args, options=None),
+        solve(*args, options=DEFAULT_OPTIONS),
+    ):
+        assert_identical(result, expected)
+    assert_identical(solve(*args, options=options), sns._c_solve(*args, 1e-9, 1e-10, 1e-7))
+
+    def python_solve(J, xdot, A, b_min, b_max, *, options=None):
+        return None
+
+    refused = {
+        "too few": ((args[0],), {}),
+        "too many": ((*args, options), {}),
+        "unknown keyword": (args, {"tol": 1e-9}),
+        "twice": (args, {"J": args[0]}),
+        "missing by name": (args[:4], {"options": None}),
+    }
+    for given, keywords in refused.values():
+        with pytest.raises(TypeError):
+            python_solve(*given, **keywords)
+        with pytest.raises(TypeError, match=r"^solve\(\)"):
+            solve(*given, **keywords)
+    with pytest.raises(TypeError, match="options must be an SNSOptions or None, got 3"):
+        solve(*args, options=3)
 
 
 @needs_kernel

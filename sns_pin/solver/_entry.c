@@ -1,14 +1,18 @@
 /* The C entry of sns_pin.solve: Python objects in, SNSResult out, around the C kernel (_kernel.c).
  *
- * It checks that the five arguments are aligned, C-contiguous, native float64 arrays of matching
- * shapes, calls sns_solve with the GIL released, and builds the SNSResult itself (a read-only dq
- * that owns its memory, Python ints in active, the SNSStatus member). C-contiguous views, read-only
- * arrays and ndarray subclasses are taken.
+ * sns_pin.solve is this module's public solve (made by bind(), with the docstring sns.py gives), so that a
+ * control step calls no Python function on its way to the kernel. It takes the five arguments by position
+ * or keyword and options by keyword, as a Python def would. When they are aligned, C-contiguous, native
+ * float64 arrays of matching shapes it calls sns_solve (with the GIL released for a large A, as numpy does
+ * for loops of more than 500 entries) and builds the SNSResult itself (a read-only dq that owns its memory,
+ * Python ints in active, the SNSStatus member). C-contiguous views, read-only arrays and ndarray
+ * subclasses are taken.
  *
- * Anything else (lists, strided views, other dtypes, wrong shapes) returns None, and sns_pin.solve
- * converts the arguments or raises the InputError that names them. A value the kernel rejects (NaN,
- * an infinity where none is allowed, b_min > b_max...) returns the kernel's fault, a tuple
- * (code, argument index, flat index), which sns_pin.solve turns into that InputError.
+ * Anything else (lists, strided views, other dtypes, wrong shapes), and any value the kernel rejects (NaN,
+ * an infinity where none is allowed, b_min > b_max...), goes to sns.py's handler: it converts the
+ * arguments and solves again, or raises the InputError that names them. solve_arrays is the same solve on
+ * the arrays and tolerances alone: it returns None for arguments to convert and the kernel's fault, a tuple
+ * (code, argument index, flat index), for a value it rejects.
  */
 #define PY_SSIZE_T_CLEAN
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
@@ -20,12 +24,41 @@
 enum { RESULT_FIELDS = 8 };
 enum { SMALL = 128 }; /* active rows kept on the stack */
 
-static PyTypeObject *result_type = NULL; /* SNSResult */
-static PyObject *statuses = NULL;        /* tuple(SNSStatus), indexed by the kernel's status codes */
+enum { GIL_FROM = 500 };  /* entries of A from which the solve releases the GIL (numpy's threshold) */
 
+static PyTypeObject *result_type = NULL;  /* SNSResult */
+static PyObject *statuses = NULL;         /* tuple(SNSStatus), indexed by the kernel's status codes */
+static PyTypeObject *options_type = NULL; /* SNSOptions */
+static PyObject *default_options = NULL;  /* DEFAULT_OPTIONS, whose tolerances are kept in defaults */
+static double defaults[3];
+static PyObject *refused_handler = NULL; /* sns.py's handler of arguments the kernel refuses */
+
+static const char *const TOLERANCES[3] = {"bound_tol", "rank_tol", "dependence_tol"};
+
+/* The tolerances of an SNSOptions (numbers in (0, 1), as SNSOptions.__post_init__ makes them). */
+static int tolerances_from(PyObject *options, double *tolerances) {
+    for (int i = 0; i < 3; i++) {
+        PyObject *value = PyObject_GetAttrString(options, TOLERANCES[i]);
+        if (value == NULL)
+            return -1;
+        tolerances[i] = PyFloat_AsDouble(value);
+        Py_DECREF(value);
+        if (tolerances[i] == -1.0 && PyErr_Occurred())
+            return -1;
+    }
+    return 0;
+}
+
+static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames);
+
+/* bind(SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, handler, doc) -> the public solve. doc starts
+ * with the signature line that inspect reads ("solve(...)\n--\n\n"); its defaults are names of the module
+ * sns_pin.solver.sns. Each call makes a new function (the old one keeps working). */
 static PyObject *bind(PyObject *self, PyObject *args) {
-    PyObject *type, *members;
-    if (!PyArg_ParseTuple(args, "O!O!", &PyType_Type, &type, &PyTuple_Type, &members))
+    PyObject *type, *members, *options, *defaults_object, *handler;
+    const char *doc;
+    if (!PyArg_ParseTuple(args, "O!O!O!OOs", &PyType_Type, &type, &PyTuple_Type, &members, &PyType_Type, &options,
+                          &defaults_object, &handler, &doc))
         return NULL;
     if (!PyType_IsSubtype((PyTypeObject *)type, &PyTuple_Type)) {
         PyErr_SetString(PyExc_TypeError, "bind: the result type must be a tuple subclass");
@@ -35,11 +68,43 @@ static PyObject *bind(PyObject *self, PyObject *args) {
         PyErr_SetString(PyExc_ValueError, "bind: expected one status member per kernel status code");
         return NULL;
     }
+    if (!PyObject_TypeCheck(defaults_object, (PyTypeObject *)options) || !PyCallable_Check(handler)) {
+        PyErr_SetString(PyExc_TypeError, "bind: expected the default options and a callable handler");
+        return NULL;
+    }
+    double tolerances[3];
+    if (tolerances_from(defaults_object, tolerances) < 0)
+        return NULL;
+    /* The method's definition and its doc live as long as the function: never freed. */
+    PyMethodDef *definition = PyMem_Malloc(sizeof(PyMethodDef));
+    char *text = PyMem_Malloc(strlen(doc) + 1);
+    PyObject *module = PyUnicode_FromString("sns_pin.solver.sns");
+    if (definition == NULL || text == NULL || module == NULL) {
+        PyMem_Free(definition);
+        PyMem_Free(text);
+        Py_XDECREF(module);
+        return PyErr_NoMemory();
+    }
+    strcpy(text, doc);
+    *definition = (PyMethodDef){"solve", (PyCFunction)(void (*)(void))public_solve, METH_FASTCALL | METH_KEYWORDS,
+                                text};
+    PyObject *function = PyCFunction_NewEx(definition, NULL, module);
+    Py_DECREF(module);
+    if (function == NULL)
+        return NULL;
+    for (int i = 0; i < 3; i++)
+        defaults[i] = tolerances[i];
     Py_INCREF(type);
     Py_INCREF(members);
+    Py_INCREF(options);
+    Py_INCREF(defaults_object);
+    Py_INCREF(handler);
     Py_XSETREF(result_type, (PyTypeObject *)type);
     Py_XSETREF(statuses, members);
-    Py_RETURN_NONE;
+    Py_XSETREF(options_type, (PyTypeObject *)options);
+    Py_XSETREF(default_options, defaults_object);
+    Py_XSETREF(refused_handler, handler);
+    return function;
 }
 
 static PyObject *build(PyObject *self, PyObject *unused) { return PyUnicode_FromString(sns_build()); }
@@ -73,11 +138,9 @@ static int tolerances_of(PyObject *const *args, double *tolerances) {
     return 0;
 }
 
-static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 8) {
-        PyErr_SetString(PyExc_TypeError, "solve takes (J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol)");
-        return NULL;
-    }
+/* The solve of the five arguments (J, xdot, A, b_min, b_max) with these tolerances: a new SNSResult, None
+ * (arguments to convert), the kernel's fault tuple, or NULL with an exception set. */
+static PyObject *solved(PyObject *const *args, const double *tolerances) {
     if (result_type == NULL) {
         PyErr_SetString(PyExc_RuntimeError, "sns_pin.solver._entry: bind() was not called");
         return NULL;
@@ -90,9 +153,6 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
     if (m == 0 || n == 0 || PyArray_DIM(xdot, 0) != m || PyArray_DIM(A, 1) != n || PyArray_DIM(b_min, 0) != c ||
         PyArray_DIM(b_max, 0) != c)
         Py_RETURN_NONE;
-    double tolerances[3];
-    if (tolerances_of(args + 5, tolerances) < 0)
-        return NULL;
 
     PyObject *dq = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
     if (dq == NULL)
@@ -104,10 +164,11 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         return PyErr_NoMemory();
     }
     sns_report report;
-    Py_BEGIN_ALLOW_THREADS;
+    PyThreadState *released = (double)c * n > GIL_FROM ? PyEval_SaveThread() : NULL;
     sns_solve(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), m, n,
               c, tolerances[0], tolerances[1], tolerances[2], PyArray_DATA((PyArrayObject *)dq), rows, &report);
-    Py_END_ALLOW_THREADS;
+    if (released != NULL)
+        PyEval_RestoreThread(released);
 
     PyObject *result = NULL, *active = NULL;
     if (report.fault != 0) {
@@ -153,6 +214,83 @@ done:
     return result;
 }
 
+/* solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol): the SNSResult, None for
+ * arguments to convert, or the kernel's fault (code, argument index, flat index). */
+static PyObject *solve_arrays(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError,
+                        "solve_arrays takes (J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol)");
+        return NULL;
+    }
+    double tolerances[3];
+    if (tolerances_of(args + 5, tolerances) < 0)
+        return NULL;
+    return solved(args, tolerances);
+}
+
+static const char *const ARGUMENTS[6] = {"J", "xdot", "A", "b_min", "b_max", "options"};
+
+/* The arguments of solve(J, xdot, A, b_min, b_max, *, options=None) in order, options NULL when not given;
+ * Python's TypeError for a call a def of that signature would refuse. */
+static int arguments_of(PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames, PyObject **slots) {
+    if (nargs > 5) {
+        PyErr_Format(PyExc_TypeError, "solve() takes 5 positional arguments but %zd were given", nargs);
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < 6; i++)
+        slots[i] = i < nargs ? args[i] : NULL;
+    Py_ssize_t keywords = kwnames == NULL ? 0 : PyTuple_GET_SIZE(kwnames);
+    for (Py_ssize_t k = 0; k < keywords; k++) {
+        PyObject *name = PyTuple_GET_ITEM(kwnames, k);
+        int slot = -1;
+        for (int i = 0; i < 6 && slot < 0; i++)
+            if (PyUnicode_CompareWithASCIIString(name, ARGUMENTS[i]) == 0)
+                slot = i;
+        if (slot < 0) {
+            PyErr_Format(PyExc_TypeError, "solve() got an unexpected keyword argument '%U'", name);
+            return -1;
+        }
+        if (slots[slot] != NULL) {
+            PyErr_Format(PyExc_TypeError, "solve() got multiple values for argument '%s'", ARGUMENTS[slot]);
+            return -1;
+        }
+        slots[slot] = args[nargs + k];
+    }
+    for (int i = 0; i < 5; i++)
+        if (slots[i] == NULL) {
+            PyErr_Format(PyExc_TypeError, "solve() missing required argument: '%s'", ARGUMENTS[i]);
+            return -1;
+        }
+    return 0;
+}
+
+/* sns_pin.solve: see sns.py for its documentation. */
+static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames) {
+    PyObject *slots[6];
+    if (arguments_of(args, nargs, kwnames, slots) < 0)
+        return NULL;
+    PyObject *options = slots[5] != NULL && slots[5] != Py_None ? slots[5] : default_options;
+    double given[3];
+    const double *tolerances = defaults;
+    if (options != default_options) {
+        if (!PyObject_TypeCheck(options, options_type)) {
+            PyErr_Format(PyExc_TypeError, "solve(): options must be an SNSOptions or None, got %R", options);
+            return NULL;
+        }
+        if (tolerances_from(options, given) < 0)
+            return NULL;
+        tolerances = given;
+    }
+    PyObject *result = solved(slots, tolerances);
+    if (result == NULL || Py_IS_TYPE(result, result_type))
+        return result;
+    /* None or a fault: the handler converts the arguments and solves, or raises the InputError */
+    PyObject *call[7] = {result, slots[0], slots[1], slots[2], slots[3], slots[4], options};
+    PyObject *handled = PyObject_Vectorcall(refused_handler, call, 7, NULL);
+    Py_DECREF(result);
+    return handled;
+}
+
 /* inside(A, dq, b_min, b_max, tol) -> (inside, violation): the solve's final check, on plain arrays. */
 static PyObject *inside(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     PyArrayObject *arrays[5] = {NULL};
@@ -178,12 +316,13 @@ static PyObject *inside(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 }
 
 static PyMethodDef methods[] = {
-    {"bind", bind, METH_VARARGS, "bind(result_type, statuses): the result's type and tuple(SNSStatus)."},
+    {"bind", bind, METH_VARARGS,
+     "bind(SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, handler, doc) -> the public solve."},
     {"build", build, METH_NOARGS, "The kernel build that runs on this CPU: 'x86-64-v3' or 'portable'."},
     {"constants", constants, METH_NOARGS, "The kernel's tolerances and limits, by their names in numerics.py."},
-    {"solve", (PyCFunction)(void (*)(void))solve, METH_FASTCALL,
-     "solve(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol) -> SNSResult; None for arguments "
-     "to convert; (code, argument, index) for a value fault."},
+    {"solve_arrays", (PyCFunction)(void (*)(void))solve_arrays, METH_FASTCALL,
+     "solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol) -> SNSResult; None for "
+     "arguments to convert; (code, argument, index) for a value fault."},
     {"inside", (PyCFunction)(void (*)(void))inside, METH_FASTCALL,
      "inside(A, dq, b_min, b_max, tol) -> (bool, violation): the solve's final check of dq."},
     {NULL, NULL, 0, NULL},

@@ -2,10 +2,13 @@
 
 The loop runs in the C kernel (``sns_pin/solver/_kernel.c``, built at install
 with its entry ``sns_pin.solver._entry``); its answers are those of the numpy
-:mod:`sns_pin.solver.reference`, which states the algorithm. Arrays that are
-not plain (aligned C-contiguous float64 of matching shapes) are converted
-first. Where the extension was not built (no C compiler at install), the
-reference solves instead: the same answers, 30-200x slower.
+:mod:`sns_pin.solver.reference`, which states the algorithm. :func:`solve` is
+then the entry's own function (no Python frame on the way to the kernel, so a
+control step pays no interpreter overhead there); arrays that are not plain
+(aligned C-contiguous float64 of matching shapes) come back to
+:func:`_refused`, which converts them. Where the extension was not built (no C
+compiler at install), :func:`solve` is a Python function that runs the
+reference: the same answers, 30-200x slower.
 """
 
 from __future__ import annotations
@@ -14,72 +17,43 @@ from sns_pin.solver import numerics, reference
 from sns_pin.solver.inputs import coerced, raise_fault
 from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSResult, SNSStatus
 
+SOLVE_DOC = r"""Joint velocity that tracks ``xdot`` as far as the bounds ``A dq`` allow.
+
+Solves ``J dq = s xdot``, ``b_min <= A dq <= b_max``, ``0 <= s <= 1`` with
+the SNS loop (Algorithms 1-2 of the paper with ERRATA E1-E17): rows of
+``A`` are saturated one at a time, most critical first, and ``s`` is the
+largest scale the loop finds.
+
+Args:
+    J: Task Jacobian, shape (m, n), task units per joint unit.
+    xdot: Desired task velocity, shape (m,), e.g. m/s.
+    A: Constraint rows, shape (c, n): ``[I; J_cp1; ...]`` or any rows.
+    b_min: Lower velocity bounds of ``A dq``, shape (c,); ``-inf`` = none.
+    b_max: Upper velocity bounds of ``A dq``, shape (c,); ``+inf`` = none.
+    options: Tolerances, see :class:`SNSOptions` (keyword only); None: the defaults.
+
+Returns:
+    The immutable :class:`SNSResult`. When ``0`` lies in every box the
+    returned ``dq`` satisfies every bound to ``tol_h`` and the status is
+    OK, SCALED or SINGULAR; the minimum-norm ``J^# xdot`` is returned with
+    scale 1 whenever it is feasible.
+
+Raises:
+    InputError: (a ``ValueError``) naming the argument that has a wrong shape,
+        holds NaN, or holds an infinity where none is allowed.
+    TypeError: ``options`` is neither an :class:`SNSOptions` nor None.
+    MemoryError: The kernel's work arrays (about ``2 n^2 + 2 m n + 3 m^2 + 13 c``
+        floats) could not be allocated.
+"""
+_SIGNATURE = "solve(J, xdot, A, b_min, b_max, *, options=None)\n--\n\n"
+
 try:
     from sns_pin.solver import _entry
 except ImportError:  # built without a C compiler: the numpy reference solves
-    _entry = _kernel_build = None
-else:
-    try:
-        _entry.bind(SNSResult, tuple(SNSStatus))
-        _built_with = _entry.constants()
-        _kernel_build = _entry.build()
-    except (AttributeError, TypeError) as error:  # an extension left from an older checkout
-        stale = f"sns_pin.solver._entry is from an older build ({error}): reinstall, pip install -e ."
-        raise ImportError(stale) from None
-    if any(getattr(numerics, name) != value for name, value in _built_with.items()):
-        raise ImportError(f"sns_pin.solver._entry was built with other constants than numerics.py: {_built_with}")
-#: Whether :func:`solve` runs the C kernel (``False``: the extension was not built at install).
-C_KERNEL = _entry is not None
-#: The kernel build that runs on this CPU, ``"x86-64-v3"`` (AVX2) or ``"portable"``; None without the kernel.
-KERNEL_BUILD = _kernel_build
-_c_solve = _entry.solve if C_KERNEL else None
+    _entry = None
 
 
-def solve(
-    J,
-    xdot,
-    A,
-    b_min,
-    b_max,
-    *,
-    options: SNSOptions = DEFAULT_OPTIONS,
-) -> SNSResult:
-    r"""Joint velocity that tracks ``xdot`` as far as the bounds ``A dq`` allow.
-
-    Solves ``J dq = s xdot``, ``b_min <= A dq <= b_max``, ``0 <= s <= 1`` with
-    the SNS loop (Algorithms 1-2 of the paper with ERRATA E1-E17): rows of
-    ``A`` are saturated one at a time, most critical first, and ``s`` is the
-    largest scale the loop finds.
-
-    Args:
-        J: Task Jacobian, shape (m, n), task units per joint unit.
-        xdot: Desired task velocity, shape (m,), e.g. m/s.
-        A: Constraint rows, shape (c, n): ``[I; J_cp1; ...]`` or any rows.
-        b_min: Lower velocity bounds of ``A dq``, shape (c,); ``-inf`` = none.
-        b_max: Upper velocity bounds of ``A dq``, shape (c,); ``+inf`` = none.
-        options: Tolerances, see :class:`SNSOptions`.
-
-    Returns:
-        The immutable :class:`SNSResult`. When ``0`` lies in every box the
-        returned ``dq`` satisfies every bound to ``tol_h`` and the status is
-        OK, SCALED or SINGULAR; the minimum-norm ``J^# xdot`` is returned with
-        scale 1 whenever it is feasible.
-
-    Raises:
-        InputError: (a ``ValueError``) naming the argument that has a wrong shape,
-            holds NaN, or holds an infinity where none is allowed.
-        MemoryError: The kernel's work arrays (about ``2 n^2 + 2 m n + 3 m^2 + 13 c``
-            floats) could not be allocated.
-    """
-    if _c_solve is not None:
-        result = _c_solve(J, xdot, A, b_min, b_max, options.bound_tol, options.rank_tol, options.dependence_tol)
-        if type(result) is SNSResult:
-            return result
-        return _converted(J, xdot, A, b_min, b_max, options, result)
-    return reference.solve(J, xdot, A, b_min, b_max, options=options)
-
-
-def _converted(J, xdot, A, b_min, b_max, options: SNSOptions, refused) -> SNSResult:
+def _refused(refused, J, xdot, A, b_min, b_max, options: SNSOptions) -> SNSResult:
     """:func:`solve` for what the C entry refused: ``None`` (arrays to convert) or a value fault."""
     arrays = coerced(J, xdot, A, b_min, b_max)  # or the InputError that names the argument
     if refused is None:
@@ -87,3 +61,28 @@ def _converted(J, xdot, A, b_min, b_max, options: SNSOptions, refused) -> SNSRes
         if type(refused) is SNSResult:
             return refused
     raise_fault(refused, arrays)  # a value fault: (code, argument index, flat index)
+
+
+if _entry is not None:
+    try:
+        solve = _entry.bind(SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, _refused, _SIGNATURE + SOLVE_DOC)
+        _built_with = _entry.constants()
+        _kernel_build = _entry.build()
+        _c_solve = _entry.solve_arrays
+    except (AttributeError, TypeError) as error:  # an extension left from an older checkout
+        stale = f"sns_pin.solver._entry is from an older build ({error}): reinstall, pip install -e ."
+        raise ImportError(stale) from None
+    if any(getattr(numerics, name) != value for name, value in _built_with.items()):
+        raise ImportError(f"sns_pin.solver._entry was built with other constants than numerics.py: {_built_with}")
+else:
+    _kernel_build = _c_solve = None
+
+    def solve(J, xdot, A, b_min, b_max, *, options: SNSOptions | None = None) -> SNSResult:
+        return reference.solve(J, xdot, A, b_min, b_max, options=DEFAULT_OPTIONS if options is None else options)
+
+    solve.__doc__ = SOLVE_DOC
+
+#: Whether :func:`solve` runs the C kernel (``False``: the extension was not built at install).
+C_KERNEL = _entry is not None
+#: The kernel build that runs on this CPU, ``"x86-64-v3"`` (AVX2) or ``"portable"``; None without the kernel.
+KERNEL_BUILD = _kernel_build
