@@ -40,7 +40,7 @@ SECTIONS = (
     ("/* d_task = (J Z)^# xdot", "J dq_N"),
     ("apply_pinv(vm, m", "pseudo-inverse applied"),
     ("in_basis(B, product, n, first, vn);", "d_task, d_null in the basis"),
-    ("row_values(A, c, n, vi, vn, vc);", "alpha = A d_task, beta = A d_null"),
+    ("row_values(A, c, n, vi, vn, vc, first == 0);", "alpha = A d_task, beta = A d_null"),
     ("if (iterations == 1) { /* E17", "first pass: row tolerances"),
     ("double noise = NOISE", "scale intervals, exact-bound scales (E4-E8, E17)"),
     ("idx critical = -1;", "most critical row"),

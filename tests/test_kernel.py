@@ -171,13 +171,23 @@ REVIEW_CASES = {
     "huge_entries": ([[1e80, 0.0], [0.0, 1e80], [1e80, 1e80]], [1.0, 2.0, 0.0], np.zeros((0, 2)), [], []),
     "huge_rank_one": ([[1e78, 2e78], [1e78, 2e78]], [1.0, 1.0], np.zeros((0, 2)), [], []),
     "tiny_entries": ([[3e-170, 1e-170]], [1e-170], np.zeros((0, 2)), [], []),
-    # Joint rows (exactly e_j) take the kernel's shortcut; rows that only look like them do not.
+    # Joint rows (exactly e_j) take the kernel's shortcut; rows that only look like them do not, among them
+    # rows whose squares also sum to exactly 1 (-e_0, (0, 0.6, 0.8), (1/3, 2/3, 2/3)).
     "joint_rows_and_lookalikes": (
         [[1.0, 0.5, -0.3], [0.2, 1.0, 0.4]],
         [0.8, -0.6],
-        [[0, 1, 0], [0, 2, 0], [-1, 0, 0], [0, 0, 1], [1e-300, 0, 1], [0.5, 0.5, 0]],
-        [-1.0, -0.05, -0.03, -1.0, -0.1, -1.0],  # 2 e_1 and -e_0 are the binding rows, asymmetrically
-        [1.0, 0.04, 0.5, 1.0, 0.1, 1.0],
+        [
+            [0, 1, 0],
+            [0, 2, 0],
+            [-1, 0, 0],
+            [0, 0, 1],
+            [1e-300, 0, 1],
+            [0.5, 0.5, 0],
+            [0, 0.6, 0.8],
+            [1 / 3, 2 / 3, 2 / 3],
+        ],
+        [-1.0, -0.05, -0.03, -1.0, -0.1, -1.0, -0.2, -0.3],  # 2 e_1 and -e_0 are the binding rows, asymmetrically
+        [1.0, 0.04, 0.5, 1.0, 0.1, 1.0, 0.25, 0.3],
     ),
 }
 

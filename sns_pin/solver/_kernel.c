@@ -413,6 +413,24 @@ static int downdated(double *restrict R, const double *restrict R_inv, idx m, co
  * by the SVD. */
 enum { BY_REFLECTORS, BY_NORMAL_EQUATIONS, BY_SVD };
 
+/* w <- H_0 ... H_last w and x <- the same of x, in one sweep (the two vectors' chains of dependent sums overlap;
+ * the same operations on each, so the same bits): H_i = I - scales[i] v_i v_i^T with v_i = V[i * ld + i : size],
+ * acting on entries i..size-1. */
+static void reflected_two(double *restrict w, double *restrict x, const double *restrict V, idx ld,
+                          const double *restrict scales, idx last, idx size) {
+    for (idx i = last; i >= 0; i--) {
+        const double *v = V + i * ld;
+        double along_w, along_x;
+        dot2(v + i, w + i, x + i, size - i, &along_w, &along_x);
+        along_w *= scales[i];
+        along_x *= scales[i];
+        for (idx j = i; j < size; j++) {
+            w[j] -= along_w * v[j];
+            x[j] -= along_x * v[j];
+        }
+    }
+}
+
 /* vn[Y, :k] = M^# vm[TASK] and vn[U, :k] = M^# vm[RHS], from the pass's factors (`by`): G holds the QR's
  * reflectors, M itself, or the SVD's rows (m rows of stride ld), R_inv = R^{-1}, and V the SVD's left factor
  * (singular values above threshold count). Both right-hand sides go through the factors together. */
@@ -456,17 +474,7 @@ static ALWAYS_INLINE void apply_pinv(double *restrict vm, idx m, const double *r
             }
             return;
         }
-        for (idx j = m - 1; j >= 0; j--) {
-            const double *gj = G + j * ld;
-            double task, rhs;
-            dot2(gj + j, y + j, u + j, k - j, &task, &rhs);
-            task *= betas[j];
-            rhs *= betas[j];
-            for (idx row = j; row < k; row++) {
-                y[row] -= task * gj[row];
-                u[row] -= rhs * gj[row];
-            }
-        }
+        reflected_two(y, u, G, ld, betas, m - 1, k);
         return;
     }
     for (idx j = 0; j < m; j++) {
@@ -540,8 +548,7 @@ static void in_basis(const double *restrict B, int product, idx n, idx first, do
             dt[i] = i < first ? 0.0 : y[i - first];
             dn[i] = i < first ? 0.0 : u[i - first];
         }
-        reflected(dt, B, vn + REFLECT * n, first - 1, -1, n); /* Q [0; y] */
-        reflected(dn, B, vn + REFLECT * n, first - 1, -1, n); /* Q [0; u] */
+        reflected_two(dt, dn, B, n, vn + REFLECT * n, first - 1, n); /* Q [0; y], Q [0; u] */
         for (idx i = 0; i < n; i++)
             dn[i] = dqn[i] - dn[i];
         return;
@@ -560,26 +567,39 @@ static void in_basis(const double *restrict B, int product, idx n, idx first, do
     }
 }
 
-/* norm[h] = |A_h|; unit[h] = j when row h is exactly e_j (a joint row), else -1. */
+/* norm[h] = |A_h|; unit[h] = j when row h is exactly e_j (a joint row), else -1. The squares of e_j sum to
+ * exactly 1 (1 and zeros), so a row whose squares sum to anything else is not searched. */
 static void rows_into(const double *A, idx c, idx n, int64_t *unit, double *norm) {
     for (idx h = 0; h < c; h++) {
         const double *a = A + h * n;
         double squares = dot(a, a, n);
+        norm[h] = squares >= FEW_SQUARES ? sqrt(squares) : length(a, n);
+        unit[h] = -1;
+        if (squares != 1.0)
+            continue;
         idx count = 0, last = 0; /* the nonzero entries, and the last of them */
         for (idx j = 0; j < n; j++) {
             int nonzero = a[j] != 0.0;
             count += nonzero;
             last = nonzero ? j : last;
         }
-        norm[h] = squares >= FEW_SQUARES ? sqrt(squares) : length(a, n);
         unit[h] = count == 1 && a[last] == 1.0 ? last : -1;
     }
 }
 
-/* alpha = A d_task and beta = A d_null, in one pass over A; a joint row reads the joint's entry. */
+/* alpha = A d_task and beta = A d_null, in one pass over A; a joint row reads the joint's entry. In the first
+ * pass (null_is_zero) dq_N = 0 makes d_null exactly +0, so beta is +0 (the sum of zeros A d_null would give). */
 static void row_values(const double *restrict A, idx c, idx n, const int64_t *restrict vi, const double *restrict vn,
-                       double *restrict vc) {
+                       double *restrict vc, int null_is_zero) {
     const double *dt = vn + D_TASK * n, *dn = vn + D_NULL * n;
+    if (null_is_zero) {
+        for (idx h = 0; h < c; h++) {
+            idx unit = vi[UNIT * c + h];
+            vc[ALPHA * c + h] = unit >= 0 ? dt[unit] : dot(A + h * n, dt, n);
+            vc[BETA * c + h] = 0.0;
+        }
+        return;
+    }
     for (idx h = 0; h < c; h++) {
         idx unit = vi[UNIT * c + h];
         if (unit >= 0) {
@@ -878,7 +898,7 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
             rhs_v[i] = dot(J + i * n, dq_null, n);
         apply_pinv(vm, m, by == BY_NORMAL_EQUATIONS ? M + first : G, n, k, R_inv, V, threshold, by, vn, n);
         in_basis(B, product, n, first, vn);
-        row_values(A, c, n, vi, vn, vc);
+        row_values(A, c, n, vi, vn, vc, first == 0);
         if (SNS_TEST_ALPHA_FACTOR != 1.0)
             for (idx h = 0; h < c; h++)
                 alpha_v[h] *= SNS_TEST_ALPHA_FACTOR;
