@@ -365,6 +365,26 @@ def test_solve_takes_its_arguments_as_a_def_of_its_signature_would():
 
 
 @needs_kernel
+@pytest.mark.parametrize("value", [float("nan"), 2.0, -1.0, 0.0])
+def test_options_that_hold_a_tolerance_outside_0_1_are_refused_on_every_path(value):
+    """SNSOptions checks its tolerances; one set past the frozen dataclass, or a subclass's, is checked again."""
+    p = make_problem(5, "near_limit")
+    args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
+    broken = SNSOptions()
+    object.__setattr__(broken, "rank_tol", value)
+
+    class Loose(SNSOptions):
+        def __post_init__(self) -> None:  # no checks
+            pass
+
+    for options, name in ((broken, "rank_tol"), (Loose(bound_tol=value), "bound_tol")):
+        with pytest.raises(ValueError, match=f"options.{name} must be a number in"):
+            solve(*args, options=options)  # plain arrays: the C entry reads the options
+        with pytest.raises(ValueError, match="must be a number in"):
+            solve(*[a.tolist() for a in args], options=options)  # lists: the handler converts, then the same
+
+
+@needs_kernel
 def test_the_kernels_constants_are_numerics():
     assert sns._entry.constants() == {
         name: getattr(numerics, name) for name in ("LARGEST", "TIE", "NOISE", "ROUNDING", "FEW_SQUARES")

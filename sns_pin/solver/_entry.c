@@ -35,16 +35,25 @@ static PyObject *refused_handler = NULL; /* sns.py's handler of arguments the ke
 
 static const char *const TOLERANCES[3] = {"bound_tol", "rank_tol", "dependence_tol"};
 
-/* The tolerances of an SNSOptions (numbers in (0, 1), as SNSOptions.__post_init__ makes them). */
+/* The tolerances of an SNSOptions: numbers in (0, 1), as SNSOptions.__post_init__ makes them and as this checks
+ * again (a subclass, or an attribute set past the frozen dataclass, could hold anything). */
 static int tolerances_from(PyObject *options, double *tolerances) {
     for (int i = 0; i < 3; i++) {
         PyObject *value = PyObject_GetAttrString(options, TOLERANCES[i]);
         if (value == NULL)
             return -1;
         tolerances[i] = PyFloat_AsDouble(value);
-        Py_DECREF(value);
-        if (tolerances[i] == -1.0 && PyErr_Occurred())
+        if (tolerances[i] == -1.0 && PyErr_Occurred()) {
+            Py_DECREF(value);
             return -1;
+        }
+        if (!(tolerances[i] > 0.0 && tolerances[i] < 1.0)) {
+            PyErr_Format(PyExc_ValueError, "solve(): options.%s must be a number in (0, 1), got %R", TOLERANCES[i],
+                         value);
+            Py_DECREF(value);
+            return -1;
+        }
+        Py_DECREF(value);
     }
     return 0;
 }
@@ -52,8 +61,9 @@ static int tolerances_from(PyObject *options, double *tolerances) {
 static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames);
 
 /* bind(SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, handler, doc) -> the public solve. doc starts
- * with the signature line that inspect reads ("solve(...)\n--\n\n"); its defaults are names of the module
- * sns_pin.solver.sns. Each call makes a new function (the old one keeps working). */
+ * with the signature line that inspect reads ("solve(...)\n--\n\n"). The types, defaults and handler are the
+ * module's state: a second bind (a reload of sns.py) makes a new function and rebinds the state of every
+ * function made before. */
 static PyObject *bind(PyObject *self, PyObject *args) {
     PyObject *type, *members, *options, *defaults_object, *handler;
     const char *doc;
@@ -90,8 +100,11 @@ static PyObject *bind(PyObject *self, PyObject *args) {
                                 text};
     PyObject *function = PyCFunction_NewEx(definition, NULL, module);
     Py_DECREF(module);
-    if (function == NULL)
+    if (function == NULL) {
+        PyMem_Free(definition);
+        PyMem_Free(text);
         return NULL;
+    }
     for (int i = 0; i < 3; i++)
         defaults[i] = tolerances[i];
     Py_INCREF(type);
@@ -243,11 +256,11 @@ static int arguments_of(PyObject *const *args, Py_ssize_t nargs, PyObject *kwnam
     for (Py_ssize_t k = 0; k < keywords; k++) {
         PyObject *name = PyTuple_GET_ITEM(kwnames, k);
         int slot = -1;
-        for (int i = 0; i < 6 && slot < 0; i++)
+        for (int i = 0; i < 6 && slot < 0 && PyUnicode_Check(name); i++)
             if (PyUnicode_CompareWithASCIIString(name, ARGUMENTS[i]) == 0)
                 slot = i;
         if (slot < 0) {
-            PyErr_Format(PyExc_TypeError, "solve() got an unexpected keyword argument '%U'", name);
+            PyErr_Format(PyExc_TypeError, "solve() got an unexpected keyword argument %R", name);
             return -1;
         }
         if (slots[slot] != NULL) {
@@ -270,16 +283,14 @@ static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t 
     if (arguments_of(args, nargs, kwnames, slots) < 0)
         return NULL;
     PyObject *options = slots[5] != NULL && slots[5] != Py_None ? slots[5] : default_options;
-    double given[3];
-    const double *tolerances = defaults;
+    double tolerances[3] = {defaults[0], defaults[1], defaults[2]}; /* a copy: the kernel reads them without the GIL */
     if (options != default_options) {
         if (!PyObject_TypeCheck(options, options_type)) {
             PyErr_Format(PyExc_TypeError, "solve(): options must be an SNSOptions or None, got %R", options);
             return NULL;
         }
-        if (tolerances_from(options, given) < 0)
+        if (tolerances_from(options, tolerances) < 0)
             return NULL;
-        tolerances = given;
     }
     PyObject *result = solved(slots, tolerances);
     if (result == NULL || Py_IS_TYPE(result, result_type))
