@@ -85,11 +85,12 @@ def test_any_array_like_gives_the_same_answer():
 
 
 def test_solves_run_in_parallel_threads():
-    """The kernel shares no state between calls (it releases the GIL for an A of more than 500 entries)."""
-    # small problems hold the GIL, problems of more than 500 entries in A release it: both run in threads
+    """The kernel shares no state between calls (it releases the GIL when J and A hold more than 500 entries)."""
+    # small problems hold the GIL, problems of more than 500 entries in J and A release it: both run in threads
     batch = [make_problem(seed, "near_limit") for seed in range(40)]
     batch += [make_problem(seed, "near_limit", joints=30) for seed in range(10)]
-    assert any(p.A.size <= 500 for p in batch) and any(p.A.size > 500 for p in batch)
+    entries = [p.J.size + p.A.size for p in batch]
+    assert min(entries) <= 500 < max(entries)
     expected = [solve(p.J, p.xdot, p.A, p.b_min, p.b_max).dq for p in batch]
     answers: dict[int, list] = {}
 

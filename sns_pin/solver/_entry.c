@@ -3,10 +3,10 @@
  * sns_pin.solve is this module's public solve (made by bind(), with the docstring sns.py gives), so that a
  * control step calls no Python function on its way to the kernel. It takes the five arguments by position
  * or keyword and options by keyword, as a Python def would. When they are aligned, C-contiguous, native
- * float64 arrays of matching shapes it calls sns_solve (with the GIL released for a large A, as numpy does
- * for loops of more than 500 entries) and builds the SNSResult itself (a read-only dq that owns its memory,
- * Python ints in active, the SNSStatus member). C-contiguous views, read-only arrays and ndarray
- * subclasses are taken.
+ * float64 arrays of matching shapes it calls sns_solve (with the GIL released when J and A hold more than
+ * 500 entries together, numpy's threshold for its own loops) and builds the SNSResult itself (a read-only
+ * dq that owns its memory, Python ints in active, the SNSStatus member). C-contiguous views, read-only
+ * arrays and ndarray subclasses are taken.
  *
  * Anything else (lists, strided views, other dtypes, wrong shapes), and any value the kernel rejects (NaN,
  * an infinity where none is allowed, b_min > b_max...), goes to sns.py's handler: it converts the
@@ -24,7 +24,7 @@
 enum { RESULT_FIELDS = 8 };
 enum { SMALL = 128 }; /* active rows kept on the stack */
 
-enum { GIL_FROM = 500 };  /* entries of A from which the solve releases the GIL (numpy's threshold) */
+enum { GIL_FROM = 500 };  /* entries of J and A beyond which the solve releases the GIL (numpy's threshold) */
 
 static PyTypeObject *result_type = NULL;  /* SNSResult */
 static PyObject *statuses = NULL;         /* tuple(SNSStatus), indexed by the kernel's status codes */
@@ -177,7 +177,7 @@ static PyObject *solved(PyObject *const *args, const double *tolerances) {
         return PyErr_NoMemory();
     }
     sns_report report;
-    PyThreadState *released = (double)c * n > GIL_FROM ? PyEval_SaveThread() : NULL;
+    PyThreadState *released = ((double)c + m) * n > GIL_FROM ? PyEval_SaveThread() : NULL;
     sns_solve(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), m, n,
               c, tolerances[0], tolerances[1], tolerances[2], PyArray_DATA((PyArrayObject *)dq), rows, &report);
     if (released != NULL)
