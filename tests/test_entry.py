@@ -312,6 +312,8 @@ def test_without_the_kernel_solve_is_the_reference(monkeypatch):
         assert (result.status, result.active, result.scale) == (expected.status, expected.active, expected.scale)
     with pytest.raises(InputError, match="^xdot:"):
         fallback.solve(p.J, np.full_like(p.xdot, np.nan), p.A, p.b_min, p.b_max)
+    with pytest.raises(TypeError, match="options must be an SNSOptions or None, got 3"):
+        fallback.solve(*args, options=3)
 
 
 @needs_kernel

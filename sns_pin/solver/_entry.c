@@ -34,26 +34,33 @@ static double defaults[3];
 static PyObject *refused_handler = NULL; /* sns.py's handler of arguments the kernel refuses */
 
 static const char *const TOLERANCES[3] = {"bound_tol", "rank_tol", "dependence_tol"};
+/* How an error names them: from options, or given by sns.py's handler (from options too). */
+static const char *const NAMED[3] = {"solve(): options.bound_tol", "solve(): options.rank_tol",
+                                     "solve(): options.dependence_tol"};
 
-/* The tolerances of an SNSOptions: numbers in (0, 1), as SNSOptions.__post_init__ makes them and as this checks
- * again (a subclass, or an attribute set past the frozen dataclass, could hold anything). */
+/* *tolerance = value, a number in (0, 1) (SNSOptions' rule); else -1 with the error, naming it `what`. */
+static int tolerance_of(PyObject *value, const char *what, double *tolerance) {
+    *tolerance = PyFloat_AsDouble(value);
+    if (*tolerance == -1.0 && PyErr_Occurred())
+        return -1;
+    if (!(*tolerance > 0.0 && *tolerance < 1.0)) {
+        PyErr_Format(PyExc_ValueError, "%s must be a number in (0, 1), got %R", what, value);
+        return -1;
+    }
+    return 0;
+}
+
+/* The tolerances of an SNSOptions, checked again (a subclass, or an attribute set past the frozen dataclass,
+ * could hold anything). */
 static int tolerances_from(PyObject *options, double *tolerances) {
     for (int i = 0; i < 3; i++) {
         PyObject *value = PyObject_GetAttrString(options, TOLERANCES[i]);
         if (value == NULL)
             return -1;
-        tolerances[i] = PyFloat_AsDouble(value);
-        if (tolerances[i] == -1.0 && PyErr_Occurred()) {
-            Py_DECREF(value);
-            return -1;
-        }
-        if (!(tolerances[i] > 0.0 && tolerances[i] < 1.0)) {
-            PyErr_Format(PyExc_ValueError, "solve(): options.%s must be a number in (0, 1), got %R", TOLERANCES[i],
-                         value);
-            Py_DECREF(value);
-            return -1;
-        }
+        int refused = tolerance_of(value, NAMED[i], tolerances + i);
         Py_DECREF(value);
+        if (refused < 0)
+            return -1;
     }
     return 0;
 }
@@ -139,15 +146,9 @@ static PyArrayObject *plain(PyObject *object, int ndim) {
 
 /* bound_tol, rank_tol, dependence_tol: numbers in (0, 1), as SNSOptions requires. */
 static int tolerances_of(PyObject *const *args, double *tolerances) {
-    for (int i = 0; i < 3; i++) {
-        tolerances[i] = PyFloat_AsDouble(args[i]);
-        if (tolerances[i] == -1.0 && PyErr_Occurred())
+    for (int i = 0; i < 3; i++)
+        if (tolerance_of(args[i], NAMED[i], tolerances + i) < 0)
             return -1;
-        if (!(tolerances[i] > 0.0 && tolerances[i] < 1.0)) {
-            PyErr_Format(PyExc_ValueError, "solve: tolerance %d must be a number in (0, 1), got %R", i, args[i]);
-            return -1;
-        }
-    }
     return 0;
 }
 

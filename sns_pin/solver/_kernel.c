@@ -594,8 +594,7 @@ static void row_values(const double *restrict A, idx c, idx n, const int64_t *re
     const double *dt = vn + D_TASK * n, *dn = vn + D_NULL * n;
     if (null_is_zero) {
         for (idx h = 0; h < c; h++) {
-            idx unit = vi[UNIT * c + h];
-            vc[ALPHA * c + h] = unit >= 0 ? dt[unit] : dot(A + h * n, dt, n);
+            vc[ALPHA * c + h] = row_times(A + h * n, vi[UNIT * c + h], dt, n);
             vc[BETA * c + h] = 0.0;
         }
         return;

@@ -78,6 +78,8 @@ else:
     _kernel_build = _c_solve = None
 
     def solve(J, xdot, A, b_min, b_max, *, options: SNSOptions | None = None) -> SNSResult:
+        if options is not None and not isinstance(options, SNSOptions):  # the C entry's own TypeError
+            raise TypeError(f"solve(): options must be an SNSOptions or None, got {options!r}")
         return reference.solve(J, xdot, A, b_min, b_max, options=DEFAULT_OPTIONS if options is None else options)
 
     solve.__doc__ = SOLVE_DOC
