@@ -52,8 +52,8 @@
 /* Rows of the work arrays: of size m, of size n, of size c (floats) and of size c (ints). */
 enum { SIGMA, BETAS, RHS, TASK, T_TASK, T_RHS, COSINE, SINE, FOLDED, VM_ROWS };
 enum { Y, U, D_TASK, D_NULL, DQ_NULL, DQ, REFLECT, W, VN_ROWS };
-enum { ALPHA, BETA, NORM, LOWER, UPPER, TOL, LO, HI, REACH, EXCESS, VC_ROWS };
-enum { FREE, UNIT, VIOLATED, VI_ROWS };
+enum { ALPHA, BETA, NORM, LOWER, UPPER, TOL, LO, HI, EXCESS, VC_ROWS };
+enum { FREE, UNIT, VIOLATED, SCREEN, VI_ROWS };
 enum { STACK_DOUBLES = 4096, STACK_INTS = 512 }; /* 36 KB: n = 30, c = 70 fits */
 
 typedef int64_t idx;
@@ -610,27 +610,48 @@ static void row_values(const double *restrict A, idx c, idx n, const int64_t *re
     }
 }
 
-/* The scales of every row h for the pass's alpha and beta, without branches (so that the loop runs in
- * vectors; the divisions by alpha_h = 0 are computed and not used):
- *  - lo[h], hi[h]: the s in [0, 1] with lower_h <= s alpha_h + beta_h <= upper_h (E4-E8); none: lo = inf, hi = -inf;
- *  - reach[h]: the s at which row h reaches its exact bound, (b_h - beta_h) / alpha_h, when |alpha_h| is above
- *    noise |A_h| (rounding, E5), else inf (E6, E17). */
-static void row_scales(const double *restrict vc, const double *restrict b_min, const double *restrict b_max, idx c,
-                       double noise, double *restrict lo_v, double *restrict hi_v, double *restrict reach_v) {
+/* screen[h] = 1 for the free rows whose scales (row_scales) the pass must compute, found without a division or a
+ * branch (so that the loop runs in vectors; at n = 30 about 7% of the rows, 25-30% at n = 7). Every other free row
+ * has lo = 0, hi = 1 and reaches no exact bound below s = 1, so it moves none of the pass's extremes: with a > 0,
+ * lower - b <= 0 gives (lower - b) / a <= 0, and upper - b >= a gives (upper - b) / a >= a / a = 1 (a correctly
+ * rounded division is monotone), b_max - b >= a the same for the exact bound; mirrored for a < 0; with a = 0,
+ * lower <= b <= upper holds at every s. A NaN fails every test and is screened in. */
+static void screened(const double *restrict vc, const double *restrict b_min, const double *restrict b_max, idx c,
+                     double noise, const int64_t *restrict free_rows, int64_t *restrict screen) {
     const double *alpha = vc + ALPHA * c, *beta = vc + BETA * c, *norm = vc + NORM * c;
     const double *lower = vc + LOWER * c, *upper = vc + UPPER * c;
     for (idx h = 0; h < c; h++) {
-        double a = alpha[h], b = beta[h], to_lower = (lower[h] - b) / a, to_upper = (upper[h] - b) / a;
-        int holds = (lower[h] <= b) & (b <= upper[h]); /* at every s, when a = 0 */
-        double lo = a != 0.0 ? (a > 0.0 ? to_lower : to_upper) : (holds ? 0.0 : INFINITY);
-        double hi = a != 0.0 ? (a > 0.0 ? to_upper : to_lower) : (holds ? 1.0 : -INFINITY);
-        lo = pmax(lo, 0.0);
-        hi = pmin(hi, 1.0);
-        lo_v[h] = lo > hi ? INFINITY : lo;
-        hi_v[h] = lo > hi ? -INFINITY : hi;
-        double to_bound = ((a > 0.0 ? b_max[h] : b_min[h]) - b) / a;
-        reach_v[h] = fabs(a) > noise * norm[h] ? to_bound : INFINITY;
+        double a = alpha[h], b = beta[h], to_lower = lower[h] - b, to_upper = upper[h] - b;
+        int far = !(fabs(a) > noise * norm[h]); /* reach = inf */
+        int rising = (a > 0.0) & (to_lower <= 0.0) & (to_upper >= a) & (far | (b_max[h] - b >= a));
+        int falling = (a < 0.0) & (to_upper >= 0.0) & (to_lower <= a) & (far | (b_min[h] - b <= a));
+        int still = (a == 0.0) & (to_lower <= 0.0) & (to_upper >= 0.0);
+        screen[h] = free_rows[h] & !(rising | falling | still);
     }
+}
+
+/* The scales of row h for the pass's alpha and beta (E4-E8, E17):
+ *  - *lo, *hi: the s in [0, 1] with lower_h <= s alpha_h + beta_h <= upper_h; none: lo = inf, hi = -inf;
+ *  - *reach: the s at which row h reaches its exact bound, (b_h - beta_h) / alpha_h, when |alpha_h| is above
+ *    noise |A_h| (rounding, E5), else inf (E6, E17). */
+static inline void row_scales(const double *restrict vc, const double *restrict b_min, const double *restrict b_max,
+                              idx c, idx h, double noise, double *lo_h, double *hi_h, double *reach_h) {
+    double a = vc[ALPHA * c + h], b = vc[BETA * c + h], lower = vc[LOWER * c + h], upper = vc[UPPER * c + h];
+    double lo, hi;
+    if (a != 0.0) {
+        double to_lower = (lower - b) / a, to_upper = (upper - b) / a;
+        lo = a > 0.0 ? to_lower : to_upper;
+        hi = a > 0.0 ? to_upper : to_lower;
+    } else {
+        int holds = lower <= b && b <= upper; /* at every s */
+        lo = holds ? 0.0 : INFINITY;
+        hi = holds ? 1.0 : -INFINITY;
+    }
+    lo = pmax(lo, 0.0);
+    hi = pmin(hi, 1.0);
+    *lo_h = lo > hi ? INFINITY : lo;
+    *hi_h = lo > hi ? -INFINITY : hi;
+    *reach_h = fabs(a) > noise * vc[NORM * c + h] ? ((a > 0.0 ? b_max[h] : b_min[h]) - b) / a : INFINITY;
 }
 
 /* Zt[first:] <- H Zt[first:] for H = I - scale y y^T (explicit form); u: scratch of n. */
@@ -822,10 +843,11 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
     for (idx i = 0; i < m * n; i++)
         squares += J[i] * J[i];
     double frobenius = sqrt(squares);
-    int64_t *free_v = vi + FREE * c, *unit_v = vi + UNIT * c, *violated_v = vi + VIOLATED * c;
+    int64_t *free_v = vi + FREE * c, *unit_v = vi + UNIT * c, *violated_v = vi + VIOLATED * c,
+            *screen_v = vi + SCREEN * c;
     double *alpha_v = vc + ALPHA * c, *beta_v = vc + BETA * c, *norm_v = vc + NORM * c, *lower_v = vc + LOWER * c,
            *upper_v = vc + UPPER * c, *tol_v = vc + TOL * c, *lo_v = vc + LO * c, *hi_v = vc + HI * c,
-           *reach_v = vc + REACH * c, *excess_v = vc + EXCESS * c;
+           *excess_v = vc + EXCESS * c;
     double *y = vn + Y * n, *d_task = vn + D_TASK * n, *d_null = vn + D_NULL * n, *dq_null = vn + DQ_NULL * n,
            *dq_v = vn + DQ * n;
     for (idx h = 0; h < c; h++)
@@ -915,18 +937,20 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
                 upper_v[h] = b_max[h] + tol_v[h] / 2;
             }
         }
-        /* Scale intervals of the free rows (E4-E8); saturated rows hold for every s. */
+        /* Scale intervals of the free rows (E4-E8), of those screened in; saturated rows hold for every s. */
         double noise = NOISE * length(d_task, n); /* times |A_h|: alpha_h below it is rounding (E5) */
-        row_scales(vc, b_min, b_max, c, noise, lo_v, hi_v, reach_v);
+        screened(vc, b_min, b_max, c, noise, free_v, screen_v);
         double lowest = 0.0, highest = 1.0, smallest = INFINITY; /* smallest: of the hi of violated rows */
         double exact = 1.0;       /* the largest s <= 1 reaching no exact bound (E17), for E6's candidate */
         idx violated = 0;         /* violated_v[:violated]: the free rows with hi < 1, by index */
         for (idx h = 0; h < c; h++) {
-            if (!free_v[h])
+            if (!screen_v[h])
                 continue;
+            double reach;
+            row_scales(vc, b_min, b_max, c, h, noise, lo_v + h, hi_v + h, &reach);
             lowest = pmax(lowest, lo_v[h]);
             highest = pmin(highest, hi_v[h]);
-            exact = pmin(exact, reach_v[h]);
+            exact = pmin(exact, reach);
             if (hi_v[h] < 1.0) {
                 smallest = pmin(smallest, hi_v[h]);
                 violated_v[violated++] = h;
