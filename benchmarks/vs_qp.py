@@ -12,8 +12,10 @@ shuffled order, on each block of ``--block`` problems, so that a noisy machine
 hurts them alike. With ``--block 1`` (the default) every call comes after eleven
 other solvers have run: caches are cold, as for a solver called once in a
 busy loop. With ``--block 100`` each method runs a hundred problems in a row,
-as in a tight control loop. But the cold calls of ``--block 1`` are not all
-equally cold: five of the twelve methods run daqp's code, which so stays warmer
+as in a tight control loop; since the VM's speed can change between two such
+turns, SNS then also runs a turn right next to each direct QP method's, and the
+ratio is taken between neighbours (``schedule``). The cold calls of
+``--block 1`` are not all equally cold: five of the twelve methods run daqp's code, which so stays warmer
 than SNS's. ``--evict MB`` reads a buffer of that many megabytes before every
 timed call, so that each method starts from caches emptied of its own code and
 data (32 MB clears this machine's 2 MB L2 many times over; its 300 MB L3 keeps
@@ -73,22 +75,51 @@ def difference(problem, fast) -> tuple[float, bool]:
     return gap, not decided
 
 
+def schedule(methods: list[str], paired: list[str], block: int, rng) -> tuple[list[str], dict[int, int]]:
+    """The turns of one block, and for each turn of a ``paired`` method the index of its SNS turn.
+
+    The methods take turns in a shuffled order. With ``block`` > 1, SNS has a turn right before or after each
+    paired method's, instead of one of its own: over its turns of 100 problems the VM may change speed (it
+    has two, about 1.6x apart, each lasting 10-250 ms), so two turns far apart in a block can run at
+    different speeds. With one call per turn (``block`` 1) every method's samples spread evenly over the
+    speeds, and SNS keeps its single turn among the other methods, as the cold regime wants.
+    """
+    turns, partners = [], {}
+    for name in rng.permutation(methods):
+        if block == 1:
+            turns.append(name)
+        elif name in paired:
+            before = bool(rng.integers(2))
+            turns += ["sns", name] if before else [name, "sns"]
+            partners[len(turns) - 1 if before else len(turns) - 2] = len(turns) - 2 if before else len(turns) - 1
+        elif name != "sns":
+            turns.append(name)
+    return turns, partners
+
+
 def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: np.ndarray | None = None) -> dict:
     """Times of every method on every problem; ``block`` problems per turn of a method.
 
-    ``evict``: a buffer read before every timed call (caches emptied), or None.
+    ``evict``: a buffer read before every timed call (caches emptied), or None. With ``block`` > 1, each
+    direct QP method's ``paired_ratio`` is the median over its turns of the turn's median time over that of
+    the SNS turn next to it (``schedule``).
     """
     qps = {**DIRECT, **VIA_QPSOLVERS}
     qp_names = list(qps) if qp_names is None else qp_names
     direct = [name for name in DIRECT if name in qp_names]
-    methods = ["sns", *qp_names, *(f"{name} (call)" for name in direct)]
+    calls = [f"{name} (call)" for name in direct]
+    methods = ["sns", *qp_names, *calls]
     times = {name: [] for name in methods}
+    pair_ratios: dict[str, list[float]] = {name: [] for name in direct + calls}
     answers = {name: [None] * len(problems) for name in qp_names}
     for round_index in range(rounds):
         for first in range(0, len(problems), block):
             chunk = problems[first : first + block]
             prepared = [{name: DIRECT[name].prepare(p) for name in direct} for p in chunk]
-            for name in rng.permutation(methods):
+            turns, partners = schedule(methods, direct + calls, block, rng)
+            medians = []
+            for name in turns:
+                turn = []
                 for index, problem in enumerate(chunk):
                     if evict is not None:
                         evict.sum()
@@ -104,8 +135,15 @@ def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: 
                         solver = name.removesuffix(" (call)")
                         start = time.perf_counter()
                         DIRECT[solver].call(*prepared[index][solver])
-                    times[name].append(time.perf_counter() - start)
+                    turn.append(time.perf_counter() - start)
+                times[name] += turn
+                medians.append(float(np.median(turn)))
+            for index, partner in partners.items():
+                pair_ratios[turns[index]].append(medians[index] / medians[partner])
     stats = {name: figures(values) for name, values in times.items()}
+    for name, ratios in pair_ratios.items():
+        if ratios:
+            stats[name]["paired_ratio"] = float(np.median(ratios))
     iterations, gap, mismatches = [], 0.0, 0
     worst_angle = dict.fromkeys(qp_names, 0.0)
     failures = dict.fromkeys(qp_names, 0)
@@ -131,10 +169,19 @@ def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: 
 
 
 def verdict(stats: dict, suffix: str) -> tuple[str, float, bool]:
-    """Fastest direct QP (by median) among the rows ending in ``suffix``; ratio QP/SNS; p99 of SNS no slower."""
+    """The fastest direct QP among the rows ending in ``suffix``; its median over SNS's; p99 of SNS no slower.
+
+    With paired turns (``--block`` > 1) the fastest is the one of the lowest paired ratio and the ratio is
+    that; else the one of the lowest median, and the ratio of the two medians.
+    """
     names = [f"{name}{suffix}" for name in DIRECT if f"{name}{suffix}" in stats]
-    fastest = min(names, key=lambda m: stats[m]["median"])
-    return fastest, stats[fastest]["median"] / stats["sns"]["median"], stats["sns"]["p99"] <= stats[fastest]["p99"]
+    if all("paired_ratio" in stats[m] for m in names):
+        fastest = min(names, key=lambda m: stats[m]["paired_ratio"])
+        ratio = stats[fastest]["paired_ratio"]
+    else:
+        fastest = min(names, key=lambda m: stats[m]["median"])
+        ratio = stats[fastest]["median"] / stats["sns"]["median"]
+    return fastest, ratio, stats["sns"]["p99"] <= stats[fastest]["p99"]
 
 
 def print_scene(name: str, count: int, stats: dict) -> None:
@@ -152,7 +199,8 @@ def print_scene(name: str, count: int, stats: dict) -> None:
         print(f"  {method:22} {row['median']:9.1f} {row['p95']:9.1f} {row['p99']:9.1f} {row['max']:9.1f}  {angle}")
     for label, suffix in (("from the inputs", ""), ("solver call only", " (call)")):
         fastest, ratio, p99 = verdict(stats, suffix)
-        print(f"  fastest direct QP, {label}: {fastest}: median QP/SNS = {ratio:.2f}, SNS p99 no slower: {p99}")
+        how = "over the SNS turns next to its turns" if "paired_ratio" in stats[fastest] else "of the medians"
+        print(f"  fastest direct QP, {label}: {fastest}: QP/SNS = {ratio:.2f} ({how}), SNS p99 no slower: {p99}")
 
 
 def print_summary(report: dict) -> None:
