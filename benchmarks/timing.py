@@ -1,4 +1,4 @@
-"""Shared pieces of the benchmarks: the machine line and the figures of a list of times."""
+"""Shared pieces of the benchmarks: the machine line, the figures of a list of times, the order of turns."""
 
 from __future__ import annotations
 
@@ -31,3 +31,27 @@ def figures(seconds) -> dict[str, float]:
         "p99": float(np.percentile(us, 99)),
         "max": float(us.max()),
     }
+
+
+def schedule(methods: list[str], paired: list[str], block: int, rng) -> tuple[list[str], dict[int, int]]:
+    """The turns of one block, and for each turn of a ``paired`` method the index of its SNS turn.
+
+    The methods take turns in a shuffled order. With ``block`` > 1, SNS has a turn right before or after each
+    paired method's (never right after another SNS turn, which would start warm), instead of one of its own:
+    over its turns of 100 problems the VM may change speed (it has two, about 1.6x apart, each lasting
+    10-250 ms), so two turns far apart in a block can run at different speeds. With one call per turn
+    (``block`` 1) every method's samples spread evenly over the speeds, and SNS keeps its single turn among
+    the other methods, as the cold regime wants.
+    """
+    turns, partners = [], {}
+    for name in rng.permutation(methods):
+        if block == 1:
+            turns.append(name)
+        elif name in paired:
+            # SNS after: a block's first turn, or one after SNS's
+            before = bool(turns) and turns[-1] != "sns" and bool(rng.integers(2))
+            turns += ["sns", name] if before else [name, "sns"]
+            partners[len(turns) - 1 if before else len(turns) - 2] = len(turns) - 2 if before else len(turns) - 1
+        elif name != "sns":
+            turns.append(name)
+    return turns, partners

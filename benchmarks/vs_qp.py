@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 from qp_baselines import DIRECT, VIA_QPSOLVERS
 from scenes import SCENES, random_problems
-from timing import figures, machine
+from timing import figures, machine, schedule
 
 from sns_pin import solve
 from sns_pin.solver import reference
@@ -73,28 +73,6 @@ def difference(problem, fast) -> tuple[float, bool]:
     gap = max(float(np.abs(fast.dq - slow.dq).max()), abs(fast.scale - slow.scale))
     decided = (fast.status, fast.active, fast.iterations) == (slow.status, slow.active, slow.iterations)
     return gap, not decided
-
-
-def schedule(methods: list[str], paired: list[str], block: int, rng) -> tuple[list[str], dict[int, int]]:
-    """The turns of one block, and for each turn of a ``paired`` method the index of its SNS turn.
-
-    The methods take turns in a shuffled order. With ``block`` > 1, SNS has a turn right before or after each
-    paired method's, instead of one of its own: over its turns of 100 problems the VM may change speed (it
-    has two, about 1.6x apart, each lasting 10-250 ms), so two turns far apart in a block can run at
-    different speeds. With one call per turn (``block`` 1) every method's samples spread evenly over the
-    speeds, and SNS keeps its single turn among the other methods, as the cold regime wants.
-    """
-    turns, partners = [], {}
-    for name in rng.permutation(methods):
-        if block == 1:
-            turns.append(name)
-        elif name in paired:
-            before = bool(rng.integers(2))
-            turns += ["sns", name] if before else [name, "sns"]
-            partners[len(turns) - 1 if before else len(turns) - 2] = len(turns) - 2 if before else len(turns) - 1
-        elif name != "sns":
-            turns.append(name)
-    return turns, partners
 
 
 def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: np.ndarray | None = None) -> dict:
