@@ -99,5 +99,5 @@ for _m in (3, 6):
     for _extra in (0, 8, 14):
         _name = f"random_n7_m{_m}_c{7 + _extra}"
         SCENES[_name] = partial(_random, n=7, m=_m, extra=_extra, count=500, seed=100 * _m + _extra)
-SCENES["random_n30_m6_c70"] = partial(_random, n=30, m=6, extra=40, count=200, seed=30)
+SCENES["random_n30_m6_c70"] = partial(_random, n=30, m=6, extra=40, count=500, seed=30)
 SCENES["near_limit_n7_m6_c15"] = partial(_random, n=7, m=6, extra=8, count=500, seed=7, tight=0.2)

@@ -14,7 +14,9 @@ other solvers have run: caches are cold, as for a solver called once in a
 busy loop. With ``--block 100`` each method runs a hundred problems in a row,
 as in a tight control loop; since the VM's speed can change between two such
 turns, SNS then also runs a turn right next to each direct QP method's, and the
-ratio is taken between neighbours (``schedule``). The cold calls of
+ratio is taken between neighbours (``schedule``); a turn's first call, which
+follows another method, is left out (SNS has more turns than the others, and
+cold calls are what ``--block 1`` measures). The cold calls of
 ``--block 1`` are not all equally cold: five of the twelve methods run daqp's code, which so stays warmer
 than SNS's. ``--evict MB`` reads a buffer of that many megabytes before every
 timed call, so that each method starts from caches emptied of its own code and
@@ -78,7 +80,8 @@ def difference(problem, fast) -> tuple[float, bool]:
 def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: np.ndarray | None = None) -> dict:
     """Times of every method on every problem; ``block`` problems per turn of a method.
 
-    ``evict``: a buffer read before every timed call (caches emptied), or None. With ``block`` > 1, each
+    ``evict``: a buffer read before every timed call (caches emptied), or None. With ``block`` > 1 a turn's
+    first call is not counted: it comes after other methods, a cold call, which ``block`` 1 times. Each
     direct QP method's ``paired_ratio`` is the median over its turns of the turn's median time over that of
     the SNS turn next to it (``schedule``).
     """
@@ -114,8 +117,9 @@ def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: 
                         start = time.perf_counter()
                         DIRECT[solver].call(*prepared[index][solver])
                     turn.append(time.perf_counter() - start)
-                times[name] += turn
-                medians.append(float(np.median(turn)))
+                counted = turn[1:] if len(turn) > 1 else turn  # a turn's first call is a cold one
+                times[name] += counted
+                medians.append(float(np.median(counted)))
             for index, partner in partners.items():
                 pair_ratios[turns[index]].append(medians[index] / medians[partner])
     stats = {name: figures(values) for name, values in times.items()}
