@@ -81,9 +81,14 @@ def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: 
     """Times of every method on every problem; ``block`` problems per turn of a method.
 
     ``evict``: a buffer read before every timed call (caches emptied), or None. With ``block`` > 1 a turn's
-    first call is not counted: it comes after other methods, a cold call, which ``block`` 1 times. Each
-    direct QP method's ``paired_ratio`` is the median over its turns of the turn's median time over that of
-    the SNS turn next to it (``schedule``).
+    first call is not counted: it comes after other methods, a cold call, which ``block`` 1 times.
+
+    Each direct QP method also gets figures against SNS timed next to it: ``paired_median`` and the other
+    figures of its calls there, ``paired_sns_median`` and so on of those SNS calls, and ``paired_ratio``,
+    the ratio of the two medians. With ``block`` > 1 they are the SNS turns
+    of ``schedule``. With ``evict`` and ``block`` 1, a run of its own per method, after the shared one, in
+    which only SNS and that method take turns on each problem: in the shared run five of the twelve methods
+    run daqp's code, so what an eviction leaves in the caches is more often daqp's than SNS's.
     """
     qps = {**DIRECT, **VIA_QPSOLVERS}
     qp_names = list(qps) if qp_names is None else qp_names
@@ -91,41 +96,59 @@ def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: 
     calls = [f"{name} (call)" for name in direct]
     methods = ["sns", *qp_names, *calls]
     times = {name: [] for name in methods}
-    pair_ratios: dict[str, list[float]] = {name: [] for name in direct + calls}
+    paired = {name: ([], []) for name in direct + calls}  # its times, and those of the SNS calls next to it
     answers = {name: [None] * len(problems) for name in qp_names}
+
+    def timed(name: str, problem, prepared: dict, slot: int | None = None) -> float:
+        """One call's time in s; a QP's answer kept in answers[name][slot] when a slot is given."""
+        if evict is not None:
+            evict.sum()
+        if name == "sns":
+            start = time.perf_counter()
+            sns(problem)
+        elif name in qps:
+            start = time.perf_counter()
+            answer = qps[name].call(*qps[name].prepare(problem))
+            if slot is not None:
+                answers[name][slot] = answer
+        else:
+            solver = name.removesuffix(" (call)")
+            start = time.perf_counter()
+            DIRECT[solver].call(*prepared[solver])
+        return time.perf_counter() - start
+
     for round_index in range(rounds):
         for first in range(0, len(problems), block):
             chunk = problems[first : first + block]
             prepared = [{name: DIRECT[name].prepare(p) for name in direct} for p in chunk]
             turns, partners = schedule(methods, direct + calls, block, rng)
-            medians = []
+            counted = []
             for name in turns:
-                turn = []
-                for index, problem in enumerate(chunk):
-                    if evict is not None:
-                        evict.sum()
-                    if name == "sns":
-                        start = time.perf_counter()
-                        sns(problem)
-                    elif name in qps:
-                        start = time.perf_counter()
-                        answer = qps[name].call(*qps[name].prepare(problem))
-                        if not round_index:
-                            answers[name][first + index] = answer
-                    else:
-                        solver = name.removesuffix(" (call)")
-                        start = time.perf_counter()
-                        DIRECT[solver].call(*prepared[index][solver])
-                    turn.append(time.perf_counter() - start)
-                counted = turn[1:] if len(turn) > 1 else turn  # a turn's first call is a cold one
-                times[name] += counted
-                medians.append(float(np.median(counted)))
+                turn = [
+                    timed(name, problem, ready, None if round_index else first + index)
+                    for index, (problem, ready) in enumerate(zip(chunk, prepared, strict=True))
+                ]
+                counted.append(turn[1:] if len(turn) > 1 else turn)  # a turn's first call is a cold one
+                times[name] += counted[-1]
             for index, partner in partners.items():
-                pair_ratios[turns[index]].append(medians[index] / medians[partner])
+                paired[turns[index]][0].extend(counted[index])
+                paired[turns[index]][1].extend(counted[partner])
+    if evict is not None and block == 1:
+        for name in rng.permutation(direct + calls):
+            solver = name.removesuffix(" (call)")
+            for _ in range(rounds):
+                for problem in problems:
+                    ready = {solver: DIRECT[solver].prepare(problem)} if solver != name else {}
+                    for who in rng.permutation([name, "sns"]):
+                        paired[name][who == "sns"].append(timed(who, problem, ready))
     stats = {name: figures(values) for name, values in times.items()}
-    for name, ratios in pair_ratios.items():
-        if ratios:
-            stats[name]["paired_ratio"] = float(np.median(ratios))
+    for name, (own, next_to) in paired.items():
+        if own:
+            for key, value in figures(own).items():
+                stats[name][f"paired_{key}"] = value
+            for key, value in figures(next_to).items():
+                stats[name][f"paired_sns_{key}"] = value
+            stats[name]["paired_ratio"] = stats[name]["paired_median"] / stats[name]["paired_sns_median"]
     iterations, gap, mismatches = [], 0.0, 0
     worst_angle = dict.fromkeys(qp_names, 0.0)
     failures = dict.fromkeys(qp_names, 0)
@@ -153,17 +176,16 @@ def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: 
 def verdict(stats: dict, suffix: str) -> tuple[str, float, bool]:
     """The fastest direct QP among the rows ending in ``suffix``; its median over SNS's; p99 of SNS no slower.
 
-    With paired turns (``--block`` > 1) the fastest is the one of the lowest paired ratio and the ratio is
-    that; else the one of the lowest median, and the ratio of the two medians.
+    With paired figures (``run_scene``) the fastest is the one of the lowest paired ratio, against the SNS
+    calls timed next to it; else the one of the lowest median, against every SNS call.
     """
     names = [f"{name}{suffix}" for name in DIRECT if f"{name}{suffix}" in stats]
     if all("paired_ratio" in stats[m] for m in names):
         fastest = min(names, key=lambda m: stats[m]["paired_ratio"])
-        ratio = stats[fastest]["paired_ratio"]
-    else:
-        fastest = min(names, key=lambda m: stats[m]["median"])
-        ratio = stats[fastest]["median"] / stats["sns"]["median"]
-    return fastest, ratio, stats["sns"]["p99"] <= stats[fastest]["p99"]
+        row = stats[fastest]
+        return fastest, row["paired_ratio"], row["paired_sns_p99"] <= row["paired_p99"]
+    fastest = min(names, key=lambda m: stats[m]["median"])
+    return fastest, stats[fastest]["median"] / stats["sns"]["median"], stats["sns"]["p99"] <= stats[fastest]["p99"]
 
 
 def print_scene(name: str, count: int, stats: dict) -> None:
@@ -181,11 +203,13 @@ def print_scene(name: str, count: int, stats: dict) -> None:
         print(f"  {method:22} {row['median']:9.1f} {row['p95']:9.1f} {row['p99']:9.1f} {row['max']:9.1f}  {angle}")
     for label, suffix in (("from the inputs", ""), ("solver call only", " (call)")):
         fastest, ratio, p99 = verdict(stats, suffix)
-        how = "over the SNS turns next to its turns" if "paired_ratio" in stats[fastest] else "of the medians"
+        how = "against the SNS calls next to it" if "paired_ratio" in stats[fastest] else "of the medians"
         print(f"  fastest direct QP, {label}: {fastest}: QP/SNS = {ratio:.2f} ({how}), SNS p99 no slower: {p99}")
 
 
 def print_summary(report: dict) -> None:
+    """Per scene: SNS; the fastest direct QP from the inputs and by its call alone, with the ratio of the
+    verdict (where paired: that QP's median and p99, then those of the SNS calls next to it)."""
     print("\n| scene | rows | SNS median / p99 | fastest QP from inputs: median / p99 | ratio | QP call only | ratio |")
     print("|---|---|---|---|---|---|---|")
     for name, stats in report["scenes"].items():
@@ -194,7 +218,13 @@ def print_summary(report: dict) -> None:
         for suffix in ("", " (call)"):
             fastest, ratio, _ = verdict(stats, suffix)
             row = stats[fastest]
-            cells += [f"{fastest.removesuffix(' (call)')} {row['median']:.1f} / {row['p99']:.1f}", f"{ratio:.2f}"]
+            cell = f"{fastest.removesuffix(' (call)')} {row['median']:.1f} / {row['p99']:.1f}"
+            if "paired_ratio" in row:
+                cell = (
+                    f"{fastest.removesuffix(' (call)')} {row['paired_median']:.1f} / {row['paired_p99']:.1f},"
+                    f" SNS next to it {row['paired_sns_median']:.1f} / {row['paired_sns_p99']:.1f}"
+                )
+            cells += [cell, f"{ratio:.2f}"]
         print("| " + " | ".join(cells) + " |")
 
 
