@@ -52,6 +52,8 @@ from sns_pin import solve
 from sns_pin.solver import reference
 
 IDENTICAL = 1e-9
+#: Every method: SNS, each QP from the inputs (directly, then through qpsolvers), each direct solver's call alone.
+METHODS = ["sns", *DIRECT, *VIA_QPSOLVERS, *(f"{name} (call)" for name in DIRECT)]
 
 
 def sns(problem):
@@ -77,8 +79,8 @@ def difference(problem, fast) -> tuple[float, bool]:
     return gap, not decided
 
 
-def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: np.ndarray | None = None) -> dict:
-    """Times of every method on every problem; ``block`` problems per turn of a method.
+def run_scene(problems, rounds: int, rng, methods=None, block: int = 1, evict: np.ndarray | None = None) -> dict:
+    """Times of every method (``METHODS`` unless given) on every problem; ``block`` problems per turn of a method.
 
     ``evict``: a buffer read before every timed call (caches emptied), or None. With ``block`` > 1 a turn's
     first call is not counted: it comes after other methods, a cold call, which ``block`` 1 times.
@@ -91,10 +93,11 @@ def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: 
     run daqp's code, so what an eviction leaves in the caches is more often daqp's than SNS's.
     """
     qps = {**DIRECT, **VIA_QPSOLVERS}
-    qp_names = list(qps) if qp_names is None else qp_names
-    direct = [name for name in DIRECT if name in qp_names]
-    calls = [f"{name} (call)" for name in direct]
-    methods = ["sns", *qp_names, *calls]
+    methods = ["sns", *(name for name in (methods or METHODS) if name != "sns")]
+    qp_names = [name for name in methods if name in qps]
+    calls = [name for name in methods if name.endswith(" (call)")]
+    direct = [name for name in qp_names if name in DIRECT]
+    called = [name.removesuffix(" (call)") for name in calls]
     times = {name: [] for name in methods}
     paired = {name: ([], []) for name in direct + calls}  # its times, and those of the SNS calls next to it
     answers = {name: [None] * len(problems) for name in qp_names}
@@ -120,7 +123,7 @@ def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: 
     for round_index in range(rounds):
         for first in range(0, len(problems), block):
             chunk = problems[first : first + block]
-            prepared = [{name: DIRECT[name].prepare(p) for name in direct} for p in chunk]
+            prepared = [{name: DIRECT[name].prepare(p) for name in called} for p in chunk]
             turns, partners = schedule(methods, direct + calls, block, rng)
             counted = []
             for name in turns:
@@ -173,13 +176,15 @@ def run_scene(problems, rounds: int, rng, qp_names=None, block: int = 1, evict: 
     return stats
 
 
-def verdict(stats: dict, suffix: str) -> tuple[str, float, bool]:
+def verdict(stats: dict, suffix: str) -> tuple[str, float, bool] | None:
     """The fastest direct QP among the rows ending in ``suffix``; its median over SNS's; p99 of SNS no slower.
 
     With paired figures (``run_scene``) the fastest is the one of the lowest paired ratio, against the SNS
-    calls timed next to it; else the one of the lowest median, against every SNS call.
+    calls timed next to it; else the one of the lowest median, against every SNS call. None: no such method.
     """
     names = [f"{name}{suffix}" for name in DIRECT if f"{name}{suffix}" in stats]
+    if not names:
+        return None
     if all("paired_ratio" in stats[m] for m in names):
         fastest = min(names, key=lambda m: stats[m]["paired_ratio"])
         row = stats[fastest]
@@ -202,6 +207,8 @@ def print_scene(name: str, count: int, stats: dict) -> None:
         angle = f"{row.get('direction_error_deg', 0.0):9.3f}" if "(call)" not in method else ""
         print(f"  {method:22} {row['median']:9.1f} {row['p95']:9.1f} {row['p99']:9.1f} {row['max']:9.1f}  {angle}")
     for label, suffix in (("from the inputs", ""), ("solver call only", " (call)")):
+        if verdict(stats, suffix) is None:
+            continue
         fastest, ratio, p99 = verdict(stats, suffix)
         how = "against the SNS calls next to it" if "paired_ratio" in stats[fastest] else "of the medians"
         print(f"  fastest direct QP, {label}: {fastest}: QP/SNS = {ratio:.2f} ({how}), SNS p99 no slower: {p99}")
@@ -216,6 +223,9 @@ def print_summary(report: dict) -> None:
         s = stats["sns"]
         cells = [name, str(stats["rows"]), f"{s['median']:.1f} / {s['p99']:.1f}"]
         for suffix in ("", " (call)"):
+            if verdict(stats, suffix) is None:
+                cells += ["-", "-"]
+                continue
             fastest, ratio, _ = verdict(stats, suffix)
             row = stats[fastest]
             cell = f"{fastest.removesuffix(' (call)')} {row['median']:.1f} / {row['p99']:.1f}"
@@ -239,7 +249,8 @@ def plot_rows(path: str, quick: bool, rng, block: int, evict: np.ndarray | None)
         rows = [n + extra for extra in extras]
         for extra in extras:
             problems = random_problems(n=n, m=6, extra=extra, count=10 if quick else 60, seed=n + extra)
-            stats = run_scene(problems, 1 if quick else 2, rng, qp_names=list(DIRECT), block=block, evict=evict)
+            methods = ["sns", *DIRECT, *(f"{name} (call)" for name in DIRECT)]
+            stats = run_scene(problems, 1 if quick else 2, rng, methods, block=block, evict=evict)
             # daqp[bounds] by its call alone: from the inputs, its time is mostly numpy finding the joint rows
             for method in (
                 "sns",
@@ -295,6 +306,14 @@ def main() -> None:
         help="read a buffer of MB megabytes before every timed call (0, the default: never)",
     )
     parser.add_argument("--scenes", nargs="*", default=list(SCENES), choices=list(SCENES))
+    parser.add_argument(
+        "--methods",
+        nargs="*",
+        default=METHODS,
+        choices=METHODS,
+        metavar="METHOD",
+        help=f"the methods to time (SNS always): {', '.join(METHODS[1:])}",
+    )
     parser.add_argument("--json", help="save the figures to this file")
     parser.add_argument("--plot", help="save the time-against-rows plot to this PNG")
     parser.add_argument("--compare", nargs=2, metavar=("A.json", "B.json"))
@@ -313,12 +332,13 @@ def main() -> None:
         "rounds": rounds,
         "block": args.block,
         "evict_mb": args.evict,
+        "methods": ["sns", *(name for name in args.methods if name != "sns")],
         "quick": args.quick,
         "scenes": {},
     }
     for name in args.scenes:
         problems = SCENES[name](args.quick)
-        stats = run_scene(problems, rounds, rng, block=args.block, evict=evict)
+        stats = run_scene(problems, rounds, rng, args.methods, block=args.block, evict=evict)
         report["scenes"][name] = stats
         print_scene(name, len(problems), stats)
     print_summary(report)
