@@ -37,18 +37,19 @@ def schedule(methods: list[str], paired: list[str], block: int, rng) -> tuple[li
     """The turns of one block, and for each turn of a ``paired`` method the index of its SNS turn.
 
     The methods take turns in a shuffled order. With ``block`` > 1, SNS has a turn right before or after each
-    paired method's (never right after another SNS turn, which would start warm), instead of one of its own:
-    over its turns of 100 problems the VM may change speed (it has two, about 1.6x apart, each lasting
-    10-250 ms), so two turns far apart in a block can run at different speeds. With one call per turn
-    (``block`` 1) every method's samples spread evenly over the speeds, and SNS keeps its single turn among
-    the other methods, as the cold regime wants.
+    paired method's instead of one of its own (one of its own if none is paired): over its turns of 100
+    problems the VM may change speed (it has two, about 1.7x apart, each lasting 10-250 ms), so two turns far
+    apart in a block can run at different speeds. An SNS turn never comes first, nor right after another SNS
+    turn (it would start warm), so SNS comes after its partner more often than before (about 4 times in 5
+    with the twelve methods of vs_qp). With one call per turn (``block`` 1) every method's samples spread
+    evenly over the speeds, and SNS keeps its single turn among the other methods, as the cold regime wants.
     """
     turns, partners = [], {}
+    pairs = block > 1 and any(name in paired for name in methods)
     for name in rng.permutation(methods):
-        if block == 1:
+        if not pairs:
             turns.append(name)
         elif name in paired:
-            # SNS after: a block's first turn, or one after SNS's
             before = bool(turns) and turns[-1] != "sns" and bool(rng.integers(2))
             turns += ["sns", name] if before else [name, "sns"]
             partners[len(turns) - 1 if before else len(turns) - 2] = len(turns) - 2 if before else len(turns) - 1

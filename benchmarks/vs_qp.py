@@ -127,11 +127,15 @@ def run_scene(problems, rounds: int, rng, methods=None, block: int = 1, evict: n
             turns, partners = schedule(methods, direct + calls, block, rng)
             counted = []
             for name in turns:
+                if block > 1 and name in calls:  # its matrices built right before its turn, as SNS's inputs are warm
+                    solver = name.removesuffix(" (call)")
+                    for index, problem in enumerate(chunk):
+                        prepared[index][solver] = DIRECT[solver].prepare(problem)
                 turn = [
                     timed(name, problem, ready, None if round_index else first + index)
                     for index, (problem, ready) in enumerate(zip(chunk, prepared, strict=True))
                 ]
-                counted.append(turn[1:] if len(turn) > 1 else turn)  # a turn's first call is a cold one
+                counted.append(turn[1:] if block > 1 else turn)  # in the loop, a turn's first call is a cold one
                 times[name] += counted[-1]
             for index, partner in partners.items():
                 paired[turns[index]][0].extend(counted[index])

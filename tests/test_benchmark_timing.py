@@ -37,6 +37,11 @@ def test_sns_takes_either_side_of_its_partner():
     assert sides == {-1, 1}
 
 
+def test_without_a_paired_method_sns_keeps_its_own_turn():
+    turns, partners = timing.schedule(METHODS, [], 100, np.random.default_rng(0))
+    assert sorted(turns) == sorted(METHODS) and partners == {}
+
+
 def test_one_call_per_turn_keeps_one_turn_per_method():
     turns, partners = timing.schedule(METHODS, PAIRED, 1, np.random.default_rng(0))
     assert sorted(turns) == sorted(METHODS) and partners == {}

@@ -625,7 +625,7 @@ static void screened(const double *restrict vc, const double *restrict b_min, co
         int far = !(fabs(a) > noise * norm[h]); /* reach = inf */
         int rising = (a > 0.0) & (to_lower <= 0.0) & (to_upper >= a) & (far | (b_max[h] - b >= a));
         int falling = (a < 0.0) & (to_upper >= 0.0) & (to_lower <= a) & (far | (b_min[h] - b <= a));
-        int still = (a == 0.0) & (to_lower <= 0.0) & (to_upper >= 0.0);
+        int still = (a == 0.0) & (lower[h] <= b) & (b <= upper[h]); /* as row_scales tests it: no flush to zero */
         screen[h] = free_rows[h] & !(rising | falling | still);
     }
 }
