@@ -1,6 +1,6 @@
-"""The kernel's downdated QR (8 joints or more) gives the answers of factors computed afresh.
+"""The kernel's downdated QR gives the answers of factors computed afresh, at every number of joints.
 
-From its second pass on, the kernel in product form does not factor ``M^T = (J Z)^T`` again: it downdates
+From its second pass on, the kernel does not factor ``M^T = (J Z)^T`` again: it downdates
 the triangle, ``R'^T R' = R^T R - g g^T`` with ``g`` the column that the saturation took from ``M``, and
 applies ``M^#`` by the semi-normal equations. It factors afresh when the downdate would lose accuracy
 (``1 - |R^{-T} g|^2 < DOWNDATE_LEAST``) or ``M`` is ill-conditioned (``DOWNDATE_CONDITION``). A test copy
@@ -70,6 +70,8 @@ def test_downdated_triangle_factors_the_gram_matrix_less_g_g(downdate_of, m, see
 
 #: Boxes below the rounding of A dq (tests/test_kernel.py): rounding picks between equally valid answers there.
 HELD_FAMILIES = tuple(family for family in FAMILIES if family != "tiny_boxes")
+#: The families' own sizes (6 or 7 joints, the explicit basis) and the wide ones (the basis as reflectors).
+SIZES = (None, *WIDE)
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +86,7 @@ def test_downdates_give_the_answers_of_factors_computed_afresh(kernels):
     rounding_apart = 0
     for family in HELD_FAMILIES:
         for seed in range(48):
-            p = make_problem(seed, family, joints=WIDE[seed % len(WIDE)])
+            p = make_problem(seed, family, joints=SIZES[seed % len(SIZES)])
             args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
             (dq, active, report), (dq_afresh, active_afresh, fresh) = solved(downdating, *args), solved(afresh, *args)
             assert (report.status, report.iterations, active.tolist()) == (
@@ -99,9 +101,9 @@ def test_downdates_give_the_answers_of_factors_computed_afresh(kernels):
 
 
 def saturating_arm(rng: np.random.Generator):
-    """n = 30 or 41 joints, m = 2..6 task rows with J conditioned 1..1e2, joint limits (and 3 Cartesian rows in
-    half of them) a fraction of |J^# xdot|: the joints saturate one by one, up to n - m downdates in a row."""
-    n, m = int(rng.choice([30, 41])), int(rng.integers(2, 7))
+    """n = 7, 30 or 41 joints, m = 2..6 task rows with J conditioned 1..1e2, joint limits (and 3 Cartesian rows
+    in half of them) a fraction of |J^# xdot|: the joints saturate one by one, up to n - m downdates in a row."""
+    n, m = int(rng.choice([7, 30, 41])), int(rng.integers(2, 7))
     left, right = np.linalg.qr(rng.normal(size=(m, m)))[0], np.linalg.qr(rng.normal(size=(n, m)))[0]
     J = left @ np.diag(np.geomspace(1.0, 10.0 ** -rng.uniform(0, 2), m)) @ right.T
     xdot = rng.normal(size=m)

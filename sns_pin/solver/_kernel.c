@@ -9,9 +9,8 @@
  *  - each pass factors M^T = Q R (Householder QR, O(k m^2)) and applies M^# r = Q R^{-T} r. This is
  *    exact when M has full row rank, which is certified by 1 / |R^{-1}|_F <= sigma_min(M): when the
  *    bound clears rank_tol |J|_F (at least the reference's threshold rank_tol sigma_max(J)) no
- *    singular value can fall below it. In product form (8 joints or more) a pass after a certified one
- *    downdates R instead (O(m^2), downdated) and applies M^# r = M^T R^{-1} R^{-T} r, while M stays
- *    well conditioned;
+ *    singular value can fall below it. A pass after a certified one downdates R instead (O(m^2),
+ *    downdated) and applies M^# r = M^T R^{-1} R^{-T} r, while M stays well conditioned;
  *  - otherwise (rank in doubt) the pass takes a one-sided Jacobi SVD of M and decides the rank as the
  *    reference does, with rank_tol sigma_max(J);
  *  - the passes' candidate velocities (E9, E10) are checked against the boxes after the loop, and only
@@ -36,7 +35,7 @@
 #define NOISE SNS_NOISE
 #define ROUNDING SNS_ROUNDING
 #define FEW_SQUARES SNS_FEW_SQUARES
-/* In product form the QR of M^T is downdated from pass to pass (downdated) while 1 - |R^{-T} g|^2 stays above
+/* The QR of M^T is downdated from pass to pass (downdated) while 1 - |R^{-T} g|^2 stays above
  * DOWNDATE_LEAST and M stays well conditioned: 1 / |R^{-1}|_F > |J|_F / DOWNDATE_CONDITION (|J|_F >= |M|_F).
  * The semi-normal equations' rounding grows with the square of M's condition: on arms whose joints saturate one
  * by one (tests/test_kernel_downdate.py) the velocities came out up to 2e-8 (relative) from those of fresh
@@ -862,7 +861,7 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         idx k = n - first; /* free directions */
         if (iterations > 1 && k < task_rank)
             break; /* E12: rank(J Z) <= k, fewer free directions than task rows */
-        /* In product form, R is downdated from the last pass when it was certified there (R^T R loses the
+        /* R is downdated from the last pass when it was certified there (R^T R loses the
          * column that the saturation took from M, M[:, first - 1]), and kept while M is well conditioned (and
          * clear of twice a large rank_tol, where rounding could certify it and not a fresh QR); else M^T is
          * factored afresh. */
@@ -875,7 +874,7 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
             certified = k >= m && householder(G, m, n, k, R, vm + BETAS * m) &&
                         certified_inverse(R, m, R_inv, rank_tol * frobenius);
         }
-        downdate = product && certified;
+        downdate = certified;
         double threshold = 0.0;
         idx rank = m;
         if (!certified) {
