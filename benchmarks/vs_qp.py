@@ -16,12 +16,14 @@ as in a tight control loop; since the VM's speed can change between two such
 turns, SNS then also runs a turn right next to each direct QP method's, and the
 ratio is taken between neighbours (``schedule``); a turn's first call, which
 follows another method, is left out (SNS has more turns than the others, and
-cold calls are what ``--block 1`` measures). The cold calls of
-``--block 1`` are not all equally cold: five of the twelve methods run daqp's code, which so stays warmer
-than SNS's. ``--evict MB`` reads a buffer of that many megabytes before every
-timed call, so that each method starts from caches emptied of its own code and
-data (32 MB clears this machine's 2 MB L2 many times over; its 300 MB L3 keeps
-some of everyone's).
+cold calls are what ``--block 1`` measures). The cold calls of ``--block 1``
+are not all equally cold: five of the twelve methods run daqp's code, which so
+stays warmer than SNS's (``--methods`` can leave four of them out).
+``--evict MB`` reads a buffer of that many megabytes before every timed call,
+so that each method starts from caches emptied of its own code and data (32 MB
+clears this machine's 2 MB L2 many times over; its 300 MB L3 keeps some of
+everyone's, more often daqp's: each direct method then also runs alone with
+SNS, the two taking turns on each problem, and its ratio is from that run).
 
 Every method starts from the inputs SNS gets, ``(J, xdot, A, b_min, b_max)``:
 a QP row includes building ``H = J^T J + eps I``, ``f = -J^T xdot`` and the
@@ -87,10 +89,10 @@ def run_scene(problems, rounds: int, rng, methods=None, block: int = 1, evict: n
 
     Each direct QP method also gets figures against SNS timed next to it: ``paired_median`` and the other
     figures of its calls there, ``paired_sns_median`` and so on of those SNS calls, and ``paired_ratio``,
-    the ratio of the two medians. With ``block`` > 1 they are the SNS turns
-    of ``schedule``. With ``evict`` and ``block`` 1, a run of its own per method, after the shared one, in
-    which only SNS and that method take turns on each problem: in the shared run five of the twelve methods
-    run daqp's code, so what an eviction leaves in the caches is more often daqp's than SNS's.
+    the ratio of the two medians. With ``block`` > 1 they come from the SNS turns of ``schedule``. With
+    ``evict`` and ``block`` 1, from a run of its own per method, after the shared one, in which only SNS and
+    that method take turns on each problem: in the shared run five of the twelve methods run daqp's code, so
+    what an eviction leaves in the caches is more often daqp's than SNS's.
     """
     qps = {**DIRECT, **VIA_QPSOLVERS}
     methods = ["sns", *(name for name in (methods or METHODS) if name != "sns")]
@@ -123,11 +125,12 @@ def run_scene(problems, rounds: int, rng, methods=None, block: int = 1, evict: n
     for round_index in range(rounds):
         for first in range(0, len(problems), block):
             chunk = problems[first : first + block]
-            prepared = [{name: DIRECT[name].prepare(p) for name in called} for p in chunk]
+            # a call's matrices: for the chunk (one call per turn), else right before its turn (as warm as SNS's inputs)
+            prepared = [{name: DIRECT[name].prepare(p) for name in called} if block == 1 else {} for p in chunk]
             turns, partners = schedule(methods, direct + calls, block, rng)
             counted = []
             for name in turns:
-                if block > 1 and name in calls:  # its matrices built right before its turn, as SNS's inputs are warm
+                if block > 1 and name in calls:
                     solver = name.removesuffix(" (call)")
                     for index, problem in enumerate(chunk):
                         prepared[index][solver] = DIRECT[solver].prepare(problem)
@@ -211,9 +214,10 @@ def print_scene(name: str, count: int, stats: dict) -> None:
         angle = f"{row.get('direction_error_deg', 0.0):9.3f}" if "(call)" not in method else ""
         print(f"  {method:22} {row['median']:9.1f} {row['p95']:9.1f} {row['p99']:9.1f} {row['max']:9.1f}  {angle}")
     for label, suffix in (("from the inputs", ""), ("solver call only", " (call)")):
-        if verdict(stats, suffix) is None:
+        judged = verdict(stats, suffix)
+        if judged is None:
             continue
-        fastest, ratio, p99 = verdict(stats, suffix)
+        fastest, ratio, p99 = judged
         how = "against the SNS calls next to it" if "paired_ratio" in stats[fastest] else "of the medians"
         print(f"  fastest direct QP, {label}: {fastest}: QP/SNS = {ratio:.2f} ({how}), SNS p99 no slower: {p99}")
 
@@ -227,17 +231,19 @@ def print_summary(report: dict) -> None:
         s = stats["sns"]
         cells = [name, str(stats["rows"]), f"{s['median']:.1f} / {s['p99']:.1f}"]
         for suffix in ("", " (call)"):
-            if verdict(stats, suffix) is None:
+            judged = verdict(stats, suffix)
+            if judged is None:
                 cells += ["-", "-"]
                 continue
-            fastest, ratio, _ = verdict(stats, suffix)
-            row = stats[fastest]
-            cell = f"{fastest.removesuffix(' (call)')} {row['median']:.1f} / {row['p99']:.1f}"
+            fastest, ratio, _ = judged
+            row, solver = stats[fastest], fastest.removesuffix(" (call)")
             if "paired_ratio" in row:
                 cell = (
-                    f"{fastest.removesuffix(' (call)')} {row['paired_median']:.1f} / {row['paired_p99']:.1f},"
+                    f"{solver} {row['paired_median']:.1f} / {row['paired_p99']:.1f},"
                     f" SNS next to it {row['paired_sns_median']:.1f} / {row['paired_sns_p99']:.1f}"
                 )
+            else:
+                cell = f"{solver} {row['median']:.1f} / {row['p99']:.1f}"
             cells += [cell, f"{ratio:.2f}"]
         print("| " + " | ".join(cells) + " |")
 

@@ -70,7 +70,7 @@ def test_downdated_triangle_factors_the_gram_matrix_less_g_g(downdate_of, m, see
 
 #: Boxes below the rounding of A dq (tests/test_kernel.py): rounding picks between equally valid answers there.
 HELD_FAMILIES = tuple(family for family in FAMILIES if family != "tiny_boxes")
-#: The families' own sizes (6 or 7 joints, the explicit basis) and the wide ones (the basis as reflectors).
+#: The families' own sizes (2 to 9 joints: the explicit basis up to 7) and the wide ones (the basis as reflectors).
 SIZES = (None, *WIDE)
 
 

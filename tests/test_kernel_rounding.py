@@ -22,7 +22,7 @@ pytestmark = needs_kernel  # without the C kernel, solve is the reference
 
 #: The generic body (2-5 joints), the n = 6 and n = 7 bodies, the product form from 8 joints.
 JOINTS = (2, 3, 5, 6, 7, 8, 11, 16, 30, 41)
-#: SHA-256 of the answers to rounding_problems() (kernel of 454d8d8, unchanged since).
+#: SHA-256 of the answers to rounding_problems() (kernel of 7d68021: the QR downdated at every size).
 GOLDEN = "56c4d7255dff4aa569f1d4652f7eba99bd6328ac5b23a6818702610250517ff3"
 
 
