@@ -1,8 +1,9 @@
-"""Build of the C kernel and its entry, ``sns_pin.solver._entry`` (everything else is in pyproject.toml).
+"""Build of the C extensions (everything else is in pyproject.toml): the SNS kernel and its entry,
+``sns_pin.solver._entry``, and a control step's assembly, ``sns_pin.constraints._assembly``.
 
 ``optional=True``: without a C compiler or the Python headers the install
 still succeeds, and ``sns_pin.solve`` runs the numpy reference instead (same
-answers, 30-200x slower); ``sns-pin check`` says which one runs.
+answers, slower), as does the assembly; ``sns-pin check`` says which one runs.
 ``-ffp-contract=off``: no fused multiply-adds, so the rounding (and the
 agreement with the reference) does not depend on the compiler's choices.
 ``-fno-trapping-math``: the kernel reads no floating-point exception flag, so
@@ -23,6 +24,13 @@ setup(
             include_dirs=[numpy.get_include()],
             extra_compile_args=["-O3", "-ffp-contract=off", "-fno-trapping-math"],
             optional=True,
-        )
+        ),
+        Extension(
+            "sns_pin.constraints._assembly",
+            ["sns_pin/constraints/_assembly.c"],
+            include_dirs=[numpy.get_include()],
+            extra_compile_args=["-O3", "-ffp-contract=off"],
+            optional=True,
+        ),
     ]
 )

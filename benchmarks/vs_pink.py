@@ -96,15 +96,15 @@ class PinkStep:
         self.configuration = pink.Configuration(model, model.createData(), controller.robot.q_reference)
         self.task = pink.FrameTask(self.frame, position_cost=1.0, orientation_cost=0.0)
         self.barriers = []
-        row = controller.joint_row_count
+        points = np.array(controller.rows.points)
         for point in controller.control_points:
-            rows = slice(row, row + len(point.axes))
-            row = rows.stop
+            rows = np.flatnonzero(points == point.name)
+            axes = [int(np.argmax(controller.rows.directions[r])) for r in rows]
             # One saturation per barrier: the point's velocity box must be the same on every side.
             (v_max,) = set(np.concatenate([-limits.velocity_min[rows], limits.velocity_max[rows]]))
             barrier = PositionBarrier(
                 model.frames[point.frame_id].name,
-                indices=list(point.axes),
+                indices=axes,
                 p_min=limits.position_min[rows] + limits.margin[rows],
                 p_max=limits.position_max[rows] - limits.margin[rows],
                 gain=1.0,

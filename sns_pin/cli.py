@@ -10,6 +10,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from sns_pin.constraints.assembly import C_ASSEMBLY
 from sns_pin.controller import Controller
 from sns_pin.exceptions import SNSPinError
 from sns_pin.solver import sns
@@ -32,11 +33,14 @@ def check(path: str, console: Console) -> None:
     source = config.robot.example_robot_data and f"example-robot-data '{config.robot.example_robot_data}'"
     console.print(f"[bold]{path}[/bold]: valid")
     console.print(f"robot      {robot.name} ({source or robot.urdf}), nq = {model.nq}, nv = {model.nv}")
-    console.print(
-        f"task       frame '{config.task.frame}', components {' '.join(config.task.components)}"
-        f" (m = {len(config.task.components)})"
-    )
+    for level, task in enumerate(config.tasks, start=1):
+        console.print(
+            f"task {level}     frame '{task.frame}', components {' '.join(task.components)}"
+            f" (m = {len(task.components)})"
+        )
     console.print(f"T          {controller.sampling_time:g} s")
+    if not C_ASSEMBLY:
+        console.print("assembly   [yellow]numpy[/yellow] (the C assembly was not built at install; same answers)")
     if sns.C_KERNEL:
         console.print(f"solver     SNS kernel in C ({sns.KERNEL_BUILD} build)")
     else:
@@ -44,44 +48,38 @@ def check(path: str, console: Console) -> None:
             "solver     [yellow]numpy reference[/yellow] (the C kernel was not built at install: no C compiler"
             " or Python headers; same answers, 30-200x slower)"
         )
-    console.print(
-        f"rows       {len(controller.row_names)} = {controller.joint_row_count} joint"
-        f" + {len(controller.row_names) - controller.joint_row_count} Cartesian"
-    )
+    counts = " + ".join(f"{len(block)} {block.kind.replace('_', '-')}" for block in controller.blocks)
+    console.print(f"rows       {len(controller.rows)} = {counts}")
 
     limits = controller.limits
-    joints = Table(title="joint rows (rad, rad/s, rad/s^2; m for prismatic joints)")
-    for column in ("row", "position", "velocity", "braking acc.", "margin"):
-        joints.add_column(column)
-    for r, name in enumerate(controller.joint_rows.names):
-        joints.add_row(
-            name,
-            _interval(limits.position_min[r], limits.position_max[r]),
-            _interval(limits.velocity_min[r], limits.velocity_max[r]),
-            _acceleration(limits.acceleration[r]),
-            f"{limits.margin[r]:g}",
-        )
-    console.print(joints)
+    start = 0
+    for block in controller.blocks:
+        rows = range(start, start + len(block))
+        start = rows.stop
+        cartesian = block.rows.cartesian.any()
+        table = Table(title=block.title)
+        columns = ("row", "frame", "direction (world)") if cartesian else ("row",)
+        for column in (*columns, "position", "velocity", "braking acc.", "margin"):
+            table.add_column(column)
+        for i, r in enumerate(rows):
+            where = (block.rows.frames[i], _direction(block.rows.directions[i])) if cartesian else ()
+            table.add_row(
+                block.rows.names[i],
+                *where,
+                _interval(limits.position_min[r], limits.position_max[r]),
+                _interval(limits.velocity_min[r], limits.velocity_max[r]),
+                _acceleration(limits.acceleration[r]),
+                f"{limits.margin[r]:g}",
+            )
+        console.print(table)
 
-    if controller.control_points:
-        points = Table(title="control points (world axes; m, m/s, m/s^2)")
-        for column in ("row", "frame", "position", "velocity", "braking acc.", "margin"):
-            points.add_column(column)
-        r = controller.joint_row_count
-        for point in controller.control_points:
-            spec = point.spec
-            frame = spec.frame or f"{spec.parent} + xyz {list(spec.xyz)} rpy {list(spec.rpy)}"
-            for row_name in point.row_names:
-                points.add_row(
-                    row_name,
-                    frame,
-                    _interval(limits.position_min[r], limits.position_max[r]),
-                    _interval(limits.velocity_min[r], limits.velocity_max[r]),
-                    _acceleration(limits.acceleration[r]),
-                    f"{limits.margin[r]:g}",
-                )
-                r += 1
-        console.print(points)
+
+def _direction(n: np.ndarray) -> str:
+    """An axis by its name, any other unit vector by its components."""
+    for k, axis in enumerate("xyz"):
+        if n[k] == 1.0 and np.count_nonzero(n) == 1:
+            return axis
+    return "[" + ", ".join(f"{v:.4g}" for v in n) + "]"
 
 
 def simulate_command(path: str, out: str, console: Console, animation: bool = True) -> None:

@@ -14,24 +14,41 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from sns_pin.config.schema import ANGULAR, LINEAR, Config, load_config
-from sns_pin.constraints.assembly import Layout, assemble
-from sns_pin.constraints.rows import (
-    ControlPoint,
-    JointRows,
-    RowLimits,
-    control_points,
-    dof_names,
-    joint_rows,
-    point_limits,
-)
+from sns_pin.config.schema import ANGULAR, LINEAR, Config, TaskSpec, load_config
+from sns_pin.constraints import BLOCKS, ConstraintBlock, ControlPoint, RowInfo, RowLimits, control_points
+from sns_pin.constraints.assembly import Plan, stacked_limits
+from sns_pin.constraints.joint_limits import dof_names
 from sns_pin.exceptions import ConfigError, InputError
 from sns_pin.robot.model import Robot, load_robot
 from sns_pin.solver import SNSOptions, SNSResult, solve
 from sns_pin.solver.result import DEFAULT_OPTIONS
 
+#: Row of a ``LOCAL_WORLD_ALIGNED`` frame Jacobian for each task component.
 _TASK_ROWS = {name: index for index, name in enumerate(LINEAR + ANGULAR)}
-_NONE = np.zeros(0)  # the positions of no frame
+
+
+@dataclass(frozen=True)
+class TaskLevel:
+    """One task level of a step: a frame's selected Jacobian rows and its pose; arrays read-only.
+
+    Attributes:
+        frame: Name of the task frame.
+        components: The level's components among ``x y z wx wy wz`` (world axes), in the order of ``J``'s rows.
+        J: Selected rows of the frame's ``LOCAL_WORLD_ALIGNED`` Jacobian, shape (m_k, nv):
+            m/s (or rad/s) per joint velocity unit.
+        position: World position of the frame, (3,), m.
+        rotation: World orientation of the frame, (3, 3).
+    """
+
+    frame: str
+    components: tuple[str, ...]
+    J: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+
+    def __post_init__(self) -> None:
+        for value in (self.J, self.position, self.rotation):
+            value.flags.writeable = False
 
 
 @dataclass(frozen=True)
@@ -40,27 +57,37 @@ class ControlProblem:
 
     Attributes:
         q: Configuration, shape (nq,).
-        task_position: World position of the task frame, shape (3,), m.
-        task_rotation: World orientation of the task frame, shape (3, 3).
-        J: Task Jacobian (selected rows of the ``LOCAL_WORLD_ALIGNED`` frame
-            Jacobian), shape (m, nv): m/s (or rad/s) per joint velocity unit.
-        A: Constraint rows, shape (c, nv).
-        row_position: Current value of every row (joint rad or m, point m), shape (c,).
+        tasks: The task levels, highest priority first.
+        A: Constraint rows, shape (c, nv), in the order of ``Controller.rows``.
+        row_position: Current value ``a`` of every row (joint rad or m, Cartesian m), shape (c,).
         b_min, b_max: Velocity bounds of ``A dq``, shape (c,), rad/s or m/s.
     """
 
     q: np.ndarray
-    task_position: np.ndarray
-    task_rotation: np.ndarray
-    J: np.ndarray
+    tasks: tuple[TaskLevel, ...]
     A: np.ndarray
     row_position: np.ndarray
     b_min: np.ndarray
     b_max: np.ndarray
 
     def __post_init__(self) -> None:
-        for value in self.__dict__.values():
+        for value in (self.q, self.A, self.row_position, self.b_min, self.b_max):
             value.flags.writeable = False
+
+    @property
+    def J(self) -> np.ndarray:
+        """The first task level's Jacobian, (m, nv)."""
+        return self.tasks[0].J
+
+    @property
+    def task_position(self) -> np.ndarray:
+        """World position of the first task level's frame, (3,), m."""
+        return self.tasks[0].position
+
+    @property
+    def task_rotation(self) -> np.ndarray:
+        """World orientation of the first task level's frame, (3, 3)."""
+        return self.tasks[0].rotation
 
 
 class Controller:
@@ -73,12 +100,25 @@ class Controller:
             model, to which it adds the control points' operational frames.
         options: Solver tolerances.
 
+    Attributes:
+        blocks: The constraint blocks (:data:`sns_pin.constraints.BLOCKS` that have rows), in row order.
+        rows: What every row of ``A`` is (names, kinds, points, directions).
+        limits: The limits of every row (read-only arrays).
+        control_points: The resolved control points.
+
     Raises:
         ConfigError: A frame or joint of the configuration is not in the model
-            (the closest names are listed), or a limit is inconsistent.
+            (the closest names are listed), a limit is inconsistent, or the
+            configuration has more than one task level.
     """
 
     def __init__(self, config: Config, robot: Robot | None = None, options: SNSOptions = DEFAULT_OPTIONS) -> None:
+        if len(config.tasks) > 1:  # the one place a stack of tasks is refused
+            raise ConfigError(
+                f"{len(config.tasks)} task levels: a stack of prioritised tasks is not supported yet",
+                expected="one task level ('task:', or 'tasks:' with one entry)",
+                **(config.where_tasks.kwargs() if config.where_tasks else {}),
+            )
         self.config = config
         # The controller adds frames to its model: never to one it was given.
         self.robot = load_robot(config.robot) if robot is None else replace(robot, model=pin.Model(robot.model))
@@ -90,20 +130,28 @@ class Controller:
                 expected="at least one joint that is not locked",
                 **(config.robot.where.kwargs() if config.robot.where else {}),
             )
-        where = config.task.where.kwargs() if config.task.where else None
-        self._task_frame = self.robot.frame_id(config.task.frame, where)
-        self._task_rows = np.array([_TASK_ROWS[c] for c in config.task.components])
-        self.joint_rows: JointRows = joint_rows(self.robot, config.joint_limits)
+        self._task_frames = tuple(self._task_frame(task) for task in config.tasks)
         self.control_points: tuple[ControlPoint, ...] = control_points(self.robot, config.control_points)
-        self.limits: RowLimits = RowLimits.stack(self.joint_rows.limits, point_limits(self.control_points))
-        self._layout = Layout.build(
-            self._task_frame, self._task_rows, self.joint_rows, self.control_points, self.limits
-        )
+        blocks = (kind.from_config(self.robot, config, self.control_points) for kind in BLOCKS)
+        self.blocks: tuple[ConstraintBlock, ...] = tuple(block for block in blocks if block is not None)
+        self.rows: RowInfo = RowInfo.stack(*(block.rows for block in self.blocks))
+        self.limits: RowLimits = stacked_limits(self.blocks)
+        self._limits = self.limits.as_array()
+        task_rows = [
+            (frame, _TASK_ROWS[c])
+            for frame, task in zip(self._task_frames, config.tasks, strict=True)
+            for c in task.components
+        ]
+        self._plan = Plan.build(task_rows, self.blocks)
         self._data = model.createData()
-        # Warm-up: nothing compiles here (the assembly at import), but the first few steps still
-        # pay one-time costs (about a millisecond) that belong here, not in a control loop.
+        self._oMf = self._data.oMf
+        # Warm-up: nothing compiles here, but the first few steps still pay one-time costs
+        # that belong here, not in a control loop.
         for _ in range(3):
-            self.step(self.robot.q_reference, np.zeros(len(self._task_rows)))
+            self.step(self.robot.q_reference, np.zeros(len(config.task.components)))
+
+    def _task_frame(self, task: TaskSpec) -> int:
+        return self.robot.frame_id(task.frame, task.where.kwargs() if task.where else None)
 
     @classmethod
     def from_yaml(cls, path: str | Path, options: SNSOptions = DEFAULT_OPTIONS) -> Controller:
@@ -135,29 +183,23 @@ class Controller:
 
     @property
     def row_names(self) -> tuple[str, ...]:
-        """Name of each row of ``A``: joint names, then ``point.axis``."""
-        return self.joint_rows.names + tuple(n for p in self.control_points for n in p.row_names)
-
-    @property
-    def joint_row_count(self) -> int:
-        return len(self.joint_rows.names)
+        """Name of each row of ``A`` (``rows.names``)."""
+        return self.rows.names
 
     # --- evaluation -------------------------------------------------------
     def problem(self, q) -> ControlProblem:
-        """Task, constraint rows and velocity bounds at configuration ``q`` (nq,)."""
+        """Task levels, constraint rows and velocity bounds at configuration ``q`` (nq,)."""
         q = _checked("q", q, self.model.nq)
         J, A, position, b_min, b_max = self._evaluate(q)
-        pose = self._data.oMf[self._task_frame]
-        return ControlProblem(
-            q=q,
-            task_position=pose.translation.copy(),
-            task_rotation=pose.rotation.copy(),
-            J=J,
-            A=A,
-            row_position=position,
-            b_min=b_min,
-            b_max=b_max,
-        )
+        levels, row = [], 0
+        for frame, task in zip(self._task_frames, self.config.tasks, strict=True):
+            pose = self._oMf[frame]
+            m = len(task.components)
+            levels.append(
+                TaskLevel(task.frame, task.components, J[row : row + m], pose.translation.copy(), pose.rotation.copy())
+            )
+            row += m
+        return ControlProblem(q=q, tasks=tuple(levels), A=A, row_position=position, b_min=b_min, b_max=b_max)
 
     def solve(self, problem: ControlProblem, xdot) -> SNSResult:
         """SNS velocity for an evaluated problem and a task velocity ``xdot`` (m,).
@@ -171,20 +213,29 @@ class Controller:
 
         The same as ``solve(problem(q), xdot)``, without building the problem.
         """
-        J, A, _, b_min, b_max = self._evaluate(_checked("q", q, self.model.nq))
+        J, A, _, b_min, b_max = self._evaluate(q)
         return solve(J, xdot, A, b_min, b_max, options=self.options)
 
-    def _evaluate(self, q: np.ndarray):
-        """``(J, A, row_position, b_min, b_max)`` at ``q``: one kinematics pass, fresh arrays."""
-        model, data, layout = self.model, self._data, self._layout
+    def _evaluate(self, q):
+        """``(J, A, row_position, b_min, b_max)`` at ``q``: one kinematics pass, fresh arrays.
+
+        ``getFrameJacobian`` also places the frame (``data.oMf``), so no other
+        frame is updated. ``q`` that is not a finite float64 array of shape
+        (nq,) raises the :class:`InputError` that names it.
+        """
+        model, data, plan = self.model, self._data, self._plan
+        if not (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (model.nq,)):
+            q = _checked("q", q, model.nq)
         pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        # The reshape: eigenpy returns a (6,) vector for a one-joint model's 6x1 Jacobian.
-        jacobians = np.concatenate(
-            [pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED) for frame in layout.jacobian_frames]
-        ).reshape(-1, model.nv)
-        translations = np.concatenate([data.oMf[frame].translation for frame in layout.position_frames] or [_NONE])
-        return assemble(jacobians, translations, q, *layout.arrays, self.sampling_time)
+        jacobians = [
+            pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED) for frame in plan.jacobian_frames
+        ]
+        oMf = self._oMf
+        translations = [oMf[frame].translation for frame in plan.position_frames]
+        evaluated = plan.assemble(jacobians, translations, q, self.config.sampling_time, self._limits)
+        if evaluated is None:
+            _checked("q", q, model.nq)  # raises: q holds NaN or inf
+        return evaluated
 
 
 def _checked(name: str, value, size: int) -> np.ndarray:

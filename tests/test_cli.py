@@ -20,7 +20,7 @@ ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 def test_check_prints_the_resolved_configuration(capsys):
     assert main(["check", str(ROBOTS / "planar_6r.yaml")]) == 0
     out = capsys.readouterr().out
-    assert "valid" in out and "rows       11 = 6 joint + 5 Cartesian" in out
+    assert "valid" in out and "rows       11 = 6 joint + 5 point" in out
     assert "cp6.y" in out and "[-1.1, 1]" in out and "[-0.8, 0.8]" in out
     assert ("SNS kernel in C" in out) == sns.C_KERNEL and ("numpy reference" in out) != sns.C_KERNEL
 

@@ -89,7 +89,7 @@ BROKEN = [
     ("comment_only", "# nothing here\n", "<root>", 1, "the file is empty"),
     ("not_a_mapping", "- robot\n- task\n", "<root>", 1, "expected a mapping with keys robot"),
     ("unknown_top_key", VALID + "controlpoints: []\n", "controlpoints", 24, "did you mean 'control_points'"),
-    ("missing_task", VALID.split("task:")[0], "<root>", 1, "missing key 'task'"),
+    ("missing_task", VALID.split("task:")[0], "<root>", 1, "exactly one of 'task' and 'tasks'"),
     (
         "unknown_nested_key",
         replace(VALID, "    velocity: 0.8", "    speed: 0.8"),

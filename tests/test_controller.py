@@ -34,6 +34,7 @@ def test_planar_arm_keeps_every_bound_while_pushed_out_of_its_box():
     controller = Controller.from_yaml(ROBOTS / "planar_6r.yaml")
     n, T = 6, controller.sampling_time
     limits = controller.limits
+    assert controller.rows.kinds == ("joint",) * 6 + ("point",) * 5
     worst_prediction = 0.0
     saturated = set()
     scaled = 0
@@ -83,7 +84,7 @@ def test_rows_and_names_line_up():
     with pytest.raises(ValueError):  # the limits were read when the controller was built: no silent no-op
         controller.limits.velocity_max[0] = 0.01
     with pytest.raises(ValueError):
-        controller.joint_rows.gain[0] = 2.0
+        controller.blocks[0].form.gain[0] = 2.0
 
 
 def test_bad_configuration_or_task_velocity_raise_named_errors():
@@ -132,11 +133,11 @@ def test_problem_rows_are_pinocchios_jacobian_rows_and_the_papers_bounds():
 
         task = model.getFrameId("panda_hand_tcp")
         np.testing.assert_array_equal(problem.J, jacobian(task)[:3])
-        joints = controller.joint_rows
+        joints = controller.blocks[0].form
         expected_A = [np.eye(model.nv)[v] * g for v, g in zip(joints.v_index, joints.gain, strict=True)]
         expected_position = [g * q[i] + o for i, g, o in zip(joints.q_index, joints.gain, joints.offset, strict=True)]
         for point in controller.control_points:
-            for axis in point.axes:
+            for axis in ("xyz".index(c) for c in point.spec.components):
                 expected_A.append(jacobian(point.frame_id)[axis])
                 expected_position.append(data.oMf[point.frame_id].translation[axis])
         np.testing.assert_array_equal(problem.A, np.array(expected_A))

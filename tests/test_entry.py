@@ -23,7 +23,9 @@ def test_the_c_kernel_was_built_where_it_is_required():
     # CI sets SNS_PIN_REQUIRE_EXTENSION=1: a build that failed quietly (optional=True) fails here.
     if os.environ.get("SNS_PIN_REQUIRE_EXTENSION") != "1":
         pytest.skip("SNS_PIN_REQUIRE_EXTENSION is not set")
-    assert sns.C_KERNEL
+    from sns_pin.constraints.assembly import C_ASSEMBLY
+
+    assert sns.C_KERNEL and C_ASSEMBLY
 
 
 def assert_identical(fast: SNSResult, slow: SNSResult):

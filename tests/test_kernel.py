@@ -109,13 +109,11 @@ def test_solves_run_in_parallel_threads():
 
 def test_a_control_step_takes_the_c_kernel_as_it_is(monkeypatch):
     """The controller hands the kernel arrays it takes as they are (no conversion,
-    and never the reference), and its compiled constraint functions keep the one
-    signature they got at import."""
+    and never the reference), and assembles in C (never the numpy path)."""
     from pathlib import Path
 
     from sns_pin import Controller
-    from sns_pin.constraints.assembly import assemble
-    from sns_pin.constraints.bounds import bounds_into
+    from sns_pin.constraints.assembly import C_ASSEMBLY, Plan
     from sns_pin.solver import sns
 
     def no_conversion(*args):
@@ -127,10 +125,11 @@ def test_a_control_step_takes_the_c_kernel_as_it_is(monkeypatch):
     controller = Controller.from_yaml(Path(__file__).parent.parent / "robots" / "planar_6r.yaml")
     monkeypatch.setattr(sns, "coerced", no_conversion)
     monkeypatch.setattr(sns.reference, "solve", no_reference)
+    monkeypatch.setattr(Plan, "assemble_numpy", no_reference)
     q = controller.robot.q_reference
     controller.step(q, np.array([0.3, -0.2]))
     controller.solve(controller.problem(q), np.array([0.3, -0.2]))
-    assert all(len(entry.signatures) == 1 for entry in (bounds_into, assemble))
+    assert C_ASSEMBLY == sns.C_KERNEL  # both extensions are built at install, or neither
 
 
 # Found by review (fuzzing kernel against reference); each once made the two differ or stall.

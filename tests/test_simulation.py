@@ -27,9 +27,9 @@ def planar():
 
 def prediction_error(trajectory: Trajectory) -> np.ndarray:
     """|a[k+1] - (a[k] + T a_dot[k])| of every point row, (N-1, rows), m."""
-    n = trajectory.joint_rows
-    predicted = trajectory.a[:-1, n:] + trajectory.sampling_time * trajectory.a_dot[:-1, n:]
-    return np.abs(trajectory.a[1:, n:] - predicted)
+    rows = trajectory.cartesian_rows
+    predicted = trajectory.a[:-1, rows] + trajectory.sampling_time * trajectory.a_dot[:-1, rows]
+    return np.abs(trajectory.a[1:, rows] - predicted)
 
 
 def test_the_scenario_is_the_papers(planar):
@@ -57,25 +57,26 @@ def test_scale_is_below_one_only_in_the_first_50_ms(planar):
 
 def test_every_bound_holds_at_every_step(planar):
     _, trajectory = planar
-    n = trajectory.joint_rows
-    assert np.all(np.abs(trajectory.a[:, :n]) <= np.pi / 2 + TOL)  # joint positions, rad
+    joints, points = trajectory.joint_rows, trajectory.cartesian_rows
+    assert len(joints) == 6 and len(points) == 5
+    assert np.all(np.abs(trajectory.a[:, joints]) <= np.pi / 2 + TOL)  # joint positions, rad
     assert np.all(np.abs(trajectory.dq) <= 1.0 + TOL)  # joint velocities, rad/s
-    assert np.all(np.abs(trajectory.a_dot[:, n:]) <= 0.8 + TOL)  # control-point y velocities, m/s
+    assert np.all(np.abs(trajectory.a_dot[:, points]) <= 0.8 + TOL)  # control-point y velocities, m/s
     assert np.all(trajectory.a_dot >= trajectory.b_min - TOL) and np.all(trajectory.a_dot <= trajectory.b_max + TOL)
     # Control-point y positions hold up to the first-order prediction error p + T J dq.
     worst = prediction_error(trajectory).max()
     assert worst < 1e-5
-    assert np.all(trajectory.cp >= -1.1 - worst) and np.all(trajectory.cp <= 1.0 + worst)
+    y = trajectory.a[:, points]
+    assert np.all(y >= -1.1 - worst) and np.all(y <= 1.0 + worst)
 
 
 def test_joint_and_cartesian_rows_saturate_at_position_and_velocity_limits(planar):
     _, trajectory = planar
-    n = trajectory.joint_rows
     at_position = np.isclose(trajectory.a, trajectory.position_max, atol=1e-4) | np.isclose(
         trajectory.a, trajectory.position_min, atol=1e-4
     )
     at_velocity = np.isclose(np.abs(trajectory.a_dot), trajectory.velocity_max, atol=1e-9)
-    for rows in (slice(0, n), slice(n, None)):
+    for rows in (trajectory.joint_rows, trajectory.cartesian_rows):
         assert at_position[:, rows].any(), "a kind of row never reached its position limit"
         assert at_velocity[:, rows].any(), "a kind of row never reached its velocity limit"
         assert trajectory.active[:, rows].any()
@@ -120,14 +121,15 @@ def test_log_is_saved_with_every_array_and_name(planar, tmp_path):
             "a_dot",
             "b_min",
             "b_max",
-            "cp",
+            "row_kinds",
+            "row_directions",
             "status",
             "iterations",
             "joint_names",
             "row_names",
         ):
             assert key in data.files, key
-        assert data["q"].shape == (3501, 6) and data["cp"].shape == (3501, 5)
+        assert data["q"].shape == (3501, 6) and data["row_directions"].shape == (11, 3)
     loaded = Trajectory.load(path)
     for field in dataclasses.fields(Trajectory):
         before, after = getattr(trajectory, field.name), getattr(loaded, field.name)
@@ -153,7 +155,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_the_steps_computed(monkeypatch):
     monkeypatch.setattr(controller, "solve", interrupt_after_100)
     trajectory = simulate(controller, progress=True)
     assert trajectory.interrupted and len(trajectory) == 100
-    assert trajectory.q.shape == (100, 6) and trajectory.cp.shape == (100, 5)
+    assert trajectory.q.shape == (100, 6) and trajectory.cartesian_rows.size == 5
 
 
 def test_figures_are_written(planar, tmp_path):
@@ -249,4 +251,4 @@ def test_ctrl_c_before_the_first_step_gives_an_empty_log(monkeypatch):
     monkeypatch.setattr(controller, "solve", interrupt)
     trajectory = simulate(controller, progress=False)
     assert trajectory.interrupted and len(trajectory) == 0
-    assert trajectory.q.shape == (0, 6) and trajectory.a.shape == (0, 11) and trajectory.cp.shape == (0, 5)
+    assert trajectory.q.shape == (0, 6) and trajectory.a.shape == (0, 11) and trajectory.row_directions.shape == (11, 3)

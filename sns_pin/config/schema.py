@@ -16,7 +16,7 @@ from sns_pin.config.reader import Node, load_yaml
 
 LINEAR = ("x", "y", "z")
 ANGULAR = ("wx", "wy", "wz")
-TOP_LEVEL = ("robot", "sampling_time", "task", "joint_limits", "control_points", "simulation")
+TOP_LEVEL = ("robot", "sampling_time", "task", "tasks", "joint_limits", "control_points", "simulation")
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ class RobotSpec:
 
 @dataclass(frozen=True)
 class TaskSpec:
-    """The end-effector task: a frame and its components (``x y z wx wy wz``)."""
+    """One task level: a frame and its components (``x y z wx wy wz``, world axes)."""
 
     frame: str
     components: tuple[str, ...]
@@ -104,6 +104,29 @@ class JointLimitsSpec:
 
 
 @dataclass(frozen=True)
+class HalfSpaceSpec:
+    """A half-space ``min <= n . p <= max`` of a control point's world position ``p`` (m).
+
+    Attributes:
+        name: Name of the row (rows read ``point.name``): ``plane0``, ``plane1``... unless given.
+        normal: Unit normal ``n`` in the world frame (normalised by the reader).
+        min, max: Bounds of ``n . p`` in m; ``-inf`` / ``+inf`` where not given.
+        velocity: Velocity box of ``n . dp/dt`` in m/s (one component); contains 0.
+        acceleration: Braking acceleration in m/s^2, or ``None``.
+        margin: Distance in m kept from the bounds.
+    """
+
+    name: str
+    normal: tuple[float, float, float]
+    min: float
+    max: float
+    velocity: Box
+    acceleration: float | None = None
+    margin: float = 0.0
+    where: Located | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
 class ControlPointSpec:
     """A point on the robot body whose world position is boxed.
 
@@ -111,11 +134,12 @@ class ControlPointSpec:
         name: Name of the control point (rows read ``name.y``).
         frame: Existing frame of the model, or ``None`` when ``parent`` is given.
         parent: Parent frame of a new frame placed at ``xyz`` (m), ``rpy`` (rad).
-        components: Selected world axes among ``x y z`` (d_i = 1, 2 or 3).
+        components: Selected world axes among ``x y z`` (d_i = 0 to 3; 0 when only half-spaces are given).
         position: Position box in m, world frame.
         velocity: Velocity box in m/s, world frame; contains 0.
         acceleration: Braking acceleration per component in m/s^2, or ``None``.
         margin: Distance in m kept from the position box (linearisation margin).
+        half_spaces: Planes the point is kept on one side of.
     """
 
     name: str
@@ -128,6 +152,7 @@ class ControlPointSpec:
     velocity: Box
     acceleration: tuple[float, ...] | None = None
     margin: float = 0.0
+    half_spaces: tuple[HalfSpaceSpec, ...] = ()
     where: Located | None = field(default=None, compare=False)
 
 
@@ -172,7 +197,7 @@ class Config:
         file: The YAML file it came from, or ``None``.
         robot: Which robot.
         sampling_time: Control period ``T`` in s.
-        task: The end-effector task.
+        tasks: The task levels, highest priority first (``task:`` is a one-level ``tasks:``).
         joint_limits: Joint limits (default: the URDF's).
         control_points: The Cartesian control points.
         simulation: The closed-loop scenario (default: hold the start for 1 s).
@@ -181,10 +206,16 @@ class Config:
     file: Path | None
     robot: RobotSpec
     sampling_time: float
-    task: TaskSpec
+    tasks: tuple[TaskSpec, ...]
     joint_limits: JointLimitsSpec
     control_points: tuple[ControlPointSpec, ...]
     simulation: SimulationSpec = SimulationSpec()
+    where_tasks: Located | None = field(default=None, compare=False)
+
+    @property
+    def task(self) -> TaskSpec:
+        """The first (highest-priority) task level."""
+        return self.tasks[0]
 
 
 def load_config(path: str | Path) -> Config:
@@ -198,7 +229,7 @@ def load_config(path: str | Path) -> Config:
 
 def parse_config(root: Node) -> Config:
     """Validate the root node of a configuration document."""
-    keys = root.mapping(TOP_LEVEL, required=("robot", "sampling_time", "task"))
+    keys = root.mapping(TOP_LEVEL, required=("robot", "sampling_time"))
     control_points = (
         tuple(_control_point(node) for node in keys["control_points"].sequence("control points"))
         if "control_points" in keys
@@ -209,15 +240,28 @@ def parse_config(root: Node) -> Config:
         if name in names[:index]:
             node = keys["control_points"].sequence("control points")[index]
             raise node.error(f"duplicate control point name {name!r}", expected="unique names")
-    task = _task(keys["task"])
+    if ("task" in keys) == ("tasks" in keys):
+        raise root.error(
+            "exactly one of 'task' and 'tasks' is needed",
+            expected="'task: {frame, components}', or 'tasks:' a list of them, highest priority first",
+        )
+    if "task" in keys:
+        tasks_node, tasks = keys["task"], (_task(keys["task"]),)
+    else:
+        tasks_node = keys["tasks"]
+        tasks = tuple(_task(item) for item in tasks_node.sequence("task levels"))
+        if not tasks:
+            raise tasks_node.error("got no task level", expected="at least one task level")
+    task = tasks[0]
     return Config(
         file=root.file,
         robot=_robot(keys["robot"]),
         sampling_time=keys["sampling_time"].number(positive=True, unit="s"),
-        task=task,
+        tasks=tasks,
         joint_limits=_joint_limits(keys["joint_limits"]) if "joint_limits" in keys else JointLimitsSpec(),
         control_points=control_points,
         simulation=_simulation(keys["simulation"], task) if "simulation" in keys else SimulationSpec(),
+        where_tasks=Located.of(tasks_node),
     )
 
 
@@ -332,9 +376,26 @@ def _joint_limits(node: Node) -> JointLimitsSpec:
 
 def _control_point(node: Node) -> ControlPointSpec:
     keys = node.mapping(
-        ("name", "frame", "parent", "offset", "components", "position", "velocity", "acceleration", "margin"),
-        required=("components",),
+        (
+            "name",
+            "frame",
+            "parent",
+            "offset",
+            "components",
+            "position",
+            "velocity",
+            "acceleration",
+            "margin",
+            "half_spaces",
+        ),
     )
+    if "components" not in keys and "half_spaces" not in keys:
+        raise node.error(
+            "a control point needs 'components' or 'half_spaces'",
+            expected="'components: [x, y, z]' (world-axis boxes) and/or 'half_spaces: [{normal, min}]'",
+        )
+    if "components" not in keys and "position" in keys:
+        raise keys["position"].error("'position' boxes the components", expected="'components' beside 'position'")
     if ("frame" in keys) == ("parent" in keys):
         raise node.error(
             "a control point needs exactly one of 'frame' and 'parent'",
@@ -350,10 +411,10 @@ def _control_point(node: Node) -> ControlPointSpec:
         if "rpy" in offset:
             rpy = _exact_list(offset["rpy"], 3, "rad")
     frame_node = keys.get("frame") or keys["parent"]
-    components = _components(keys["components"], LINEAR)
-    size = len(components)
-    what = f"one per component {' '.join(components)}"
-    position = _box(keys["position"], size, "m", what) if "position" in keys else Box.unbounded(size)
+    components = _components(keys["components"], LINEAR) if "components" in keys else ()
+    size = len(components) or 1  # without components, velocity and acceleration are one value
+    what = f"one per component {' '.join(components)}" if components else "one value, for the half-spaces"
+    position = _box(keys["position"], size, "m", what) if "position" in keys else Box.unbounded(len(components))
     margin = keys["margin"].number(nonnegative=True, unit="m") if "margin" in keys else 0.0
     for low, high in zip(position.min, position.max, strict=True):
         if high - low < 2 * margin:
@@ -366,6 +427,13 @@ def _control_point(node: Node) -> ControlPointSpec:
         acceleration = keys["acceleration"].numbers(size, unit="m/s^2", what=what)
         if any(a <= 0 for a in acceleration):
             raise keys["acceleration"].error(f"got {list(acceleration)}", expected="positive numbers in m/s^2")
+    velocity = _velocity_box(keys["velocity"], size, "m/s", what) if "velocity" in keys else Box.unbounded(size)
+    planes = keys["half_spaces"].sequence("half-spaces") if "half_spaces" in keys else []
+    half_spaces = tuple(_half_space(plane, index, velocity, acceleration, margin) for index, plane in enumerate(planes))
+    names = [plane.name for plane in half_spaces]
+    for index, name in enumerate(names):
+        if name in names[:index] or name in components:
+            raise planes[index].error(f"duplicate row name {name!r}", expected="names unique among the point's rows")
     return ControlPointSpec(
         name=keys["name"].string() if "name" in keys else frame_node.string(),
         frame=keys["frame"].string() if "frame" in keys else None,
@@ -374,10 +442,62 @@ def _control_point(node: Node) -> ControlPointSpec:
         rpy=rpy,
         components=components,
         position=position,
-        velocity=_velocity_box(keys["velocity"], size, "m/s", what) if "velocity" in keys else Box.unbounded(size),
-        acceleration=acceleration,
+        velocity=velocity if components else Box.unbounded(0),
+        acceleration=acceleration if components else None,
         margin=margin,
+        half_spaces=half_spaces,
         where=Located.of(frame_node),
+    )
+
+
+def _uniform(values: tuple[float, ...], key: str, plane: Node) -> float:
+    """The point's value of ``key`` when it is the same on every component, for a half-space without its own."""
+    if len(set(values)) > 1:
+        raise plane.error(
+            f"the point's {key} differs between its components ({list(values)})",
+            expected=f"'{key}' in the half-space itself",
+        )
+    return values[0]
+
+
+def _half_space(node: Node, index: int, velocity: Box, acceleration, margin: float) -> HalfSpaceSpec:
+    """One entry of ``half_spaces``; velocity, acceleration and margin default to the point's."""
+    keys = node.mapping(("name", "normal", "min", "max", "velocity", "acceleration", "margin"), required=("normal",))
+    normal = _exact_list(keys["normal"], 3, "(direction, world frame)")
+    length = math.sqrt(sum(n * n for n in normal))
+    if not length > 1e-9 or not math.isfinite(length):
+        raise keys["normal"].error(f"got {list(normal)}", expected="a non-zero finite normal vector (world frame)")
+    if "min" not in keys and "max" not in keys:
+        raise node.error("a half-space needs a bound", expected="'min' and/or 'max' of n . p, in m")
+    low = keys["min"].number(unit="m") if "min" in keys else -math.inf
+    high = keys["max"].number(unit="m") if "max" in keys else math.inf
+    if low > high:
+        raise node.error(f"min > max ({low:g} > {high:g})", expected="min <= max")
+    own_margin = keys["margin"].number(nonnegative=True, unit="m") if "margin" in keys else margin
+    if high - low < 2 * own_margin:
+        raise keys.get("margin", node).error(
+            f"a margin of {own_margin:g} m empties the half-space slab [{low:g}, {high:g}]",
+            expected="a margin below half the slab width",
+        )
+    if "velocity" in keys:
+        own_velocity = _velocity_box(keys["velocity"], 1, "m/s", "one value")
+    else:
+        low_v = _uniform(velocity.min, "velocity", node)
+        high_v = _uniform(velocity.max, "velocity", node)
+        own_velocity = Box((low_v,), (high_v,))
+    if "acceleration" in keys:
+        own_acceleration = keys["acceleration"].number(positive=True, unit="m/s^2")
+    else:
+        own_acceleration = None if acceleration is None else _uniform(acceleration, "acceleration", node)
+    return HalfSpaceSpec(
+        name=keys["name"].string() if "name" in keys else f"plane{index}",
+        normal=tuple(n / length for n in normal),
+        min=low,
+        max=high,
+        velocity=own_velocity,
+        acceleration=own_acceleration,
+        margin=own_margin,
+        where=Located.of(node),
     )
 
 

@@ -1,129 +1,146 @@
-r"""One control step's ``J``, ``A``, row positions and velocity boxes, in one compiled pass.
+r"""One control step's ``J``, ``A``, row values and velocity boxes, from Pinocchio's frame quantities.
 
-Pinocchio gives the ``LOCAL_WORLD_ALIGNED`` Jacobians of the frames involved,
-stacked as ``jacobians`` (6 rows per frame: linear x, y, z, then angular), and
-the world positions of the control-point frames, stacked as ``translations``
-(3 per frame, m). :class:`Layout` says where each row of ``J`` and ``A`` comes
-from; :func:`assemble` copies them out and applies equations (5)-(7)
-(:func:`~sns_pin.constraints.bounds.bounds_into`), which in numpy would take a
-dozen small calls per step.
+A :class:`Plan` (constant for a controller) says where every row comes from:
+task rows are rows (0-5: linear x y z, angular x y z) of a task frame's
+``LOCAL_WORLD_ALIGNED`` Jacobian; constraint rows are the blocks' rows in
+block order, each a :class:`~sns_pin.constraints.block.JointForm` or
+:class:`~sns_pin.constraints.block.FrameForm` row. :meth:`Plan.assemble`
+evaluates them and the bounds of equations (5)-(7) in one C call
+(``sns_pin/constraints/_assembly.c``); where that extension was not built,
+the blocks' numpy :meth:`~sns_pin.constraints.block.ConstraintBlock.evaluate`
+and :func:`~sns_pin.constraints.bounds.velocity_bounds` give the same bits.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
-from sns_pin.constraints.bounds import bounds_into
-from sns_pin.constraints.rows import ControlPoint, JointRows, RowLimits
+from sns_pin.constraints.block import ConstraintBlock, FrameForm, JointForm, Kinematics, RowLimits
+from sns_pin.constraints.bounds import velocity_bounds
+
+try:
+    from sns_pin.constraints import _assembly
+except ImportError:  # built without a C compiler: numpy assembles
+    _assembly = None
+
+#: Whether :meth:`Plan.assemble` runs in C (``False``: the extension was not built at install).
+C_ASSEMBLY = _assembly is not None
 
 
-@dataclass(frozen=True)
-class Layout:
+@dataclass(frozen=True, eq=False)
+class Plan:
     """Where the rows of one step's matrices come from; constant for a controller.
 
     Attributes:
-        jacobian_frames: Frames whose Jacobians are stacked, task frame first.
-        position_frames: Frames whose world positions are stacked.
-        arrays: The arguments of :func:`assemble` after ``(jacobians,
-            translations, q)``: ``task_source`` (row of the stacked Jacobians
-            for each task component), the joint rows' ``v_index``,
-            ``q_index`` (-1: no scalar position), ``gain`` and ``offset``,
-            ``point_source`` and ``translation_source`` (row of the stacked
-            Jacobians and entry of the stacked positions for each point row),
-            and the (6, c) ``limits`` in :class:`RowLimits` field order.
+        jacobian_frames: Frames whose Jacobians a step needs: the task frames,
+            then :attr:`position_frames`.
+        position_frames: Frames whose world positions the constraint rows read.
+        task_slot, task_row: For each task row (all levels, stacked), its
+            frame (index in ``jacobian_frames``) and its row (0-5) of the Jacobian.
+        frame_slot: For each constraint row, its frame (index in
+            ``position_frames``), or -1 for a joint row.
+        v_index, q_index, gain, offset: The joint rows' forms (zeros elsewhere).
+        direction: The frame rows' world directions (zeros elsewhere), (c, 3).
+        blocks: The blocks, in row order.
     """
 
     jacobian_frames: tuple[int, ...]
     position_frames: tuple[int, ...]
-    arrays: tuple[np.ndarray, ...]
+    task_slot: np.ndarray
+    task_row: np.ndarray
+    frame_slot: np.ndarray
+    v_index: np.ndarray
+    q_index: np.ndarray
+    gain: np.ndarray
+    offset: np.ndarray
+    direction: np.ndarray
+    blocks: tuple[ConstraintBlock, ...]
 
     @classmethod
-    def build(
-        cls,
-        task_frame: int,
-        task_rows: np.ndarray,
-        joints: JointRows,
-        points: tuple[ControlPoint, ...],
-        limits: RowLimits,
-    ) -> Layout:
-        """The layout of a controller: task rows (indices 0-5 of a spatial velocity), joint rows, points."""
-        frames = list(dict.fromkeys(p.frame_id for p in points))
-        point_source = [6 * (1 + frames.index(p.frame_id)) + axis for p in points for axis in p.axes]
-        translation_source = [3 * frames.index(p.frame_id) + axis for p in points for axis in p.axes]
-        integers = (task_rows, joints.v_index, joints.q_index)
-        arrays = (
-            *(np.array(a, dtype=np.int64) for a in integers),
-            np.array(joints.gain, dtype=float),
-            np.array(joints.offset, dtype=float),
-            np.array(point_source, dtype=np.int64),
-            np.array(translation_source, dtype=np.int64),
-            np.array([getattr(limits, f) for f in RowLimits.__dataclass_fields__], dtype=float),
+    def build(cls, task_rows: list[tuple[int, int]], blocks: tuple[ConstraintBlock, ...]) -> Plan:
+        """The plan of task rows ``(frame id, Jacobian row)`` and constraint blocks."""
+        task_frames = list(dict.fromkeys(frame for frame, _ in task_rows))
+        position_frames = list(
+            dict.fromkeys(int(f) for b in blocks if isinstance(b.form, FrameForm) for f in b.form.frame_id)
         )
-        for array in arrays:
-            array.flags.writeable = False
-        return cls((task_frame, *frames), tuple(frames), arrays)
+        jacobian_frames = task_frames + position_frames
+        columns = {name: [] for name in ("frame_slot", "v_index", "q_index", "gain", "offset", "direction")}
+        for block in blocks:
+            form, count = block.form, len(block)
+            joint = isinstance(form, JointForm)
+            if not joint and not isinstance(form, FrameForm):
+                raise TypeError(f"{type(block).__name__}.form: a JointForm or a FrameForm, got {form!r}")
+            columns["frame_slot"] += [-1] * count if joint else [position_frames.index(int(f)) for f in form.frame_id]
+            for name in ("v_index", "q_index", "gain", "offset"):
+                columns[name] += list(getattr(form, name)) if joint else [0] * count
+            columns["direction"] += [(0.0, 0.0, 0.0)] * count if joint else [tuple(n) for n in form.direction]
+        integers = {name: np.array(columns[name], dtype=np.int64) for name in ("frame_slot", "v_index", "q_index")}
+        plan = cls(
+            jacobian_frames=tuple(jacobian_frames),
+            position_frames=tuple(position_frames),
+            task_slot=np.array([jacobian_frames.index(frame) for frame, _ in task_rows], dtype=np.int64),
+            task_row=np.array([row for _, row in task_rows], dtype=np.int64),
+            **integers,
+            gain=np.array(columns["gain"], dtype=float),
+            offset=np.array(columns["offset"], dtype=float),
+            direction=np.array(columns["direction"], dtype=float).reshape(-1, 3),
+            blocks=tuple(blocks),
+        )
+        for value in plan.__dict__.values():
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+        return plan
+
+    def assemble(self, jacobians: list, translations: list, q: np.ndarray, T: float, limits: np.ndarray):
+        """``(J, A, values, b_min, b_max)`` of one step, as new arrays; ``None`` when ``q`` is not finite.
+
+        Args:
+            jacobians: ``LOCAL_WORLD_ALIGNED`` Jacobian (6, nv) of each of :attr:`jacobian_frames`.
+            translations: World position (3,) of each of :attr:`position_frames`, m.
+            q: Configuration (nq,), float64.
+            T: Control period, s.
+            limits: The rows' limits, (6, c) (:meth:`RowLimits.as_array`).
+
+        Returns:
+            ``J`` (m, nv); ``A`` (c, nv); the rows' values ``a`` (c,) (rad or
+            m; 0 for a joint row without scalar position); the velocity boxes
+            ``b_min``, ``b_max`` (c,) of equations (5)-(7).
+        """
+        if _assembly is not None:
+            return _assembly.assemble(
+                jacobians,
+                translations,
+                q,
+                T,
+                self.task_slot,
+                self.task_row,
+                self.frame_slot,
+                self.v_index,
+                self.q_index,
+                self.gain,
+                self.offset,
+                self.direction,
+                limits,
+            )
+        return self.assemble_numpy(jacobians, translations, q, T, limits)
+
+    def assemble_numpy(self, jacobians: list, translations: list, q: np.ndarray, T: float, limits: np.ndarray):
+        """:meth:`assemble` in numpy, through the blocks' own :meth:`~ConstraintBlock.evaluate`."""
+        if not np.isfinite(q).all():
+            return None
+        nv = np.size(jacobians[0]) // 6
+        by_frame = {f: np.reshape(J, (6, nv)) for f, J in zip(self.jacobian_frames, jacobians, strict=True)}
+        kinematics = Kinematics(q, by_frame, dict(zip(self.position_frames, translations, strict=True)))
+        J = np.array([by_frame[self.jacobian_frames[s]][r] for s, r in zip(self.task_slot, self.task_row, strict=True)])
+        parts = [block.evaluate(kinematics, nv) for block in self.blocks]
+        A = np.concatenate([p[0] for p in parts]) if parts else np.zeros((0, nv))
+        values = np.concatenate([p[1] for p in parts]) if parts else np.zeros(0)
+        b_min, b_max = velocity_bounds(values, *limits[:4], T, limits[4], limits[5])
+        return J.reshape(-1, nv), A, values, b_min, b_max
 
 
-_f1 = nb.types.Array(nb.float64, 1, "C", readonly=True)
-_f2 = nb.types.Array(nb.float64, 2, "C", readonly=True)
-_i1 = nb.types.Array(nb.int64, 1, "C", readonly=True)
-_o1 = nb.types.Array(nb.float64, 1, "C")
-_o2 = nb.types.Array(nb.float64, 2, "C")
-_SIGNATURE = nb.types.Tuple((_o2, _o2, _o1, _o1, _o1))(
-    _f2, _f1, _f1, _i1, _i1, _i1, _f1, _f1, _i1, _i1, _f2, nb.float64
-)
-
-
-# Compiled at import, never inside a control step.
-@nb.njit([_SIGNATURE], cache=True, nogil=True, error_model="numpy")
-def assemble(
-    jacobians,
-    translations,
-    q,
-    task_source,
-    v_index,
-    q_index,
-    gain,
-    offset,
-    point_source,
-    translation_source,
-    limits,
-    T,
-):
-    """``(J, A, row_position, b_min, b_max)`` of one step, as new arrays.
-
-    Args:
-        jacobians: Stacked frame Jacobians, shape (6 F, nv), m/s or rad/s per joint unit.
-        translations: Stacked frame world positions, shape (3 P,), m.
-        q: Configuration, shape (nq,).
-        task_source, v_index, q_index, gain, offset, point_source,
-            translation_source, limits: :attr:`Layout.arrays`.
-        T: Control period, s.
-
-    Returns:
-        ``J`` (m, nv); ``A`` (c, nv) with the joint rows ``gain e_v`` first;
-        the rows' positions (c,) (joint rad or m, point m; 0 for a joint
-        without scalar position); the velocity boxes ``b_min``, ``b_max`` (c,).
-    """
-    nv = jacobians.shape[1]
-    joints = v_index.size
-    c = joints + point_source.size
-    J = np.empty((task_source.size, nv))
-    A = np.zeros((c, nv))
-    position = np.empty(c)
-    for i in range(task_source.size):
-        for j in range(nv):
-            J[i, j] = jacobians[task_source[i], j]
-    for r in range(joints):
-        A[r, v_index[r]] = gain[r]
-        position[r] = gain[r] * q[q_index[r]] + offset[r] if q_index[r] >= 0 else 0.0
-    for p in range(point_source.size):
-        for j in range(nv):
-            A[joints + p, j] = jacobians[point_source[p], j]
-        position[joints + p] = translations[translation_source[p]]
-    b_min, b_max = np.empty(c), np.empty(c)
-    bounds_into(position, limits[0], limits[1], limits[2], limits[3], limits[4], limits[5], T, b_min, b_max)
-    return J, A, position, b_min, b_max
+def stacked_limits(blocks: tuple[ConstraintBlock, ...]) -> RowLimits:
+    """The limits of every row, in block order."""
+    return RowLimits.stack(*(block.limits for block in blocks))

@@ -22,9 +22,6 @@ what the solver needs to guarantee every bound.
 
 from __future__ import annotations
 
-import math
-
-import numba as nb
 import numpy as np
 
 
@@ -54,37 +51,24 @@ def velocity_bounds(
     Returns:
         ``(b_min, b_max)``, each of shape (c,), with ``b_min <= 0 <= b_max``.
     """
-    position = np.ascontiguousarray(position, dtype=float)
-    shape = position.shape
+    position = np.asarray(position, dtype=float)
     if acceleration is None:
         acceleration = np.inf
-    arrays = [
-        np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), shape))
-        for x in (position_min, position_max, velocity_min, velocity_max, acceleration, margin)
-    ]
-    b_min, b_max = np.empty(shape), np.empty(shape)
-    bounds_into(position, *arrays, float(sampling_time), b_min, b_max)
-    return b_min, b_max
-
-
-_in = nb.types.Array(nb.float64, 1, "C", readonly=True)
-_out = nb.types.Array(nb.float64, 1, "C")
-
-
-# Compiled at import for the controller's arrays, never inside a control step.
-@nb.njit([(_in, _in, _in, _in, _in, _in, _in, nb.float64, _out, _out)], cache=True, nogil=True, error_model="numpy")
-def bounds_into(
-    position, position_min, position_max, velocity_min, velocity_max, acceleration, margin, T, b_min, b_max
-):
-    """:func:`velocity_bounds` into preallocated ``b_min``, ``b_max`` (arrays of shape (c,))."""
-    for h in range(position.size):
-        room_up = position_max[h] - margin[h] - position[h]
-        room_down = position[h] - position_min[h] - margin[h]
-        upper = min(room_up / T, velocity_max[h])
-        lower = max(-room_down / T, velocity_min[h])
-        if np.isfinite(acceleration[h]):  # E16: brake so as to stop at the limit
-            upper = min(upper, math.sqrt(2.0 * acceleration[h] * max(room_up, 0.0)))
-            lower = max(lower, -math.sqrt(2.0 * acceleration[h] * max(room_down, 0.0)))
-        # Recovery: outside a position limit, stand still or move back, never further out.
-        b_min[h] = min(lower, 0.0)
-        b_max[h] = max(upper, 0.0)
+    p_min, p_max, v_min, v_max, a, d = np.broadcast_arrays(
+        *(
+            np.asarray(x, dtype=float)
+            for x in (position_min, position_max, velocity_min, velocity_max, acceleration, margin)
+        ),
+        position,
+    )[:6]
+    # The same operations in the same order as _assembly.c's bounds_into: the same bits.
+    room_up = p_max - d - position
+    room_down = position - p_min - d
+    upper = np.minimum(room_up / sampling_time, v_max)
+    lower = np.maximum(-room_down / sampling_time, v_min)
+    braking = np.isfinite(a)  # E16: brake so as to stop at the limit
+    with np.errstate(invalid="ignore"):  # inf * 0 where there is no braking term: not used
+        upper = np.where(braking, np.minimum(upper, np.sqrt(2.0 * a * np.maximum(room_up, 0.0))), upper)
+        lower = np.where(braking, np.maximum(lower, -np.sqrt(2.0 * a * np.maximum(room_down, 0.0))), lower)
+    # Recovery: outside a position limit, stand still or move back, never further out.
+    return np.minimum(lower, 0.0), np.maximum(upper, 0.0)

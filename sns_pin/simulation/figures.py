@@ -4,10 +4,10 @@ The functions return ``matplotlib.figure.Figure`` objects (no pyplot state):
 a notebook shows them as the value of a cell.
 
 1. Initial and final configurations, the desired path, the Cartesian
-   limits (dashed) and the control-point traces.
+   limits seen edge-on (dashed lines ``n . x = P``) and the control-point traces.
 2. Task position errors and the scale factor over time.
 3. Joint positions and velocities with their bounds.
-4. Control-point coordinates and velocities with their bounds.
+4. Cartesian rows (control-point coordinates, half-spaces ``n . p``) and their velocities, with their bounds.
 """
 
 from __future__ import annotations
@@ -65,15 +65,20 @@ def figure_configurations(trajectory: Trajectory, controller: Controller):
             label="desired path",
         )
     drawn = set()
-    for j, name in enumerate(trajectory.point_names):
-        r = trajectory.joint_rows + j
-        axis = AXES.index(name.rsplit(".", 1)[1])
+    for r in trajectory.cartesian_rows:
+        n = trajectory.row_directions[r]
+        off_plane = np.delete(n, [h, v])
+        if np.any(off_plane != 0.0):
+            continue  # the plane n . x = P is not seen edge-on in this view
         for value in (trajectory.position_min[r], trajectory.position_max[r]):
-            if axis in (h, v) and np.isfinite(value) and (axis, value) not in drawn:
-                drawn.add((axis, value))
-                line = ax.axhline if axis == v else ax.axvline
-                line(
-                    value,
+            key = (n[h], n[v], value)
+            if np.isfinite(value) and key not in drawn:
+                drawn.add(key)
+                # The line n_h x_h + n_v x_v = P: through P n (n is a unit vector), along (-n_v, n_h).
+                through = np.array([n[h], n[v]]) * value
+                ax.axline(
+                    through,
+                    through + [-n[v], n[h]],
                     color="red",
                     linestyle="--",
                     linewidth=1.2,
@@ -168,16 +173,22 @@ def _rows_figure(
 
 
 def figure_joints(trajectory: Trajectory):
-    rows = list(range(trajectory.joint_rows))
+    rows = list(trajectory.joint_rows)
     return _rows_figure(
         trajectory, rows, trajectory.a[:, rows], "Fig. 3: joints (dotted: bounds)", "rad", "rad/s", "joint position"
     )
 
 
 def figure_control_points(trajectory: Trajectory):
-    rows = list(range(trajectory.joint_rows, len(trajectory.row_names)))
+    rows = list(trajectory.cartesian_rows)
     return _rows_figure(
-        trajectory, rows, trajectory.cp, "Fig. 4: control points (dotted: bounds)", "m", "m/s", "coordinate"
+        trajectory,
+        rows,
+        trajectory.a[:, rows],
+        "Fig. 4: control points, n . p (dotted: bounds)",
+        "m",
+        "m/s",
+        "coordinate n . p",
     )
 
 
@@ -190,7 +201,7 @@ def save_figures(trajectory: Trajectory, controller: Controller, folder: str | P
         "fig2_error_scale.png": figure_error_scale(trajectory),
         "fig3_joints.png": figure_joints(trajectory),
     }
-    if len(trajectory.row_names) > trajectory.joint_rows:
+    if len(trajectory.cartesian_rows):
         figures["fig4_control_points.png"] = figure_control_points(trajectory)
     paths = []
     for name, fig in figures.items():

@@ -142,19 +142,19 @@ def simulate(
         name: np.array(values[:steps_done]) if steps_done else np.zeros((0, widths[name]) if name in widths else 0)
         for name, values in log.items()
     }
-    n_joint = controller.joint_row_count
-    limits = controller.limits
+    limits, info = controller.limits, controller.rows
     return Trajectory(
         **arrays,
-        cp=arrays["a"][:, n_joint:],
         position_min=limits.position_min,
         position_max=limits.position_max,
         velocity_min=limits.velocity_min,
         velocity_max=limits.velocity_max,
         joint_names=controller.velocity_names,
-        row_names=controller.row_names,
+        row_names=info.names,
+        row_kinds=info.kinds,
+        row_points=info.points,
+        row_directions=info.directions,
         task_components=tuple(c for c in components if c in LINEAR),
-        joint_rows=n_joint,
         sampling_time=T,
         config=str(controller.config.file.resolve()) if controller.config.file else "",
         interrupted=interrupted,

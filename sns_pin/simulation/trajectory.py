@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-#: Arrays recorded at every step of a run (``cp`` is derived from ``a``).
+#: Arrays recorded at every step of a run.
 RECORDED = ("t", "q", "dq", "scale", "x", "x_des", "a", "a_dot", "b_min", "b_max", "active", "status", "iterations")
 
 
@@ -25,10 +25,9 @@ class Trajectory:
         scale: Task scaling factor, (N,).
         x: Task position (linear components), (N, d), m.
         x_des: Desired task position, (N, d), m.
-        a: Value of every constraint row (joint position, control-point coordinate), (N, c).
+        a: Value of every constraint row (joint position, Cartesian ``n . p``), (N, c).
         a_dot: ``A dq``, (N, c), rad/s or m/s.
         b_min, b_max: Velocity bounds of ``A dq``, (N, c).
-        cp: Control-point coordinates (the point rows of ``a``), (N, c - joint rows), m.
         active: Whether each row is saturated, (N, c).
         status: Solver status of each step, (N,) strings.
         iterations: SNS iterations of each step, (N,).
@@ -36,8 +35,11 @@ class Trajectory:
         velocity_min, velocity_max: Velocity box of every row, (c,).
         joint_names: Name of each velocity coordinate (nv,).
         row_names: Name of each row of ``A`` (c,).
+        row_kinds: The kind of block of each row (``joint``, ``point``, ``half_space``...) (c,).
+        row_points: The control point of each Cartesian row, ``""`` for joint rows (c,).
+        row_directions: World unit vector ``n`` of each Cartesian row (its value is ``n . p``), zeros
+            for joint rows, (c, 3).
         task_components: Names of the columns of ``x`` (d,).
-        joint_rows: Number of joint rows (the first rows of ``A``).
         sampling_time: T, s.
         config: Path of the configuration file that was run.
         interrupted: True when the run was stopped (Ctrl-C) before its end.
@@ -53,7 +55,6 @@ class Trajectory:
     a_dot: np.ndarray
     b_min: np.ndarray
     b_max: np.ndarray
-    cp: np.ndarray
     active: np.ndarray
     status: np.ndarray
     iterations: np.ndarray
@@ -63,8 +64,10 @@ class Trajectory:
     velocity_max: np.ndarray
     joint_names: tuple[str, ...]
     row_names: tuple[str, ...]
+    row_kinds: tuple[str, ...]
+    row_points: tuple[str, ...]
+    row_directions: np.ndarray
     task_components: tuple[str, ...]
-    joint_rows: int
     sampling_time: float
     config: str
     interrupted: bool = False
@@ -73,9 +76,19 @@ class Trajectory:
         return len(self.t)
 
     @property
-    def point_names(self) -> tuple[str, ...]:
-        """Names of the columns of ``cp``."""
-        return self.row_names[self.joint_rows :]
+    def joint_rows(self) -> np.ndarray:
+        """Indices of the rows that are not measured in the world (joint rows)."""
+        return np.flatnonzero(~self.cartesian)
+
+    @property
+    def cartesian_rows(self) -> np.ndarray:
+        """Indices of the Cartesian rows (those with a world direction)."""
+        return np.flatnonzero(self.cartesian)
+
+    @property
+    def cartesian(self) -> np.ndarray:
+        """Mask of the Cartesian rows, (c,)."""
+        return np.any(self.row_directions != 0.0, axis=1)
 
     def save(self, path: str | Path) -> Path:
         """Write the log as a compressed ``.npz`` (names as string arrays)."""
@@ -95,7 +108,7 @@ class Trajectory:
             values = {}
             for field in fields(cls):
                 value = data[field.name]
-                if field.name.endswith("names") or field.name == "task_components":
+                if field.name.endswith(("names", "kinds", "points")) or field.name == "task_components":
                     values[field.name] = tuple(str(v) for v in value)
                 elif value.ndim == 0:
                     values[field.name] = value.item()

@@ -3,7 +3,8 @@
 Scene tree:
 
 * ``robot/visuals/...``: the robot's visual geometry (Pinocchio's ``MeshcatVisualizer``);
-* ``limits/...``: a translucent plane at every finite Cartesian position limit;
+* ``limits/<row>_<min|max>``: a translucent plate on the plane ``n . x = P`` of every
+  finite bound ``P`` of a Cartesian row (point boxes, half-spaces);
 * ``path/desired``, ``path/trace``: the desired task path and the end-effector trace;
 * ``points/<name>/free`` and ``points/<name>/saturated``: a sphere per control
   point, green while free, red while one of its rows is saturated.
@@ -33,7 +34,6 @@ SATURATED_COLOR = 0xD62728
 LIMIT_COLOR = 0xD62728
 PATH_COLOR = 0x1F77B4
 TRACE_COLOR = 0xFF7F0E
-AXES = "xyz"
 
 
 class RobotScene:
@@ -88,25 +88,27 @@ class RobotScene:
                 _set_visible(target[f"points/{point.name}/saturated"], bool(saturated[i]))
 
     def draw_limits(self, trajectory: Trajectory, extent: tuple[np.ndarray, np.ndarray]) -> None:
-        """A translucent plane at each distinct finite Cartesian position limit."""
+        """A translucent plate on each distinct plane ``n . x = P`` of a Cartesian row's finite bound ``P``."""
         low, high = extent
-        size = np.maximum(high - low, 0.3)
+        size = float(np.max(np.maximum(high - low, 0.3)))
         center = (low + high) / 2
         drawn = set()
-        for j, name in enumerate(trajectory.point_names):
-            r = trajectory.joint_rows + j
-            axis = AXES.index(name.rsplit(".", 1)[1])
+        for r in trajectory.cartesian_rows:
+            n = trajectory.row_directions[r]
             for side, value in (("min", trajectory.position_min[r]), ("max", trajectory.position_max[r])):
-                if not np.isfinite(value) or (axis, value) in drawn:
+                key = (*n, value)
+                if not np.isfinite(value) or key in drawn:
                     continue
-                drawn.add((axis, value))
-                box = size.copy()
-                box[axis] = 0.004
-                position = center.copy()
-                position[axis] = value
-                node = self.viewer[f"limits/{AXES[axis]}_{side}_{len(drawn)}"]
-                node.set_object(g.Box(box), g.MeshLambertMaterial(color=LIMIT_COLOR, opacity=0.25, transparent=True))
-                node.set_transform(tf.translation_matrix(position))
+                drawn.add(key)
+                # A thin box whose local z is n, centred on the point of the plane nearest the scene's centre.
+                pose = _frame_with_z(n)
+                pose[:3, 3] = center + (value - n @ center) * n
+                node = self.viewer[f"limits/{trajectory.row_names[r]}_{side}"]
+                node.set_object(
+                    g.Box([size, size, 0.004]),
+                    g.MeshLambertMaterial(color=LIMIT_COLOR, opacity=0.25, transparent=True),
+                )
+                node.set_transform(pose)
 
     def draw_line(self, name: str, points: np.ndarray, color: int) -> None:
         """A polyline through ``points`` (k, 3), m."""
@@ -129,6 +131,13 @@ class RobotScene:
         self.viewer["/Cameras/default/rotated/<object>"].set_property("position", offset)
 
 
+def _frame_with_z(n: np.ndarray) -> np.ndarray:
+    """A homogeneous transform (4, 4) whose rotation takes the z axis to the unit vector ``n``."""
+    pose = np.eye(4)
+    pose[:3, :3] = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), np.asarray(n, dtype=float)).matrix()
+    return pose
+
+
 def _set_visible(node, visible: bool) -> None:
     """``visible`` on a live node, or as a boolean track in an animation frame."""
     if isinstance(node, AnimationFrameVisualizer):
@@ -138,13 +147,10 @@ def _set_visible(node, visible: bool) -> None:
 
 
 def _saturated_points(controller: Controller, active_rows: np.ndarray) -> np.ndarray:
-    """Which control points have a saturated row, from one step's ``active`` (c,)."""
-    start = controller.joint_row_count
-    flags, r = [], start
-    for point in controller.control_points:
-        flags.append(bool(active_rows[r : r + len(point.axes)].any()))
-        r += len(point.axes)
-    return np.array(flags, dtype=bool)
+    """Which control points have a saturated row (of any kind), from one step's ``active`` (c,)."""
+    points = np.array(controller.rows.points, dtype=object)
+    saturated = set(points[np.asarray(active_rows, dtype=bool)])
+    return np.array([point.name in saturated for point in controller.control_points], dtype=bool)
 
 
 def build_animation(scene: RobotScene, trajectory: Trajectory, fps: int = 30) -> None:
@@ -158,7 +164,7 @@ def build_animation(scene: RobotScene, trajectory: Trajectory, fps: int = 30) ->
     extent = (everything.min(axis=0) - 0.1, everything.max(axis=0) + 0.1)
 
     desired = np.repeat(tip[:1], len(trajectory), axis=0)
-    columns = [AXES.index(c) for c in trajectory.task_components]
+    columns = ["xyz".index(c) for c in trajectory.task_components]
     desired[:, columns] = trajectory.x_des
     scene.draw_limits(trajectory, extent)
     scene.draw_line("path/desired", desired[:: max(1, len(desired) // 500)], PATH_COLOR)

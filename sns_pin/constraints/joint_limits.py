@@ -1,13 +1,9 @@
-"""The rows of the augmented constraint vector ``a = (q, p_cp1, ..., p_cpr)``.
+"""Joint rows: the box of every limited joint coordinate, and of every mimic joint.
 
-Two kinds of rows, each with a position box, a velocity box, an optional
-braking acceleration and a margin:
-
-* joint rows ``a_r = g_r q_{i(r)} + o_r``, whose row of ``A`` is ``g_r e_{v(r)}``:
-  one per velocity coordinate of a limited joint (``g = 1, o = 0``), and one per
-  mimic joint on the joint it follows (``g`` = its multiplier, ``o`` = its offset);
-* point rows: one world-axis component of a control point's position, whose row
-  of ``A`` is the matching row of the frame's ``LOCAL_WORLD_ALIGNED`` Jacobian.
+Rows ``a_r = g_r q_{i(r)} + o_r`` with ``A_r = g_r e_{v(r)}`` (a :class:`JointForm`):
+one per velocity coordinate of a limited joint (``g = 1, o = 0``), and one per
+mimic joint on the joint it follows (``g`` = its multiplier, ``o`` = its offset).
+Limits: the URDF's, then ``joint_limits.all``, then per-joint overrides.
 
 Joint rows without any bound are left out. Continuous joints (``nq = 2``) get
 a velocity box only; joints with ``nv > 1`` (floating base, spherical) get no
@@ -20,81 +16,36 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sns_pin.config.schema import ControlPointSpec, JointLimitSpec, JointLimitsSpec, Located
+from sns_pin.config.schema import Config, JointLimitSpec, JointLimitsSpec, Located
+from sns_pin.constraints.block import ConstraintBlock, JointForm, RowInfo, RowLimits
 from sns_pin.exceptions import ConfigError
 from sns_pin.robot.model import Robot
 
 #: Pinocchio writes this for "no limit".
 _PIN_UNLIMITED = 1e300
 
-AXES = {"x": 0, "y": 1, "z": 2}
 
+@dataclass(frozen=True, eq=False)
+class JointLimits(ConstraintBlock):
+    """Position, velocity and braking limits of the joints (rad, rad/s, rad/s^2; m for prismatic joints)."""
 
-@dataclass(frozen=True)
-class RowLimits:
-    """Limits of a block of rows, arrays of shape (rows,); inf where unbounded.
+    kind = "joint"
+    title = "joint rows (rad, rad/s, rad/s^2; m for prismatic joints)"
 
-    Attributes:
-        position_min, position_max: Position box, rad / m.
-        velocity_min, velocity_max: Velocity box, rad/s / m/s, contains 0.
-        acceleration: Braking acceleration, rad/s^2 / m/s^2; inf = none.
-        margin: Distance kept from the position box, rad / m.
-
-    The arrays are read-only: a controller reads them once, when it is built.
-    """
-
-    position_min: np.ndarray
-    position_max: np.ndarray
-    velocity_min: np.ndarray
-    velocity_max: np.ndarray
-    acceleration: np.ndarray
-    margin: np.ndarray
-
-    def __post_init__(self) -> None:
-        _read_only(self)
+    form: JointForm
+    limits: RowLimits
+    rows: RowInfo
 
     @classmethod
-    def stack(cls, *blocks: RowLimits) -> RowLimits:
-        return cls(*(np.concatenate([getattr(b, f) for b in blocks]) for f in cls.__dataclass_fields__))
+    def from_config(cls, robot: Robot, config: Config, points=()) -> JointLimits | None:
+        """The joint rows of ``config.joint_limits`` on ``robot``.
 
-
-@dataclass(frozen=True)
-class JointRows:
-    """Rows ``a_r = gain_r * q[q_index_r] + offset_r`` with ``A_r = gain_r * e[v_index_r]``.
-
-    ``q_index_r = -1`` marks a row without a scalar position (continuous or
-    multi-dof joint); its position box is unbounded. The arrays are read-only.
-    """
-
-    names: tuple[str, ...]
-    v_index: np.ndarray
-    q_index: np.ndarray
-    gain: np.ndarray
-    offset: np.ndarray
-    limits: RowLimits
-
-    def __post_init__(self) -> None:
-        _read_only(self)
-
-
-@dataclass(frozen=True)
-class ControlPoint:
-    """A resolved control point: its frame index and selected world axes."""
-
-    name: str
-    frame_id: int
-    axes: tuple[int, ...]
-    spec: ControlPointSpec
-
-    @property
-    def row_names(self) -> tuple[str, ...]:
-        return tuple(f"{self.name}.{'xyz'[axis]}" for axis in self.axes)
-
-
-def _read_only(rows) -> None:
-    for value in rows.__dict__.values():
-        if isinstance(value, np.ndarray):
-            value.flags.writeable = False
+        Raises:
+            JointNotFound: A joint of ``joint_limits.joints`` is not in the model.
+            ConfigError: A position limit on a joint without a scalar position, or a
+                margin that empties a box.
+        """
+        return joint_rows(robot, config.joint_limits)
 
 
 def dof_names(joint: str, nv: int) -> list[str]:
@@ -162,19 +113,24 @@ class _JointRowBuilder:
         for key, value in zip(self.limits, (p_min, p_max, v_min, v_max, acceleration, margin), strict=True):
             self.limits[key].append(value)
 
-    def build(self) -> JointRows:
-        return JointRows(
-            tuple(self.names),
-            np.array(self.v_index, dtype=int),
-            np.array(self.q_index, dtype=int),
-            np.array(self.gain, dtype=float),
-            np.array(self.offset, dtype=float),
+    def build(self) -> JointLimits | None:
+        if not self.names:
+            return None
+        names, count = tuple(self.names), len(self.names)
+        return JointLimits(
+            JointForm(
+                np.array(self.v_index, dtype=np.int64),
+                np.array(self.q_index, dtype=np.int64),
+                np.array(self.gain, dtype=float),
+                np.array(self.offset, dtype=float),
+            ),
             RowLimits(**{key: np.array(values, dtype=float) for key, values in self.limits.items()}),
+            RowInfo(names, (JointLimits.kind,) * count, ("",) * count, ("",) * count, np.zeros((count, 3))),
         )
 
 
-def joint_rows(robot: Robot, spec: JointLimitsSpec) -> JointRows:
-    """Joint rows of a robot: URDF limits, then ``all``, then per-joint overrides.
+def joint_rows(robot: Robot, spec: JointLimitsSpec) -> JointLimits | None:
+    """Joint rows of a robot (``None``: no joint is limited): URDF limits, then ``all``, then per-joint overrides.
 
     Raises:
         JointNotFound: A joint of ``joint_limits.joints`` is not in the model.
@@ -235,37 +191,3 @@ def joint_rows(robot: Robot, spec: JointLimitsSpec) -> JointRows:
             None,
         )
     return builder.build()
-
-
-def control_points(robot: Robot, specs: tuple[ControlPointSpec, ...]) -> tuple[ControlPoint, ...]:
-    """Resolve control points against the model, adding the frames they define.
-
-    Raises:
-        FrameNotFound: An unknown ``frame`` or ``parent``, with the closest names.
-    """
-    points = []
-    for spec in specs:
-        where = spec.where.kwargs() if spec.where else None
-        if spec.frame is not None:
-            frame_id = robot.frame_id(spec.frame, where)
-        else:
-            parent = robot.frame_id(spec.parent, where)
-            frame_id = robot.add_frame(spec.name, parent, spec.xyz, spec.rpy, where)
-        points.append(ControlPoint(spec.name, frame_id, tuple(AXES[c] for c in spec.components), spec))
-    return tuple(points)
-
-
-def point_limits(points: tuple[ControlPoint, ...]) -> RowLimits:
-    """Limits of every point row, in m, m/s, m/s^2."""
-
-    def column(get):
-        return np.array([value for point in points for value in get(point.spec)], dtype=float)
-
-    return RowLimits(
-        position_min=column(lambda s: s.position.min),
-        position_max=column(lambda s: s.position.max),
-        velocity_min=column(lambda s: s.velocity.min),
-        velocity_max=column(lambda s: s.velocity.max),
-        acceleration=column(lambda s: s.acceleration or (np.inf,) * len(s.components)),
-        margin=column(lambda s: (s.margin,) * len(s.components)),
-    )

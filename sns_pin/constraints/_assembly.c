@@ -1,0 +1,228 @@
+/* One control step's J, A, row values and velocity boxes, in one pass (sns_pin.constraints._assembly).
+ *
+ * The Python side (assembly.py) gives Pinocchio's LOCAL_WORLD_ALIGNED frame Jacobians and world positions
+ * of the frames a step needs, and the controller's plan: where each task row and constraint row comes from
+ * (block.py's JointForm and FrameForm rows, in block order) and the (6, c) limits. bounds_into is
+ * equations (5)-(7) with the braking term and the recovery policy (docs/errata.md E16), the same operations
+ * in the same order as bounds.py's numpy velocity_bounds, so both give the same bits.
+ */
+#define PY_SSIZE_T_CLEAN
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <Python.h>
+#include <math.h>
+#include <numpy/arrayobject.h>
+#include <stdint.h>
+
+/* The array when it is an aligned, C-contiguous, native array of this type, ndim and size, else NULL. */
+static PyArrayObject *plain(PyObject *object, int type, int ndim, npy_intp size) {
+    if (!PyArray_Check(object))
+        return NULL;
+    PyArrayObject *array = (PyArrayObject *)object;
+    if (PyArray_NDIM(array) != ndim || PyArray_TYPE(array) != type || !PyArray_ISCARRAY_RO(array))
+        return NULL;
+    if (size >= 0 && PyArray_SIZE(array) != size)
+        return NULL;
+    return array;
+}
+
+static inline double lesser(double a, double b) { return b < a ? b : a; }
+static inline double greater(double a, double b) { return b > a ? b : a; }
+
+/* Velocity box of row h for the next period T (s): eqs. (5)-(7), the braking term, the recovery policy. */
+static void bounds_into(const double *position, const double *limits, int64_t c, double T, double *b_min,
+                        double *b_max) {
+    const double *p_min = limits, *p_max = limits + c, *v_min = limits + 2 * c, *v_max = limits + 3 * c;
+    const double *acceleration = limits + 4 * c, *margin = limits + 5 * c;
+    for (int64_t h = 0; h < c; h++) {
+        double room_up = p_max[h] - margin[h] - position[h];
+        double room_down = position[h] - p_min[h] - margin[h];
+        double upper = lesser(room_up / T, v_max[h]);
+        double lower = greater(-room_down / T, v_min[h]);
+        if (isfinite(acceleration[h])) { /* E16: brake so as to stop at the limit */
+            upper = lesser(upper, sqrt(2.0 * acceleration[h] * greater(room_up, 0.0)));
+            lower = greater(lower, -sqrt(2.0 * acceleration[h] * greater(room_down, 0.0)));
+        }
+        /* Recovery: outside a position limit, stand still or move back, never further out. */
+        b_min[h] = lesser(lower, 0.0);
+        b_max[h] = greater(upper, 0.0);
+    }
+}
+
+/* sum_k n_k v[k * stride] over the nonzero n_k, from the first of them (so e_z . v is v_z exactly). */
+static inline double combination(const double *n, const double *v, npy_intp stride) {
+    double total = 0.0;
+    int first = 1;
+    for (int k = 0; k < 3; k++)
+        if (n[k] != 0.0) {
+            double term = n[k] * v[k * stride];
+            total = first ? term : total + term;
+            first = 0;
+        }
+    return total;
+}
+
+enum { ARGUMENTS = 13 };
+
+static PyObject *fail(const char *message) {
+    PyErr_SetString(PyExc_ValueError, message);
+    return NULL;
+}
+
+/* assemble(jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, q_index, gain, offset,
+ *          direction, limits) -> (J, A, values, b_min, b_max), or None when q is not finite. */
+static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != ARGUMENTS)
+        return fail("assemble takes (jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, "
+                    "q_index, gain, offset, direction, limits)");
+    PyObject *jacobians = args[0], *translations = args[1];
+    if (!PyList_Check(jacobians) || !PyList_Check(translations))
+        return fail("assemble: jacobians and translations must be lists of arrays");
+    Py_ssize_t frames = PyList_GET_SIZE(jacobians), positions = PyList_GET_SIZE(translations);
+    if (frames < 1 || positions > frames)
+        return fail("assemble: the Jacobians of the task frames, then of the frames of the positions");
+    PyArrayObject *first = (PyArrayObject *)PyList_GET_ITEM(jacobians, 0);
+    if (!PyArray_Check(first) || PyArray_SIZE(first) % 6 != 0 || PyArray_SIZE(first) == 0)
+        return fail("assemble: a frame Jacobian must have 6 rows");
+    npy_intp nv = PyArray_SIZE(first) / 6;
+    double T = PyFloat_AsDouble(args[3]);
+    if (T == -1.0 && PyErr_Occurred())
+        return NULL;
+    PyArrayObject *q = plain(args[2], NPY_DOUBLE, 1, -1);
+    PyArrayObject *task_slot = plain(args[4], NPY_INT64, 1, -1);
+    npy_intp m = task_slot ? PyArray_SIZE(task_slot) : 0;
+    PyArrayObject *task_row = plain(args[5], NPY_INT64, 1, m);
+    PyArrayObject *frame_slot = plain(args[6], NPY_INT64, 1, -1);
+    npy_intp c = frame_slot ? PyArray_SIZE(frame_slot) : 0;
+    PyArrayObject *v_index = plain(args[7], NPY_INT64, 1, c), *q_index = plain(args[8], NPY_INT64, 1, c);
+    PyArrayObject *gain = plain(args[9], NPY_DOUBLE, 1, c), *offset = plain(args[10], NPY_DOUBLE, 1, c);
+    PyArrayObject *direction = plain(args[11], NPY_DOUBLE, 2, 3 * c), *limits = plain(args[12], NPY_DOUBLE, 2, 6 * c);
+    if (!q || !task_slot || !task_row || !frame_slot || !v_index || !q_index || !gain || !offset || !direction ||
+        !limits || !(T > 0.0))
+        return fail("assemble: the plan's arrays (int64 and float64, C-contiguous, of matching sizes) and T > 0");
+
+    const double *J_of[64];
+    const double **J_frame = frames <= 64 ? J_of : PyMem_Malloc(sizeof(double *) * frames);
+    const double *p_of[64];
+    const double **p_frame = positions <= 64 ? p_of : PyMem_Malloc(sizeof(double *) * (positions ? positions : 1));
+    PyObject *result = NULL;
+    if (J_frame == NULL || p_frame == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t f = 0; f < frames; f++) {
+        PyArrayObject *jacobian = plain(PyList_GET_ITEM(jacobians, f), NPY_DOUBLE, 2, 6 * nv);
+        if (jacobian == NULL) /* a one-joint model's 6 x 1 Jacobian comes from eigenpy as a (6,) vector */
+            jacobian = plain(PyList_GET_ITEM(jacobians, f), NPY_DOUBLE, 1, nv == 1 ? 6 : -2);
+        if (jacobian == NULL) {
+            fail("assemble: every frame Jacobian must be a C-contiguous float64 array of shape (6, nv)");
+            goto done;
+        }
+        J_frame[f] = PyArray_DATA(jacobian);
+    }
+    for (Py_ssize_t f = 0; f < positions; f++) {
+        PyArrayObject *translation = plain(PyList_GET_ITEM(translations, f), NPY_DOUBLE, 1, 3);
+        if (translation == NULL) {
+            fail("assemble: every translation must be a float64 array of shape (3,)");
+            goto done;
+        }
+        p_frame[f] = PyArray_DATA(translation);
+    }
+    const double *qs = PyArray_DATA(q);
+    npy_intp nq = PyArray_SIZE(q);
+    for (npy_intp i = 0; i < nq; i++)
+        if (!isfinite(qs[i]))
+            Py_RETURN_NONE; /* the caller names q in its error */
+
+    const int64_t *ts = PyArray_DATA(task_slot), *tr = PyArray_DATA(task_row), *fs = PyArray_DATA(frame_slot);
+    const int64_t *vi = PyArray_DATA(v_index), *qi = PyArray_DATA(q_index);
+    const double *g = PyArray_DATA(gain), *o = PyArray_DATA(offset), *n = PyArray_DATA(direction);
+    for (npy_intp i = 0; i < m; i++)
+        if (ts[i] < 0 || ts[i] >= frames || tr[i] < 0 || tr[i] >= 6) {
+            fail("assemble: a task row's frame slot or component is out of range");
+            goto done;
+        }
+    for (npy_intp r = 0; r < c; r++)
+        if (fs[r] < -1 || fs[r] >= positions || (fs[r] == -1 && (vi[r] < 0 || vi[r] >= nv || qi[r] >= nq))) {
+            fail("assemble: a constraint row's frame slot or joint index is out of range");
+            goto done;
+        }
+
+    npy_intp J_shape[2] = {m, nv}, A_shape[2] = {c, nv};
+    PyObject *J = PyArray_SimpleNew(2, J_shape, NPY_DOUBLE), *A = PyArray_ZEROS(2, A_shape, NPY_DOUBLE, 0);
+    PyObject *values = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
+    PyObject *b_min = PyArray_SimpleNew(1, &c, NPY_DOUBLE), *b_max = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
+    if (J && A && values && b_min && b_max) {
+        double *Jd = PyArray_DATA((PyArrayObject *)J), *Ad = PyArray_DATA((PyArrayObject *)A);
+        double *a = PyArray_DATA((PyArrayObject *)values);
+        for (npy_intp i = 0; i < m; i++)
+            for (npy_intp j = 0; j < nv; j++)
+                Jd[i * nv + j] = J_frame[ts[i]][tr[i] * nv + j];
+        for (npy_intp r = 0; r < c; r++) {
+            double *row = Ad + r * nv;
+            if (fs[r] < 0) { /* a joint row */
+                row[vi[r]] = g[r];
+                a[r] = qi[r] >= 0 ? g[r] * qs[qi[r]] + o[r] : 0.0;
+            } else { /* a frame row: slot fs[r] of the positions; their Jacobians come last */
+                const double *linear = J_frame[frames - positions + fs[r]];
+                for (npy_intp j = 0; j < nv; j++)
+                    row[j] = combination(n + 3 * r, linear + j, nv);
+                a[r] = combination(n + 3 * r, p_frame[fs[r]], 1);
+            }
+        }
+        bounds_into(a, PyArray_DATA(limits), c, T, PyArray_DATA((PyArrayObject *)b_min),
+                    PyArray_DATA((PyArrayObject *)b_max));
+        result = PyTuple_Pack(5, J, A, values, b_min, b_max);
+    }
+    Py_XDECREF(J);
+    Py_XDECREF(A);
+    Py_XDECREF(values);
+    Py_XDECREF(b_min);
+    Py_XDECREF(b_max);
+done:
+    if (J_frame != J_of)
+        PyMem_Free((void *)J_frame);
+    if (p_frame != p_of)
+        PyMem_Free((void *)p_frame);
+    return result;
+}
+
+/* bounds(position, limits, T) -> (b_min, b_max): bounds_into on its own, for the tests. */
+static PyObject *bounds(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 3)
+        return fail("bounds takes (position, limits, T)");
+    PyArrayObject *position = plain(args[0], NPY_DOUBLE, 1, -1);
+    npy_intp c = position ? PyArray_SIZE(position) : 0;
+    PyArrayObject *limits = plain(args[1], NPY_DOUBLE, 2, 6 * c);
+    double T = PyFloat_AsDouble(args[2]);
+    if (T == -1.0 && PyErr_Occurred())
+        return NULL;
+    if (!position || !limits || !(T > 0.0))
+        return fail("bounds: position (c,), limits (6, c), float64 C-contiguous, and T > 0");
+    PyObject *b_min = PyArray_SimpleNew(1, &c, NPY_DOUBLE), *b_max = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
+    PyObject *result = NULL;
+    if (b_min && b_max) {
+        bounds_into(PyArray_DATA(position), PyArray_DATA(limits), c, T, PyArray_DATA((PyArrayObject *)b_min),
+                    PyArray_DATA((PyArrayObject *)b_max));
+        result = PyTuple_Pack(2, b_min, b_max);
+    }
+    Py_XDECREF(b_min);
+    Py_XDECREF(b_max);
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"assemble", (PyCFunction)(void (*)(void))assemble, METH_FASTCALL,
+     "assemble(jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, q_index, gain, offset, "
+     "direction, limits) -> (J, A, values, b_min, b_max), or None when q is not finite."},
+    {"bounds", (PyCFunction)(void (*)(void))bounds, METH_FASTCALL,
+     "bounds(position, limits, T) -> (b_min, b_max): equations (5)-(7)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_assembly", "A control step's matrices, in C.", -1,
+                                    methods};
+
+PyMODINIT_FUNC PyInit__assembly(void) {
+    import_array();
+    return PyModule_Create(&module);
+}
