@@ -47,6 +47,21 @@ def _recorded(controller: Controller, name: str, quick: bool) -> list[Problem]:
     return problems[::step]
 
 
+def replay(controller: Controller) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``(q, xdot)`` of every step of the controller's closed-loop scenario: rad, m/s."""
+    steps = []
+    solve = controller.solve
+
+    def record(problem, xdot):
+        steps.append((problem.q.copy(), np.array(xdot, dtype=float)))
+        return solve(problem, xdot)
+
+    controller.solve = record
+    simulate(controller, progress=False)
+    del controller.solve  # the class's method again
+    return steps
+
+
 @scene("planar6r")
 def planar6r(quick: bool) -> list[Problem]:
     """The steps of the paper's experiment: 6 joints, 5 Cartesian rows."""

@@ -50,29 +50,13 @@ import numpy as np
 import pink
 import qpsolvers
 from pink.barriers import PositionBarrier
-from scenes import panda_controller
+from scenes import panda_controller, replay
 from timing import figures, machine
 
 from sns_pin import Controller
-from sns_pin.simulation import simulate
 
 SOLVERS = ("daqp", "quadprog", "proxqp")
 VELOCITY_TOLERANCE = 1e-6  # rad/s above a joint velocity limit that counts as breaking it
-
-
-def replay(controller: Controller) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``(q, xdot)`` of every step of the controller's closed-loop scenario: rad, m/s."""
-    steps = []
-    solve = controller.solve
-
-    def record(problem, xdot):
-        steps.append((problem.q.copy(), np.array(xdot, dtype=float)))
-        return solve(problem, xdot)
-
-    controller.solve = record
-    simulate(controller, progress=False)
-    del controller.solve  # the class's method again
-    return steps
 
 
 def saturated(T: float, v_max: float):

@@ -144,7 +144,6 @@ class Controller:
         ]
         self._plan = Plan.build(task_rows, self.blocks)
         self._data = model.createData()
-        self._oMf = self._data.oMf
         # Warm-up: nothing compiles here, but the first few steps still pay one-time costs
         # that belong here, not in a control loop.
         for _ in range(3):
@@ -193,7 +192,7 @@ class Controller:
         J, A, position, b_min, b_max = self._evaluate(q)
         levels, row = [], 0
         for frame, task in zip(self._task_frames, self.config.tasks, strict=True):
-            pose = self._oMf[frame]
+            pose = self._data.oMf[frame]
             m = len(task.components)
             levels.append(
                 TaskLevel(task.frame, task.components, J[row : row + m], pose.translation.copy(), pose.rotation.copy())
@@ -219,19 +218,17 @@ class Controller:
     def _evaluate(self, q):
         """``(J, A, row_position, b_min, b_max)`` at ``q``: one kinematics pass, fresh arrays.
 
-        ``getFrameJacobian`` also places the frame (``data.oMf``), so no other
-        frame is updated. ``q`` that is not a finite float64 array of shape
+        Only the frames a step needs are placed (``getFrameJacobian`` and
+        ``updateFramePlacement`` update ``data.oMf`` for theirs). ``q`` that is not a finite float64 array of shape
         (nq,) raises the :class:`InputError` that names it.
         """
         model, data, plan = self.model, self._data, self._plan
         if not (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (model.nq,)):
             q = _checked("q", q, model.nq)
         pin.computeJointJacobians(model, data, q)
-        jacobians = [
-            pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED) for frame in plan.jacobian_frames
-        ]
-        oMf = self._oMf
-        translations = [oMf[frame].translation for frame in plan.position_frames]
+        jacobian, place, local_world = pin.getFrameJacobian, pin.updateFramePlacement, pin.LOCAL_WORLD_ALIGNED
+        jacobians = [jacobian(model, data, frame, local_world) for frame in plan.jacobian_frames]
+        translations = [place(model, data, frame).translation for frame in plan.position_frames]
         evaluated = plan.assemble(jacobians, translations, q, self.config.sampling_time, self._limits)
         if evaluated is None:
             _checked("q", q, model.nq)  # raises: q holds NaN or inf
