@@ -1,9 +1,10 @@
 """The controller: one YAML file in, one SNS velocity per configuration out.
 
 For a configuration ``q`` it evaluates, with one Pinocchio kinematics pass,
-the task frame's position and Jacobian, the augmented matrix
-``A = [joint rows; J_cp1; ...; J_cpr]`` and the velocity bounds of
-equations (5)-(7), then solves with :func:`sns_pin.solve`.
+the task levels' Jacobians and poses, the rows of every constraint block
+(:data:`sns_pin.constraints.BLOCKS`: joint limits, point boxes, half-spaces)
+stacked into ``A``, and the velocity bounds of equations (5)-(7), in one C
+call; then it solves with :func:`sns_pin.solve`.
 """
 
 from __future__ import annotations

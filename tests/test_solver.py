@@ -1,4 +1,4 @@
-"""Regression tests of the SNS solver, one per item of ERRATA.md, and input checks."""
+"""Regression tests of the SNS solver, one per item of docs/errata.md, and input checks."""
 
 from __future__ import annotations
 

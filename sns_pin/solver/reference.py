@@ -7,7 +7,7 @@ Solves, for one control period, the velocity problem
     J \dot q = s \dot x, \qquad b_{min} \le A \dot q \le b_{max}, \qquad 0 \le s \le 1,
 
 with ``s`` as large as the greedy SNS loop finds (Algorithms 1 and 2 of
-Kazemipour et al., corrected as in ``ERRATA.md``; the E-numbers below refer to it).
+Kazemipour et al., corrected as in ``docs/errata.md``; the E-numbers below refer to it).
 Rows of ``A`` are saturated one at a time, most critical first; the velocity for
 a saturated set ``S`` held at the bound values ``a_S`` is
 

@@ -20,7 +20,7 @@ from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSResult, SNSSta
 SOLVE_DOC = r"""Joint velocity that tracks ``xdot`` as far as the bounds ``A dq`` allow.
 
 Solves ``J dq = s xdot``, ``b_min <= A dq <= b_max``, ``0 <= s <= 1`` with
-the SNS loop (Algorithms 1-2 of the paper with ERRATA E1-E17): rows of
+the SNS loop (Algorithms 1-2 of the paper with docs/errata.md E1-E17): rows of
 ``A`` are saturated one at a time, most critical first, and ``s`` is the
 largest scale the loop finds.
 
