@@ -40,13 +40,14 @@ def _read_only(value) -> None:
 
 
 def _stacked(cls, blocks):
-    """One instance of dataclass ``cls`` whose every field is the concatenation of the blocks'."""
+    """One instance of dataclass ``cls`` whose every field is the concatenation of the blocks' (tuples or arrays)."""
     values = {}
     for field in fields(cls):
         parts = [getattr(block, field.name) for block in blocks]
-        values[field.name] = (
-            sum(parts, ()) if isinstance(parts[0], tuple) else np.concatenate(parts) if parts else np.zeros(0)
-        )
+        if field.type in ("tuple[str, ...]",):
+            values[field.name] = sum(parts, ())
+        else:
+            values[field.name] = np.concatenate(parts) if parts else np.zeros(0)
     return cls(**values)
 
 
