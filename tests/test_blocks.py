@@ -136,7 +136,8 @@ rows = st.lists(
 def test_the_c_bounds_are_numpys_to_the_bit(rows, T):
     from sns_pin.constraints import _assembly
 
-    position, p_min, p_max, v_down, v_max, acceleration, margin = (np.array(c, dtype=float) for c in zip(*rows, strict=True))
+    columns = (np.array(column, dtype=float) for column in zip(*rows, strict=True))
+    position, p_min, p_max, v_down, v_max, acceleration, margin = columns
     limits = np.array([p_min, p_max, -v_down, v_max, acceleration, margin])
     b_min, b_max = _assembly.bounds(position, limits, T)
     expected = velocity_bounds(position, p_min, p_max, -v_down, v_max, T, acceleration, margin)
