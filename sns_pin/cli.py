@@ -39,6 +39,12 @@ def check(path: str, console: Console) -> None:
             f" (m = {len(task.components)})"
         )
     console.print(f"T          {controller.sampling_time:g} s")
+    if config.simulation.q0 is not None:
+        where = config.simulation.where
+        line = f", line {where.line}" if where and where.line else ""
+        console.print(f"start      simulation.q0 ({config.file or 'the config'}{line})")
+    else:
+        console.print(f"start      the reference posture: {robot.q_reference_source}")
     if not C_ASSEMBLY:
         console.print("assembly   [yellow]numpy[/yellow] (the C assembly was not built at install; same answers)")
     if sns.C_KERNEL:

@@ -218,3 +218,34 @@ def test_package_urls_resolve_through_package_dirs(tmp_path):
     # One joint: Pinocchio hands back its 6x1 Jacobian as a vector; the step still works.
     assert controller.problem(np.zeros(1)).J.shape == (1, 1)
     assert controller.step(np.zeros(1), [0.0]).dq.shape == (1,)
+
+
+@pytest.mark.parametrize("name", ["kinova", "solo12", "talos_arm"])
+def test_an_example_robot_data_robot_starts_from_its_own_posture_inside_its_limits(name):
+    """These three started from all zeros (outside the limits, or singular) before."""
+    import example_robot_data
+
+    from sns_pin.config.schema import RobotSpec
+    from sns_pin.robot import load_robot
+
+    robot = load_robot(RobotSpec(None, name))
+    model, q = robot.model, robot.q_reference
+    assert "example-robot-data's posture" in robot.q_reference_source
+    own = example_robot_data.load(name).q0
+    turns = (q - own) / (2 * np.pi)
+    np.testing.assert_allclose(turns, np.round(turns), atol=1e-12)  # the same angles, up to whole turns
+    assert np.all(q >= model.lowerPositionLimit) and np.all(q <= model.upperPositionLimit)
+
+
+def test_a_urdf_without_posture_starts_from_its_neutral_configuration_moved_inside_the_limits(tmp_path):
+    urdf = GRIPPER.read_text().replace('lower="-1.0" upper="1.0"', 'lower="0.5" upper="1.5"')
+    assert 'lower="0.5"' in urdf
+    path = tmp_path / "arm.urdf"
+    path.write_text(urdf)
+    from sns_pin.config.schema import RobotSpec
+    from sns_pin.robot import load_robot
+
+    robot = load_robot(RobotSpec(path, None))
+    shoulder = robot.model.joints[robot.model.getJointId("shoulder")].idx_q
+    assert robot.q_reference[shoulder] == pytest.approx(0.55)  # 5% of the range inside the lower limit
+    assert "moved inside the limits: shoulder" in robot.q_reference_source

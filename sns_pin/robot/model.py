@@ -45,7 +45,10 @@ class Robot:
 
     Attributes:
         model: The model (never a model the user passed in: that one is copied).
-        q_reference: Reference configuration (SRDF ``default`` posture, or neutral), shape (nq,).
+        q_reference: Reference configuration, shape (nq,): example-robot-data's
+            own posture (its SRDF's ``ref_posture``, else ``default``), else the
+            neutral configuration projected inside the joint limits.
+        q_reference_source: Where ``q_reference`` came from, for messages.
         mimic_joints: The mimic joints of the model.
         urdf: The URDF file, or ``None`` for a model given directly.
         package_dirs: Folders for ``package://`` meshes.
@@ -59,6 +62,7 @@ class Robot:
     model: pin.Model
     q_reference: np.ndarray
     mimic_joints: tuple[MimicJoint, ...] = ()
+    q_reference_source: str = "given with the model"
     urdf: Path | None = None
     package_dirs: tuple[Path, ...] = ()
     name: str = "robot"
@@ -75,7 +79,8 @@ class Robot:
         own = pin.Model(model)
         q = pin.neutral(own) if q_reference is None else np.array(q_reference, dtype=float)
         visual = None if visual_model is None else visual_model.copy()
-        return cls(own, q, _mimic_joints(own, None), name=own.name or "robot", visual_model=visual)
+        source = "the neutral configuration (from_model)" if q_reference is None else "given to from_model"
+        return cls(own, q, _mimic_joints(own, None), source, name=own.name or "robot", visual_model=visual)
 
     def load_visual_model(self) -> pin.GeometryModel:
         """The visual geometry of the model (meshes from the URDF; loaded on demand, about a second).
@@ -140,10 +145,10 @@ def load_robot(spec: RobotSpec) -> Robot:
     """
     where = spec.where.kwargs() if spec.where else {}
     if spec.example_robot_data is not None:
-        urdf, package_dirs, floating, srdf = _example_robot_data_files(spec.example_robot_data, where)
+        urdf, package_dirs, floating, srdf, posture = _example_robot_data_files(spec.example_robot_data, where)
         name = spec.example_robot_data
     else:
-        urdf, package_dirs, floating, srdf = spec.urdf, spec.package_dirs, spec.floating_base, None
+        urdf, package_dirs, floating, srdf, posture = spec.urdf, spec.package_dirs, spec.floating_base, None, None
         name = spec.urdf.stem
     try:
         model = _build_model(urdf, floating)
@@ -153,13 +158,70 @@ def load_robot(spec: RobotSpec) -> Robot:
             expected="a valid URDF",
             **{**where, "key_path": "robot.urdf"},
         ) from None
-    q_reference = pin.neutral(model)
-    if srdf is not None:
-        pin.loadReferenceConfigurations(model, str(srdf), False)
-        if "default" in model.referenceConfigurations:
-            q_reference = model.referenceConfigurations["default"].copy()
-    robot = Robot(model, q_reference, _mimic_joints(model, urdf), urdf, tuple(package_dirs), name, floating)
+    q_reference, source = _reference_posture(model, srdf, posture, name)
+    robot = Robot(model, q_reference, _mimic_joints(model, urdf), source, urdf, tuple(package_dirs), name, floating)
     return _lock_joints(robot, spec) if spec.locked_joints else robot
+
+
+#: Fraction of a joint's position range kept between a projected neutral posture and the limit.
+_INSIDE = 0.05
+
+
+def _scalar_limits(model: pin.Model):
+    """``(joint name, q index, lower, upper, revolute)`` of every 1-dof joint with a finite position box."""
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        if joint.nq != 1:
+            continue
+        i = joint.idx_q
+        low, high = float(model.lowerPositionLimit[i]), float(model.upperPositionLimit[i])
+        if abs(low) < 1e300 and abs(high) < 1e300 and low < high:
+            yield model.names[joint_id], i, low, high, joint.shortname().startswith("JointModelR")
+
+
+def _reference_posture(model: pin.Model, srdf: Path | None, posture: str | None, name: str) -> tuple[np.ndarray, str]:
+    """The robot's own posture from its SRDF (``posture``, else ``default``), or the neutral one inside the limits.
+
+    A revolute joint's angle outside its limits is turned by whole turns (2 pi rad) into them where
+    that is possible (SRDF postures are often written in another range); the neutral posture is
+    moved inside the limits by 5% of each joint's range where it lies outside or on them.
+    """
+    q, source = None, None
+    if srdf is not None and srdf.is_file():
+        pin.loadReferenceConfigurations(model, str(srdf), False)
+        for wanted in dict.fromkeys(p for p in (posture, "default") if p):
+            if wanted in model.referenceConfigurations:
+                q = model.referenceConfigurations[wanted].copy()
+                source = f"example-robot-data's posture {wanted!r} ({srdf.name})"
+                break
+    project = q is None
+    if project:
+        q, source = pin.neutral(model), f"neutral configuration of {name}"
+    turned, moved, outside = [], [], []
+    for joint, i, low, high, revolute in _scalar_limits(model):
+        if revolute and not low <= q[i] <= high:
+            wrapped = q[i] + 2 * np.pi * np.ceil((low - q[i]) / (2 * np.pi))
+            if low <= wrapped <= high:
+                q[i] = wrapped
+                turned.append(joint)
+        if project:
+            room = _INSIDE * (high - low)
+            inside = min(max(q[i], low + room), high - room)
+            if inside != q[i]:
+                q[i] = inside
+                moved.append(joint)
+        elif not low <= q[i] <= high:
+            outside.append(joint)
+    notes = [
+        f"{what}: {', '.join(joints)}"
+        for what, joints in (
+            ("turned by whole turns into the limits", turned),
+            ("moved inside the limits", moved),
+            ("outside the limits", outside),
+        )
+        if joints
+    ]
+    return q, source + "".join(f"; {note}" for note in notes)
 
 
 def _build_model(urdf: Path, floating: bool) -> pin.Model:
@@ -187,7 +249,8 @@ def _example_robot_data_files(name: str, where: dict):
     relative = Path(loader.path) / loader.urdf_subpath / loader.urdf_filename
     model_path = Path(loader.model_path or getModelPath(str(relative)))
     srdf = model_path / loader.path / loader.srdf_subpath / loader.srdf_filename if loader.srdf_filename else None
-    return model_path / relative, (model_path.parent.parent,), bool(loader.free_flyer), srdf
+    posture = getattr(loader, "ref_posture", None)
+    return model_path / relative, (model_path.parent.parent,), bool(loader.free_flyer), srdf, posture
 
 
 def _mimic_joints(model: pin.Model, urdf: Path | None) -> tuple[MimicJoint, ...]:
