@@ -12,6 +12,7 @@ from sns_pin.exceptions import (
     InputError,
     JointNotFound,
     NameNotFound,
+    RowNotFound,
     SNSPinError,
 )
 from sns_pin.robot import Robot, load_robot
@@ -29,6 +30,7 @@ __all__ = [
     "JointNotFound",
     "NameNotFound",
     "Robot",
+    "RowNotFound",
     "SNSOptions",
     "SNSPinError",
     "SNSResult",

@@ -19,6 +19,7 @@ from sns_pin.config.schema import ANGULAR, LINEAR, Config, TaskSpec, load_config
 from sns_pin.constraints import BLOCKS, ConstraintBlock, ControlPoint, RowInfo, RowLimits, control_points
 from sns_pin.constraints.assembly import Plan, stacked_limits
 from sns_pin.constraints.joint_limits import dof_names
+from sns_pin.constraints.live import LiveLimits
 from sns_pin.exceptions import ConfigError, InputError
 from sns_pin.robot.model import Robot, load_robot
 from sns_pin.solver import SNSOptions, SNSResult, solve
@@ -104,8 +105,10 @@ class Controller:
     Attributes:
         blocks: The constraint blocks (:data:`sns_pin.constraints.BLOCKS` that have rows), in row order.
         rows: What every row of ``A`` is (names, kinds, points, directions).
-        limits: The limits of every row (read-only arrays).
         control_points: The resolved control points.
+
+    The limits in force (:attr:`limits`) can be changed between steps with
+    :meth:`set_bounds`, :meth:`switch` and :meth:`set_normal`.
 
     Raises:
         ConfigError: A frame or joint of the configuration is not in the model
@@ -136,13 +139,14 @@ class Controller:
         blocks = (kind.from_config(self.robot, config, self.control_points) for kind in BLOCKS)
         self.blocks: tuple[ConstraintBlock, ...] = tuple(block for block in blocks if block is not None)
         self.rows: RowInfo = RowInfo.stack(*(block.rows for block in self.blocks))
-        self.limits: RowLimits = stacked_limits(self.blocks)
+        self._live = LiveLimits(self.rows, stacked_limits(self.blocks))
         self._limits = self.limits.as_array()
         task_rows = [
             (frame, _TASK_ROWS[c])
             for frame, task in zip(self._task_frames, config.tasks, strict=True)
             for c in task.components
         ]
+        self._task_rows = task_rows
         self._plan = Plan.build(task_rows, self.blocks)
         self._data = model.createData()
         # Warm-up: nothing compiles here, but the first few steps still pay one-time costs
@@ -180,6 +184,58 @@ class Controller:
             joint, name = self.model.joints[joint_id], self.model.names[joint_id]
             names += dof_names(name, joint.nv)
         return tuple(names)
+
+    # --- limits in force ---------------------------------------------------
+    @property
+    def limits(self) -> RowLimits:
+        """The limits in force of every row (read-only arrays; rows switched off have none)."""
+        return self._live.in_force()
+
+    @property
+    def switched_on(self) -> np.ndarray:
+        """Which rows are switched on, (c,)."""
+        return self._live.switched_on
+
+    def set_bounds(self, name: str, **limits: float) -> None:
+        """Set limits of a row (``elbow.z``), a control point's rows (``elbow``) or a kind's (``joint``).
+
+        Keywords: ``position_min``, ``position_max`` (rad or m; a half-space's
+        offsets), ``velocity_min``, ``velocity_max`` (rad/s or m/s, around 0),
+        ``acceleration`` (braking, rad/s^2 or m/s^2, ``inf`` = none), ``margin``
+        (rad or m). The next step uses them; a row whose current value is then
+        outside its box moves back under the recovery policy.
+
+        Raises:
+            RowNotFound: An unknown name (the closest are listed).
+            InputError: An unknown keyword, a NaN or an inconsistent box (nothing changes).
+        """
+        self._live.set(name, **limits)
+        self._limits = self.limits.as_array()
+
+    def switch(self, name: str, on: bool) -> None:
+        """Switch rows on (their limits apply) or off (no bound), by row, control point or kind name."""
+        self._live.switch(name, on)
+        self._limits = self.limits.as_array()
+
+    def set_normal(self, name: str, normal) -> None:
+        """Turn the plane of a half-space row (``wrist.wall``) to a new world normal (3,), normalised here.
+
+        Raises:
+            RowNotFound: An unknown name.
+            TypeError: The name selects a row whose direction is fixed (a joint or an axis box).
+            InputError: A zero or non-finite normal.
+        """
+        start, blocks = 0, list(self.blocks)
+        selected = set(self._live.indices(name).tolist())
+        for b, block in enumerate(blocks):
+            for local in range(len(block)):
+                if start + local in selected:
+                    blocks[b] = blocks[b].with_direction(local, normal)
+            start += len(block)
+        self.blocks = tuple(blocks)
+        self.rows = RowInfo.stack(*(block.rows for block in self.blocks))
+        self._live.rows = self.rows
+        self._plan = Plan.build(self._task_rows, self.blocks)
 
     @property
     def row_names(self) -> tuple[str, ...]:

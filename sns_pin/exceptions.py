@@ -80,6 +80,7 @@ class NameNotFound(ConfigError):
     """
 
     kind = "name"
+    within = "the robot model"
 
     def __init__(self, name: str, names: Iterable[str], **location) -> None:
         self.name = name
@@ -87,8 +88,8 @@ class NameNotFound(ConfigError):
         self.close = close_matches(name, self.names)
         hint = ", ".join(self.close) if self.close else ", ".join(self.names[:10])
         super().__init__(
-            f"no {self.kind} named {name!r} in the robot model",
-            expected=f"one of the model's {self.kind}s; closest: {hint}",
+            f"no {self.kind} named {name!r} in {self.within}",
+            expected=f"one of the {self.kind}s of {self.within}; closest: {hint}",
             **location,
         )
 
@@ -111,3 +112,10 @@ class JointNotFound(NameNotFound):
     @property
     def joint(self) -> str:
         return self.name
+
+
+class RowNotFound(NameNotFound):
+    """A row, control point or block kind named in a program is not the controller's."""
+
+    kind = "row"
+    within = "the controller (rows, control points, block kinds)"

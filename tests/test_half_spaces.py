@@ -32,8 +32,10 @@ def test_the_wall_rows_are_the_normalised_planes(wall):
     rows = wall_rows(trajectory)
     assert [trajectory.row_names[r] for r in rows] == ["wrist.wall", "elbow.wall"]
     for r in rows:
-        np.testing.assert_allclose(trajectory.row_directions[r], np.array([1.0, 0.0, 1.0]) / math.sqrt(2))
-        assert trajectory.position_max[r] == 0.70 and trajectory.position_min[r] == -np.inf
+        np.testing.assert_allclose(
+            trajectory.row_directions[:, r], np.tile([1.0, 0.0, 1.0], (len(trajectory), 1)) / math.sqrt(2)
+        )
+        assert np.all(trajectory.position_max[:, r] == 0.70) and np.all(trajectory.position_min[:, r] == -np.inf)
     # The TCP path asks to go through the wall: its far point is beyond the plane.
     n = np.array([1.0, 0.0, 1.0]) / math.sqrt(2)
     assert (trajectory.x_des @ n).max() > 0.75
@@ -48,7 +50,7 @@ def test_every_wall_row_holds_at_every_step_up_to_the_first_order_prediction(wal
     prediction_error = np.abs(trajectory.a[1:, rows] - predicted).max()
     print(f"largest first-order prediction error of n . p: {prediction_error:.2e} m")
     assert prediction_error < 1e-5
-    assert np.all(trajectory.a[:, rows] <= trajectory.position_max[rows] + prediction_error)
+    assert np.all(trajectory.a[:, rows] <= trajectory.position_max[:, rows] + prediction_error)
     # The wrist reaches the wall (less its 2 mm margin) and is held there.
     assert trajectory.a[:, rows[0]].max() == pytest.approx(0.698, abs=1e-4)
     assert trajectory.active[:, rows].any()

@@ -86,7 +86,7 @@ def test_panda_elbow_and_wrist_never_go_below_the_table():
     controller = Controller.from_yaml(ROBOTS / "panda.yaml")
     trajectory = simulate(controller, progress=False)
     z_rows = [trajectory.row_names.index(name) for name in ("elbow.z", "wrist.z")]
-    table = trajectory.position_min[z_rows]
+    table = trajectory.position_min[:, z_rows]
     worst = prediction_error(trajectory).max()
     assert np.all(trajectory.a[:, z_rows] >= table - worst)
     assert trajectory.active[:, z_rows].any(), "the table bound never became active"
@@ -104,7 +104,7 @@ def test_panda_elbow_and_wrist_never_go_below_the_table():
         ),
     )
     unbounded = simulate(Controller(no_table), progress=False)
-    assert unbounded.a[:, z_rows[1]].min() < table[1] - 0.02
+    assert unbounded.a[:, z_rows[1]].min() < table[0, 1] - 0.02
 
 
 def test_log_is_saved_with_every_array_and_name(planar, tmp_path):
@@ -129,7 +129,7 @@ def test_log_is_saved_with_every_array_and_name(planar, tmp_path):
             "row_names",
         ):
             assert key in data.files, key
-        assert data["q"].shape == (3501, 6) and data["row_directions"].shape == (11, 3)
+        assert data["q"].shape == (3501, 6) and data["row_directions"].shape == (3501, 11, 3)
     loaded = Trajectory.load(path)
     for field in dataclasses.fields(Trajectory):
         before, after = getattr(trajectory, field.name), getattr(loaded, field.name)
@@ -251,4 +251,4 @@ def test_ctrl_c_before_the_first_step_gives_an_empty_log(monkeypatch):
     monkeypatch.setattr(controller, "solve", interrupt)
     trajectory = simulate(controller, progress=False)
     assert trajectory.interrupted and len(trajectory) == 0
-    assert trajectory.q.shape == (0, 6) and trajectory.a.shape == (0, 11) and trajectory.row_directions.shape == (11, 3)
+    assert trajectory.q.shape == (0, 6) and trajectory.a.shape == (0, 11) and trajectory.row_cartesian.shape == (11,)

@@ -226,5 +226,9 @@ class ConstraintBlock(ABC):
         """The block's rows of ``A`` (rows, nv) and their values ``a`` (rows,), in numpy."""
         return self.form.evaluate(kinematics, nv)
 
+    def with_direction(self, row: int, direction) -> ConstraintBlock:
+        """The block with row ``row``'s world direction changed; kinds whose rows have a fixed one refuse."""
+        raise TypeError(f"the rows of kind {self.kind!r} have a fixed direction")
+
     def __len__(self) -> int:
         return len(self.rows)

@@ -9,13 +9,14 @@ position (m), bounded by the entry's ``min`` and/or ``max`` (the planes
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from sns_pin.config.schema import Config
 from sns_pin.constraints.block import ConstraintBlock, FrameForm, RowInfo, RowLimits
 from sns_pin.constraints.points import ControlPoint
+from sns_pin.exceptions import InputError
 from sns_pin.robot.model import Robot
 
 
@@ -57,4 +58,18 @@ class HalfSpaces(ConstraintBlock):
                 frames=tuple(point.frame for point, _ in rows),
                 directions=normals,
             ),
+        )
+
+    def with_direction(self, row: int, direction) -> HalfSpaces:
+        """The block with plane ``row``'s normal set to ``direction`` (world frame, normalised here)."""
+        n = np.array(direction, dtype=float).reshape(-1)
+        length = float(np.linalg.norm(n)) if n.shape == (3,) else 0.0
+        if not (np.isfinite(length) and length > 1e-9):
+            raise InputError("normal", f"expected a non-zero finite 3-vector (world frame), got {direction!r}")
+        directions = self.form.direction.copy()
+        directions[row] = n / length
+        return replace(
+            self,
+            form=FrameForm(self.form.frame_id, directions),
+            rows=replace(self.rows, directions=directions),
         )

@@ -40,10 +40,15 @@ def _chain(controller: Controller, q: np.ndarray, task_frame: int) -> np.ndarray
     return np.array(points + [data.oMf[task_frame].translation])
 
 
-def _bound_lines(ax, low, high, color="red"):
-    for value in (low, high):
-        if np.isfinite(value):
-            ax.axhline(value, color=color, linestyle=":", linewidth=1.2)
+def _bound_lines(ax, t, low, high, color="red"):
+    """A row's bounds in force over time (N,): a horizontal line while constant, else a step line."""
+    for values in (low, high):
+        if not np.isfinite(values).any():
+            continue
+        if np.all(values == values[0]):
+            ax.axhline(values[0], color=color, linestyle=":", linewidth=1.2)
+        else:
+            ax.step(t, np.where(np.isfinite(values), values, np.nan), where="post", color=color, linestyle=":")
 
 
 def figure_configurations(trajectory: Trajectory, controller: Controller):
@@ -65,12 +70,12 @@ def figure_configurations(trajectory: Trajectory, controller: Controller):
             label="desired path",
         )
     drawn = set()
-    for r in trajectory.cartesian_rows:
-        n = trajectory.row_directions[r]
+    for r, k in ((r, k) for k in dict.fromkeys((0, len(trajectory) - 1)) for r in trajectory.cartesian_rows):
+        n = trajectory.row_directions[k, r]  # the bounds in force at the start, and at the end if they moved
         off_plane = np.delete(n, [h, v])
         if np.any(off_plane != 0.0):
             continue  # the plane n . x = P is not seen edge-on in this view
-        for value in (trajectory.position_min[r], trajectory.position_max[r]):
+        for value in (trajectory.position_min[k, r], trajectory.position_max[k, r]):
             key = (n[h], n[v], value)
             if np.isfinite(value) and key not in drawn:
                 drawn.add(key)
@@ -160,7 +165,7 @@ def _rows_figure(
         (ax_v, trajectory.velocity_min, trajectory.velocity_max),
     ):
         for r in rows:
-            _bound_lines(ax, low[r], high[r])
+            _bound_lines(ax, trajectory.t, low[:, r], high[:, r])
     ax_p.set_ylabel(f"{position_label} [{position_unit}]")
     ax_v.set_ylabel(f"velocity [{velocity_unit}]")
     ax_v.set_xlabel("time [s]")

@@ -56,7 +56,8 @@ def simulate(
         controller: The configured controller.
         spec: The scenario; default: the ``simulation:`` section of the controller's config.
         progress: Show a progress bar; default: for runs of at least 1000 steps.
-        on_step: Called as ``on_step(k, q)`` after each step (e.g. a live viewer).
+        on_step: Called as ``on_step(k, q)`` after each step (a live viewer, or a program that
+            changes the controller's bounds for the next step: the log keeps those in force at each step).
 
     Returns:
         The :class:`Trajectory`. Ctrl-C stops the run cleanly: the steps
@@ -93,6 +94,7 @@ def simulate(
             for k in range(steps):
                 t = k * T
                 problem = first if k == 0 else controller.problem(q)
+                limits = controller.limits  # in force at this step (a program may change them between steps)
                 x_des, xdot_des = path.sample(t)
                 error = np.empty(len(components))
                 error[is_linear] = x_des - problem.task_position[linear]
@@ -116,6 +118,11 @@ def simulate(
                     ("active", active),
                     ("status", result.status.value),
                     ("iterations", result.iterations),
+                    ("position_min", limits.position_min),
+                    ("position_max", limits.position_max),
+                    ("velocity_min", limits.velocity_min),
+                    ("velocity_max", limits.velocity_max),
+                    ("row_directions", controller.rows.directions),
                 ):
                     log[name].append(value)
                 q = pin.integrate(model, q, result.dq * T)
@@ -137,23 +144,24 @@ def simulate(
         "b_min": rows,
         "b_max": rows,
         "active": rows,
+        "position_min": rows,
+        "position_max": rows,
+        "velocity_min": rows,
+        "velocity_max": rows,
+        "row_directions": (rows, 3),
     }
     arrays = {
-        name: np.array(values[:steps_done]) if steps_done else np.zeros((0, widths[name]) if name in widths else 0)
+        name: np.array(values[:steps_done]) if steps_done else np.zeros((0, *np.atleast_1d(widths.get(name, ()))))
         for name, values in log.items()
     }
-    limits, info = controller.limits, controller.rows
+    info = controller.rows
     return Trajectory(
         **arrays,
-        position_min=limits.position_min,
-        position_max=limits.position_max,
-        velocity_min=limits.velocity_min,
-        velocity_max=limits.velocity_max,
         joint_names=controller.velocity_names,
         row_names=info.names,
         row_kinds=info.kinds,
         row_points=info.points,
-        row_directions=info.directions,
+        row_cartesian=info.cartesian,
         task_components=tuple(c for c in components if c in LINEAR),
         sampling_time=T,
         config=str(controller.config.file.resolve()) if controller.config.file else "",

@@ -8,7 +8,26 @@ from pathlib import Path
 import numpy as np
 
 #: Arrays recorded at every step of a run.
-RECORDED = ("t", "q", "dq", "scale", "x", "x_des", "a", "a_dot", "b_min", "b_max", "active", "status", "iterations")
+RECORDED = (
+    "t",
+    "q",
+    "dq",
+    "scale",
+    "x",
+    "x_des",
+    "a",
+    "a_dot",
+    "b_min",
+    "b_max",
+    "active",
+    "status",
+    "iterations",
+    "position_min",
+    "position_max",
+    "velocity_min",
+    "velocity_max",
+    "row_directions",
+)
 
 
 @dataclass(frozen=True)
@@ -31,14 +50,15 @@ class Trajectory:
         active: Whether each row is saturated, (N, c).
         status: Solver status of each step, (N,) strings.
         iterations: SNS iterations of each step, (N,).
-        position_min, position_max: Position box of every row, (c,).
-        velocity_min, velocity_max: Velocity box of every row, (c,).
+        position_min, position_max: Position box of every row in force at each step, (N, c).
+        velocity_min, velocity_max: Velocity box of every row in force at each step, (N, c).
         joint_names: Name of each velocity coordinate (nv,).
         row_names: Name of each row of ``A`` (c,).
         row_kinds: The kind of block of each row (``joint``, ``point``, ``half_space``...) (c,).
         row_points: The control point of each Cartesian row, ``""`` for joint rows (c,).
-        row_directions: World unit vector ``n`` of each Cartesian row (its value is ``n . p``), zeros
-            for joint rows, (c, 3).
+        row_cartesian: Whether each row is measured in the world (``n . p``), (c,).
+        row_directions: World unit vector ``n`` of each Cartesian row at each step (its value is
+            ``n . p``), zeros for joint rows, (N, c, 3).
         task_components: Names of the columns of ``x`` (d,).
         sampling_time: T, s.
         config: Path of the configuration file that was run.
@@ -66,6 +86,7 @@ class Trajectory:
     row_names: tuple[str, ...]
     row_kinds: tuple[str, ...]
     row_points: tuple[str, ...]
+    row_cartesian: np.ndarray
     row_directions: np.ndarray
     task_components: tuple[str, ...]
     sampling_time: float
@@ -88,7 +109,7 @@ class Trajectory:
     @property
     def cartesian(self) -> np.ndarray:
         """Mask of the Cartesian rows, (c,)."""
-        return np.any(self.row_directions != 0.0, axis=1)
+        return self.row_cartesian
 
     def save(self, path: str | Path) -> Path:
         """Write the log as a compressed ``.npz`` (names as string arrays)."""

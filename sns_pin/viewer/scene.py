@@ -87,28 +87,47 @@ class RobotScene:
                 _set_visible(target[f"points/{point.name}/free"], not saturated[i])
                 _set_visible(target[f"points/{point.name}/saturated"], bool(saturated[i]))
 
-    def draw_limits(self, trajectory: Trajectory, extent: tuple[np.ndarray, np.ndarray]) -> None:
-        """A translucent plate on each distinct plane ``n . x = P`` of a Cartesian row's finite bound ``P``."""
+    def draw_limits(self, trajectory: Trajectory, extent: tuple[np.ndarray, np.ndarray]) -> list:
+        """A translucent plate on each distinct plane ``n . x = P`` of a Cartesian row's finite bound ``P``.
+
+        Placed for the bounds in force at the first step; returns ``(node name, row, side)`` of every plate,
+        for :meth:`place_limits` to move with the bounds in force at another step.
+        """
         low, high = extent
-        size = float(np.max(np.maximum(high - low, 0.3)))
-        center = (low + high) / 2
-        drawn = set()
+        self._limit_size = float(np.max(np.maximum(high - low, 0.3)))
+        self._limit_center = (low + high) / 2
+        drawn, plates = set(), []
         for r in trajectory.cartesian_rows:
-            n = trajectory.row_directions[r]
-            for side, value in (("min", trajectory.position_min[r]), ("max", trajectory.position_max[r])):
-                key = (*n, value)
-                if not np.isfinite(value) or key in drawn:
+            for side, bounds in (("min", trajectory.position_min), ("max", trajectory.position_max)):
+                values = bounds[:, r]
+                key = (*trajectory.row_directions[0, r], values[0])
+                if not np.isfinite(values).any() or (key in drawn and np.all(values == values[0])):
                     continue
                 drawn.add(key)
-                # A thin box whose local z is n, centred on the point of the plane nearest the scene's centre.
-                pose = _frame_with_z(n)
-                pose[:3, 3] = center + (value - n @ center) * n
-                node = self.viewer[f"limits/{trajectory.row_names[r]}_{side}"]
-                node.set_object(
-                    g.Box([size, size, 0.004]),
+                name = f"limits/{trajectory.row_names[r]}_{side}"
+                self.viewer[name].set_object(
+                    g.Box([self._limit_size, self._limit_size, 0.004]),
                     g.MeshLambertMaterial(color=LIMIT_COLOR, opacity=0.25, transparent=True),
                 )
-                node.set_transform(pose)
+                plates.append((name, r, side))
+        self.place_limits(trajectory, plates, 0)
+        return plates
+
+    def place_limits(self, trajectory: Trajectory, plates: list, k: int, target=None) -> None:
+        """Move the plates to the bounds in force at step ``k`` (a bound switched off hides its plate)."""
+        target = self.viewer if target is None else target
+        center = self._limit_center
+        for name, r, side in plates:
+            n = trajectory.row_directions[k, r]
+            value = (trajectory.position_min if side == "min" else trajectory.position_max)[k, r]
+            if not np.isfinite(value):
+                _set_visible(target[name], False)
+                continue
+            # A thin box whose local z is n, centred on the point of the plane nearest the scene's centre.
+            pose = _frame_with_z(n)
+            pose[:3, 3] = center + (value - n @ center) * n
+            target[name].set_transform(pose)
+            _set_visible(target[name], True)
 
     def draw_line(self, name: str, points: np.ndarray, color: int) -> None:
         """A polyline through ``points`` (k, 3), m."""
@@ -166,7 +185,15 @@ def build_animation(scene: RobotScene, trajectory: Trajectory, fps: int = 30) ->
     desired = np.repeat(tip[:1], len(trajectory), axis=0)
     columns = ["xyz".index(c) for c in trajectory.task_components]
     desired[:, columns] = trajectory.x_des
-    scene.draw_limits(trajectory, extent)
+    plates = scene.draw_limits(trajectory, extent)
+    moving = [
+        plate
+        for plate in plates
+        if not (
+            np.all(trajectory.row_directions[:, plate[1]] == trajectory.row_directions[0, plate[1]])
+            and np.all((bounds := getattr(trajectory, f"position_{plate[2]}")[:, plate[1]]) == bounds[0])
+        )
+    ]
     scene.draw_line("path/desired", desired[:: max(1, len(desired) // 500)], PATH_COLOR)
     scene.draw_line("path/trace", tip, TRACE_COLOR)
     scene.set_camera(extent, top_view=set(trajectory.task_components) <= {"x", "y"})
@@ -175,6 +202,7 @@ def build_animation(scene: RobotScene, trajectory: Trajectory, fps: int = 30) ->
     for frame, k in enumerate(picks):
         with animation.at_frame(scene.viewer, frame) as target:
             scene.show(trajectory.q[k], target, _saturated_points(controller, trajectory.active[k]))
+            scene.place_limits(trajectory, moving, k, target)
     scene.show(trajectory.q[0])
     scene.viewer.set_animation(animation, play=True, repetitions=1_000_000)
 
