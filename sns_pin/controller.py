@@ -152,7 +152,14 @@ class Controller:
         # Warm-up: nothing compiles here, but the first few steps still pay one-time costs
         # that belong here, not in a control loop.
         for _ in range(3):
-            self.step(self.robot.q_reference, np.zeros(len(config.task.components)))
+            try:
+                self.step(self.robot.q_reference, np.zeros(len(config.task.components)))
+            except InputError as error:  # a model or config the solver cannot take: say which file
+                raise ConfigError(
+                    f"at the reference posture the controller's matrices are unusable ({error})",
+                    expected="a model and limits of a robot's size (m, rad, s)",
+                    **({"file": config.file} if config.file else {}),
+                ) from None
 
     def _task_frame(self, task: TaskSpec) -> int:
         return self.robot.frame_id(task.frame, task.where.kwargs() if task.where else None)

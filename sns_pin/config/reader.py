@@ -56,32 +56,94 @@ def _line_map(node: yaml.Node, path: tuple, lines: dict, file: Path) -> None:
             _line_map(value, path + (index,), lines, file)
 
 
+#: A configuration file is refused beyond these: bytes, nesting depth, nodes once aliases are expanded,
+#: characters of one scalar. A real robot's file is far below each; a hostile one is refused in milliseconds.
+MAX_BYTES = 256 << 10
+MAX_DEPTH = 64
+MAX_NODES = 20_000
+MAX_SCALAR = 10_000
+#: libyaml's parser where PyYAML has it (its wheels do), else PyYAML's own: the same documents, faster.
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def load_yaml(path: str | Path) -> Node:
-    """Read a YAML file with ``yaml.safe_load`` and return its root node.
+    """Read a YAML file (UTF-8, YAML 1.1 safe types) and return its root node.
 
     Raises:
-        ConfigError: The file is missing, unreadable, invalid YAML or empty.
+        ConfigError: The file is missing, unreadable, larger than 256 KiB, not
+            UTF-8, invalid YAML, empty, nested deeper than 64 levels, or more
+            than 20,000 values once its aliases are expanded.
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with path.open("rb") as file:
+            raw = file.read(MAX_BYTES + 1)
     except OSError as error:
         raise ConfigError(
             f"cannot read the file ({error.strerror})", file=path, expected="a readable YAML file"
         ) from None
+    if len(raw) > MAX_BYTES:
+        raise ConfigError("the file is larger than 256 KiB", file=path, expected="a configuration of at most 256 KiB")
     try:
-        data = yaml.safe_load(text)
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = raw[: error.start].count(b"\n") + 1
+        raise ConfigError(
+            f"byte {raw[error.start]:#04x} is not UTF-8", file=path, line=line, expected="a UTF-8 text file"
+        ) from None
+    try:
+        _check_size(text, path)
+        loader = _LOADER(text)
+        try:
+            root = loader.get_single_node()
+            data = None if root is None else loader.construct_document(root)
+        finally:
+            loader.dispose()
+    except ConfigError:
+        raise
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         line = mark.line + 1 if mark is not None else None
         problem = getattr(error, "problem", None) or str(error)
         raise ConfigError(f"invalid YAML: {problem}", file=path, line=line, expected="valid YAML") from None
+    except (ValueError, OverflowError, RecursionError) as error:  # PyYAML's int() of a huge literal, say
+        raise ConfigError(f"invalid YAML value: {error}", file=path, expected="plain numbers and text") from None
     if data is None:
         raise ConfigError("the file is empty", file=path, line=1, expected="a mapping of configuration keys")
     lines: dict = {}
     _line_map(root, (), lines, path)
     return Node(data, (), path, lines)
+
+
+def _check_size(text: str, path: Path) -> None:
+    """Refuse, from PyYAML's event stream (iterative, nothing built), nesting and alias expansion beyond bounds."""
+    depth, sizes, stack = 0, {}, [[0, None]]  # per open collection: [values in it so far, its anchor]
+
+    def refuse(event, problem: str, expected: str):
+        raise ConfigError(problem, file=path, line=event.start_mark.line + 1, expected=expected)
+
+    for event in yaml.parse(text, Loader=_LOADER):
+        if isinstance(event, yaml.AliasEvent):
+            stack[-1][0] += sizes.get(event.anchor, 1)
+        elif isinstance(event, yaml.ScalarEvent):
+            if len(event.value) > MAX_SCALAR:
+                refuse(event, f"a value of {len(event.value)} characters", f"values of at most {MAX_SCALAR}")
+            stack[-1][0] += 1
+            if event.anchor is not None:
+                sizes[event.anchor] = 1
+        elif isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > MAX_DEPTH:
+                refuse(event, f"values nested {depth} levels deep", f"at most {MAX_DEPTH} levels")
+            stack.append([1, event.anchor])
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+            size, anchor = stack.pop()
+            if anchor is not None:
+                sizes[anchor] = size
+            stack[-1][0] += size
+        if sum(frame[0] for frame in stack) > MAX_NODES:
+            refuse(event, f"more than {MAX_NODES:,} values once aliases are expanded", "a configuration's few values")
 
 
 class Node:
@@ -165,6 +227,10 @@ class Node:
             value = float(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(f"got {_describe(value)}", expected=expected)
+        if isinstance(value, int) and abs(value).bit_length() > 1000:  # beyond float's range
+            raise self.error(
+                f"got an integer of about {int(abs(value).bit_length() * 0.30103)} digits", expected=expected
+            )
         value = float(value)
         if not math.isfinite(value):
             raise self.error(f"got {value}", expected=f"a finite {expected.removeprefix('a ')}")

@@ -16,6 +16,8 @@ from sns_pin.config.reader import Node, load_yaml
 
 LINEAR = ("x", "y", "z")
 ANGULAR = ("wx", "wy", "wz")
+#: Largest offset of a control point from its parent frame, m (beyond it, a typo or a unit error).
+MAX_OFFSET = 100.0
 TOP_LEVEL = ("robot", "sampling_time", "task", "tasks", "joint_limits", "control_points", "simulation")
 
 
@@ -408,6 +410,10 @@ def _control_point(node: Node) -> ControlPointSpec:
         offset = keys["offset"].mapping(("xyz", "rpy"))
         if "xyz" in offset:
             xyz = _exact_list(offset["xyz"], 3, "m")
+            if max(abs(v) for v in xyz) > MAX_OFFSET:
+                raise offset["xyz"].error(
+                    f"got {list(xyz)}", expected=f"an offset within {MAX_OFFSET:g} m of the parent"
+                )
         if "rpy" in offset:
             rpy = _exact_list(offset["rpy"], 3, "rad")
     frame_node = keys.get("frame") or keys["parent"]
