@@ -12,10 +12,11 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 
 from sns_pin import SNSStatus, solve
+from tests.conftest import FULL
 from tests.problems import TEST_TOL, bound_tolerance, lp_scale, problems
 
 PROPERTY = settings(
-    max_examples=1000,
+    max_examples=1000 if FULL else 200,  # full size in CI (SNS_PIN_FULL=1, tests/conftest.py)
     derandomize=True,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow],
