@@ -16,11 +16,16 @@
  *  - the passes' candidate velocities (E9, E10) are checked against the boxes after the loop, and only
  *    when it ends below scale 1, largest scale first (best_candidate); the reference checks each in its pass.
  *
- * E-numbers refer to ERRATA.md, as in the reference. Sums are taken in a fixed order (dot: in order below
- * 8 terms, else in four interleaved partial sums) and built with -ffp-contract=off: the rounding does not
- * depend on the compiler's choices. Work arrays: doubles and int64s, on the stack up to STACK_DOUBLES and
- * STACK_INTS, else in one block from malloc. max and min are Python's (the first argument unless the second
- * compares greater, or smaller), as in the reference.
+ * solve() runs the reference's _Solve.run, and its steps are named after the reference's: pinv (_pinv),
+ * achievable_task, row_tolerances, scale_intervals (with _exact_scale), most_critical, crossed_bound,
+ * saturate (_saturate) and result (_result); the kernel's own steps are velocities (d_task, d_null and the
+ * rows' alpha, beta), row_in_null (A_h Z) and store_candidate.
+ *
+ * E-numbers refer to docs/errata.md, as in the reference. Sums are taken in a fixed order (dot: in order
+ * below 8 terms, else in four interleaved partial sums) and built with -ffp-contract=off: the rounding does
+ * not depend on the compiler's choices. Work arrays (sns_work): doubles and int64s, on the stack up to
+ * STACK_DOUBLES and STACK_INTS, else in one block from malloc. max and min are Python's (the first argument
+ * unless the second compares greater, or smaller), as in the reference.
  */
 #include "_kernel.h"
 
@@ -37,10 +42,10 @@
 #define FEW_SQUARES SNS_FEW_SQUARES
 /* The QR of M^T is downdated from pass to pass (downdated) while 1 - |R^{-T} g|^2 stays above
  * DOWNDATE_LEAST and M stays well conditioned: 1 / |R^{-1}|_F > |J|_F / DOWNDATE_CONDITION (|J|_F >= |M|_F).
- * The semi-normal equations' rounding grows with the square of M's condition: on arms whose joints saturate one
- * by one (tests/test_kernel_downdate.py) the velocities came out up to 2e-8 (relative) from those of fresh
- * factors with a bound of 1e4, 2e-11 with 1e3 and 7e-12 with 3e2; at 1e8 some broke the final check. Else the
- * pass factors M^T afresh. */
+ * The semi-normal equations' rounding grows with the square of M's condition, so the bound is kept low: on
+ * arms whose joints saturate one by one (tests/test_kernel_downdate.py) larger bounds moved the velocities
+ * away from those of fresh factors, and much larger ones let some break the final check. Else the pass
+ * factors M^T afresh. */
 #define DOWNDATE_CONDITION 3e2
 /* tests/test_kernel_downdate.py builds a copy with -DDOWNDATE_LEAST=2 (never downdated), whose answers the
  * downdates must give. Never set in a build. */
@@ -48,14 +53,52 @@
 #define DOWNDATE_LEAST 1e-3
 #endif
 
-/* Rows of the work arrays: of size m, of size n, of size c (floats) and of size c (ints). */
-enum { SIGMA, BETAS, RHS, TASK, T_TASK, T_RHS, COSINE, SINE, FOLDED, VM_ROWS };
-enum { Y, U, D_TASK, D_NULL, DQ_NULL, DQ, REFLECT, W, VN_ROWS };
-enum { ALPHA, BETA, NORM, LOWER, UPPER, TOL, LO, HI, EXCESS, VC_ROWS };
-enum { FREE, UNIT, VIOLATED, SCREEN, VI_ROWS };
 enum { STACK_DOUBLES = 4096, STACK_INTS = 512 }; /* 36 KB: n = 30, c = 70 fits */
 
 typedef int64_t idx;
+
+/* The work arrays of a solve, carved once from a block of doubles and one of int64s (work_carved): each in
+ * an array of its own type, so that no double is read through an int64 lvalue or the converse (strict
+ * aliasing). solve and its steps take it as `w`; the numerical helpers under them take the arrays they work
+ * on, as restrict parameters. */
+typedef struct {
+    double *B;         /* n x n: the basis Z of null(A_S), explicit or in product form (in_basis) */
+    double *M;         /* m x n: columns first..n-1 are J Z */
+    double *G;         /* m x n, first k columns: the pass's factors of M^T (the QR's reflectors, or the SVD's rows) */
+    double *V;         /* m x m: the SVD's left factor */
+    double *R, *R_inv; /* m x m: the QR's triangle and its inverse */
+    /* of size m */
+    double *sigma;          /* the SVD's singular values */
+    double *betas;          /* the QR's reflector scales */
+    double *rhs;            /* J dq_N, the second right-hand side of M^# */
+    double *task;           /* the achievable task (achievable_task), the first */
+    double *t_task, *t_rhs; /* their R^{-1} R^{-T} (the semi-normal equations) */
+    double *rotations;      /* 3 m: downdated's cosines, sines and folded squares */
+    /* of size n */
+    double *y, *u;           /* M^# task, M^# rhs (k entries); y is Z^T A_h for the entering row */
+    double *d_task, *d_null; /* the pass's velocity at scale s: s d_task + d_null */
+    double *dq_null;         /* dq_N = A_S^# a_S, which holds the saturated rows at their bounds */
+    double *dq;              /* the answer */
+    double *reflect;         /* product form: the reflectors' scales r_i (in_basis) */
+    double *scratch;         /* product form: Q^T A_h, and Q e_first */
+    /* of size c; alpha, beta, norm, lower and upper one after the other (screened) */
+    double *alpha, *beta;  /* the rows' velocities A d_task and A d_null */
+    double *norm;          /* |A_h| */
+    double *lower, *upper; /* the loop's boxes, b_min - tol / 2 and b_max + tol / 2 */
+    double *tol;           /* the rows' tolerances (E17) */
+    double *lo, *hi;       /* the rows' scale intervals (of the rows screened in) */
+    double *excess;        /* most_critical's excess at scale 1 per unit norm */
+    int64_t *free_rows;    /* 1 for a row not saturated, else 0 */
+    int64_t *unit;         /* j when the row is exactly e_j (a joint row), else -1 */
+    int64_t *violated;     /* the free rows with hi < 1, by index (the first scale_intervals counted) */
+    int64_t *screen;       /* 1 for the free rows whose scales the pass computes (screened) */
+    /* the passes' candidates (E9, E10), at most n + 1 */
+    double *scales, *dqs;   /* the scale of each, and its velocity (n each) */
+    int64_t *held, *counts; /* whether each holds (-1: not checked yet); its saturated rows, active[:counts[i]] */
+} sns_work;
+
+/* How many vectors sns_work holds of size m, n and c (doubles), and c (int64s); rotations counts as 3. */
+enum { VM_ROWS = 9, VN_ROWS = 8, VC_ROWS = 9, VI_ROWS = 4 };
 
 /* The two functions of _kernel.h are named through SNS_NAME: this file builds them as sns_solve_portable and
  * sns_inside_portable, and _kernel_x86_64_v3.c builds the whole file again for x86-64-v3 (AVX2), which
@@ -368,10 +411,11 @@ static ALWAYS_INLINE int certified_inverse(const double *restrict R, idx m, doub
 /* R <- R' with R'^T R' = R^T R - g g^T, for g (m, stride ld) and R_inv = R^{-1} (LINPACK's dchdd): with
  * a = R^{-T} g and alpha = sqrt(1 - |a|^2), the rotations that fold a into alpha, from the last entry up,
  * turn [R; 0] into [R'; g^T]. Returns 0, R unchanged, when 1 - |a|^2 < DOWNDATE_LEAST: R' would be near
- * singular and its rounding amplified by 1 / (1 - |a|^2), so the pass factors afresh. vm: COSINE, SINE, FOLDED. */
+ * singular and its rounding amplified by 1 / (1 - |a|^2), so the pass factors afresh. rotations: scratch of 3 m,
+ * the rotations' cosines, sines and folded squares. */
 static int downdated(double *restrict R, const double *restrict R_inv, idx m, const double *restrict g, idx ld,
-                     double *restrict vm) {
-    double *restrict cosine = vm + COSINE * m, *restrict sine = vm + SINE * m;
+                     double *restrict rotations) {
+    double *restrict cosine = rotations, *restrict sine = rotations + m;
     double squares = 0.0;
     for (idx i = 0; i < m; i++) {
         double value = 0.0;
@@ -385,7 +429,7 @@ static int downdated(double *restrict R, const double *restrict R_inv, idx m, co
     /* rotation i folds a_i into alpha_{i+1}: folded[i] = alpha_i^2 = alpha_{i+1}^2 + a_i^2 (all at most 1, no
      * overflow; alpha_m^2 = 1 - |a|^2), summed first so that the square roots and divisions do not wait on each
      * other */
-    double *restrict folded = vm + FOLDED * m;
+    double *restrict folded = rotations + 2 * m;
     double alpha2 = 1.0 - squares;
     for (idx i = m - 1; i >= 0; i--) {
         alpha2 += sine[i] * sine[i];
@@ -430,21 +474,23 @@ static void reflected_two(double *restrict w, double *restrict x, const double *
     }
 }
 
-/* vn[Y, :k] = M^# vm[TASK] and vn[U, :k] = M^# vm[RHS], from the pass's factors (`by`): G holds the QR's
- * reflectors, M itself, or the SVD's rows (m rows of stride ld), R_inv = R^{-1}, and V the SVD's left factor
- * (singular values above threshold count). Both right-hand sides go through the factors together. */
-static ALWAYS_INLINE void apply_pinv(double *restrict vm, idx m, const double *restrict G, idx ld, idx k,
-                                     const double *restrict R_inv, const double *restrict V, double threshold,
-                                     int by, double *restrict vn, idx n) {
-    double *restrict y = vn + Y * n, *restrict u = vn + U * n;
-    const double *task_r = vm + TASK * m, *rhs_r = vm + RHS * m, *betas = vm + BETAS * m, *sigma_r = vm + SIGMA * m;
+/* y[:k] = M^# task_r and u[:k] = M^# rhs_r, from the pass's factors (`by`): G holds the QR's reflectors (scales
+ * betas), M itself, or the SVD's rows (m rows of stride ld), R_inv = R^{-1}, and V the SVD's left factor with
+ * singular values sigma_r (those above threshold count). normal_task, normal_rhs: scratch of m for the normal
+ * equations. Both right-hand sides go through the factors together. */
+static ALWAYS_INLINE void apply_pinv(const double *restrict task_r, const double *restrict rhs_r, idx m,
+                                     const double *restrict G, idx ld, idx k, const double *restrict betas,
+                                     const double *restrict R_inv, const double *restrict V,
+                                     const double *restrict sigma_r, double threshold, int by,
+                                     double *restrict normal_task, double *restrict normal_rhs, double *restrict y,
+                                     double *restrict u) {
     for (idx row = 0; row < k; row++) {
         y[row] = 0.0;
         u[row] = 0.0;
     }
-    if (by != BY_SVD) { /* R^{-T} r into y[:m] (reflectors) or vm[T_TASK], vm[T_RHS] (normal equations) */
-        double *restrict t_task = by == BY_REFLECTORS ? y : vm + T_TASK * m;
-        double *restrict t_rhs = by == BY_REFLECTORS ? u : vm + T_RHS * m;
+    if (by != BY_SVD) { /* R^{-T} r into y[:m] and u[:m] (reflectors) or t_task and t_rhs (normal equations) */
+        double *restrict t_task = by == BY_REFLECTORS ? y : normal_task;
+        double *restrict t_rhs = by == BY_REFLECTORS ? u : normal_rhs;
         for (idx i = 0; i < m; i++) {
             double task = 0.0, rhs = 0.0;
             for (idx j = 0; j < i + 1; j++) {
@@ -522,32 +568,31 @@ static inline double row_times(const double *a, idx unit, const double *v, idx n
 /* The null-space basis Z (n x k, k = n - first) is kept in one of two forms in the n x n block B:
  *  - explicit (n < PRODUCT_FROM): B = Zt, rows first..n-1 are Z's columns, reflected at each saturation;
  *  - product (n >= PRODUCT_FROM): Z = Q[:, first:], Q = H_0 H_1 ... H_{first-1}; H_i = I - r_i v_i v_i^T
- *    acts on coordinates i..n-1, v_i in B[i, i:], r_i in vn[REFLECT, i]. Applying Z costs O(first n) instead
+ *    acts on coordinates i..n-1, v_i in B[i, i:], r_i in reflect[i]. Applying Z costs O(first n) instead
  *    of O(k n), which pays once the arm is wider than 7 joints (few saturations against many free
  *    directions); both forms give the same Z to rounding. */
 enum { PRODUCT_FROM = 8 };
 
-/* w <- H_i w for the reflectors i of B (product form) from `from` up to `to` - 1, or down when from > to. */
-static void reflected(double *restrict w, const double *restrict B, const double *restrict r, idx from, idx to,
-                      idx n) {
+/* x <- H_i x for the reflectors i of B (product form) from `from` up to `to` - 1, or down when from > to. */
+static void reflected(double *restrict x, const double *restrict B, const double *restrict r, idx from, idx to, idx n) {
     for (idx i = from; i != to; i += from < to ? 1 : -1) {
         const double *v = B + i * n;
-        double along = dot(v + i, w + i, n - i) * r[i];
+        double along = dot(v + i, x + i, n - i) * r[i];
         for (idx j = i; j < n; j++)
-            w[j] -= along * v[j];
+            x[j] -= along * v[j];
     }
 }
 
-/* d_task = Z vn[Y] and d_null = dq_N - Z vn[U]. */
-static void in_basis(const double *restrict B, int product, idx n, idx first, double *restrict vn) {
-    double *restrict dt = vn + D_TASK * n, *restrict dn = vn + D_NULL * n;
-    const double *y = vn + Y * n, *u = vn + U * n, *dqn = vn + DQ_NULL * n;
+/* dt = d_task = Z y and dn = d_null = dq_N - Z u (dqn: dq_N; reflect: the product form's scales). */
+static void in_basis(const double *restrict B, int product, idx n, idx first, const double *restrict y,
+                     const double *restrict u, const double *restrict dqn, const double *restrict reflect,
+                     double *restrict dt, double *restrict dn) {
     if (product) {
         for (idx i = 0; i < n; i++) {
             dt[i] = i < first ? 0.0 : y[i - first];
             dn[i] = i < first ? 0.0 : u[i - first];
         }
-        reflected_two(dt, dn, B, n, vn + REFLECT * n, first - 1, n); /* Q [0; y], Q [0; u] */
+        reflected_two(dt, dn, B, n, reflect, first - 1, n); /* Q [0; y], Q [0; u] */
         for (idx i = 0; i < n; i++)
             dn[i] = dqn[i] - dn[i];
         return;
@@ -588,37 +633,37 @@ static void rows_into(const double *A, idx c, idx n, int64_t *unit, double *norm
 
 /* alpha = A d_task and beta = A d_null, in one pass over A; a joint row reads the joint's entry. In the first
  * pass (null_is_zero) dq_N = 0 makes d_null exactly +0, so beta is +0 (the sum of zeros A d_null would give). */
-static void row_values(const double *restrict A, idx c, idx n, const int64_t *restrict vi, const double *restrict vn,
-                       double *restrict vc, int null_is_zero) {
-    const double *dt = vn + D_TASK * n, *dn = vn + D_NULL * n;
+static void row_values(const double *restrict A, idx c, idx n, const int64_t *restrict units, const double *restrict dt,
+                       const double *restrict dn, double *restrict alpha, double *restrict beta, int null_is_zero) {
     if (null_is_zero) {
         for (idx h = 0; h < c; h++) {
-            vc[ALPHA * c + h] = row_times(A + h * n, vi[UNIT * c + h], dt, n);
-            vc[BETA * c + h] = 0.0;
+            alpha[h] = row_times(A + h * n, units[h], dt, n);
+            beta[h] = 0.0;
         }
         return;
     }
     for (idx h = 0; h < c; h++) {
-        idx unit = vi[UNIT * c + h];
+        idx unit = units[h];
         if (unit >= 0) {
-            vc[ALPHA * c + h] = dt[unit];
-            vc[BETA * c + h] = dn[unit];
+            alpha[h] = dt[unit];
+            beta[h] = dn[unit];
             continue;
         }
-        dot2(A + h * n, dt, dn, n, vc + ALPHA * c + h, vc + BETA * c + h);
+        dot2(A + h * n, dt, dn, n, alpha + h, beta + h);
     }
 }
 
 /* screen[h] = 1 for the free rows whose scales (row_scales) the pass must compute, found without a division or a
- * branch (so that the loop runs in vectors; at n = 30 about 7% of the rows, 25-30% at n = 7). Every other free row
- * has lo = 0, hi = 1 and reaches no exact bound below s = 1, so it moves none of the pass's extremes: with a > 0,
- * lower - b <= 0 gives (lower - b) / a <= 0, and upper - b >= a gives (upper - b) / a >= a / a = 1 (a correctly
- * rounded division is monotone), b_max - b >= a the same for the exact bound; mirrored for a < 0; with a = 0,
- * lower <= b <= upper holds at every s. A NaN fails every test and is screened in. */
-static void screened(const double *restrict vc, const double *restrict b_min, const double *restrict b_max, idx c,
+ * branch (so that the loop runs in vectors, and row_scales' divisions are left to the rows that can move the
+ * pass's extremes). Every other free row has lo = 0, hi = 1 and reaches no exact bound below s = 1, so it moves
+ * none of the pass's extremes: with a > 0, lower - b <= 0 gives (lower - b) / a <= 0, and upper - b >= a gives
+ * (upper - b) / a >= a / a = 1 (a correctly rounded division is monotone), b_max - b >= a the same for the exact
+ * bound; mirrored for a < 0; with a = 0, lower <= b <= upper holds at every s. A NaN fails every test and is
+ * screened in. rows: alpha, beta, norm, lower and upper (c each), one after the other as sns_work holds them, so
+ * that the call's arguments all pass in registers. */
+static void screened(const double *restrict rows, const double *restrict b_min, const double *restrict b_max, idx c,
                      double noise, const int64_t *restrict free_rows, int64_t *restrict screen) {
-    const double *alpha = vc + ALPHA * c, *beta = vc + BETA * c, *norm = vc + NORM * c;
-    const double *lower = vc + LOWER * c, *upper = vc + UPPER * c;
+    const double *alpha = rows, *beta = rows + c, *norm = rows + 2 * c, *lower = rows + 3 * c, *upper = rows + 4 * c;
     for (idx h = 0; h < c; h++) {
         double a = alpha[h], b = beta[h], to_lower = lower[h] - b, to_upper = upper[h] - b;
         int far = !(fabs(a) > noise * norm[h]); /* reach = inf */
@@ -633,9 +678,9 @@ static void screened(const double *restrict vc, const double *restrict b_min, co
  *  - *lo, *hi: the s in [0, 1] with lower_h <= s alpha_h + beta_h <= upper_h; none: lo = inf, hi = -inf;
  *  - *reach: the s at which row h reaches its exact bound, (b_h - beta_h) / alpha_h, when |alpha_h| is above
  *    noise |A_h| (rounding, E5), else inf (E6, E17). */
-static inline void row_scales(const double *restrict vc, const double *restrict b_min, const double *restrict b_max,
-                              idx c, idx h, double noise, double *lo_h, double *hi_h, double *reach_h) {
-    double a = vc[ALPHA * c + h], b = vc[BETA * c + h], lower = vc[LOWER * c + h], upper = vc[UPPER * c + h];
+static inline void row_scales(const sns_work *w, const double *restrict b_min, const double *restrict b_max, idx h,
+                              double noise, double *lo_h, double *hi_h, double *reach_h) {
+    double a = w->alpha[h], b = w->beta[h], lower = w->lower[h], upper = w->upper[h];
     double lo, hi;
     if (a != 0.0) {
         double to_lower = (lower - b) / a, to_upper = (upper - b) / a;
@@ -650,7 +695,7 @@ static inline void row_scales(const double *restrict vc, const double *restrict 
     hi = pmin(hi, 1.0);
     *lo_h = lo > hi ? INFINITY : lo;
     *hi_h = lo > hi ? -INFINITY : hi;
-    *reach_h = fabs(a) > noise * vc[NORM * c + h] ? ((a > 0.0 ? b_max[h] : b_min[h]) - b) / a : INFINITY;
+    *reach_h = fabs(a) > noise * w->norm[h] ? ((a > 0.0 ? b_max[h] : b_min[h]) - b) / a : INFINITY;
 }
 
 /* Zt[first:] <- H Zt[first:] for H = I - scale y y^T (explicit form); u: scratch of n. */
@@ -673,14 +718,13 @@ static void reflect_rows(double *restrict Zt, idx n, idx first, idx k, const dou
 }
 
 /* Reflect Z and M[:, first:] so that basis column `first` is P a / |P a|.
- * vn[Y, :k] = Z^T a (norm size > 0) for the entering row a; the Householder reflector H mapping it to
+ * y[:k] = Z^T a (norm size > 0) for the entering row a; the Householder reflector H mapping it to
  * -sign(y_0)|y| e_0 gives Z H, whose first column is orthogonal to the saturated rows and whose other
  * columns span the new null space. Built from y / size (|v|^2 in [2, 4]: no underflow for a row of
- * 1e-160); vn[Y] and vn[U] are scratch. */
+ * 1e-160); y and u are scratch. */
 static void saturate_basis(double *restrict B, int product, double *restrict M, idx m, idx n, idx first,
-                           double *restrict vn, double size) {
+                           double *restrict y, double *restrict u, double *restrict reflect, double size) {
     idx k = n - first;
-    double *restrict y = vn + Y * n, *restrict u = vn + U * n;
     for (idx j = 0; j < k; j++)
         y[j] /= size;
     y[0] += copysign(1.0, y[0]);
@@ -688,7 +732,7 @@ static void saturate_basis(double *restrict B, int product, double *restrict M, 
     if (product) { /* H_first, in Q's coordinates first..n-1 */
         for (idx j = 0; j < k; j++)
             B[first * n + first + j] = y[j];
-        vn[REFLECT * n + first] = scale;
+        reflect[first] = scale;
     } else
         reflect_rows(B, n, first, k, y, u, scale);
     for (idx row = 0; row < m; row++) {
@@ -790,272 +834,318 @@ static idx best_candidate(const double *A, idx c, idx n, const int64_t *unit, co
     return j;
 }
 
-/* sns_solve for n joints. sns_solve (below) also calls it with n = 6 and n = 7 written as constants, so that
- * for the common arms the compiler knows every loop's bounds over the joints and unrolls them: the same
- * operations in the same order, so the same bits, 10-25% faster. */
-static ALWAYS_INLINE void solve(const double *J, const double *xdot, const double *A, const double *b_min,
-                                const double *b_max, idx m, idx n, idx c, double bound_tol, double rank_tol,
-                                double dependence_tol, double *dq, int64_t *active_v, sns_report *report) {
-    fault_t fault = value_fault(J, xdot, A, b_min, b_max, m, n, c);
-    report->fault = fault.code;
-    report->fault_argument = fault.argument;
-    report->fault_index = fault.index;
-    report->status = SNS_NO_MEMORY;
-    if (fault.code)
-        return;
-    /* The work arrays' size in doubles, counted in floating point: no integer overflow, and beyond 2^40
-     * (8 TB) no allocation can succeed. */
-    double wanted = (double)n * n + 2.0 * m * n + 3.0 * m * m + VM_ROWS * (double)m + VN_ROWS * (double)n +
-                    VC_ROWS * (double)c + (n + 1.0) * (n + 1.0);
-    double wanted_ints = VI_ROWS * (double)c + 2.0 * (n + 1.0);
-    if (!(wanted + wanted_ints <= 0x1p40))
-        return;
-    idx doubles = (idx)wanted, ints = (idx)wanted_ints;
-    /* doubles and int64s in arrays of their own type on the stack; one malloc'd block holds both */
-    double stack[STACK_DOUBLES];
-    int64_t stack_ints[STACK_INTS];
-    int on_stack = doubles <= STACK_DOUBLES && ints <= STACK_INTS;
-    double *work = on_stack ? stack : malloc(sizeof(double) * doubles + sizeof(int64_t) * ints);
-    if (work == NULL)
-        return;
-    /* B: the basis Z of null(A_S), explicit or in product form (in_basis); M: columns first..n-1 are J Z;
-     * G: the pass's factors of M^T (QR or SVD), first k columns; V: the SVD's left factor; R, R_inv: the QR's
-     * triangle and its inverse; vm, vn, vc, vi: vectors of size m, n, c, c. */
-    int product = n >= PRODUCT_FROM;
-    double *B = work, *M = B + n * n, *G = M + m * n, *V = G + m * n, *R = V + m * m, *R_inv = R + m * m;
-    double *vm = R_inv + m * m;
-    double *vn = vm + VM_ROWS * m, *vc = vn + VN_ROWS * n;
-    int64_t *vi = on_stack ? stack_ints : (int64_t *)(work + doubles);
-    /* The passes' candidates (at most n + 1): whether each holds (-1: not checked), scale, velocity (n). */
-    int64_t *held = vi + VI_ROWS * c, *counts = held + n + 1;
-    double *scales = vc + VC_ROWS * c, *dqs = scales + n + 1;
-    if (!product)
-        for (idx i = 0; i < n; i++)
-            for (idx j = 0; j < n; j++)
-                B[i * n + j] = i == j ? 1.0 : 0.0;
-    memcpy(M, J, sizeof(double) * m * n);
-    memset(vn + DQ_NULL * n, 0, sizeof(double) * n); /* the other work vectors are written before they are read */
-    double *sigma_v = vm + SIGMA * m, *task_v = vm + TASK * m, *rhs_v = vm + RHS * m;
-    for (idx i = 0; i < m; i++)
-        task_v[i] = xdot[i];
-    double squares = 0.0;
-    for (idx i = 0; i < m * n; i++)
-        squares += J[i] * J[i];
-    double frobenius = sqrt(squares);
-    int64_t *free_v = vi + FREE * c, *unit_v = vi + UNIT * c, *violated_v = vi + VIOLATED * c,
-            *screen_v = vi + SCREEN * c;
-    double *alpha_v = vc + ALPHA * c, *beta_v = vc + BETA * c, *norm_v = vc + NORM * c, *lower_v = vc + LOWER * c,
-           *upper_v = vc + UPPER * c, *tol_v = vc + TOL * c, *lo_v = vc + LO * c, *hi_v = vc + HI * c,
-           *excess_v = vc + EXCESS * c;
-    double *y = vn + Y * n, *d_task = vn + D_TASK * n, *d_null = vn + D_NULL * n, *dq_null = vn + DQ_NULL * n,
-           *dq_v = vn + DQ * n;
-    for (idx h = 0; h < c; h++)
-        free_v[h] = 1;
-    rows_into(A, c, n, unit_v, norm_v);
-    double sigma_max = -1.0; /* computed only when a pass needs the SVD */
-    idx first = 0, task_rank = m, candidates = 0, iterations = 0;
-    int singular = 0, solved = 0, downdate = 0; /* downdate: R and R_inv hold the last pass's factors */
-    double scale = 0.0;
-    for (;;) { /* E1: repeat while a free row is violated; E13: rows enter once */
-        iterations++;
-        idx k = n - first; /* free directions */
-        if (iterations > 1 && k < task_rank)
-            break; /* E12: rank(J Z) <= k, fewer free directions than task rows */
-        /* R is downdated from the last pass when it was certified there (R^T R loses the
-         * column that the saturation took from M, M[:, first - 1]), and kept while M is well conditioned (and
-         * clear of twice a large rank_tol, where rounding could certify it and not a fresh QR); else M^T is
-         * factored afresh. */
-        int certified = downdate && k >= m && downdated(R, R_inv, m, M + first - 1, n, vm) &&
-                        certified_inverse(R, m, R_inv, pmax(2.0 * rank_tol, 1.0 / DOWNDATE_CONDITION) * frobenius);
-        int by = BY_NORMAL_EQUATIONS;
-        if (!certified) {
-            by = BY_REFLECTORS;
-            columns_into(M, m, n, first, G);
-            certified = k >= m && householder(G, m, n, k, R, vm + BETAS * m) &&
-                        certified_inverse(R, m, R_inv, rank_tol * frobenius);
-        }
-        downdate = certified;
-        double threshold = 0.0;
-        idx rank = m;
-        if (!certified) {
-            by = BY_SVD;
-            if (sigma_max < 0.0)
-                sigma_max = largest_singular_value(J, m, n, G, V, sigma_v);
-            threshold = rank_tol * sigma_max;
-            columns_into(M, m, n, first, G);
-            jacobi_svd(G, m, n, k, V, sigma_v);
-            rank = 0;
-            for (idx j = 0; j < m; j++)
-                if (sigma_v[j] > threshold)
-                    rank++;
-        }
-        if (iterations == 1) {
-            task_rank = rank;
-            if (rank < m) { /* E12: the achievable part of xdot, in range(J) = span of V's columns */
-                for (idx i = 0; i < m; i++)
-                    task_v[i] = 0.0;
-                for (idx j = 0; j < m; j++)
-                    if (sigma_v[j] > threshold) {
-                        double weight = 0.0;
-                        for (idx i = 0; i < m; i++)
-                            weight += V[i * m + j] * xdot[i];
-                        for (idx i = 0; i < m; i++)
-                            task_v[i] += weight * V[i * m + j];
-                    }
-                double outside = 0.0, size = 0.0;
-                for (idx i = 0; i < m; i++) {
-                    double d = xdot[i] - task_v[i];
-                    outside += d * d;
-                    size += xdot[i] * xdot[i];
-                }
-                singular = sqrt(outside) > rank_tol * pmax(sqrt(size), 1e-300);
-            }
-        } else if (rank < task_rank)
-            break; /* E12: the saturated rows took a task direction */
+/* The sizes of sns_work's two blocks, in doubles and in int64s (work_carved carves them in this order), counted
+ * in floating point: no integer overflow, and beyond 2^40 (8 TB) no allocation can succeed. */
+static inline double work_doubles(idx m, idx n, idx c) {
+    return (double)n * n + 2.0 * m * n + 3.0 * m * m + VM_ROWS * (double)m + VN_ROWS * (double)n + VC_ROWS * (double)c +
+           (n + 1.0) * (n + 1.0);
+}
+static inline double work_ints(idx n, idx c) { return VI_ROWS * (double)c + 2.0 * (n + 1.0); }
 
-        /* d_task = (J Z)^# xdot and d_null = dq_N - (J Z)^# J dq_N, through the same factors */
+static inline double *taken(double **next, idx size) {
+    double *start = *next;
+    *next += size;
+    return start;
+}
+static inline int64_t *taken_ints(int64_t **next, idx size) {
+    int64_t *start = *next;
+    *next += size;
+    return start;
+}
+
+/* sns_work's arrays, carved from `doubles` (work_doubles of them) and `ints` (work_ints). */
+static ALWAYS_INLINE sns_work work_carved(double *doubles, int64_t *ints, idx m, idx n, idx c) {
+    sns_work w;
+    w.B = taken(&doubles, n * n);
+    w.M = taken(&doubles, m * n);
+    w.G = taken(&doubles, m * n);
+    w.V = taken(&doubles, m * m);
+    w.R = taken(&doubles, m * m);
+    w.R_inv = taken(&doubles, m * m);
+    w.sigma = taken(&doubles, m); /* VM_ROWS vectors of m */
+    w.betas = taken(&doubles, m);
+    w.rhs = taken(&doubles, m);
+    w.task = taken(&doubles, m);
+    w.t_task = taken(&doubles, m);
+    w.t_rhs = taken(&doubles, m);
+    w.rotations = taken(&doubles, 3 * m);
+    w.y = taken(&doubles, n); /* VN_ROWS vectors of n */
+    w.u = taken(&doubles, n);
+    w.d_task = taken(&doubles, n);
+    w.d_null = taken(&doubles, n);
+    w.dq_null = taken(&doubles, n);
+    w.dq = taken(&doubles, n);
+    w.reflect = taken(&doubles, n);
+    w.scratch = taken(&doubles, n);
+    w.alpha = taken(&doubles, c); /* VC_ROWS vectors of c; alpha to upper in this order (screened) */
+    w.beta = taken(&doubles, c);
+    w.norm = taken(&doubles, c);
+    w.lower = taken(&doubles, c);
+    w.upper = taken(&doubles, c);
+    w.tol = taken(&doubles, c);
+    w.lo = taken(&doubles, c);
+    w.hi = taken(&doubles, c);
+    w.excess = taken(&doubles, c);
+    w.scales = taken(&doubles, n + 1);
+    w.dqs = taken(&doubles, (n + 1) * n);
+    w.free_rows = taken_ints(&ints, c); /* VI_ROWS vectors of c */
+    w.unit = taken_ints(&ints, c);
+    w.violated = taken_ints(&ints, c);
+    w.screen = taken_ints(&ints, c);
+    w.held = taken_ints(&ints, n + 1);
+    w.counts = taken_ints(&ints, n + 1);
+    return w;
+}
+
+/* The pass's pseudo-inverse of M = J Z (the reference's _pinv): how apply_pinv applies it, its rank, and the
+ * threshold of its singular values (by the SVD; else 0, and the rank is m). */
+typedef struct {
+    int by;
+    idx rank;
+    double threshold;
+} pinv_t;
+
+/* Factors M^T for the pass (first saturated rows, k = n - first free directions): R downdated from the last
+ * pass when it was certified there (R^T R loses the column that the saturation took from M, M[:, first - 1]),
+ * and kept while M is well conditioned (and clear of twice a large rank_tol, where rounding could certify it
+ * and not a fresh QR); else M^T factored afresh by QR; else, rank in doubt, by the SVD, whose rank is decided
+ * as the reference decides it, with rank_tol sigma_max(J) (sigma_max < 0: not computed yet). *downdate: R and
+ * R_inv hold the last pass's certified factors, on entry and on return. */
+static ALWAYS_INLINE pinv_t pinv(const sns_work *w, const double *J, idx m, idx n, idx first, double rank_tol,
+                                 double frobenius, int *downdate, double *sigma_max) {
+    idx k = n - first;
+    pinv_t factors = {BY_NORMAL_EQUATIONS, m, 0.0};
+    int certified = *downdate && k >= m && downdated(w->R, w->R_inv, m, w->M + first - 1, n, w->rotations) &&
+                    certified_inverse(w->R, m, w->R_inv, pmax(2.0 * rank_tol, 1.0 / DOWNDATE_CONDITION) * frobenius);
+    if (!certified) {
+        factors.by = BY_REFLECTORS;
+        columns_into(w->M, m, n, first, w->G);
+        certified = k >= m && householder(w->G, m, n, k, w->R, w->betas) &&
+                    certified_inverse(w->R, m, w->R_inv, rank_tol * frobenius);
+    }
+    *downdate = certified;
+    if (!certified) {
+        factors.by = BY_SVD;
+        if (*sigma_max < 0.0)
+            *sigma_max = largest_singular_value(J, m, n, w->G, w->V, w->sigma);
+        factors.threshold = rank_tol * *sigma_max;
+        columns_into(w->M, m, n, first, w->G);
+        jacobi_svd(w->G, m, n, k, w->V, w->sigma);
+        factors.rank = 0;
+        for (idx j = 0; j < m; j++)
+            if (w->sigma[j] > factors.threshold)
+                factors.rank++;
+    }
+    return factors;
+}
+
+/* task = xdot, or its projection on range(J) = span of the singular vectors V[:, j] above threshold when the
+ * rank is below m (E12; V, sigma: the first pass's SVD, of M = J). Returns whether xdot leaves range(J). */
+static ALWAYS_INLINE int achievable_task(const sns_work *w, const double *xdot, idx m, idx rank, double threshold,
+                                         double rank_tol) {
+    double *task = w->task;
+    const double *V = w->V, *sigma = w->sigma;
+    if (!(rank < m)) {
         for (idx i = 0; i < m; i++)
-            rhs_v[i] = dot(J + i * n, dq_null, n);
-        apply_pinv(vm, m, by == BY_NORMAL_EQUATIONS ? M + first : G, n, k, R_inv, V, threshold, by, vn, n);
-        in_basis(B, product, n, first, vn);
-        row_values(A, c, n, vi, vn, vc, first == 0);
-        if (SNS_TEST_ALPHA_FACTOR != 1.0)
-            for (idx h = 0; h < c; h++)
-                alpha_v[h] *= SNS_TEST_ALPHA_FACTOR;
-        if (iterations == 1) { /* E17: one tolerance per row, from |J^# xdot| */
-            double speed = length(y, k);
-            for (idx h = 0; h < c; h++) {
-                double magnitude = 0.0;
-                if (isfinite(b_min[h]))
-                    magnitude = fabs(b_min[h]);
-                if (isfinite(b_max[h]))
-                    magnitude = pmax(magnitude, fabs(b_max[h]));
-                double tol = magnitude > 0.0 ? bound_tol * magnitude : bound_tol * norm_v[h] * speed;
-                tol_v[h] = tol < INFINITY ? tol : 0.0; /* no size to go by (0 inf, or beyond 1e308): exact */
-                lower_v[h] = b_min[h] - tol_v[h] / 2;
-                upper_v[h] = b_max[h] + tol_v[h] / 2;
-            }
+            task[i] = xdot[i];
+        return 0;
+    }
+    for (idx i = 0; i < m; i++)
+        task[i] = 0.0;
+    for (idx j = 0; j < m; j++)
+        if (sigma[j] > threshold) {
+            double weight = 0.0;
+            for (idx i = 0; i < m; i++)
+                weight += V[i * m + j] * xdot[i];
+            for (idx i = 0; i < m; i++)
+                task[i] += weight * V[i * m + j];
         }
-        /* Scale intervals of the free rows (E4-E8), of those screened in; saturated rows hold for every s. */
-        double noise = NOISE * length(d_task, n); /* times |A_h|: alpha_h below it is rounding (E5) */
-        screened(vc, b_min, b_max, c, noise, free_v, screen_v);
-        double lowest = 0.0, highest = 1.0, smallest = INFINITY; /* smallest: of the hi of violated rows */
-        double exact = 1.0;       /* the largest s <= 1 reaching no exact bound (E17), for E6's candidate */
-        idx violated = 0;         /* violated_v[:violated]: the free rows with hi < 1, by index */
-        for (idx h = 0; h < c; h++) {
-            if (!screen_v[h])
-                continue;
-            double reach;
-            row_scales(vc, b_min, b_max, c, h, noise, lo_v + h, hi_v + h, &reach);
-            lowest = pmax(lowest, lo_v[h]);
-            highest = pmin(highest, hi_v[h]);
-            exact = pmin(exact, reach);
-            if (hi_v[h] < 1.0) {
-                smallest = pmin(smallest, hi_v[h]);
-                violated_v[violated++] = h;
-            }
+    double outside = 0.0, size = 0.0;
+    for (idx i = 0; i < m; i++) {
+        double d = xdot[i] - task[i];
+        outside += d * d;
+        size += xdot[i] * xdot[i];
+    }
+    return sqrt(outside) > rank_tol * pmax(sqrt(size), 1e-300);
+}
+
+/* The pass's velocities: d_task = (J Z)^# task and d_null = dq_N - (J Z)^# J dq_N, through the same factors,
+ * and the rows' alpha = A d_task and beta = A d_null. */
+static ALWAYS_INLINE void velocities(const sns_work *w, const double *J, const double *A, idx m, idx n, idx c,
+                                     idx first, int product, pinv_t factors) {
+    for (idx i = 0; i < m; i++)
+        w->rhs[i] = dot(J + i * n, w->dq_null, n);
+    const double *G = factors.by == BY_NORMAL_EQUATIONS ? w->M + first : w->G;
+    apply_pinv(w->task, w->rhs, m, G, n, n - first, w->betas, w->R_inv, w->V, w->sigma, factors.threshold, factors.by,
+               w->t_task, w->t_rhs, w->y, w->u);
+    in_basis(w->B, product, n, first, w->y, w->u, w->dq_null, w->reflect, w->d_task, w->d_null);
+    row_values(A, c, n, w->unit, w->d_task, w->d_null, w->alpha, w->beta, first == 0);
+    if (SNS_TEST_ALPHA_FACTOR != 1.0)
+        for (idx h = 0; h < c; h++)
+            w->alpha[h] *= SNS_TEST_ALPHA_FACTOR;
+}
+
+/* E17: one tolerance per row, tol_h = bound_tol max(|b_min_h|, |b_max_h|) over the finite bounds, or
+ * bound_tol |A_h| speed (speed = |J^# xdot|) when they are 0; and the loop's boxes, which take half of it. */
+static ALWAYS_INLINE void row_tolerances(const sns_work *w, const double *b_min, const double *b_max, idx c,
+                                         double speed, double bound_tol) {
+    for (idx h = 0; h < c; h++) {
+        double magnitude = 0.0;
+        if (isfinite(b_min[h]))
+            magnitude = fabs(b_min[h]);
+        if (isfinite(b_max[h]))
+            magnitude = pmax(magnitude, fabs(b_max[h]));
+        double tol = magnitude > 0.0 ? bound_tol * magnitude : bound_tol * w->norm[h] * speed;
+        w->tol[h] = tol < INFINITY ? tol : 0.0; /* no size to go by (0 inf, or beyond 1e308): exact */
+        w->lower[h] = b_min[h] - w->tol[h] / 2;
+        w->upper[h] = b_max[h] + w->tol[h] / 2;
+    }
+}
+
+/* What the pass's scale intervals give: the largest lo and the smallest hi, the smallest hi of the violated
+ * rows, the largest s <= 1 reaching no exact bound (E17; the reference's _exact_scale, for E6's candidate), and
+ * how many rows are violated (the first of w->violated). */
+typedef struct {
+    double lowest, highest, smallest, exact;
+    idx violated;
+} intervals_t;
+
+/* Scale intervals of the free rows (E4-E8), of those screened in (screened); saturated rows hold for every s. */
+static ALWAYS_INLINE intervals_t scale_intervals(const sns_work *w, const double *b_min, const double *b_max, idx n,
+                                                 idx c) {
+    double noise = NOISE * length(w->d_task, n); /* times |A_h|: alpha_h below it is rounding (E5) */
+    screened(w->alpha, b_min, b_max, c, noise, w->free_rows, w->screen); /* alpha to upper */
+    const int64_t *screen = w->screen;
+    int64_t *violated_rows = w->violated;
+    double *lo = w->lo, *hi = w->hi;
+    double lowest = 0.0, highest = 1.0, smallest = INFINITY, exact = 1.0;
+    idx violated = 0;
+    for (idx h = 0; h < c; h++) {
+        if (!screen[h])
+            continue;
+        double reach;
+        row_scales(w, b_min, b_max, h, noise, lo + h, hi + h, &reach);
+        lowest = pmax(lowest, lo[h]);
+        highest = pmin(highest, hi[h]);
+        exact = pmin(exact, reach);
+        if (hi[h] < 1.0) {
+            smallest = pmin(smallest, hi[h]);
+            violated_rows[violated++] = h;
         }
-        /* Most critical (E8): smallest hi, then the largest excess per unit norm, then the lowest index,
-         * with the reference's tie tolerance TIE. */
-        idx critical = -1;
-        double largest = -INFINITY;
-        for (idx v = 0; v < violated; v++) {
-            idx h = violated_v[v];
-            if (hi_v[h] <= smallest + TIE) {
-                double at_one = alpha_v[h] + beta_v[h];
-                double excess = pmax(at_one - upper_v[h], lower_v[h] - at_one) / pmax(norm_v[h], 1e-300);
-                excess_v[h] = excess;
-                largest = pmax(largest, excess);
+    }
+    return (intervals_t){lowest, highest, smallest, exact, violated};
+}
+
+/* The most critical row (E8), or -1 when no free row is violated: smallest hi, then the largest excess per unit
+ * norm, then the lowest index, with the reference's tie tolerance TIE. */
+static ALWAYS_INLINE idx most_critical(const sns_work *w, intervals_t intervals) {
+    const int64_t *violated = w->violated;
+    const double *hi = w->hi;
+    double *excess = w->excess;
+    double smallest = intervals.smallest;
+    idx critical = -1;
+    double largest = -INFINITY;
+    for (idx v = 0; v < intervals.violated; v++) {
+        idx h = violated[v];
+        if (hi[h] <= smallest + TIE) {
+            double at_one = w->alpha[h] + w->beta[h];
+            double row_excess = pmax(at_one - w->upper[h], w->lower[h] - at_one) / pmax(w->norm[h], 1e-300);
+            excess[h] = row_excess;
+            largest = pmax(largest, row_excess);
+            critical = h;
+        }
+    }
+    if (critical >= 0) {
+        for (idx v = 0; v < intervals.violated; v++) {
+            idx h = violated[v];
+            if (hi[h] <= smallest + TIE && excess[h] >= largest - TIE * pmax(fabs(largest), 1.0)) {
                 critical = h;
+                break;
             }
         }
-        if (critical >= 0) {
-            for (idx v = 0; v < violated; v++) {
-                idx h = violated_v[v];
-                if (hi_v[h] <= smallest + TIE && excess_v[h] >= largest - TIE * pmax(fabs(largest), 1.0)) {
-                    critical = h;
-                    break;
-                }
-            }
-        }
-        if (critical < 0) {
-            for (idx i = 0; i < n; i++)
-                dq_v[i] = d_task[i] + d_null[i];
-            scale = 1.0;
-            solved = 1;
-            break;
-        }
-        if (highest >= lowest) { /* E6: a scale keeps every row inside */
-            double candidate = pmax(exact, lowest) + 0.0; /* no -0.0 */
-            held[candidates] = -1; /* E10: checked after the loop, if the loop does not reach scale 1 */
-            scales[candidates] = candidate;
-            counts[candidates] = first; /* its saturated rows: active_v[:first], which later passes extend */
-            for (idx i = 0; i < n; i++)
-                dqs[candidates * n + i] = candidate * d_task[i] + d_null[i];
-            candidates++;
-        }
-        idx h = critical, unit = unit_v[h];
-        const double *a_h = A + h * n;
-        /* y = Z^T A_h: (Q^T A_h)[first:] in product form; explicit, the test for a joint row taken once,
-         * not per basis row as row_times would */
-        double *w = vn + W * n;
-        if (product) {
-            for (idx i = 0; i < n; i++)
-                w[i] = unit < 0 ? a_h[i] : i == unit ? 1.0 : 0.0;
-            reflected(w, B, vn + REFLECT * n, 0, first, n);
-            for (idx j = 0; j < k; j++)
-                y[j] = w[first + j];
-        } else if (unit >= 0)
-            for (idx j = 0; j < k; j++)
-                y[j] = B[(first + j) * n + unit];
-        else
-            for (idx j = 0; j < k; j++)
-                y[j] = dot(B + (first + j) * n, a_h, n);
-        double size = length(y, k);
-        if (k == 0 || !(size > dependence_tol * norm_v[h]))
-            break; /* E11: row h is fixed by the saturated rows, a conflict */
-        double at_one = alpha_v[h] + beta_v[h], value; /* E2, E14: the bound row h crosses */
-        if (at_one > upper_v[h])
-            value = b_max[h];
-        else if (at_one < lower_v[h])
-            value = b_min[h];
-        else if (alpha_v[h] > 0.0 || (alpha_v[h] == 0.0 && beta_v[h] > 0.0))
-            value = b_max[h];
-        else
-            value = b_min[h];
-        saturate_basis(B, product, M, m, n, first, vn, size);
-        /* dq_N + t z with z = Z e_0 (Q e_first, or row first of Zt): the minimum-norm velocity holding row h
-         * at its bound too */
-        const double *z0 = B + first * n;
-        if (product) {
-            for (idx i = 0; i < n; i++)
-                w[i] = i == first ? 1.0 : 0.0;
-            reflected(w, B, vn + REFLECT * n, first, -1, n);
-            z0 = w;
-        }
-        double step = (value - row_times(a_h, unit, dq_null, n)) / row_times(a_h, unit, z0, n);
-        for (idx i = 0; i < n; i++)
-            dq_null[i] += step * z0[i];
-        active_v[first] = h;
-        free_v[h] = 0;
-        first++;
     }
-    idx count = first;
-    if (!solved) {
-        idx best = best_candidate(A, c, n, unit_v, norm_v, tol_v, b_min, b_max, scales, dqs, held, candidates);
-        count = best >= 0 ? counts[best] : 0;
-        scale = best >= 0 ? scales[best] : 0.0;
+    return critical;
+}
+
+/* E6: the pass's candidate, s = max(exact, lowest), kept as candidate `index` with its velocity s d_task + d_null
+ * and its saturated rows (active[:first], which later passes extend); E10: checked after the loop, if the loop
+ * does not reach scale 1 (best_candidate). */
+static ALWAYS_INLINE void store_candidate(const sns_work *w, idx n, idx index, intervals_t intervals, idx first) {
+    double candidate = pmax(intervals.exact, intervals.lowest) + 0.0; /* no -0.0 */
+    w->held[index] = -1;
+    w->scales[index] = candidate;
+    w->counts[index] = first;
+    for (idx i = 0; i < n; i++)
+        w->dqs[index * n + i] = candidate * w->d_task[i] + w->d_null[i];
+}
+
+/* y = Z^T a_h for the row a_h entering (unit: as in w->unit): (Q^T a_h)[first:] in product form; explicit, the
+ * test for a joint row taken once, not per basis row as row_times would. */
+static ALWAYS_INLINE void row_in_null(const sns_work *w, int product, const double *a_h, idx unit, idx n, idx first) {
+    idx k = n - first;
+    const double *B = w->B;
+    double *y = w->y;
+    if (product) {
+        double *scratch = w->scratch;
         for (idx i = 0; i < n; i++)
-            dq_v[i] = best >= 0 ? dqs[best * n + i] : 0.0;
+            scratch[i] = unit < 0 ? a_h[i] : i == unit ? 1.0 : 0.0;
+        reflected(scratch, B, w->reflect, 0, first, n);
+        for (idx j = 0; j < k; j++)
+            y[j] = scratch[first + j];
+    } else if (unit >= 0)
+        for (idx j = 0; j < k; j++)
+            y[j] = B[(first + j) * n + unit];
+    else
+        for (idx j = 0; j < k; j++)
+            y[j] = dot(B + (first + j) * n, a_h, n);
+}
+
+/* E2, E14: the bound row h crosses at scale 1; by its direction if rounding hides which. */
+static ALWAYS_INLINE double crossed_bound(const sns_work *w, const double *b_min, const double *b_max, idx h) {
+    double alpha = w->alpha[h], beta = w->beta[h], at_one = alpha + beta;
+    if (at_one > w->upper[h])
+        return b_max[h];
+    if (at_one < w->lower[h])
+        return b_min[h];
+    if (alpha > 0.0 || (alpha == 0.0 && beta > 0.0))
+        return b_max[h];
+    return b_min[h];
+}
+
+/* Row a_h joins the saturated rows at `value`: the basis and M reflected (saturate_basis; y = Z^T a_h, of norm
+ * size), and dq_N <- dq_N + t z with z = Z e_0 (Q e_first, or row first of Zt), the minimum-norm velocity holding
+ * row h at its bound too. */
+static ALWAYS_INLINE void saturate(const sns_work *w, int product, idx m, idx n, idx first, const double *a_h, idx unit,
+                                   double size, double value) {
+    saturate_basis(w->B, product, w->M, m, n, first, w->y, w->u, w->reflect, size);
+    const double *z0 = w->B + first * n;
+    if (product) {
+        double *scratch = w->scratch;
+        for (idx i = 0; i < n; i++)
+            scratch[i] = i == first ? 1.0 : 0.0;
+        reflected(scratch, w->B, w->reflect, first, -1, n);
+        z0 = scratch;
     }
+    double *dq_null = w->dq_null;
+    double step = (value - row_times(a_h, unit, dq_null, n)) / row_times(a_h, unit, z0, n);
+    for (idx i = 0; i < n; i++)
+        dq_null[i] += step * z0[i];
+}
+
+/* The final check (E10, E17) of w->dq at `scale` with active[:count] saturated, falling back to dq = 0 rather
+ * than break a bound; then the status, the residual |J dq - scale xdot| and the report, and dq. */
+static ALWAYS_INLINE void result(const sns_work *w, const double *J, const double *xdot, const double *A,
+                                 const double *b_min, const double *b_max, idx m, idx n, idx c, double scale, idx count,
+                                 int singular, idx iterations, idx task_rank, double *dq, sns_report *report) {
+    double *dq_v = w->dq;
     double max_violation;
-    int ok = inside(A, c, n, unit_v, norm_v, tol_v, dq_v, b_min, b_max, &max_violation);
+    int ok = inside(A, c, n, w->unit, w->norm, w->tol, dq_v, b_min, b_max, &max_violation);
     if (!ok) { /* E10, E17: never return a broken bound */
         for (idx i = 0; i < n; i++)
             dq_v[i] = 0.0;
         scale = 0.0;
         count = 0;
-        ok = inside(A, c, n, unit_v, norm_v, tol_v, dq_v, b_min, b_max, &max_violation);
+        ok = inside(A, c, n, w->unit, w->norm, w->tol, dq_v, b_min, b_max, &max_violation);
     }
     idx status;
     if (!ok)
@@ -1081,8 +1171,99 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
     report->scale = scale;
     report->max_violation = max_violation;
     report->task_residual = sqrt(residual);
+}
+
+/* sns_solve for n joints: the reference's _Solve.run. sns_solve (below) also calls it with n = 6 and n = 7
+ * written as constants, so that for the common arms the compiler knows every loop's bounds over the joints and
+ * unrolls them: the same operations in the same order, so the same bits. */
+static ALWAYS_INLINE void solve(const double *J, const double *xdot, const double *A, const double *b_min,
+                                const double *b_max, idx m, idx n, idx c, double bound_tol, double rank_tol,
+                                double dependence_tol, double *dq, int64_t *active, sns_report *report) {
+    fault_t fault = value_fault(J, xdot, A, b_min, b_max, m, n, c);
+    report->fault = fault.code;
+    report->fault_argument = fault.argument;
+    report->fault_index = fault.index;
+    report->status = SNS_NO_MEMORY;
+    if (fault.code)
+        return;
+    double wanted = work_doubles(m, n, c), wanted_ints = work_ints(n, c);
+    if (!(wanted + wanted_ints <= 0x1p40))
+        return;
+    idx doubles = (idx)wanted, ints = (idx)wanted_ints;
+    /* doubles and int64s in arrays of their own type on the stack; one malloc'd block holds both */
+    double stack[STACK_DOUBLES];
+    int64_t stack_ints[STACK_INTS];
+    int on_stack = doubles <= STACK_DOUBLES && ints <= STACK_INTS;
+    double *block = on_stack ? stack : malloc(sizeof(double) * doubles + sizeof(int64_t) * ints);
+    if (block == NULL)
+        return;
+    const sns_work w = work_carved(block, on_stack ? stack_ints : (int64_t *)(block + doubles), m, n, c);
+    int product = n >= PRODUCT_FROM;
+    if (!product)
+        for (idx i = 0; i < n; i++)
+            for (idx j = 0; j < n; j++)
+                w.B[i * n + j] = i == j ? 1.0 : 0.0;
+    memcpy(w.M, J, sizeof(double) * m * n);
+    memset(w.dq_null, 0, sizeof(double) * n); /* the other work arrays are written before they are read */
+    double squares = 0.0;
+    for (idx i = 0; i < m * n; i++)
+        squares += J[i] * J[i];
+    double frobenius = sqrt(squares);
+    for (idx h = 0; h < c; h++)
+        w.free_rows[h] = 1;
+    rows_into(A, c, n, w.unit, w.norm);
+    double sigma_max = -1.0; /* computed only when a pass needs the SVD */
+    idx first = 0, task_rank = m, candidates = 0, iterations = 0;
+    int singular = 0, solved = 0, downdate = 0; /* downdate: R and R_inv hold the last pass's factors */
+    double scale = 0.0;
+    for (;;) { /* E1: repeat while a free row is violated; E13: rows enter once */
+        iterations++;
+        idx k = n - first; /* free directions */
+        if (iterations > 1 && k < task_rank)
+            break; /* E12: rank(J Z) <= k, fewer free directions than task rows */
+        pinv_t factors = pinv(&w, J, m, n, first, rank_tol, frobenius, &downdate, &sigma_max);
+        if (iterations == 1) {
+            task_rank = factors.rank;
+            singular = achievable_task(&w, xdot, m, factors.rank, factors.threshold, rank_tol);
+        } else if (factors.rank < task_rank)
+            break; /* E12: the saturated rows took a task direction */
+        velocities(&w, J, A, m, n, c, first, product, factors);
+        if (iterations == 1)
+            row_tolerances(&w, b_min, b_max, c, length(w.y, k), bound_tol); /* |y| = |J^# xdot| */
+        intervals_t intervals = scale_intervals(&w, b_min, b_max, n, c);
+        idx h = most_critical(&w, intervals);
+        if (h < 0) {
+            for (idx i = 0; i < n; i++)
+                w.dq[i] = w.d_task[i] + w.d_null[i];
+            scale = 1.0;
+            solved = 1;
+            break;
+        }
+        if (intervals.highest >= intervals.lowest) /* E6: a scale keeps every row inside */
+            store_candidate(&w, n, candidates++, intervals, first);
+        idx unit = w.unit[h];
+        const double *a_h = A + h * n;
+        row_in_null(&w, product, a_h, unit, n, first);
+        double size = length(w.y, k);
+        if (k == 0 || !(size > dependence_tol * w.norm[h]))
+            break; /* E11: row h is fixed by the saturated rows, a conflict */
+        double value = crossed_bound(&w, b_min, b_max, h);
+        saturate(&w, product, m, n, first, a_h, unit, size, value);
+        active[first] = h;
+        w.free_rows[h] = 0;
+        first++;
+    }
+    idx count = first;
+    if (!solved) { /* E9: the best candidate that holds, else dq = 0 */
+        idx best = best_candidate(A, c, n, w.unit, w.norm, w.tol, b_min, b_max, w.scales, w.dqs, w.held, candidates);
+        count = best >= 0 ? w.counts[best] : 0;
+        scale = best >= 0 ? w.scales[best] : 0.0;
+        for (idx i = 0; i < n; i++)
+            w.dq[i] = best >= 0 ? w.dqs[best * n + i] : 0.0;
+    }
+    result(&w, J, xdot, A, b_min, b_max, m, n, c, scale, count, singular, iterations, task_rank, dq, report);
     if (!on_stack)
-        free(work);
+        free(block);
 }
 
 void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
