@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -88,22 +89,56 @@ def _direction(n: np.ndarray) -> str:
     return "[" + ", ".join(f"{v:.4g}" for v in n) + "]"
 
 
-def simulate_command(path: str, out: str, console: Console, animation: bool = True) -> None:
-    """Run the configured scenario; write the log, the figures and the animation into ``out``."""
+class _Interrupts:
+    """A SIGINT handler that counts Ctrl-Cs instead of raising them where they land."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def __call__(self, signum, frame) -> None:
+        self.count += 1
+
+
+def simulate_command(path: str, out: str, console: Console, animation: bool = True) -> int:
+    """Run the configured scenario; write the log, the figures and the animation into ``out``.
+
+    Ctrl-C ends the loop at the next step, and the log of the steps done is
+    written whole (a Ctrl-C while it is written waits for it); a Ctrl-C while
+    the figures or the animation are written stops them. Returns the exit
+    code: 0, or 130 after a Ctrl-C.
+    """
     from sns_pin.simulation import simulate
     from sns_pin.simulation.figures import save_figures
 
     controller = Controller.from_yaml(path)
-    trajectory = simulate(controller)
-    if not len(trajectory):
-        console.print("interrupted (Ctrl-C) before the first step: nothing written")
-        return
     folder = Path(out)
-    log = trajectory.save(folder / "trajectory.npz")
-    figures = save_figures(trajectory, controller, folder / "figures")
+    interrupts = _Interrupts()
+    previous = signal.signal(signal.SIGINT, interrupts)
+    stop = lambda: interrupts.count > 0  # noqa: E731 - polled between steps, figures and frames
+    try:
+        trajectory = simulate(controller, stop=stop)
+        log = trajectory.save(folder / "trajectory.npz") if len(trajectory) else None
+        if log is None:
+            console.print("interrupted (Ctrl-C) before the first step: nothing written")
+            return 130
+        if interrupts.count:
+            console.print(f"interrupted (Ctrl-C) after {len(trajectory)} steps; their log: {log}")
+            return 130
+        figures = save_figures(trajectory, controller, folder / "figures", stop)
+        html = None
+        if animation:
+            from sns_pin.viewer import export_html
+
+            html = export_html(controller, trajectory, folder / "animation.html", stop=stop)
+        if interrupts.count:
+            raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        console.print(f"interrupted (Ctrl-C) while writing the figures and the animation; the whole log: {log}")
+        return 130
+    finally:
+        signal.signal(signal.SIGINT, previous)
     error = np.linalg.norm(trajectory.x_des - trajectory.x, axis=1)
-    state = "interrupted (Ctrl-C) after" if trajectory.interrupted else "ran"
-    console.print(f"{state} {len(trajectory)} steps ({trajectory.t[-1]:.3f} s at T = {trajectory.sampling_time:g} s)")
+    console.print(f"ran {len(trajectory)} steps ({trajectory.t[-1]:.3f} s at T = {trajectory.sampling_time:g} s)")
     console.print(
         f"  task error: {error[0] * 1e3:.2f} mm at start, max {error[trajectory.t > 0.1].max(initial=0) * 1e3:.3f} mm"
         f" after 0.1 s; scale < 1 on {np.count_nonzero(trajectory.scale < 1)} steps"
@@ -117,12 +152,10 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
     console.print(f"log        {log}")
     for figure in figures:
         console.print(f"figure     {figure}")
-    if animation:
-        from sns_pin.viewer import export_html
-
-        html = export_html(controller, trajectory, folder / "animation.html")
+    if html is not None:
         console.print(f"animation  {html}  (open it in a browser; it plays offline)")
     console.print(f"live view  sns-pin view {folder}")
+    return 0
 
 
 def _worst_violation(trajectory) -> float:
@@ -137,6 +170,8 @@ def view_command(folder: str, host: str, port: int | None, console: Console) -> 
 
     trajectory = Trajectory.load(Path(folder) / "trajectory.npz")
     controller = Controller.from_yaml(trajectory.config)
+    # SIGTERM ends the command as Ctrl-C does (the server also ends if this process is killed outright).
+    signal.signal(signal.SIGTERM, _raise_interrupt)
     server = serve_trajectory(controller, trajectory, host=host, port=port)
     console.print(f"viewer at {server.web_url}  (Ctrl-C to stop)")
     try:
@@ -145,6 +180,10 @@ def view_command(folder: str, host: str, port: int | None, console: Console) -> 
         pass
     finally:
         server.close()
+
+
+def _raise_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -170,12 +209,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "check":
             check(args.config, console)
         elif args.command == "simulate":
-            simulate_command(args.config, args.out, console, animation=not args.no_animation)
+            return simulate_command(args.config, args.out, console, animation=not args.no_animation)
         else:
             view_command(args.folder, args.host, args.port, console)
     except SNSPinError as error:
         Console(stderr=True, width=160).print(f"[red]error:[/red] {error}", markup=True, highlight=False)
         return 2
+    except KeyboardInterrupt:
+        Console(stderr=True, width=160).print(f"interrupted (Ctrl-C) during '{args.command}'", highlight=False)
+        return 130
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the work is done or stopped: a late Ctrl-C changes nothing
     return 0
 
 

@@ -119,3 +119,19 @@ class RowNotFound(NameNotFound):
 
     kind = "row"
     within = "the controller (rows, control points, block kinds)"
+
+
+class LogError(SNSPinError, ValueError):
+    """A simulation log (``trajectory.npz``) cannot be read.
+
+    Attributes:
+        path: The file.
+    """
+
+    def __init__(self, path, problem: str, expected: str) -> None:
+        self.path = path
+        super().__init__(f"{path}: {problem} (expected {expected})")
+
+
+class ViewerError(SNSPinError, RuntimeError):
+    """The viewer's server could not start (a port taken, say)."""

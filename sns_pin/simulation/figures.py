@@ -12,6 +12,7 @@ a notebook shows them as the value of a cell.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -197,20 +198,28 @@ def figure_control_points(trajectory: Trajectory):
     )
 
 
-def save_figures(trajectory: Trajectory, controller: Controller, folder: str | Path) -> list[Path]:
-    """Write the four figures as PNG files into ``folder``; returns their paths."""
+def save_figures(
+    trajectory: Trajectory, controller: Controller, folder: str | Path, stop: Callable[[], bool] | None = None
+) -> list[Path]:
+    """Write the four figures as PNG files into ``folder``; returns their paths.
+
+    ``stop`` is polled before each figure; when it returns True, ``KeyboardInterrupt`` is raised
+    there (``sns-pin simulate`` turns Ctrl-C into it, so that none lands inside matplotlib).
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     figures = {
-        "fig1_configurations.png": figure_configurations(trajectory, controller),
-        "fig2_error_scale.png": figure_error_scale(trajectory),
-        "fig3_joints.png": figure_joints(trajectory),
+        "fig1_configurations.png": lambda: figure_configurations(trajectory, controller),
+        "fig2_error_scale.png": lambda: figure_error_scale(trajectory),
+        "fig3_joints.png": lambda: figure_joints(trajectory),
     }
     if len(trajectory.cartesian_rows):
-        figures["fig4_control_points.png"] = figure_control_points(trajectory)
+        figures["fig4_control_points.png"] = lambda: figure_control_points(trajectory)
     paths = []
-    for name, fig in figures.items():
+    for name, figure in figures.items():
+        if stop is not None and stop():
+            raise KeyboardInterrupt
         path = folder / name
-        fig.savefig(path, dpi=120)
+        figure().savefig(path, dpi=120)
         paths.append(path)
     return paths

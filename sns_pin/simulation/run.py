@@ -49,6 +49,7 @@ def simulate(
     *,
     progress: bool | None = None,
     on_step: Callable[[int, np.ndarray], None] | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> Trajectory:
     """Run the closed loop and return its log.
 
@@ -58,6 +59,9 @@ def simulate(
         progress: Show a progress bar; default: for runs of at least 1000 steps.
         on_step: Called as ``on_step(k, q)`` after each step (a live viewer, or a program that
             changes the controller's bounds for the next step: the log keeps those in force at each step).
+
+        stop: Polled before each step; ``True`` ends the run as Ctrl-C does (``sns-pin simulate``
+            turns Ctrl-C into this, so that no ``KeyboardInterrupt`` lands inside a step).
 
     Returns:
         The :class:`Trajectory`. Ctrl-C stops the run cleanly: the steps
@@ -92,6 +96,9 @@ def simulate(
         task_id = bar.add_task("run", total=steps)
         try:
             for k in range(steps):
+                if stop is not None and stop():
+                    interrupted = True
+                    break
                 t = k * T
                 problem = first if k == 0 else controller.problem(q)
                 limits = controller.limits  # in force at this step (a program may change them between steps)
@@ -132,13 +139,22 @@ def simulate(
         except KeyboardInterrupt:
             interrupted = True
 
-    # A Ctrl-C can land between two appends: keep the steps that are complete.
+    while True:  # a Ctrl-C while the log is put together: the steps done are complete, build it again
+        try:
+            return _trajectory(controller, log, len(linear), components, interrupted)
+        except KeyboardInterrupt:
+            interrupted = True
+
+
+def _trajectory(controller: Controller, log: dict, linear: int, components, interrupted: bool) -> Trajectory:
+    """The :class:`Trajectory` of the recorded lists (a Ctrl-C can land between two appends: whole steps only)."""
+    model, rows = controller.model, len(controller.rows)
     steps_done = min(len(values) for values in log.values())
     widths = {
         "q": model.nq,
         "dq": model.nv,
-        "x": len(linear),
-        "x_des": len(linear),
+        "x": linear,
+        "x_des": linear,
         "a": rows,
         "a_dot": rows,
         "b_min": rows,
@@ -163,7 +179,7 @@ def simulate(
         row_points=info.points,
         row_cartesian=info.cartesian,
         task_components=tuple(c for c in components if c in LINEAR),
-        sampling_time=T,
+        sampling_time=controller.sampling_time,
         config=str(controller.config.file.resolve()) if controller.config.file else "",
         interrupted=interrupted,
     )

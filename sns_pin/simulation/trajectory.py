@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import os
+import zipfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
+
+from sns_pin.exceptions import LogError
 
 #: Arrays recorded at every step of a run.
 RECORDED = (
@@ -112,20 +116,52 @@ class Trajectory:
         return self.row_cartesian
 
     def save(self, path: str | Path) -> Path:
-        """Write the log as a compressed ``.npz`` (names as string arrays)."""
+        """Write the log as a compressed ``.npz`` (names as string arrays).
+
+        The file is written beside ``path`` under a temporary name, then renamed:
+        ``path`` is either the previous file or the complete new one, never a part.
+        """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {}
         for field in fields(self):
             value = getattr(self, field.name)
             arrays[field.name] = np.array(value, dtype=str) if isinstance(value, tuple) else np.asarray(value)
-        np.savez_compressed(path, **arrays)
+        partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
+        try:
+            with partial.open("wb") as file:
+                np.savez_compressed(file, **arrays)
+            os.replace(partial, path)
+        finally:
+            partial.unlink(missing_ok=True)
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
-        """Read a log written by :meth:`save`."""
+        """Read a log written by :meth:`save`.
+
+        Raises:
+            LogError: The file is missing, not a complete ``.npz`` or not a log of this version.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise LogError(path, "no such file", "the trajectory.npz that 'sns-pin simulate --out' writes")
+        try:
+            return cls._read(path)
+        except LogError:
+            raise
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+            raise LogError(
+                path, f"not a complete log ({type(error).__name__}: {error})", "a log of sns-pin simulate"
+            ) from None
+
+    @classmethod
+    def _read(cls, path: Path) -> Trajectory:
         with np.load(path) as data:
+            missing = [field.name for field in fields(cls) if field.name not in data.files]
+            if missing:
+                expected = "a log written by this version of sns-pin (run sns-pin simulate again)"
+                raise LogError(path, f"no {', '.join(missing)} in it", expected)
             values = {}
             for field in fields(cls):
                 value = data[field.name]

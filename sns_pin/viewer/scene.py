@@ -13,6 +13,7 @@ Scene tree:
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import meshcat
@@ -172,8 +173,13 @@ def _saturated_points(controller: Controller, active_rows: np.ndarray) -> np.nda
     return np.array([point.name in saturated for point in controller.control_points], dtype=bool)
 
 
-def build_animation(scene: RobotScene, trajectory: Trajectory, fps: int = 30) -> None:
-    """Load ``trajectory`` into the scene as a meshcat animation (play, scrub, loop), with its limits and paths."""
+def build_animation(
+    scene: RobotScene, trajectory: Trajectory, fps: int = 30, stop: Callable[[], bool] | None = None
+) -> None:
+    """Load ``trajectory`` into the scene as a meshcat animation (play, scrub, loop), with its limits and paths.
+
+    ``stop`` is polled before each frame; True raises ``KeyboardInterrupt`` there.
+    """
     controller = scene.controller
     picks = np.unique(np.round(np.arange(0, trajectory.t[-1] + 1e-12, 1.0 / fps) / trajectory.sampling_time))
     picks = picks[picks < len(trajectory)].astype(int)
@@ -200,6 +206,8 @@ def build_animation(scene: RobotScene, trajectory: Trajectory, fps: int = 30) ->
 
     animation = Animation(default_framerate=fps)
     for frame, k in enumerate(picks):
+        if stop is not None and stop():
+            raise KeyboardInterrupt
         with animation.at_frame(scene.viewer, frame) as target:
             scene.show(trajectory.q[k], target, _saturated_points(controller, trajectory.active[k]))
             scene.place_limits(trajectory, moving, k, target)
@@ -216,13 +224,13 @@ def _joint_origins(scene: RobotScene, qs: np.ndarray) -> np.ndarray:
     return np.array(origins)
 
 
-def export_html(controller: Controller, trajectory: Trajectory, path: str | Path, fps: int = 30) -> Path:
-    """Write a self-contained ``animation.html`` (plays offline, from ``file://``)."""
+def export_html(controller: Controller, trajectory: Trajectory, path: str | Path, fps: int = 30, stop=None) -> Path:
+    """Write a self-contained ``animation.html`` (plays offline, from ``file://``); ``stop``: see build_animation."""
     path = Path(path)
     with ViewerServer() as server:
         viewer = _connect(server)
         try:
-            build_animation(RobotScene(controller, viewer, animated=True), trajectory, fps)
+            build_animation(RobotScene(controller, viewer, animated=True), trajectory, fps, stop)
             html = viewer.static_html()
         finally:
             _disconnect(viewer)

@@ -12,13 +12,17 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import re
+import signal
 import subprocess
 import sys
 import threading
 import time
 
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+from sns_pin.exceptions import ViewerError
 
 LOCALHOST = "127.0.0.1"
 
@@ -48,13 +52,22 @@ class ViewerServer:
     Attributes:
         zmq_url: Where meshcat clients connect (``tcp://host:port``).
         web_url: What to open in a browser.
+
+    Raises:
+        ViewerError: The server did not start (the port is taken, say).
+
+    The server ends with this object's :meth:`close`, or with this process
+    however it ends (it watches its stdin, a pipe from this process).
     """
 
     def __init__(self, host: str = LOCALHOST, port: int | None = None, timeout: float = 20.0) -> None:
         command = [sys.executable, "-m", "sns_pin.viewer.server", "--host", host]
         if port is not None:
             command += ["--port", str(port)]
-        self.process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        # The child watches its stdin: when this process ends, however it ends, the pipe closes and so does the server.
+        self.process = subprocess.Popen(
+            command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
         self.zmq_url = self.web_url = None
         deadline = time.monotonic() + timeout
         lines = []
@@ -69,7 +82,13 @@ class ViewerServer:
                 self.web_url = match.group(1)
         if self.zmq_url is None or self.web_url is None:
             self.close()
-            raise RuntimeError("the meshcat server did not start:\n" + "".join(lines))
+            output = "".join(lines)
+            if "Address already in use" in output:
+                raise ViewerError(
+                    f"port {port} on {host} is taken (expected a free port: another --port, or none for the first free)"
+                )
+            last = output.strip().splitlines()[-1] if output.strip() else "no output"
+            raise ViewerError(f"the meshcat server did not start: {last}")
         # Keep reading what the server prints, so that its pipe never fills up.
         self._drain = threading.Thread(target=lambda: any(iter(self.process.stdout.readline, "")), daemon=True)
         self._drain.start()
@@ -79,6 +98,9 @@ class ViewerServer:
         return self.process.pid
 
     def close(self) -> None:
+        if self.process.stdin is not None and not self.process.stdin.closed:
+            with contextlib.suppress(OSError):
+                self.process.stdin.close()
         if self.process.poll() is None:
             self.process.terminate()
             try:
@@ -102,11 +124,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--host", default=LOCALHOST)
     parser.add_argument("--port", type=int, default=None)
     args = parser.parse_args(argv)
+    # Ctrl-C in a terminal reaches the whole process group: the command that started this server
+    # decides when it ends (it closes our stdin), so that it can finish what it was drawing.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     bridge = LocalBridge(host=args.host, port=args.port)
+    threading.Thread(target=_end_with_parent, daemon=True).start()
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
-    with contextlib.suppress(KeyboardInterrupt):
-        bridge.run()
+    bridge.run()
+
+
+def _end_with_parent() -> None:
+    """Exit when stdin closes: the process that started the server has closed it, or has ended."""
+    sys.stdin.read()
+    os._exit(0)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,170 @@
+"""Ctrl-C and SIGTERM, as a user gives them: a whole log, one line, no server left behind.
+
+Each test runs the real command in a subprocess and signals it. The
+interrupt times are spread over the run (the loop, the save, the figures,
+the animation); CI (``SNS_PIN_FULL=1``) tries more of them.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sns_pin.simulation import Trajectory
+from tests.conftest import FULL
+
+ROOT = Path(__file__).resolve().parent.parent
+SNS_PIN = [sys.executable, "-m", "sns_pin.cli"]
+pytestmark = pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
+
+
+def run_and_interrupt(args: list[str], delays: list[float], cwd: Path, timeout: float = 120.0):
+    """Start ``sns-pin ARGS``, send SIGINT after each delay (s, from the start); (exit code, output)."""
+    process = subprocess.Popen([*SNS_PIN, *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    start = time.monotonic()
+    for delay in delays:
+        time.sleep(max(0.0, start + delay - time.monotonic()))
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    output, _ = process.communicate(timeout=timeout)
+    return process.returncode, output
+
+
+def interrupt_times() -> list[list[float]]:
+    """Single Ctrl-Cs spread over a planar run (about 2-5 s here), and pairs 0.3 s apart."""
+    rng = np.random.default_rng(5)
+    count = 12 if FULL else 4
+    singles = [[float(t)] for t in rng.uniform(0.8, 6.0, count)]
+    pairs = [[float(t), float(t) + 0.3] for t in rng.uniform(0.8, 5.0, count // 2)]
+    return singles + pairs
+
+
+@pytest.mark.parametrize("delays", interrupt_times(), ids=lambda d: "+".join(f"{t:.2f}s" for t in d))
+def test_ctrl_c_during_simulate_leaves_a_whole_log_and_one_line(tmp_path, delays):
+    code, output = run_and_interrupt(
+        ["simulate", str(ROOT / "robots" / "planar_6r.yaml"), "--out", "out"], delays, tmp_path
+    )
+    assert "Traceback" not in output, output
+    log = tmp_path / "out" / "trajectory.npz"
+    if code == 0:  # the run ended before the first Ctrl-C
+        assert "ran 3501 steps" in output
+    else:
+        assert code == 130, output
+        lines = [line for line in output.splitlines() if line.strip() and "simulating" not in line]
+        assert len(lines) == 1 and lines[0].startswith("interrupted (Ctrl-C)"), output
+    if log.exists():
+        trajectory = Trajectory.load(log)  # complete and loadable, whatever the moment
+        assert 1 <= len(trajectory) <= 3501 and trajectory.q.shape == (len(trajectory), 6)
+        assert not [p for p in log.parent.iterdir() if p.name.endswith(".partial")]
+
+
+def test_a_users_own_loop_sees_keyboard_interrupt(tmp_path):
+    script = textwrap.dedent(
+        f"""
+        import numpy as np
+        from sns_pin import Controller
+        controller = Controller.from_yaml({str(ROOT / "robots" / "panda.yaml")!r})
+        q, xdot = controller.robot.q_reference, np.array([0.1, 0.0, 0.0])
+        print("ready", flush=True)
+        seen = []
+        for _ in range(5):
+            try:
+                while True:
+                    controller.problem(q)
+                    controller.step(q, xdot)
+            except KeyboardInterrupt:
+                seen.append("KeyboardInterrupt")
+            except BaseException as error:
+                seen.append(type(error).__name__)
+            print("caught", flush=True)
+        print(" ".join(seen), flush=True)
+        """
+    )
+    process = subprocess.Popen(
+        [sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path
+    )
+    assert process.stdout.readline().strip() == "ready"
+    for _ in range(5):
+        time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        assert process.stdout.readline().strip() == "caught"
+    output, _ = process.communicate(timeout=30)
+    assert output.split() == ["KeyboardInterrupt"] * 5, output
+
+
+def free(port: int) -> bool:
+    with socket.socket() as probe:
+        try:
+            probe.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def wait_for(predicate, timeout: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return predicate()
+
+
+@pytest.fixture(scope="module")
+def log_folder(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("view")
+    code = subprocess.run(
+        [*SNS_PIN, "simulate", str(ROOT / "robots" / "planar_6r.yaml"), "--out", str(folder), "--no-animation"],
+        capture_output=True,
+        timeout=300,
+    ).returncode
+    assert code == 0
+    return folder
+
+
+def start_view(folder: Path, port: int) -> subprocess.Popen:
+    process = subprocess.Popen(
+        [*SNS_PIN, "view", str(folder), "--port", str(port)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    line = process.stdout.readline()
+    assert "viewer at http://127.0.0.1:" in line, line
+    return process
+
+
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGINT", "SIGKILL"])
+def test_the_viewer_server_ends_with_its_command(log_folder, how):
+    port = 7420 + ["SIGTERM", "SIGINT", "SIGKILL"].index(how)
+    assert free(port)
+    view = start_view(log_folder, port)
+    assert not free(port)
+    view.send_signal(getattr(signal, how))
+    rest, _ = view.communicate(timeout=20)
+    assert "Traceback" not in rest, rest
+    assert wait_for(lambda: free(port)), f"port {port} still taken after {how}: the server outlived its command"
+
+
+def test_a_taken_port_and_a_missing_or_truncated_log_are_one_line_errors(log_folder, tmp_path):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 7430))
+        taken.listen()
+        result = subprocess.run([*SNS_PIN, "view", str(log_folder), "--port", "7430"], capture_output=True, text=True)
+    assert result.returncode == 2 and "port 7430 on 127.0.0.1 is taken" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr + result.stdout
+    missing = subprocess.run([*SNS_PIN, "view", str(tmp_path)], capture_output=True, text=True)
+    assert missing.returncode == 2 and "no such file" in missing.stderr and "Traceback" not in missing.stderr
+    (tmp_path / "trajectory.npz").write_bytes((log_folder / "trajectory.npz").read_bytes()[:5000])
+    truncated = subprocess.run([*SNS_PIN, "view", str(tmp_path)], capture_output=True, text=True)
+    assert truncated.returncode == 2 and "not a complete log" in truncated.stderr
+    assert "Traceback" not in truncated.stderr
