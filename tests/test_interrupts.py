@@ -8,11 +8,13 @@ the animation); CI (``SNS_PIN_FULL=1``) tries more of them.
 from __future__ import annotations
 
 import os
+import queue
 import signal
 import socket
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from pathlib import Path
 
@@ -68,37 +70,40 @@ def test_ctrl_c_during_simulate_leaves_a_whole_log_and_one_line(tmp_path, delays
 
 
 def test_a_users_own_loop_sees_keyboard_interrupt(tmp_path):
+    """Ctrl-C inside Controller.problem or .step reaches the user's loop as KeyboardInterrupt, every time."""
     script = textwrap.dedent(
         f"""
         import numpy as np
         from sns_pin import Controller
         controller = Controller.from_yaml({str(ROOT / "robots" / "panda.yaml")!r})
         q, xdot = controller.robot.q_reference, np.array([0.1, 0.0, 0.0])
-        print("ready", flush=True)
-        seen = []
-        for _ in range(5):
+        while True:
             try:
+                print("armed", flush=True)  # from inside the try: the next Ctrl-C lands in the loop below
                 while True:
                     controller.problem(q)
                     controller.step(q, xdot)
-            except KeyboardInterrupt:
-                seen.append("KeyboardInterrupt")
             except BaseException as error:
-                seen.append(type(error).__name__)
-            print("caught", flush=True)
-        print(" ".join(seen), flush=True)
+                print(type(error).__name__, flush=True)
         """
     )
     process = subprocess.Popen(
         [sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path
     )
-    assert process.stdout.readline().strip() == "ready"
-    for _ in range(5):
-        time.sleep(0.05)
-        process.send_signal(signal.SIGINT)
-        assert process.stdout.readline().strip() == "caught"
-    output, _ = process.communicate(timeout=30)
-    assert output.split() == ["KeyboardInterrupt"] * 5, output
+    lines: queue.Queue[str] = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(line.strip()) for line in process.stdout], daemon=True).start()
+    seen = []
+    try:
+        for _ in range(20 if FULL else 8):
+            assert lines.get(timeout=60) == "armed"
+            time.sleep(0.02)
+            process.send_signal(signal.SIGINT)
+            seen.append(lines.get(timeout=60))
+    finally:
+        process.kill()
+        process.wait()
+        process.stdout.close()
+    assert seen == ["KeyboardInterrupt"] * len(seen), seen
 
 
 def free(port: int) -> bool:
@@ -148,9 +153,13 @@ def test_the_viewer_server_ends_with_its_command(log_folder, how):
     port = 7420 + ["SIGTERM", "SIGINT", "SIGKILL"].index(how)
     assert free(port)
     view = start_view(log_folder, port)
-    assert not free(port)
-    view.send_signal(getattr(signal, how))
-    rest, _ = view.communicate(timeout=20)
+    try:
+        assert not free(port)
+        view.send_signal(getattr(signal, how))
+        rest, _ = view.communicate(timeout=20)
+    finally:
+        view.kill()
+        view.communicate()
     assert "Traceback" not in rest, rest
     assert wait_for(lambda: free(port)), f"port {port} still taken after {how}: the server outlived its command"
 
