@@ -28,11 +28,14 @@ def _acceleration(value: float) -> str:
 
 
 def check(path: str, console: Console) -> None:
-    """Validate a configuration and print what it resolves to."""
+    """Validate a configuration, run what ``simulate`` checks first, and print what it resolves to."""
+    from sns_pin.simulation.preflight import preflight
+
     controller = Controller.from_yaml(path)
+    findings = preflight(controller, meshes=True)
     robot, config, model = controller.robot, controller.config, controller.model
     source = config.robot.example_robot_data and f"example-robot-data '{config.robot.example_robot_data}'"
-    console.print(f"[bold]{path}[/bold]: valid")
+    console.print(f"[bold]{path}[/bold]: valid" + (f", {len(findings)} warning(s)" if findings else ""))
     console.print(f"robot      {robot.name} ({source or robot.urdf}), nq = {model.nq}, nv = {model.nv}")
     for level, task in enumerate(config.tasks, start=1):
         console.print(
@@ -79,6 +82,8 @@ def check(path: str, console: Console) -> None:
                 f"{limits.margin[r]:g}",
             )
         console.print(table)
+    for finding in findings:
+        console.print(f"[yellow]warning:[/yellow] {finding}", highlight=False)
 
 
 def _direction(n: np.ndarray) -> str:
@@ -109,8 +114,11 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
     """
     from sns_pin.simulation import simulate
     from sns_pin.simulation.figures import save_figures
+    from sns_pin.simulation.preflight import preflight
 
     controller = Controller.from_yaml(path)
+    for finding in preflight(controller, meshes=animation):  # a ConfigError stops here, before the first step
+        console.print(f"[yellow]warning:[/yellow] {finding}", highlight=False)
     folder = Path(out)
     interrupts = _Interrupts()
     previous = signal.signal(signal.SIGINT, interrupts)

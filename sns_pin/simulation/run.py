@@ -22,25 +22,12 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from sns_pin.config.schema import ANGULAR, LINEAR, SimulationSpec
 from sns_pin.controller import Controller
-from sns_pin.exceptions import ConfigError
 from sns_pin.simulation.path import TaskPath
+from sns_pin.simulation.preflight import initial_configuration
 from sns_pin.simulation.trajectory import RECORDED, Trajectory
 
 #: Runs with at least this many steps show a progress bar (about a second at 1 ms a step).
 PROGRESS_STEPS = 1000
-
-
-def initial_configuration(controller: Controller, spec: SimulationSpec) -> np.ndarray:
-    """``q0`` of the scenario, or the robot's reference posture."""
-    if spec.q0 is None:
-        return controller.robot.q_reference.copy()
-    if len(spec.q0) != controller.model.nq:
-        raise ConfigError(
-            f"got {len(spec.q0)} values for a model with nq = {controller.model.nq}",
-            expected=f"a list of {controller.model.nq} numbers (rad or m)",
-            **(spec.where.kwargs() if spec.where else {}),
-        )
-    return np.array(spec.q0, dtype=float)
 
 
 def simulate(

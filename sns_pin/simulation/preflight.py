@@ -1,0 +1,213 @@
+"""What ``simulate`` needs, checked before its first step (``sns-pin check`` runs the same).
+
+:func:`preflight` raises a :class:`~sns_pin.ConfigError` for what would stop
+or break a run (a start configuration of the wrong length, a continuous
+joint's cos/sin pair or a free-flyer's quaternion that is not of unit norm,
+a mesh that cannot be found) and returns :class:`Finding` warnings for what
+runs but is likely a mistake: a row that starts outside its box (the
+recovery policy then moves it back), limits wider than the URDF's, numbers
+that look like degrees or millimetres, a long sampling time, a start at a
+singularity of the task.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from sns_pin.config.schema import SimulationSpec
+from sns_pin.controller import Controller
+from sns_pin.exceptions import ConfigError, SNSPinError
+
+#: A sampling time above this (s) is far slower than a control loop.
+LONG_PERIOD = 0.1
+#: A Cartesian bound beyond this (m) from the world origin looks like millimetres.
+FAR = 20.0
+
+
+class Finding(NamedTuple):
+    """A warning: where (``file:line: key`` or a row name) and what."""
+
+    where: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.where}: {self.message}"
+
+
+def initial_configuration(controller: Controller, spec: SimulationSpec) -> np.ndarray:
+    """``q0`` of the scenario, or the robot's reference posture, checked against the model.
+
+    Raises:
+        ConfigError: ``q0`` has the wrong length, or a continuous joint's
+            (cos, sin) pair or a free-flyer's or spherical joint's quaternion
+            is not of unit norm (the joint and the fix are named).
+    """
+    model = controller.model
+    if spec.q0 is None:
+        return controller.robot.q_reference.copy()
+    where = spec.where.kwargs() if spec.where else {}
+    if len(spec.q0) != model.nq:
+        raise ConfigError(
+            f"got {len(spec.q0)} values for a model with nq = {model.nq} (nv = {model.nv}){_layout(model)}",
+            expected=f"a list of {model.nq} numbers (rad or m)",
+            **where,
+        )
+    q = np.array(spec.q0, dtype=float)
+    for joint_id in range(1, model.njoints):
+        joint, name = model.joints[joint_id], model.names[joint_id]
+        if joint.nq == joint.nv:
+            continue
+        part = q[joint.idx_q : joint.idx_q + joint.nq]
+        if joint.nq == 2:  # continuous: (cos, sin)
+            norm = math.hypot(*part)
+            if abs(norm - 1.0) > 1e-6:
+                raise ConfigError(
+                    f"joint {name!r} is continuous: q0[{joint.idx_q}:{joint.idx_q + 2}] = {part.tolist()} is its"
+                    f" (cos, sin) pair, of norm {norm:.6g}",
+                    expected=f"cos and sin of its angle (for 0.5 rad: {math.cos(0.5):.6f}, {math.sin(0.5):.6f})",
+                    **where,
+                )
+        else:  # a quaternion (x, y, z, w) in the last four entries: free flyer, spherical
+            quaternion = part[-4:]
+            norm = float(np.linalg.norm(quaternion))
+            if abs(norm - 1.0) > 1e-6:
+                raise ConfigError(
+                    f"joint {name!r}: its quaternion (x, y, z, w) = {quaternion.tolist()} has norm {norm:.6g}",
+                    expected="a unit quaternion, x y z w (identity: 0, 0, 0, 1)",
+                    **where,
+                )
+    return q
+
+
+def _layout(model: pin.Model) -> str:
+    """The joints whose configuration is not one number, for a q0 of the wrong length."""
+    wide = [f"{model.names[j]} ({model.joints[j].nq})" for j in range(1, model.njoints) if model.joints[j].nq != 1]
+    return f"; joints with nq != 1: {', '.join(wide)}" if wide else ""
+
+
+def preflight(controller: Controller, spec: SimulationSpec | None = None, *, meshes: bool = False) -> list[Finding]:
+    """Check a scenario before its first step; the warnings, or a ConfigError.
+
+    Args:
+        controller: The configured controller.
+        spec: The scenario; default: the config's ``simulation:``.
+        meshes: Also load the visual meshes (the animation and the viewer need them).
+    """
+    from sns_pin.simulation.path import TaskPath
+
+    spec = controller.config.simulation if spec is None else spec
+    q0 = initial_configuration(controller, spec)
+    problem = controller.problem(q0)
+    linear = [i for i, c in enumerate("xyz") if c in controller.task_components]
+    TaskPath.from_spec(spec, problem.task_position[linear])
+    if meshes:
+        _meshes(controller)
+    findings = []
+    findings += _start_outside(controller, problem)
+    findings += _implausible(controller)
+    J = problem.J
+    sigma = np.linalg.svd(J, compute_uv=False)
+    if sigma.size and sigma[-1] <= 1e-6 * max(sigma[0], 1e-300):
+        findings.append(
+            Finding(
+                f"task at the start ({'simulation.q0' if spec.q0 else 'reference posture'})",
+                f"the task Jacobian has rank {int(np.sum(sigma > 1e-6 * sigma[0]))} < {J.shape[0]}: the start is"
+                " a singularity of the task (it cannot move along every component)",
+            )
+        )
+    return findings
+
+
+def _meshes(controller: Controller) -> None:
+    robot = controller.robot
+    try:
+        robot.load_visual_model()
+    except SNSPinError:
+        return  # a model without URDF: nothing to load here
+    except (RuntimeError, ValueError, OSError) as error:
+        text = str(error)
+        match = re.search(r"(package://\S+|\S+\.(?:stl|dae|obj|STL|DAE|OBJ))", text)
+        mesh = match.group(1).strip("'\",") if match else text.splitlines()[0]
+        spec = controller.config.robot
+        raise ConfigError(
+            f"the mesh {mesh} cannot be found for the animation and the viewer",
+            expected="robot.package_dirs: the folders that hold the URDF's package:// folders"
+            " (or sns-pin simulate --no-animation)",
+            **{**(spec.where.kwargs() if spec.where else {}), "key_path": "robot.package_dirs"},
+        ) from None
+
+
+def _start_outside(controller: Controller, problem) -> list[Finding]:
+    limits, rows = controller.limits, controller.rows
+    a = problem.row_position
+    findings = []
+    for r, name in enumerate(rows.names):
+        low = limits.position_min[r] + limits.margin[r]
+        high = limits.position_max[r] - limits.margin[r]
+        unit, speed_unit = ("rad or m", "rad/s or m/s") if not rows.cartesian[r] else ("m", "m/s")
+        for beyond, bound, side, back in ((low - a[r], low, "below", "up"), (a[r] - high, high, "above", "down")):
+            if beyond > 0:
+                speed = limits.velocity_max[r] if back == "up" else -limits.velocity_min[r]
+                findings.append(
+                    Finding(
+                        f"row {name}",
+                        f"starts {beyond:.4g} {unit} {side} its bound {bound:.4g} (margin included): the recovery"
+                        f" policy moves it back at up to {speed:.4g} {speed_unit} and never further out",
+                    )
+                )
+    return findings
+
+
+def _implausible(controller: Controller) -> list[Finding]:
+    config, model, limits, rows = controller.config, controller.model, controller.limits, controller.rows
+    findings = []
+    file = str(config.file) if config.file else "config"
+    if config.sampling_time > LONG_PERIOD:
+        steps = 1 + round(config.simulation.hold / config.sampling_time)
+        findings.append(
+            Finding(
+                f"{file}: sampling_time",
+                f"{config.sampling_time:g} s is a long control period (a hold of {config.simulation.hold:g} s is"
+                f" {steps} steps): is it in s?",
+            )
+        )
+    joints = next((b for b in controller.blocks if b.kind == "joint"), None)
+    if joints is not None:
+        form = joints.form
+        start = list(rows.kinds).index("joint")
+        for i, name in enumerate(joints.rows.names):
+            r, qi = start + i, int(form.q_index[i])
+            if qi < 0 or form.gain[i] != 1.0 or form.offset[i] != 0.0:
+                continue
+            low, high = limits.position_min[r], limits.position_max[r]
+            urdf_low, urdf_high = model.lowerPositionLimit[qi], model.upperPositionLimit[qi]
+            if low < urdf_low - 1e-9 or high > urdf_high + 1e-9:
+                findings.append(
+                    Finding(
+                        f"joint {name}",
+                        f"position limits [{low:.4g}, {high:.4g}] are wider than the URDF's"
+                        f" [{urdf_low:.4g}, {urdf_high:.4g}]",
+                    )
+                )
+            if max(abs(low), abs(high)) > 2 * math.pi + 1e-6 and math.isfinite(max(abs(low), abs(high))):
+                joint = model.joints[model.getJointId(name)] if model.existJointName(name) else None
+                if joint is not None and joint.shortname().startswith("JointModelR"):
+                    findings.append(
+                        Finding(f"joint {name}", f"limits [{low:.4g}, {high:.4g}] look like degrees: they are in rad")
+                    )
+    for r in np.flatnonzero(rows.cartesian):
+        values = [v for v in (limits.position_min[r], limits.position_max[r]) if math.isfinite(v)]
+        if values and max(abs(v) for v in values) > FAR:
+            findings.append(
+                Finding(
+                    f"row {rows.names[r]}",
+                    f"bounds [{', '.join(f'{v:g}' for v in values)}] m are more than {FAR:g} m from the world origin:"
+                    " millimetres? (they are in m)",
+                )
+            )
+    return findings

@@ -1,0 +1,110 @@
+"""``sns-pin check`` catches what ``simulate`` would trip on: each newcomer's mistake gets its message."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from sns_pin import ConfigError, Controller, load_config
+from sns_pin.cli import main
+from sns_pin.simulation import simulate
+from sns_pin.simulation.preflight import preflight
+
+ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+DATA = Path(__file__).resolve().parent / "data"
+PLANAR = (ROBOTS / "planar_6r.yaml").read_text()
+Q0 = PLANAR[PLANAR.index("q0: [") : PLANAR.index("]", PLANAR.index("q0: [")) + 1]
+LIMITS = "position: {min: -1.5707963267948966, max: 1.5707963267948966}"
+
+
+@pytest.fixture
+def write(tmp_path):
+    shutil.copy(ROBOTS / "planar_6r.urdf", tmp_path)
+
+    def written(text: str, name: str = "robot.yaml") -> Path:
+        path = tmp_path / name
+        path.write_text(text)
+        return path
+
+    return written
+
+
+def findings_of(path: Path) -> list[str]:
+    return [str(f) for f in preflight(Controller(load_config(path)))]
+
+
+def test_the_shipped_configs_have_no_finding():
+    for name in ("planar_6r.yaml", "panda.yaml", "panda_wall.yaml"):
+        assert findings_of(ROBOTS / name) == [], name
+
+
+def test_a_q0_of_the_wrong_length_is_refused_by_check_before_simulate(write, capsys):
+    path = write(PLANAR.replace(Q0, "q0: [0.5, -0.5, -0.5, 1.0]"))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "simulation.q0: got 4 values for a model with nq = 6" in err and "robot.yaml:" in err
+    with pytest.raises(ConfigError, match="got 4 values"):
+        simulate(Controller(load_config(path)), progress=False)
+
+
+def test_a_start_outside_the_joint_limits_names_the_rows_and_the_recovery(write):
+    path = write(PLANAR.replace(Q0, "q0: [2.0, -0.5236, -0.5236, 1.0472, -0.5236, -0.5236]"))
+    findings = findings_of(path)
+    assert findings[0].startswith("row joint1: starts 0.4292 rad or m above its bound 1.571")
+    assert "recovery policy moves it back at up to 1 rad/s or m/s and never further out" in findings[0]
+    assert findings[-1].startswith("row cp6.y: starts 1.312 m above its bound 1")  # the arm turned: its points too
+
+
+def test_a_continuous_joint_needs_its_cos_sin_pair(tmp_path):
+    text = f"""
+robot: {{urdf: {DATA / "gripper_arm.urdf"}}}
+sampling_time: 0.01
+task: {{frame: finger_b, components: [y]}}
+simulation: {{q0: [0.5, 0.0, 0.01]}}
+"""
+    path = tmp_path / "gripper.yaml"
+    path.write_text(text.replace("[0.5, 0.0, 0.01]", "[0.5, 0.0, 0.0, 0.01]"))
+    with pytest.raises(ConfigError, match=r"joint 'spin' is continuous: q0\[0:2\] = \[0.5, 0.0\] is its \(cos, sin\)"):
+        preflight(Controller(load_config(path)))
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=r"nq = 4 \(nv = 3\); joints with nq != 1: spin \(2\), finger_b_joint \(0\)"):
+        preflight(Controller(load_config(path)))
+    path.write_text(text.replace("[0.5, 0.0, 0.01]", "[0.8775825618903728, 0.479425538604203, 0.0, 0.01]"))
+    assert preflight(Controller(load_config(path))) == []
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "fragment"),
+    [
+        ("sampling_time: 0.001", "sampling_time: 1", "1 s is a long control period"),
+        (
+            "{name: cp2, frame: joint2, components: [y], position: {min: -1.1, max: 1.0}",
+            "{name: cp2, frame: joint2, components: [y], position: {min: -1100, max: 1000}",
+            "row cp2.y: bounds [-1100, 1000] m are more than 20 m from the world origin: millimetres?",
+        ),
+        (LIMITS, "position: {min: -170, max: 170}", "look like degrees"),
+        (LIMITS, "position: {min: -170, max: 170}", "wider than the URDF's"),
+        (Q0, "q0: [0, 0, 0, 0, 0, 0]", "a singularity of the task"),
+    ],
+)
+def test_plausibility_warnings_do_not_stop_the_run(write, old, new, fragment):
+    assert old in PLANAR
+    findings = findings_of(write(PLANAR.replace(old, new)))
+    assert any(fragment in f for f in findings), findings
+
+
+def test_a_missing_mesh_is_a_config_error_at_check_naming_the_fix(tmp_path, capsys):
+    urdf = (ROBOTS / "planar_6r.urdf").read_text()
+    visual = '<visual><geometry><mesh filename="package://missing_pkg/meshes/link1.stl"/></geometry></visual>'
+    first_link = urdf.index("<link name=", urdf.index("<link name=") + 1)
+    close = urdf.index(">", first_link) + 1
+    (tmp_path / "planar_6r.urdf").write_text(urdf[:close] + visual + urdf[close:])
+    path = tmp_path / "robot.yaml"
+    path.write_text(PLANAR)
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "robot.package_dirs" in err and "missing_pkg/meshes/link1.stl" in err and "robot.yaml" in err
+    assert main(["simulate", str(path), "--out", str(tmp_path / "out")]) == 2  # before the first step
+    assert not (tmp_path / "out").exists()
