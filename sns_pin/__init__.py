@@ -11,9 +11,11 @@ from sns_pin.exceptions import (
     FrameNotFound,
     InputError,
     JointNotFound,
+    LogError,
     NameNotFound,
     RowNotFound,
     SNSPinError,
+    ViewerError,
 )
 from sns_pin.robot import Robot, load_robot
 from sns_pin.solver import SNSOptions, SNSResult, SNSStatus, solve
@@ -28,6 +30,7 @@ __all__ = [
     "FrameNotFound",
     "InputError",
     "JointNotFound",
+    "LogError",
     "NameNotFound",
     "Robot",
     "RowNotFound",
@@ -35,6 +38,7 @@ __all__ = [
     "SNSPinError",
     "SNSResult",
     "SNSStatus",
+    "ViewerError",
     "load_config",
     "load_robot",
     "solve",
