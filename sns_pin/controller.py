@@ -244,6 +244,10 @@ class Controller:
         self._live.rows = self.rows
         self._plan = Plan.build(self._task_rows, self.blocks)
 
+    def names(self, rows) -> tuple[str, ...]:
+        """The names of rows given by index: ``controller.names(result.active)``, ``names(result.limiting)``."""
+        return tuple(self.rows.names[int(r)] for r in rows)
+
     @property
     def row_names(self) -> tuple[str, ...]:
         """Name of each row of ``A`` (``rows.names``)."""

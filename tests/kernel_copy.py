@@ -42,6 +42,7 @@ class Report(ctypes.Structure):
         *((name, ctypes.c_int64) for name in ("fault", "fault_argument", "fault_index", "status")),
         *((name, ctypes.c_int64) for name in ("iterations", "task_rank", "count")),
         *((name, ctypes.c_double) for name in ("scale", "max_violation", "task_residual")),
+        ("limiting", ctypes.c_int64),
     ]
 
 

@@ -172,3 +172,19 @@ def test_a_one_joint_robot_steps():
     result = controller.step(np.zeros(1), [0.0, 0.1])
     assert np.all(problem.A @ result.dq <= problem.b_max + 1e-12)
     assert np.all(problem.A @ result.dq >= problem.b_min - 1e-12)
+
+
+def test_a_scaled_step_names_the_row_that_limits_it_even_with_nothing_saturated():
+    """Before, a step scaled by the table with active == () could not tell what stopped the task."""
+    controller = Controller.from_yaml(ROBOTS / "panda.yaml")
+    named = set()
+    for problem, result, _ in run(controller, controller.robot.q_reference, np.array([0.55, 0.2, 0.05]), 1500):
+        if result.status is SNSStatus.SCALED:
+            assert len(result.limiting) == 1
+            (row,) = result.limiting
+            a = problem.A[row] @ result.dq
+            assert min(abs(a - problem.b_max[row]), abs(a - problem.b_min[row])) <= 1e-9 * max(1.0, abs(a))
+            named.update(controller.names(result.limiting))
+        else:
+            assert result.limiting == ()
+    assert named & {"elbow.z", "wrist.z"}, named

@@ -34,7 +34,7 @@ def assert_identical(fast: SNSResult, slow: SNSResult):
     assert fast.dq.dtype == np.float64 and fast.dq.shape == slow.dq.shape
     assert not fast.dq.flags.writeable
     assert fast.status is slow.status
-    for name in ("scale", "active", "iterations", "task_rank", "max_violation", "task_residual"):
+    for name in ("scale", "active", "iterations", "task_rank", "max_violation", "task_residual", "limiting"):
         a, b = getattr(fast, name), getattr(slow, name)
         assert a == b and type(a) is type(b), name
 
@@ -62,7 +62,7 @@ def test_the_c_entry_builds_the_result_of_the_reference_types(family):
         assert result.dq.flags.owndata and not result.dq.flags.writeable
         assert result.dq.dtype == np.float64 and result.dq.shape == slow.dq.shape
         assert result.status in SNSStatus
-        for name in ("scale", "active", "iterations", "task_rank", "max_violation", "task_residual"):
+        for name in ("scale", "active", "iterations", "task_rank", "max_violation", "task_residual", "limiting"):
             assert type(getattr(result, name)) is type(getattr(slow, name)), name
         assert all(type(row) is int for row in result.active)
 

@@ -100,3 +100,22 @@ def test_zero_task_gives_zero_velocity(problem):
     result = solve(problem.J, np.zeros_like(problem.xdot), problem.A, problem.b_min, problem.b_max)
     assert result.status is SNSStatus.OK
     assert np.all(result.dq == 0.0)
+
+
+@PROPERTY
+@given(problems())
+def test_the_limiting_row_is_at_its_bound_and_free(problem):
+    """``limiting`` names a row at one of its bounds at the returned dq, which the answer did not saturate."""
+    result = _solve(problem)
+    if result.status is not SNSStatus.SCALED or not problem.zero_in_boxes:
+        assert result.limiting == () or result.status is SNSStatus.SCALED
+        return
+    if result.limiting == ():
+        assert result.scale == 0.0 and not result.dq.any()  # the dq = 0 fallback: no pass's answer
+        return
+    (k,) = result.limiting
+    assert k not in result.active
+    a_k = problem.A[k] @ result.dq
+    tol = bound_tolerance(problem, dq=result.dq)[k]
+    distance = min(abs(a_k - problem.b_max[k]), abs(a_k - problem.b_min[k]))
+    assert distance <= 2 * tol, (distance, tol)

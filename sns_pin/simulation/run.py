@@ -98,6 +98,8 @@ def simulate(
                 result = controller.solve(problem, feedforward + gain * error)
                 active = np.zeros(rows, dtype=bool)
                 active[list(result.active)] = True
+                limiting = np.zeros(rows, dtype=bool)
+                limiting[list(result.limiting)] = True
                 for name, value in (
                     ("t", t),
                     ("q", problem.q),
@@ -110,6 +112,7 @@ def simulate(
                     ("b_min", problem.b_min),
                     ("b_max", problem.b_max),
                     ("active", active),
+                    ("limiting", limiting),
                     ("status", result.status.value),
                     ("iterations", result.iterations),
                     ("position_min", limits.position_min),
@@ -147,6 +150,7 @@ def _trajectory(controller: Controller, log: dict, linear: int, components, inte
         "b_min": rows,
         "b_max": rows,
         "active": rows,
+        "limiting": rows,
         "position_min": rows,
         "position_max": rows,
         "velocity_min": rows,

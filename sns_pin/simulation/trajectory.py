@@ -24,6 +24,7 @@ RECORDED = (
     "b_min",
     "b_max",
     "active",
+    "limiting",
     "status",
     "iterations",
     "position_min",
@@ -52,6 +53,7 @@ class Trajectory:
         a_dot: ``A dq``, (N, c), rad/s or m/s.
         b_min, b_max: Velocity bounds of ``A dq``, (N, c).
         active: Whether each row is saturated, (N, c).
+        limiting: Whether each row bounds the step's scale (``SNSResult.limiting``), (N, c).
         status: Solver status of each step, (N,) strings.
         iterations: SNS iterations of each step, (N,).
         position_min, position_max: Position box of every row in force at each step, (N, c).
@@ -80,6 +82,7 @@ class Trajectory:
     b_min: np.ndarray
     b_max: np.ndarray
     active: np.ndarray
+    limiting: np.ndarray
     status: np.ndarray
     iterations: np.ndarray
     position_min: np.ndarray

@@ -21,7 +21,7 @@
 
 #include "_kernel.h"
 
-enum { RESULT_FIELDS = 8 };
+enum { RESULT_FIELDS = 9 };
 enum { SMALL = 128 }; /* active rows kept on the stack */
 
 enum { GIL_FROM = 500 };  /* entries of J and A beyond which the solve releases the GIL (numpy's threshold) */
@@ -210,7 +210,8 @@ static PyObject *solved(PyObject *const *args, const double *tolerances) {
     /* one at a time: none is made once one has failed (an exception is then set) */
     if ((fields[1] = PyFloat_FromDouble(report.scale)) && (fields[4] = PyLong_FromLongLong(report.iterations)) &&
         (fields[5] = PyLong_FromLongLong(report.task_rank)) && (fields[6] = PyFloat_FromDouble(report.max_violation)) &&
-        (fields[7] = PyFloat_FromDouble(report.task_residual)))
+        (fields[7] = PyFloat_FromDouble(report.task_residual)) &&
+        (fields[8] = report.limiting >= 0 ? Py_BuildValue("(L)", (long long)report.limiting) : PyTuple_New(0)))
         result = result_type->tp_alloc(result_type, RESULT_FIELDS);
     if (result == NULL) {
         for (int i = 0; i < RESULT_FIELDS; i++)

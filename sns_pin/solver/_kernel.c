@@ -95,6 +95,7 @@ typedef struct {
     /* the passes' candidates (E9, E10), at most n + 1 */
     double *scales, *dqs;   /* the scale of each, and its velocity (n each) */
     int64_t *held, *counts; /* whether each holds (-1: not checked yet); its saturated rows, active[:counts[i]] */
+    int64_t *limits;        /* the row whose exact bound gives each candidate's scale (-1: none) */
 } sns_work;
 
 /* How many vectors sns_work holds of size m, n and c (doubles), and c (int64s); rotations counts as 3. */
@@ -840,7 +841,7 @@ static inline double work_doubles(idx m, idx n, idx c) {
     return (double)n * n + 2.0 * m * n + 3.0 * m * m + VM_ROWS * (double)m + VN_ROWS * (double)n + VC_ROWS * (double)c +
            (n + 1.0) * (n + 1.0);
 }
-static inline double work_ints(idx n, idx c) { return VI_ROWS * (double)c + 2.0 * (n + 1.0); }
+static inline double work_ints(idx n, idx c) { return VI_ROWS * (double)c + 3.0 * (n + 1.0); }
 
 static inline double *taken(double **next, idx size) {
     double *start = *next;
@@ -894,6 +895,7 @@ static ALWAYS_INLINE sns_work work_carved(double *doubles, int64_t *ints, idx m,
     w.screen = taken_ints(&ints, c);
     w.held = taken_ints(&ints, n + 1);
     w.counts = taken_ints(&ints, n + 1);
+    w.limits = taken_ints(&ints, n + 1);
     return w;
 }
 
@@ -1007,7 +1009,7 @@ static ALWAYS_INLINE void row_tolerances(const sns_work *w, const double *b_min,
  * how many rows are violated (the first of w->violated). */
 typedef struct {
     double lowest, highest, smallest, exact;
-    idx violated;
+    idx violated, exact_row; /* exact_row: the first row whose exact bound gives `exact` (-1: none below 1) */
 } intervals_t;
 
 /* Scale intervals of the free rows (E4-E8), of those screened in (screened); saturated rows hold for every s. */
@@ -1019,7 +1021,7 @@ static ALWAYS_INLINE intervals_t scale_intervals(const sns_work *w, const double
     int64_t *violated_rows = w->violated;
     double *lo = w->lo, *hi = w->hi;
     double lowest = 0.0, highest = 1.0, smallest = INFINITY, exact = 1.0;
-    idx violated = 0;
+    idx violated = 0, exact_row = -1;
     for (idx h = 0; h < c; h++) {
         if (!screen[h])
             continue;
@@ -1027,13 +1029,16 @@ static ALWAYS_INLINE intervals_t scale_intervals(const sns_work *w, const double
         row_scales(w, b_min, b_max, h, noise, lo + h, hi + h, &reach);
         lowest = pmax(lowest, lo[h]);
         highest = pmin(highest, hi[h]);
-        exact = pmin(exact, reach);
+        if (reach < exact) { /* exact = pmin(exact, reach), and the row that gives it */
+            exact = reach;
+            exact_row = h;
+        }
         if (hi[h] < 1.0) {
             smallest = pmin(smallest, hi[h]);
             violated_rows[violated++] = h;
         }
     }
-    return (intervals_t){lowest, highest, smallest, exact, violated};
+    return (intervals_t){lowest, highest, smallest, exact, violated, exact_row};
 }
 
 /* The most critical row (E8), or -1 when no free row is violated: smallest hi, then the largest excess per unit
@@ -1136,7 +1141,8 @@ static ALWAYS_INLINE void saturate(const sns_work *w, int product, idx m, idx n,
  * than break a bound; then the status, the residual |J dq - scale xdot| and the report, and dq. */
 static ALWAYS_INLINE void result(const sns_work *w, const double *J, const double *xdot, const double *A,
                                  const double *b_min, const double *b_max, idx m, idx n, idx c, double scale, idx count,
-                                 int singular, idx iterations, idx task_rank, double *dq, sns_report *report) {
+                                 idx limiting, int singular, idx iterations, idx task_rank, double *dq,
+                                 sns_report *report) {
     double *dq_v = w->dq;
     double max_violation;
     int ok = inside(A, c, n, w->unit, w->norm, w->tol, dq_v, b_min, b_max, &max_violation);
@@ -1145,6 +1151,7 @@ static ALWAYS_INLINE void result(const sns_work *w, const double *J, const doubl
             dq_v[i] = 0.0;
         scale = 0.0;
         count = 0;
+        limiting = -1;
         ok = inside(A, c, n, w->unit, w->norm, w->tol, dq_v, b_min, b_max, &max_violation);
     }
     idx status;
@@ -1171,6 +1178,7 @@ static ALWAYS_INLINE void result(const sns_work *w, const double *J, const doubl
     report->scale = scale;
     report->max_violation = max_violation;
     report->task_residual = sqrt(residual);
+    report->limiting = status == SNS_SCALED ? limiting : -1;
 }
 
 /* sns_solve for n joints: the reference's _Solve.run. sns_solve (below) also calls it with n = 6 and n = 7
@@ -1239,8 +1247,10 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
             solved = 1;
             break;
         }
-        if (intervals.highest >= intervals.lowest) /* E6: a scale keeps every row inside */
+        if (intervals.highest >= intervals.lowest) { /* E6: a scale keeps every row inside */
+            w.limits[candidates] = intervals.exact_row;
             store_candidate(&w, n, candidates++, intervals, first);
+        }
         idx unit = w.unit[h];
         const double *a_h = A + h * n;
         row_in_null(&w, product, a_h, unit, n, first);
@@ -1253,15 +1263,16 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         w.free_rows[h] = 0;
         first++;
     }
-    idx count = first;
+    idx count = first, limiting = -1;
     if (!solved) { /* E9: the best candidate that holds, else dq = 0 */
         idx best = best_candidate(A, c, n, w.unit, w.norm, w.tol, b_min, b_max, w.scales, w.dqs, w.held, candidates);
         count = best >= 0 ? w.counts[best] : 0;
+        limiting = best >= 0 ? w.limits[best] : -1;
         scale = best >= 0 ? w.scales[best] : 0.0;
         for (idx i = 0; i < n; i++)
             w.dq[i] = best >= 0 ? w.dqs[best * n + i] : 0.0;
     }
-    result(&w, J, xdot, A, b_min, b_max, m, n, c, scale, count, singular, iterations, task_rank, dq, report);
+    result(&w, J, xdot, A, b_min, b_max, m, n, c, scale, count, limiting, singular, iterations, task_rank, dq, report);
     if (!on_stack)
         free(block);
 }

@@ -32,6 +32,7 @@ typedef struct {
     int64_t fault, fault_argument, fault_index; /* fault 0: none; else nothing below is meaningful */
     int64_t status, iterations, task_rank, count; /* count: the rows in active[] */
     double scale, max_violation, task_residual;
+    int64_t limiting; /* the row whose exact bound gives the returned scale (SCALED only), -1: none */
 } sns_report;
 
 /* The kernel's two functions, declared for the entry points (no suffix) and for each build (_portable,

@@ -167,7 +167,7 @@ class _Solve:
         free = np.ones(A.shape[0], dtype=bool)
         basis = np.eye(n)  # orthonormal basis Z of null(A_S): P = Z Z^T
         dq_null = np.zeros(n)  # A_S^# a_S
-        best: tuple[float, np.ndarray, tuple[int, ...]] | None = None  # E9
+        best: tuple[float, np.ndarray, tuple[int, ...], int] | None = None  # E9; the last: the limiting row
         iterations = 0
         while True:  # E1: repeat while a free row is violated; E13: rows enter once
             iterations += 1
@@ -187,11 +187,12 @@ class _Solve:
             lowest = lo.max()
             if hi.min() >= lowest:  # E6: a scale keeps every row inside
                 noise = NOISE * self.row_norms * length(d_task)
-                s_candidate = max(self._exact_scale(alpha, beta, free, noise), lowest) + 0.0  # no -0.0
+                exact, limiting = self._exact_scale(alpha, beta, free, noise)
+                s_candidate = max(exact, lowest) + 0.0  # no -0.0
                 dq_candidate = s_candidate * d_task + d_null
                 better = best is None or s_candidate > best[0] + TIE  # equal scales: the first stays
                 if better and self._inside(dq_candidate):  # E10: only a candidate that holds every row
-                    best = (s_candidate, dq_candidate, tuple(saturated))
+                    best = (s_candidate, dq_candidate, tuple(saturated), limiting)
             k = self._most_critical(violated, hi, alpha + beta)  # E8
             row_in_null = A[k] @ basis  # A_k Z
             size = length(row_in_null)
@@ -203,8 +204,8 @@ class _Solve:
             basis, dq_null = _saturate(basis, dq_null, A[k], row_in_null, size, value)
 
         if best is not None:
-            s, dq, active = best
-            return self._result(dq, s, list(active), iterations, task_rank, task, singular)
+            s, dq, active, limiting = best
+            return self._result(dq, s, list(active), iterations, task_rank, task, singular, limiting)
         return self._result(np.zeros(n), 0.0, [], iterations, task_rank, task, singular)
 
     def _achievable_task(self, range_basis: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -228,17 +229,25 @@ class _Solve:
             return float(self.b_min[k])
         return float(self.b_max[k] if alpha > 0.0 or (alpha == 0.0 and beta > 0.0) else self.b_min[k])
 
-    def _exact_scale(self, alpha: np.ndarray, beta: np.ndarray, free: np.ndarray, noise: np.ndarray) -> float:
-        """Largest ``s <= 1`` keeping every free row inside its exact box, ignoring lower ends.
+    def _exact_scale(self, alpha, beta, free, noise) -> tuple[float, int]:
+        """Largest ``s <= 1`` keeping every free row inside its exact box, ignoring lower ends, and its row.
+
+        The row is the first whose exact bound gives the scale (-1 when none does below 1): the result's
+        ``limiting`` row.
 
         The tolerance decides feasibility; candidates aim at the exact bounds.
         A row whose ``|alpha_h|`` is within rounding (``noise_h``) does not move
         with ``s`` (E5): sitting on its bound, it must not pull the scale to 0.
         """
-        a, b = alpha[free], beta[free]
-        bound = np.where(a > 0.0, self.b_max[free], self.b_min[free])
-        moving = np.abs(a) > noise[free]
-        return float(min(1.0, ((bound[moving] - b[moving]) / a[moving]).min(initial=np.inf)))
+        rows = np.flatnonzero(free)
+        a, b = alpha[rows], beta[rows]
+        bound = np.where(a > 0.0, self.b_max[rows], self.b_min[rows])
+        moving = np.abs(a) > noise[rows]
+        reach = (bound[moving] - b[moving]) / a[moving]
+        if reach.size == 0 or not reach.min() < 1.0:
+            return 1.0, -1
+        first = int(np.argmin(reach))
+        return float(reach[first]), int(rows[moving][first])
 
     def _most_critical(self, violated: np.ndarray, hi: np.ndarray, at_one: np.ndarray) -> int:
         """Free violated row with the smallest feasible scale (E8).
@@ -259,11 +268,11 @@ class _Solve:
         largest = excess.max()
         return int(rows[np.argmax(excess >= largest - TIE * max(abs(largest), 1.0))])
 
-    def _result(self, dq, scale, saturated, iterations, task_rank, task, singular) -> SNSResult:
+    def _result(self, dq, scale, saturated, iterations, task_rank, task, singular, limiting=-1) -> SNSResult:
         """Final check (E10, E17): fall back to ``dq = 0`` rather than break a bound."""
         violation = self._violation(dq)
         if not (np.isfinite(dq).all() and (violation <= 0.0).all()):
-            dq, scale, saturated = np.zeros_like(dq), 0.0, []
+            dq, scale, saturated, limiting = np.zeros_like(dq), 0.0, [], -1
             violation = self._violation(dq)
         if (violation > 0.0).any():
             status = SNSStatus.INFEASIBLE
@@ -285,6 +294,7 @@ class _Solve:
             task_rank=task_rank,
             max_violation=max(max_violation, 0.0),
             task_residual=float(np.linalg.norm(self.J @ dq - scale * self.xdot)),
+            limiting=(int(limiting),) if status is SNSStatus.SCALED and limiting >= 0 else (),
         )
 
     def _violation(self, dq: np.ndarray) -> np.ndarray:

@@ -79,6 +79,12 @@ class SNSResult(NamedTuple):
         max_violation: Largest bound violation of ``A dq`` over all rows, in the
             row's own units (0 when every bound holds exactly).
         task_residual: ``|J dq - scale * xdot|_2`` in task units.
+        limiting: The row that bounds the returned scale, by index: the most
+            critical row of the SNS pass whose answer is returned, at its bound
+            there, so that a larger scale would break it. Empty unless the
+            status is SCALED and the answer is a pass's (not the ``dq = 0``
+            fallback). It need not be in ``active``: the answer of a pass
+            holds the rows saturated before it, not the one that stopped it.
     """
 
     dq: np.ndarray
@@ -89,6 +95,7 @@ class SNSResult(NamedTuple):
     task_rank: int
     max_violation: float
     task_residual: float
+    limiting: tuple[int, ...] = ()
 
     @property
     def feasible(self) -> bool:

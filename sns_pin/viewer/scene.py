@@ -7,7 +7,7 @@ Scene tree:
   finite bound ``P`` of a Cartesian row (point boxes, half-spaces);
 * ``path/desired``, ``path/trace``: the desired task path and the end-effector trace;
 * ``points/<name>/free`` and ``points/<name>/saturated``: a sphere per control
-  point, green while free, red while one of its rows is saturated.
+  point, green while free, red while one of its rows is saturated or limits the scale.
 """
 
 from __future__ import annotations
@@ -209,7 +209,9 @@ def build_animation(
         if stop is not None and stop():
             raise KeyboardInterrupt
         with animation.at_frame(scene.viewer, frame) as target:
-            scene.show(trajectory.q[k], target, _saturated_points(controller, trajectory.active[k]))
+            scene.show(
+                trajectory.q[k], target, _saturated_points(controller, trajectory.active[k] | trajectory.limiting[k])
+            )
             scene.place_limits(trajectory, moving, k, target)
     scene.show(trajectory.q[0])
     scene.viewer.set_animation(animation, play=True, repetitions=1_000_000)
