@@ -151,6 +151,12 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
         f"  task error: {error[0] * 1e3:.2f} mm at start, max {error[trajectory.t > 0.1].max(initial=0) * 1e3:.3f} mm"
         f" after 0.1 s; scale < 1 on {np.count_nonzero(trajectory.scale < 1)} steps"
     )
+    if trajectory.angular_components:
+        angle = np.degrees(np.linalg.norm(trajectory.orientation_error, axis=1))
+        console.print(
+            f"  orientation error: {angle[0]:.3f} deg at start, max {angle[trajectory.t > 0.1].max(initial=0):.3f} deg"
+            f" after 0.1 s, {angle[-1]:.4f} deg at the end"
+        )
     console.print(f"  largest bound violation of A dq: {_worst_violation(trajectory):.2e}")
     if error[-1] > 1e-3:
         console.print(

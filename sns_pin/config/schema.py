@@ -172,8 +172,9 @@ class SimulationSpec:
 
     The path is a polyline through ``waypoints`` (the task's linear
     components, m) run at constant speed on each segment in ``durations``
-    (s), then held for ``hold`` s. Angular task components hold the
-    orientation at ``q0``.
+    (s), then held for ``hold`` s. Angular task components follow
+    ``orientations`` (one per waypoint, slerp on each segment, world frame),
+    else hold the orientation at ``q0``.
 
     Attributes:
         q0: Initial configuration (nq,), rad or m; ``None`` = the robot's reference posture.
@@ -181,6 +182,9 @@ class SimulationSpec:
         waypoints: Path points; none = hold the task position at ``q0``.
         durations: Duration of each path segment, s.
         hold: Time the final point is held, s.
+        orientations: The task frame's orientation at each waypoint, a unit
+            quaternion ``(x, y, z, w)`` (world frame), or ``None`` for its
+            orientation at ``q0``; empty = hold the orientation at ``q0``.
     """
 
     q0: tuple[float, ...] | None = None
@@ -188,6 +192,7 @@ class SimulationSpec:
     waypoints: tuple[PathPoint, ...] = ()
     durations: tuple[float, ...] = ()
     hold: float = 1.0
+    orientations: tuple[tuple[float, float, float, float] | None, ...] = ()
     where: Located | None = field(default=None, compare=False)
 
 
@@ -526,7 +531,7 @@ def _simulation(node: Node, task: TaskSpec) -> SimulationSpec:
     size = sum(c in LINEAR for c in task.components)
     waypoints, durations = (), ()
     if "path" in keys:
-        path = keys["path"].mapping(("start", "end", "waypoints", "duration", "durations"))
+        path = keys["path"].mapping(("start", "end", "waypoints", "duration", "durations", "orientations"))
         if ("waypoints" in path) == ("start" in path or "end" in path):
             raise keys["path"].error("a path is either 'start' and 'end' or 'waypoints'", expected="one of the two")
         if "waypoints" in path:
@@ -550,6 +555,10 @@ def _simulation(node: Node, task: TaskSpec) -> SimulationSpec:
             durations = _exact_list(path["durations"], len(waypoints) - 1, "s")
             if any(d <= 0 for d in durations):
                 raise path["durations"].error(f"got {list(durations)}", expected="positive durations in s")
+        if "orientations" in path:
+            orientations = _orientations(path["orientations"], len(waypoints), task)
+    if "path" not in keys or "orientations" not in path:
+        orientations = ()
     gain = (50.0,)
     if "gain" in keys:
         gain = keys["gain"].numbers(len(task.components), unit="1/s", what="one per task component")
@@ -561,5 +570,51 @@ def _simulation(node: Node, task: TaskSpec) -> SimulationSpec:
         waypoints=waypoints,
         durations=durations,
         hold=keys["hold"].number(nonnegative=True, unit="s") if "hold" in keys else 1.0,
+        orientations=orientations,
         where=Located.of(keys.get("q0", node)),
+    )
+
+
+def _orientations(node: Node, count: int, task: TaskSpec) -> tuple:
+    """One orientation per waypoint: ``start``, ``{rpy: [r, p, y]}`` (rad) or ``{quaternion: [x, y, z, w]}``."""
+    if not any(c in ANGULAR for c in task.components):
+        raise node.error(
+            "orientations need an angular task", expected="task components among wx wy wz (or no 'orientations')"
+        )
+    items = node.sequence("orientations, one per waypoint")
+    if len(items) != count:
+        raise node.error(f"got {len(items)} orientations for {count} waypoints", expected=f"{count}, one per waypoint")
+    orientations = []
+    for item in items:
+        if item.value == "start":
+            orientations.append(None)
+            continue
+        if not isinstance(item.value, dict):
+            raise item.error(
+                f"got {item.value!r}", expected="'start', {rpy: [roll, pitch, yaw]} (rad) or {quaternion: [x, y, z, w]}"
+            )
+        keys = item.mapping(("rpy", "quaternion"))
+        if len(keys) != 1:
+            raise item.error("one form per orientation", expected="either 'rpy' or 'quaternion'")
+        if "rpy" in keys:
+            orientations.append(_quaternion_of_rpy(*_exact_list(keys["rpy"], 3, "rad")))
+        else:
+            x, y, z, w = _exact_list(keys["quaternion"], 4, "(x, y, z, w)")
+            norm = math.sqrt(x * x + y * y + z * z + w * w)
+            if not norm > 1e-9:
+                raise keys["quaternion"].error("a zero quaternion", expected="a non-zero quaternion x y z w")
+            orientations.append((x / norm, y / norm, z / norm, w / norm))
+    return tuple(orientations)
+
+
+def _quaternion_of_rpy(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """``(x, y, z, w)`` of ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (fixed world axes, as URDF's rpy)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
     )

@@ -122,15 +122,24 @@ def _point_trace(controller: Controller, trajectory: Trajectory, frame_id: int, 
 
 
 def figure_error_scale(trajectory: Trajectory):
-    fig = Figure(figsize=(7, 5))
-    ax_error, ax_scale = fig.subplots(2, 1, sharex=True)
+    angular = bool(trajectory.angular_components)
+    fig = Figure(figsize=(7, 6.5 if angular else 5))
+    axes = fig.subplots(3 if angular else 2, 1, sharex=True)
+    ax_error, ax_scale = axes[0], axes[-1]
     error = (trajectory.x_des - trajectory.x) * 1e3
     for i, name in enumerate(trajectory.task_components):
         ax_error.plot(trajectory.t, error[:, i], label=f"e_{name}")
     ax_error.set_ylabel("position error [mm]")
     ax_error.legend(fontsize=8)
     ax_error.grid(alpha=0.3)
-    ax_error.set_title("Fig. 2: end-effector position errors and task scaling factor")
+    ax_error.set_title("Fig. 2: end-effector errors and task scaling factor")
+    if angular:  # log3(R_d R^T), world axes
+        ax_rotation = axes[1]
+        for i, name in enumerate(trajectory.angular_components):
+            ax_rotation.plot(trajectory.t, np.degrees(trajectory.orientation_error[:, i]), label=f"e_{name}")
+        ax_rotation.set_ylabel("orientation error [deg]")
+        ax_rotation.legend(fontsize=8)
+        ax_rotation.grid(alpha=0.3)
     ax_scale.plot(trajectory.t, trajectory.scale, color="tab:purple")
     ax_scale.set_ylabel("scale s [-]")
     ax_scale.set_xlabel("time [s]")

@@ -1,37 +1,49 @@
-"""The desired task path: a polyline at constant speed per segment, then a hold."""
+r"""The desired task path: a polyline at constant speed per segment, then a hold.
+
+The orientation of an angular task goes from each waypoint's rotation
+``R_k`` to the next at a constant world angular velocity,
+``R(t) = exp(\tau\, \omega_k^\wedge) R_k`` with ``\omega_k = \log(R_{k+1} R_k^T) / (t_{k+1} - t_k)``
+(rad/s, world axes) and ``\tau = t - t_k``: the shortest rotation between
+the two, slerp at constant speed.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from sns_pin.config.schema import SimulationSpec
 
 
 @dataclass(frozen=True)
 class TaskPath:
-    """Knot times (s) and points (m) of the path of the task's linear components.
+    """Knot times (s), points (m) and rotations of the task's path.
 
     Attributes:
         times: Knot times, shape (k,), starting at 0 s.
         points: Knot points, shape (k, d), world frame, m.
         hold: Time the last point is held after ``times[-1]``, s.
+        rotations: Knot orientations of the task frame, shape (k, 3, 3), world frame.
     """
 
     times: np.ndarray
     points: np.ndarray
     hold: float
+    rotations: np.ndarray
 
     @classmethod
-    def from_spec(cls, spec: SimulationSpec, start: np.ndarray) -> TaskPath:
-        """Resolve a scenario against the task position ``start`` (m) at ``q0``.
+    def from_spec(cls, spec: SimulationSpec, start: np.ndarray, start_rotation: np.ndarray | None = None) -> TaskPath:
+        """Resolve a scenario against the task position ``start`` (m) and orientation at ``q0``.
 
         Relative points are offsets from ``start``; a single ``duration`` is
-        split over the segments in proportion to their lengths.
+        split over the segments in proportion to their lengths. Without
+        ``orientations`` the orientation at ``q0`` is held.
         """
+        start_rotation = np.eye(3) if start_rotation is None else np.asarray(start_rotation, dtype=float)
         if not spec.waypoints:
-            return cls(np.zeros(1), start[None, :].copy(), spec.hold)
+            return cls(np.zeros(1), start[None, :].copy(), spec.hold, start_rotation[None].copy())
         points = np.array([start + p.value if p.relative else p.value for p in spec.waypoints], dtype=float)
         if len(spec.durations) == 1:
             lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
@@ -39,7 +51,13 @@ class TaskPath:
             durations = spec.durations[0] * share
         else:
             durations = np.array(spec.durations)
-        return cls(np.concatenate([[0.0], np.cumsum(durations)]), points, spec.hold)
+        rotations = np.array(
+            [
+                start_rotation if q is None else pin.Quaternion(q[3], q[0], q[1], q[2]).normalized().matrix()
+                for q in (spec.orientations or (None,) * len(points))
+            ]
+        )
+        return cls(np.concatenate([[0.0], np.cumsum(durations)]), points, spec.hold, rotations)
 
     @property
     def duration(self) -> float:
@@ -54,3 +72,11 @@ class TaskPath:
         span = self.times[k + 1] - self.times[k]
         velocity = (self.points[k + 1] - self.points[k]) / span
         return self.points[k] + velocity * (t - self.times[k]), velocity
+
+    def sample_rotation(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Desired orientation (3, 3) and world angular velocity (3,), rad/s, at time ``t`` (s)."""
+        if t >= self.times[-1]:
+            return self.rotations[-1].copy(), np.zeros(3)
+        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        omega = pin.log3(self.rotations[k + 1] @ self.rotations[k].T) / (self.times[k + 1] - self.times[k])
+        return pin.exp3(omega * (t - self.times[k])) @ self.rotations[k], omega

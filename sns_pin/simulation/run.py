@@ -8,8 +8,10 @@ the path,
     \dot x = \dot x_d + K_p (x_d - x), \qquad \dot q = \mathrm{SNS}(J, \dot x, A, b_{min}, b_{max}),
     \qquad q \leftarrow q \oplus \dot q\, T
 
-(``pin.integrate``). Angular task components track the orientation at
-``q0`` with the world-frame error ``log3(R_0 R^T)``.
+(``pin.integrate``). Angular task components track the orientation
+``R_d(t)`` of the path (held at ``q0``'s without ``orientations``) with the
+world-frame error ``e_R = log3(R_d R^T)`` (rad) and the path's angular
+velocity ``omega_d`` as feed-forward: ``omega = omega_d + K_p e_R``.
 """
 
 from __future__ import annotations
@@ -64,8 +66,7 @@ def simulate(
 
     q = initial_configuration(controller, spec)
     first = controller.problem(q)
-    path = TaskPath.from_spec(spec, first.task_position[linear])
-    orientation = first.task_rotation.copy()
+    path = TaskPath.from_spec(spec, first.task_position[linear], first.task_rotation)
     steps = int(round(path.duration / T)) + 1
 
     log = {name: [] for name in RECORDED}
@@ -90,11 +91,14 @@ def simulate(
                 problem = first if k == 0 else controller.problem(q)
                 limits = controller.limits  # in force at this step (a program may change them between steps)
                 x_des, xdot_des = path.sample(t)
+                rotation_des, omega_des = path.sample_rotation(t)
+                rotation_error = pin.log3(rotation_des @ problem.task_rotation.T)  # rad, world axes
                 error = np.empty(len(components))
                 error[is_linear] = x_des - problem.task_position[linear]
-                error[~is_linear] = pin.log3(orientation @ problem.task_rotation.T)[angular]
-                feedforward = np.zeros(len(components))
+                error[~is_linear] = rotation_error[angular]
+                feedforward = np.empty(len(components))
                 feedforward[is_linear] = xdot_des
+                feedforward[~is_linear] = omega_des[angular]
                 result = controller.solve(problem, feedforward + gain * error)
                 active = np.zeros(rows, dtype=bool)
                 active[list(result.active)] = True
@@ -107,6 +111,8 @@ def simulate(
                     ("scale", result.scale),
                     ("x", problem.task_position[linear]),
                     ("x_des", x_des),
+                    ("orientation_error", rotation_error[angular]),
+                    ("rotation_des", rotation_des),
                     ("a", problem.row_position),
                     ("a_dot", problem.A @ result.dq),
                     ("b_min", problem.b_min),
@@ -145,6 +151,8 @@ def _trajectory(controller: Controller, log: dict, linear: int, components, inte
         "dq": model.nv,
         "x": linear,
         "x_des": linear,
+        "orientation_error": len([c for c in components if c in ANGULAR]),
+        "rotation_des": (3, 3),
         "a": rows,
         "a_dot": rows,
         "b_min": rows,
@@ -170,6 +178,7 @@ def _trajectory(controller: Controller, log: dict, linear: int, components, inte
         row_points=info.points,
         row_cartesian=info.cartesian,
         task_components=tuple(c for c in components if c in LINEAR),
+        angular_components=tuple(c for c in components if c in ANGULAR),
         sampling_time=controller.sampling_time,
         config=str(controller.config.file.resolve()) if controller.config.file else "",
         interrupted=interrupted,

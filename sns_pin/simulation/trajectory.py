@@ -19,6 +19,8 @@ RECORDED = (
     "scale",
     "x",
     "x_des",
+    "orientation_error",
+    "rotation_des",
     "a",
     "a_dot",
     "b_min",
@@ -49,6 +51,8 @@ class Trajectory:
         scale: Task scaling factor, (N,).
         x: Task position (linear components), (N, d), m.
         x_des: Desired task position, (N, d), m.
+        orientation_error: ``log3(R_d R^T)`` of the angular task components, world axes, (N, a), rad.
+        rotation_des: Desired orientation of the task frame, (N, 3, 3), world frame.
         a: Value of every constraint row (joint position, Cartesian ``n . p``), (N, c).
         a_dot: ``A dq``, (N, c), rad/s or m/s.
         b_min, b_max: Velocity bounds of ``A dq``, (N, c).
@@ -66,6 +70,7 @@ class Trajectory:
         row_directions: World unit vector ``n`` of each Cartesian row at each step (its value is
             ``n . p``), zeros for joint rows, (N, c, 3).
         task_components: Names of the columns of ``x`` (d,).
+        angular_components: Names of the columns of ``orientation_error`` (a,).
         sampling_time: T, s.
         config: Path of the configuration file that was run.
         interrupted: True when the run was stopped (Ctrl-C) before its end.
@@ -77,6 +82,8 @@ class Trajectory:
     scale: np.ndarray
     x: np.ndarray
     x_des: np.ndarray
+    orientation_error: np.ndarray
+    rotation_des: np.ndarray
     a: np.ndarray
     a_dot: np.ndarray
     b_min: np.ndarray
@@ -96,6 +103,7 @@ class Trajectory:
     row_cartesian: np.ndarray
     row_directions: np.ndarray
     task_components: tuple[str, ...]
+    angular_components: tuple[str, ...]
     sampling_time: float
     config: str
     interrupted: bool = False
@@ -168,7 +176,7 @@ class Trajectory:
             values = {}
             for field in fields(cls):
                 value = data[field.name]
-                if field.name.endswith(("names", "kinds", "points")) or field.name == "task_components":
+                if field.name.endswith(("names", "kinds", "points", "components")):
                     values[field.name] = tuple(str(v) for v in value)
                 elif value.ndim == 0:
                     values[field.name] = value.item()

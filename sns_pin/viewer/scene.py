@@ -6,6 +6,7 @@ Scene tree:
 * ``limits/<row>_<min|max>``: a translucent plate on the plane ``n . x = P`` of every
   finite bound ``P`` of a Cartesian row (point boxes, half-spaces);
 * ``path/desired``, ``path/trace``: the desired task path and the end-effector trace;
+* ``path/target``: the desired pose (a triad) of a task with angular components;
 * ``points/<name>/free`` and ``points/<name>/saturated``: a sphere per control
   point, green while free, red while one of its rows is saturated or limits the scale.
 """
@@ -202,6 +203,8 @@ def build_animation(
     ]
     scene.draw_line("path/desired", desired[:: max(1, len(desired) // 500)], PATH_COLOR)
     scene.draw_line("path/trace", tip, TRACE_COLOR)
+    if trajectory.angular_components:  # the desired pose of an orientation task, as a triad
+        scene.viewer["path/target"].set_object(g.triad(0.12))
     scene.set_camera(extent, top_view=set(trajectory.task_components) <= {"x", "y"})
 
     animation = Animation(default_framerate=fps)
@@ -213,6 +216,10 @@ def build_animation(
                 trajectory.q[k], target, _saturated_points(controller, trajectory.active[k] | trajectory.limiting[k])
             )
             scene.place_limits(trajectory, moving, k, target)
+            if trajectory.angular_components:
+                pose = np.eye(4)
+                pose[:3, :3], pose[:3, 3] = trajectory.rotation_des[k], desired[k]
+                target["path/target"].set_transform(pose)
     scene.show(trajectory.q[0])
     scene.viewer.set_animation(animation, play=True, repetitions=1_000_000)
 
