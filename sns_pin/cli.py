@@ -185,15 +185,18 @@ def view_command(folder: str, host: str, port: int | None, console: Console) -> 
     trajectory = Trajectory.load(Path(folder) / "trajectory.npz")
     controller = Controller.from_yaml(trajectory.config)
     # SIGTERM ends the command as Ctrl-C does (the server also ends if this process is killed outright).
-    signal.signal(signal.SIGTERM, _raise_interrupt)
-    server = serve_trajectory(controller, trajectory, host=host, port=port)
-    console.print(f"viewer at {server.web_url}  (Ctrl-C to stop)")
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        server.process.wait()
-    except KeyboardInterrupt:
-        pass
+        server = serve_trajectory(controller, trajectory, host=host, port=port)
+        try:
+            console.print(f"viewer at {server.web_url}  (Ctrl-C to stop)")
+            server.process.wait()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            server.close()
     finally:
-        server.close()
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _raise_interrupt(signum, frame) -> None:
@@ -232,10 +235,17 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         Console(stderr=True, width=160).print(f"interrupted (Ctrl-C) during '{args.command}'", highlight=False)
         return 130
-    finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the work is done or stopped: a late Ctrl-C changes nothing
     return 0
 
 
+def script() -> None:
+    """The ``sns-pin`` command: :func:`main`, then exit with its code."""
+    code = main()
+    # The work is done or stopped: a Ctrl-C while the interpreter exits changes nothing. (Not in main(),
+    # which a program may call: an ignored SIGINT would be inherited by the processes it starts.)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    script()

@@ -64,3 +64,13 @@ def test_view_serves_the_animation_on_localhost():
 def test_unknown_command_is_a_usage_error():
     with pytest.raises(SystemExit):
         main(["fly"])
+
+
+def test_main_leaves_the_signal_handlers_as_it_found_them(tmp_path):
+    """A program that calls main() keeps its Ctrl-C (an ignored SIGINT would also pass to its children)."""
+    import signal
+
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    assert main(["check", str(ROBOTS / "planar_6r.yaml")]) == 0
+    assert main(["simulate", str(ROBOTS / "planar_6r.yaml"), "--out", str(tmp_path), "--no-animation"]) == 0
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
