@@ -173,7 +173,7 @@ def _implausible(controller: Controller) -> list[Finding]:
             Finding(
                 f"{file}: sampling_time",
                 f"{config.sampling_time:g} s is a long control period (a hold of {config.simulation.hold:g} s is"
-                f" {steps} steps): is it in s?",
+                f" {steps} step{'' if steps == 1 else 's'}): is it in s?",
             )
         )
     joints = next((b for b in controller.blocks if b.kind == "joint"), None)
