@@ -62,10 +62,7 @@ def check(path: str, console: Console) -> None:
     console.print(f"rows       {len(controller.rows)} = {counts}")
 
     limits = controller.limits
-    start = 0
-    for block in controller.blocks:
-        rows = range(start, start + len(block))
-        start = rows.stop
+    for block, rows in controller.block_rows():
         cartesian = block.rows.cartesian.any()
         table = Table(title=block.title)
         columns = ("row", "frame", "direction (world)") if cartesian else ("row",)

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from sns_pin.config.schema import ANGULAR, LINEAR, Config, TaskSpec, load_config
 from sns_pin.constraints import BLOCKS, ConstraintBlock, ControlPoint, RowInfo, RowLimits, control_points
-from sns_pin.constraints.assembly import Plan, stacked_limits
+from sns_pin.constraints.assembly import Plan
 from sns_pin.constraints.joint_limits import dof_names
 from sns_pin.constraints.live import LiveLimits
 from sns_pin.exceptions import ConfigError, InputError
@@ -139,7 +139,7 @@ class Controller:
         blocks = (kind.from_config(self.robot, config, self.control_points) for kind in BLOCKS)
         self.blocks: tuple[ConstraintBlock, ...] = tuple(block for block in blocks if block is not None)
         self.rows: RowInfo = RowInfo.stack(*(block.rows for block in self.blocks))
-        self._live = LiveLimits(self.rows, stacked_limits(self.blocks))
+        self._live = LiveLimits(self.rows, RowLimits.stack(*(block.limits for block in self.blocks)))
         self._limits = self.limits.as_array()
         task_rows = [
             (frame, _TASK_ROWS[c])
@@ -232,17 +232,24 @@ class Controller:
             TypeError: The name selects a row whose direction is fixed (a joint or an axis box).
             InputError: A zero or non-finite normal.
         """
-        start, blocks = 0, list(self.blocks)
         selected = set(self._live.indices(name).tolist())
-        for b, block in enumerate(blocks):
-            for local in range(len(block)):
-                if start + local in selected:
-                    blocks[b] = blocks[b].with_direction(local, normal)
-            start += len(block)
+        blocks = []
+        for block, rows in self.block_rows():
+            for local, r in enumerate(rows):
+                if r in selected:
+                    block = block.with_direction(local, normal)
+            blocks.append(block)
         self.blocks = tuple(blocks)
         self.rows = RowInfo.stack(*(block.rows for block in self.blocks))
         self._live.rows = self.rows
         self._plan = Plan.build(self._task_rows, self.blocks)
+
+    def block_rows(self):
+        """Each block with the range of its rows in ``A`` (blocks are stacked in order)."""
+        start = 0
+        for block in self.blocks:
+            yield block, range(start, start + len(block))
+            start += len(block)
 
     def names(self, rows) -> tuple[str, ...]:
         """The names of rows given by index: ``controller.names(result.active)``, ``names(result.limiting)``."""

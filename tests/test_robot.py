@@ -249,3 +249,14 @@ def test_a_urdf_without_posture_starts_from_its_neutral_configuration_moved_insi
     shoulder = robot.model.joints[robot.model.getJointId("shoulder")].idx_q
     assert robot.q_reference[shoulder] == pytest.approx(0.55)  # 5% of the range inside the lower limit
     assert "moved inside the limits: shoulder" in robot.q_reference_source
+
+
+def test_the_visual_meshes_are_loaded_once_per_robot():
+    """sns-pin simulate checks the meshes before the run and draws them after: one load, not two."""
+    from dataclasses import replace
+
+    controller = Controller.from_yaml(ROOT / "robots" / "panda.yaml")
+    robot = controller.robot
+    assert robot.load_visual_model() is robot.load_visual_model()
+    copy = replace(robot, name="copy")
+    assert copy.load_visual_model() is not robot.load_visual_model()  # a copy loads its own

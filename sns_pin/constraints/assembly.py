@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sns_pin.constraints.block import ConstraintBlock, FrameForm, JointForm, Kinematics, RowLimits
+from sns_pin.constraints.block import ConstraintBlock, FrameForm, JointForm, Kinematics
 from sns_pin.constraints.bounds import velocity_bounds
 
 try:
@@ -139,8 +139,3 @@ class Plan:
         values = np.concatenate([p[1] for p in parts]) if parts else np.zeros(0)
         b_min, b_max = velocity_bounds(values, *limits[:4], T, limits[4], limits[5])
         return J.reshape(-1, nv), A, values, b_min, b_max
-
-
-def stacked_limits(blocks: tuple[ConstraintBlock, ...]) -> RowLimits:
-    """The limits of every row, in block order."""
-    return RowLimits.stack(*(block.limits for block in blocks))

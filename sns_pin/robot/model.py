@@ -8,7 +8,7 @@ joint they follow. Locked joints are removed with ``pin.buildReducedModel``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +70,8 @@ class Robot:
     locked_joint_ids: tuple[int, ...] = ()
     q_lock: np.ndarray | None = None
     visual_model: pin.GeometryModel | None = None
+    #: The visual model loaded from the URDF, once (not passed on by ``replace``: a copy loads its own).
+    _loaded: list = field(default_factory=list, init=False, repr=False, compare=False)
 
     @classmethod
     def from_model(
@@ -83,13 +85,15 @@ class Robot:
         return cls(own, q, _mimic_joints(own, None), source, name=own.name or "robot", visual_model=visual)
 
     def load_visual_model(self) -> pin.GeometryModel:
-        """The visual geometry of the model (meshes from the URDF; loaded on demand, about a second).
+        """The visual geometry of the model (meshes from the URDF; loaded on the first call, about a second).
 
         Raises:
             SNSPinError: The robot has neither a URDF nor a visual model.
         """
         if self.visual_model is not None:
             return self.visual_model
+        if self._loaded:  # sns-pin simulate checks the meshes before the run, then draws them
+            return self._loaded[0]
         if self.urdf is None:
             raise SNSPinError(f"robot {self.name!r} has no URDF and no visual model to show")
         full = _build_model(self.urdf, self.floating_base)
@@ -97,6 +101,7 @@ class Robot:
         visual = pin.buildGeomFromUrdf(full, str(self.urdf), pin.GeometryType.VISUAL, package_dirs=dirs)
         if self.locked_joint_ids:
             _, visual = pin.buildReducedModel(full, visual, list(self.locked_joint_ids), self.q_lock)
+        self._loaded.append(visual)
         return visual
 
     @property

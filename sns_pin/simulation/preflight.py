@@ -176,12 +176,12 @@ def _implausible(controller: Controller) -> list[Finding]:
                 f" {steps} step{'' if steps == 1 else 's'}): is it in s?",
             )
         )
-    joints = next((b for b in controller.blocks if b.kind == "joint"), None)
-    if joints is not None:
+    for joints, block_rows in controller.block_rows():
+        if joints.kind != "joint":
+            continue
         form = joints.form
-        start = list(rows.kinds).index("joint")
-        for i, name in enumerate(joints.rows.names):
-            r, qi = start + i, int(form.q_index[i])
+        for i, (name, r) in enumerate(zip(joints.rows.names, block_rows, strict=True)):
+            qi = int(form.q_index[i])
             if qi < 0 or form.gain[i] != 1.0 or form.offset[i] != 0.0:
                 continue
             low, high = limits.position_min[r], limits.position_max[r]

@@ -114,17 +114,12 @@ class Trajectory:
     @property
     def joint_rows(self) -> np.ndarray:
         """Indices of the rows that are not measured in the world (joint rows)."""
-        return np.flatnonzero(~self.cartesian)
+        return np.flatnonzero(~self.row_cartesian)
 
     @property
     def cartesian_rows(self) -> np.ndarray:
         """Indices of the Cartesian rows (those with a world direction)."""
-        return np.flatnonzero(self.cartesian)
-
-    @property
-    def cartesian(self) -> np.ndarray:
-        """Mask of the Cartesian rows, (c,)."""
-        return self.row_cartesian
+        return np.flatnonzero(self.row_cartesian)
 
     def save(self, path: str | Path) -> Path:
         """Write the log as a compressed ``.npz`` (names as string arrays).
