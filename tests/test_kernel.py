@@ -22,6 +22,7 @@ def assert_same(problem):
     fast, slow = solve(*args), reference.solve(*args)
     assert fast.status is slow.status
     assert fast.active == slow.active
+    assert fast.limiting == slow.limiting
     assert fast.iterations == slow.iterations
     assert fast.task_rank == slow.task_rank
     assert abs(fast.scale - slow.scale) <= IDENTICAL
