@@ -106,6 +106,13 @@ def test_a_users_own_loop_sees_keyboard_interrupt(tmp_path):
     assert seen == ["KeyboardInterrupt"] * len(seen), seen
 
 
+def unused_port() -> int:
+    """A port no one listens on now (the OS picks it), so that a busy machine cannot fail these tests."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
 def free(port: int) -> bool:
     with socket.socket() as probe:
         try:
@@ -150,7 +157,7 @@ def start_view(folder: Path, port: int) -> subprocess.Popen:
 
 @pytest.mark.parametrize("how", ["SIGTERM", "SIGINT", "SIGKILL"])
 def test_the_viewer_server_ends_with_its_command(log_folder, how):
-    port = 7420 + ["SIGTERM", "SIGINT", "SIGKILL"].index(how)
+    port = unused_port()
     assert free(port)
     view = start_view(log_folder, port)
     try:
@@ -166,10 +173,13 @@ def test_the_viewer_server_ends_with_its_command(log_folder, how):
 
 def test_a_taken_port_and_a_missing_or_truncated_log_are_one_line_errors(log_folder, tmp_path):
     with socket.socket() as taken:
-        taken.bind(("127.0.0.1", 7430))
+        taken.bind(("127.0.0.1", 0))
         taken.listen()
-        result = subprocess.run([*SNS_PIN, "view", str(log_folder), "--port", "7430"], capture_output=True, text=True)
-    assert result.returncode == 2 and "port 7430 on 127.0.0.1 is taken" in result.stderr
+        port = taken.getsockname()[1]
+        result = subprocess.run(
+            [*SNS_PIN, "view", str(log_folder), "--port", str(port)], capture_output=True, text=True
+        )
+    assert result.returncode == 2 and f"port {port} on 127.0.0.1 is taken" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr + result.stdout
     missing = subprocess.run([*SNS_PIN, "view", str(tmp_path)], capture_output=True, text=True)
     assert missing.returncode == 2 and "no such file" in missing.stderr and "Traceback" not in missing.stderr
