@@ -18,11 +18,12 @@ from sns_pin.exceptions import (
     ViewerError,
 )
 from sns_pin.robot import Robot, load_robot
-from sns_pin.solver import SNSOptions, SNSResult, SNSStatus, solve
+from sns_pin.solver import Certificate, Multipliers, SNSOptions, SNSResult, SNSStatus, certificate, solve
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Certificate",
     "Config",
     "ConfigError",
     "ControlProblem",
@@ -31,6 +32,7 @@ __all__ = [
     "InputError",
     "JointNotFound",
     "LogError",
+    "Multipliers",
     "NameNotFound",
     "Robot",
     "RowNotFound",
@@ -39,6 +41,7 @@ __all__ = [
     "SNSResult",
     "SNSStatus",
     "ViewerError",
+    "certificate",
     "load_config",
     "load_robot",
     "solve",

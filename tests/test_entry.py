@@ -276,15 +276,17 @@ def test_a_tolerance_that_is_not_a_number_is_a_type_error():
 
 @needs_kernel
 def test_bind_refuses_what_it_cannot_build_results_from():
-    bound = (SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, sns._refused, "doc")
+    bound = (SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, sns._refused, sns._finish, "doc")
     with pytest.raises(TypeError, match="tuple subclass"):
         sns._entry.bind(dict, *bound[1:])
     with pytest.raises(ValueError, match="status"):
-        sns._entry.bind(SNSResult, tuple(SNSStatus)[:-1], *bound[2:])
-    with pytest.raises(TypeError, match="default options and a callable"):
+        sns._entry.bind(SNSResult, tuple(SNSStatus)[:3], *bound[2:])
+    with pytest.raises(TypeError, match="default options and two callable"):
         sns._entry.bind(*bound[:3], SNSOptions, *bound[4:])
-    with pytest.raises(TypeError, match="default options and a callable"):
-        sns._entry.bind(*bound[:4], None, "doc")
+    with pytest.raises(TypeError, match="default options and two callable"):
+        sns._entry.bind(*bound[:4], None, sns._finish, "doc")
+    with pytest.raises(TypeError, match="default options and two callable"):
+        sns._entry.bind(*bound[:5], None, "doc")
     p = make_problem(2, FAMILIES[0])
     assert type(solve(p.J, p.xdot, p.A, p.b_min, p.b_max)) is SNSResult  # still bound
 
@@ -391,7 +393,7 @@ def test_options_that_hold_a_tolerance_outside_0_1_are_refused_on_every_path(val
 @needs_kernel
 def test_the_kernels_constants_are_numerics():
     assert sns._entry.constants() == {
-        name: getattr(numerics, name) for name in ("LARGEST", "TIE", "NOISE", "ROUNDING", "FEW_SQUARES")
+        name: getattr(numerics, name) for name in ("LARGEST", "TIE", "NOISE", "ROUNDING", "FEW_SQUARES", "TASK_TOL")
     }
 
 

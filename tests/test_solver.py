@@ -105,14 +105,22 @@ def test_e8_scale_is_the_smallest_upper_end_and_ties_are_deterministic():
     assert results[0].scale == pytest.approx(0.85, abs=1e-9)
 
 
-def test_e9_no_candidate_and_zero_outside_a_box_is_reported_infeasible():
-    # Row [0, 1] must be in [0.2, 0.5]; saturating it takes the only free
-    # direction of a square task, so no candidate is ever found and dq = 0
-    # is not safe: the solver says so instead of claiming a scale.
+def test_e9_a_box_that_excludes_every_direction_keeping_velocity_is_relaxed():
+    # Row [0, 1] must be in [0.2, 0.5]; saturating it takes the only free direction of a square task, so
+    # no scale keeps the direction. The box is not empty: the answer is the closest task velocity inside it.
     result = solve(np.eye(2), [1.0, 0.0], [[0.0, 1.0]], [0.2], [0.5])
+    assert result.status is SNSStatus.RELAXED and result.feasible
+    assert result.scale == 0.0 and result.max_violation == 0.0
+    np.testing.assert_allclose(result.dq, [1.0, 0.2], atol=TOL)
+    assert result.task_residual == pytest.approx(0.2)
+
+
+def test_boxes_that_do_not_intersect_are_reported_infeasible():
+    # Rows dq_0 >= 1 and dq_0 <= -1: the nearest velocity splits the distance, and says so.
+    result = solve(np.eye(2), [1.0, 0.0], [[1.0, 0.0], [1.0, 0.0]], [1.0, -np.inf], [np.inf, -1.0])
     assert result.status is SNSStatus.INFEASIBLE and not result.feasible
-    assert result.scale == 0.0 and np.all(result.dq == 0.0)
-    assert result.max_violation == pytest.approx(0.2)
+    np.testing.assert_allclose(result.dq, [0.0, 0.0], atol=TOL)
+    assert result.max_violation == pytest.approx(1.0)
 
 
 def test_e9_zero_is_the_fallback_when_it_is_feasible():

@@ -54,6 +54,9 @@ def test_bounds_hold_whenever_zero_is_in_every_box(problem):
 @given(problems())
 def test_task_direction_is_kept(problem):
     result = _solve(problem)
+    if result.status in (SNSStatus.RELAXED, SNSStatus.INFEASIBLE):  # no scale keeps the direction
+        assert lp_scale(problem) is None and result.scale == 0.0
+        return
     if not problem.xdot_in_range:
         assert result.status is SNSStatus.SINGULAR and result.scale == 0.0
         return
@@ -71,10 +74,12 @@ def test_task_direction_is_kept(problem):
 def test_scale_is_in_unit_interval_and_at_most_the_lp_optimum(problem):
     result = _solve(problem)
     assert 0.0 <= result.scale <= 1.0
-    if result.status is SNSStatus.INFEASIBLE:
-        return
     # The solver accepts rows within its tolerance, so the oracle gets the same.
     s_lp = lp_scale(problem, widen=bound_tolerance(problem))
+    if result.status in (SNSStatus.RELAXED, SNSStatus.INFEASIBLE):
+        assert result.scale == 0.0
+        assert s_lp is None or lp_scale(problem) is None  # within the tolerance HiGHS may find a start
+        return
     assert s_lp is not None
     assert result.scale <= s_lp + 1e-7
 

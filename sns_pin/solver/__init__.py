@@ -1,7 +1,18 @@
 """The generalised-constraint SNS solver on raw matrices."""
 
+from sns_pin.solver.certificate import Certificate, certificate
 from sns_pin.solver.reference import row_tolerances, scale_intervals
-from sns_pin.solver.result import SNSOptions, SNSResult, SNSStatus
+from sns_pin.solver.result import Multipliers, SNSOptions, SNSResult, SNSStatus
 from sns_pin.solver.sns import solve
 
-__all__ = ["SNSOptions", "SNSResult", "SNSStatus", "row_tolerances", "scale_intervals", "solve"]
+__all__ = [
+    "Certificate",
+    "Multipliers",
+    "SNSOptions",
+    "SNSResult",
+    "SNSStatus",
+    "certificate",
+    "row_tolerances",
+    "scale_intervals",
+    "solve",
+]

@@ -19,9 +19,11 @@
 #include <Python.h>
 #include <numpy/arrayobject.h>
 
+#include <math.h>
+
 #include "_kernel.h"
 
-enum { RESULT_FIELDS = 9 };
+enum { RESULT_FIELDS = 10 };
 enum { SMALL = 128 }; /* active rows kept on the stack */
 
 enum { GIL_FROM = 500 };  /* entries of J and A beyond which the solve releases the GIL (numpy's threshold) */
@@ -32,6 +34,8 @@ static PyTypeObject *options_type = NULL; /* SNSOptions */
 static PyObject *default_options = NULL;  /* DEFAULT_OPTIONS, whose tolerances are kept in defaults */
 static double defaults[3];
 static PyObject *refused_handler = NULL; /* sns.py's handler of arguments the kernel refuses */
+static PyObject *finish_handler = NULL;  /* sns.py's _finish: the exact solve, from the greedy answer */
+static int default_optimal = 0;          /* DEFAULT_OPTIONS.optimal */
 
 static const char *const TOLERANCES[3] = {"bound_tol", "rank_tol", "dependence_tol"};
 /* How an error names them: from options, or given by sns.py's handler (from options too). */
@@ -65,32 +69,44 @@ static int tolerances_from(PyObject *options, double *tolerances) {
     return 0;
 }
 
+/* options.optimal as 0 or 1, or -1 with the error. */
+static int optimal_of(PyObject *options) {
+    PyObject *value = PyObject_GetAttrString(options, "optimal");
+    if (value == NULL)
+        return -1;
+    int optimal = PyObject_IsTrue(value);
+    Py_DECREF(value);
+    return optimal;
+}
+
 static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames);
 
-/* bind(SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, handler, doc) -> the public solve. doc starts
+/* bind(SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, handler, finish, doc) -> the public solve. doc starts
  * with the signature line that inspect reads ("solve(...)\n--\n\n"). The types, defaults and handler are the
  * module's state: a second bind (a reload of sns.py) makes a new function and rebinds the state of every
  * function made before. */
 static PyObject *bind(PyObject *self, PyObject *args) {
-    PyObject *type, *members, *options, *defaults_object, *handler;
+    PyObject *type, *members, *options, *defaults_object, *handler, *finish;
     const char *doc;
-    if (!PyArg_ParseTuple(args, "O!O!O!OOs", &PyType_Type, &type, &PyTuple_Type, &members, &PyType_Type, &options,
-                          &defaults_object, &handler, &doc))
+    if (!PyArg_ParseTuple(args, "O!O!O!OOOs", &PyType_Type, &type, &PyTuple_Type, &members, &PyType_Type, &options,
+                          &defaults_object, &handler, &finish, &doc))
         return NULL;
     if (!PyType_IsSubtype((PyTypeObject *)type, &PyTuple_Type)) {
         PyErr_SetString(PyExc_TypeError, "bind: the result type must be a tuple subclass");
         return NULL;
     }
-    if (PyTuple_GET_SIZE(members) != SNS_SINGULAR + 1) {
-        PyErr_SetString(PyExc_ValueError, "bind: expected one status member per kernel status code");
+    if (PyTuple_GET_SIZE(members) < SNS_SINGULAR + 1) {
+        PyErr_SetString(PyExc_ValueError, "bind: expected a status member for every kernel status code");
         return NULL;
     }
-    if (!PyObject_TypeCheck(defaults_object, (PyTypeObject *)options) || !PyCallable_Check(handler)) {
-        PyErr_SetString(PyExc_TypeError, "bind: expected the default options and a callable handler");
+    if (!PyObject_TypeCheck(defaults_object, (PyTypeObject *)options) || !PyCallable_Check(handler) ||
+        !PyCallable_Check(finish)) {
+        PyErr_SetString(PyExc_TypeError, "bind: expected the default options and two callable handlers");
         return NULL;
     }
     double tolerances[3];
-    if (tolerances_from(defaults_object, tolerances) < 0)
+    int optimal;
+    if (tolerances_from(defaults_object, tolerances) < 0 || (optimal = optimal_of(defaults_object)) < 0)
         return NULL;
     /* The method's definition and its doc live as long as the function: never freed. */
     PyMethodDef *definition = PyMem_Malloc(sizeof(PyMethodDef));
@@ -114,6 +130,9 @@ static PyObject *bind(PyObject *self, PyObject *args) {
     }
     for (int i = 0; i < 3; i++)
         defaults[i] = tolerances[i];
+    default_optimal = optimal;
+    Py_INCREF(finish);
+    Py_XSETREF(finish_handler, finish);
     Py_INCREF(type);
     Py_INCREF(members);
     Py_INCREF(options);
@@ -130,8 +149,8 @@ static PyObject *bind(PyObject *self, PyObject *args) {
 static PyObject *build(PyObject *self, PyObject *unused) { return PyUnicode_FromString(sns_build()); }
 
 static PyObject *constants(PyObject *self, PyObject *unused) {
-    return Py_BuildValue("{sdsdsdsdsd}", "LARGEST", SNS_LARGEST, "TIE", SNS_TIE, "NOISE", SNS_NOISE, "ROUNDING",
-                         SNS_ROUNDING, "FEW_SQUARES", SNS_FEW_SQUARES);
+    return Py_BuildValue("{sdsdsdsdsdsd}", "LARGEST", SNS_LARGEST, "TIE", SNS_TIE, "NOISE", SNS_NOISE, "ROUNDING",
+                         SNS_ROUNDING, "FEW_SQUARES", SNS_FEW_SQUARES, "TASK_TOL", SNS_TASK_TOL);
 }
 
 /* The array when it is an aligned, C-contiguous, native float64 array of ndim dimensions, else NULL. */
@@ -152,9 +171,24 @@ static int tolerances_of(PyObject *const *args, double *tolerances) {
     return 0;
 }
 
+/* Whether the answer breaks the task-direction promise of numerics.TASK_TOL (numerics.misses_direction). */
+static int misses_direction(const double *J, const double *xdot, const double *dq, int64_t m, int64_t n,
+                            double scale, double residual) {
+    double task = 0.0, frobenius = 0.0, velocity = 0.0;
+    for (int64_t i = 0; i < m; i++)
+        task += xdot[i] * xdot[i];
+    for (int64_t i = 0; i < m * n; i++)
+        frobenius += J[i] * J[i];
+    for (int64_t j = 0; j < n; j++)
+        velocity += dq[j] * dq[j];
+    double size = scale * sqrt(task), other = sqrt(frobenius) * sqrt(velocity) / sqrt((double)(m < n ? m : n));
+    return !(residual <= SNS_TASK_TOL * (size > other ? size : other));
+}
+
 /* The solve of the five arguments (J, xdot, A, b_min, b_max) with these tolerances: a new SNSResult, None
- * (arguments to convert), the kernel's fault tuple, or NULL with an exception set. */
-static PyObject *solved(PyObject *const *args, const double *tolerances) {
+ * (arguments to convert), the kernel's fault tuple, or NULL with an exception set. *suspect (when not NULL)
+ * is set when the answer is INFEASIBLE or breaks the direction promise: the exact solve takes over. */
+static PyObject *solved(PyObject *const *args, const double *tolerances, int *suspect) {
     if (result_type == NULL) {
         PyErr_SetString(PyExc_RuntimeError, "sns_pin.solver._entry: bind() was not called");
         return NULL;
@@ -194,6 +228,11 @@ static PyObject *solved(PyObject *const *args, const double *tolerances) {
         PyErr_NoMemory(); /* SNS_NO_MEMORY: the kernel's work arrays could not be allocated */
         goto done;
     }
+    if (suspect != NULL)
+        *suspect = report.status == SNS_INFEASIBLE ||
+                   ((report.status == SNS_OK || report.status == SNS_SCALED) &&
+                    misses_direction(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA((PyArrayObject *)dq), m, n,
+                                     report.scale, report.task_residual));
     PyArray_CLEARFLAGS((PyArrayObject *)dq, NPY_ARRAY_WRITEABLE);
     active = PyTuple_New(report.count);
     if (active == NULL)
@@ -211,8 +250,11 @@ static PyObject *solved(PyObject *const *args, const double *tolerances) {
     if ((fields[1] = PyFloat_FromDouble(report.scale)) && (fields[4] = PyLong_FromLongLong(report.iterations)) &&
         (fields[5] = PyLong_FromLongLong(report.task_rank)) && (fields[6] = PyFloat_FromDouble(report.max_violation)) &&
         (fields[7] = PyFloat_FromDouble(report.task_residual)) &&
-        (fields[8] = report.limiting >= 0 ? Py_BuildValue("(L)", (long long)report.limiting) : PyTuple_New(0)))
+        (fields[8] = report.limiting >= 0 ? Py_BuildValue("(L)", (long long)report.limiting) : PyTuple_New(0))) {
+        fields[9] = Py_None;
+        Py_INCREF(Py_None);
         result = result_type->tp_alloc(result_type, RESULT_FIELDS);
+    }
     if (result == NULL) {
         for (int i = 0; i < RESULT_FIELDS; i++)
             Py_XDECREF(fields[i]);
@@ -240,7 +282,7 @@ static PyObject *solve_arrays(PyObject *self, PyObject *const *args, Py_ssize_t 
     double tolerances[3];
     if (tolerances_of(args + 5, tolerances) < 0)
         return NULL;
-    return solved(args, tolerances);
+    return solved(args, tolerances, NULL);
 }
 
 static const char *const ARGUMENTS[6] = {"J", "xdot", "A", "b_min", "b_max", "options"};
@@ -286,15 +328,22 @@ static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t 
         return NULL;
     PyObject *options = slots[5] != NULL && slots[5] != Py_None ? slots[5] : default_options;
     double tolerances[3] = {defaults[0], defaults[1], defaults[2]}; /* a copy: the kernel reads them without the GIL */
+    int optimal = default_optimal, suspect = 0;
     if (options != default_options) {
         if (!PyObject_TypeCheck(options, options_type)) {
             PyErr_Format(PyExc_TypeError, "solve(): options must be an SNSOptions or None, got %R", options);
             return NULL;
         }
-        if (tolerances_from(options, tolerances) < 0)
+        if (tolerances_from(options, tolerances) < 0 || (optimal = optimal_of(options)) < 0)
             return NULL;
     }
-    PyObject *result = solved(slots, tolerances);
+    PyObject *result = solved(slots, tolerances, &suspect);
+    if (result != NULL && Py_IS_TYPE(result, result_type) && (optimal || suspect)) {
+        PyObject *finish[7] = {result, slots[0], slots[1], slots[2], slots[3], slots[4], options};
+        PyObject *exact = PyObject_Vectorcall(finish_handler, finish, 7, NULL);
+        Py_DECREF(result);
+        return exact;
+    }
     if (result == NULL || Py_IS_TYPE(result, result_type))
         return result;
     /* None or a fault: the handler converts the arguments and solves, or raises the InputError */
@@ -330,7 +379,7 @@ static PyObject *inside(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 
 static PyMethodDef methods[] = {
     {"bind", bind, METH_VARARGS,
-     "bind(SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, handler, doc) -> the public solve."},
+     "bind(SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, handler, finish, doc) -> the public solve."},
     {"build", build, METH_NOARGS, "The kernel build that runs on this CPU: 'x86-64-v3' or 'portable'."},
     {"constants", constants, METH_NOARGS, "The kernel's tolerances and limits, by their names in numerics.py."},
     {"solve_arrays", (PyCFunction)(void (*)(void))solve_arrays, METH_FASTCALL,

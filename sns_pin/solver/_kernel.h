@@ -11,6 +11,7 @@
 #define SNS_NOISE (64 * SNS_EPS)
 #define SNS_ROUNDING (16 * SNS_EPS)
 #define SNS_FEW_SQUARES 1e-280
+#define SNS_TASK_TOL 1e-9
 
 /* Status codes, in the order of SNSStatus's members; SNS_NO_MEMORY: the work arrays could not be allocated. */
 enum { SNS_OK, SNS_SCALED, SNS_INFEASIBLE, SNS_SINGULAR, SNS_NO_MEMORY = -1 };

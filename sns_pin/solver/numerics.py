@@ -24,6 +24,51 @@ ROUNDING = 16 * EPS
 #: then taken rescaled, as they are when the sum overflows (J^# xdot may be 1e160 long, A's rows 1e-160).
 FEW_SQUARES = 1e-280
 
+#: The task-direction promise: ``|J dq - s xdot| <= TASK_TOL max(|s xdot|, |J|_F |dq| / sqrt(min(m, n)))``
+#: (the Frobenius norm over ``sqrt(min(m, n))`` is at most ``|J|_2``). A greedy answer beyond it is solved exactly.
+TASK_TOL = 1e-9
+
+
+def length(v: np.ndarray) -> float:
+    """``|v|``, rescaled when the sum of squares over- or underflows (numpy's norm squares first)."""
+    with np.errstate(over="ignore", under="ignore"):
+        total = float(v @ v)
+    if FEW_SQUARES <= total < np.inf:
+        return float(np.sqrt(total))
+    big = float(np.abs(v).max(initial=0.0))
+    return big * float(np.linalg.norm(v / big)) if 0.0 < big < np.inf else big
+
+
+def row_lengths(A: np.ndarray) -> np.ndarray:
+    """``|A_h|`` of every row, as :func:`length` takes them (rescaled only where the squares need it)."""
+    with np.errstate(over="ignore", under="ignore"):
+        squares = np.einsum("ij,ij->i", A, A)
+    lengths = np.sqrt(squares)
+    for h in np.flatnonzero(~((squares >= FEW_SQUARES) & (squares < np.inf))):
+        lengths[h] = length(A[h])
+    return lengths
+
+
+def row_tolerances(A, b_min, b_max, speed: float, bound_tol: float) -> np.ndarray:
+    """Per-row bound tolerance (E17), in the row's units.
+
+    ``tol_h = bound_tol * max(|b_min_h|, |b_max_h|)`` (infinite bounds ignored):
+    relative to the row's own box, so it scales with the problem. A row whose
+    finite bounds are all 0 (a locked row, or ``[0, inf)``) has no size of its
+    own; it gets ``bound_tol * |A_h| * speed``, with ``speed = |J^# xdot|`` the
+    size of the unconstrained answer, or 0 (the row is held exactly) when that
+    product is not a number (``0 * inf``) or beyond 1e308.
+    """
+    magnitude = np.maximum(
+        np.where(np.isfinite(b_min), np.abs(b_min), 0.0),
+        np.where(np.isfinite(b_max), np.abs(b_max), 0.0),
+    )
+    with np.errstate(over="ignore", invalid="ignore"):
+        fallback = bound_tol * row_lengths(A) * speed
+    fallback = np.where(fallback < np.inf, fallback, 0.0)  # no size to go by (0 inf, or beyond 1e308): exact
+    return np.where(magnitude > 0.0, bound_tol * magnitude, fallback)
+
+
 #: Fault codes of :func:`value_fault` (and of the C kernel's report).
 NAN, TOO_LARGE, INFINITE, POSINF_MIN, NEGINF_MAX, EMPTY_BOX, SHAPE = range(1, 8)
 
@@ -42,6 +87,14 @@ def _scan(values: np.ndarray, array_id: int, finite_only: bool) -> tuple[int, in
     if finite_only:
         return INFINITE, array_id, int(irregular[0])
     return 0, 0, 0
+
+
+def misses_direction(J: np.ndarray, xdot: np.ndarray, dq: np.ndarray, scale: float, residual: float) -> bool:
+    """Whether ``residual = |J dq - scale xdot|`` breaks the :data:`TASK_TOL` promise (or is not a number)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        task = scale * float(np.sqrt(xdot @ xdot))
+        size = max(task, float(np.sqrt(np.sum(J * J)) * np.sqrt(dq @ dq)) / np.sqrt(min(J.shape)))
+    return not residual <= TASK_TOL * size
 
 
 def value_fault(J, xdot, A, b_min, b_max) -> tuple[int, int, int]:

@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from sns_pin.solver import exact
 from sns_pin.solver.inputs import coerced, raise_fault
-from sns_pin.solver.numerics import FEW_SQUARES, NOISE, ROUNDING, TIE, value_fault
+from sns_pin.solver.numerics import NOISE, ROUNDING, TIE, length, row_lengths, row_tolerances, value_fault
 from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSResult, SNSStatus
 
 
@@ -41,59 +42,25 @@ def solve(
 ) -> SNSResult:
     """The numpy reference of :func:`sns_pin.solve`: same contract, same answers.
 
-    It spells the algorithm out with numpy (one SVD of ``J Z`` per pass) and is
-    the specification the C kernel is checked against (and what
-    :func:`sns_pin.solve` runs where the kernel was not built); use
-    :func:`sns_pin.solve` in a control loop.
+    It spells the greedy loop out with numpy (one SVD of ``J Z`` per pass): the
+    specification the C kernel is checked against (and what
+    :func:`sns_pin.solve` runs where the kernel was not built); the exact solve
+    (:func:`sns_pin.solver.exact.finished`) follows where it is asked for or
+    needed. Use :func:`sns_pin.solve` in a control loop.
     """
     arrays = coerced(J, xdot, A, b_min, b_max)
     fault = value_fault(*arrays)
     if fault[0]:
         raise_fault(fault, arrays)
+    return exact.finished(greedy(*arrays, options), arrays, options)
+
+
+def greedy(J, xdot, A, b_min, b_max, options: SNSOptions = DEFAULT_OPTIONS) -> SNSResult:
+    """The greedy SNS loop alone, on checked float64 arrays: what the C kernel computes."""
     # Lengths beyond 1e308 (|J^# xdot| for entries near 1e-300 and 1e100) are handled by the checks, which
     # count what overflowed as outside its box; numpy's warnings about them would only be noise.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        return _Solve(*arrays, options).run()
-
-
-def length(v: np.ndarray) -> float:
-    """``|v|``, rescaled when the sum of squares over- or underflows (numpy's norm squares first)."""
-    with np.errstate(over="ignore", under="ignore"):
-        total = float(v @ v)
-    if FEW_SQUARES <= total < np.inf:
-        return float(np.sqrt(total))
-    big = float(np.abs(v).max(initial=0.0))
-    return big * float(np.linalg.norm(v / big)) if 0.0 < big < np.inf else big
-
-
-def row_lengths(A: np.ndarray) -> np.ndarray:
-    """``|A_h|`` of every row, as :func:`length` takes them (rescaled only where the squares need it)."""
-    with np.errstate(over="ignore", under="ignore"):
-        squares = np.einsum("ij,ij->i", A, A)
-    lengths = np.sqrt(squares)
-    for h in np.flatnonzero(~((squares >= FEW_SQUARES) & (squares < np.inf))):
-        lengths[h] = length(A[h])
-    return lengths
-
-
-def row_tolerances(A, b_min, b_max, speed: float, bound_tol: float) -> np.ndarray:
-    """Per-row bound tolerance (E17), in the row's units.
-
-    ``tol_h = bound_tol * max(|b_min_h|, |b_max_h|)`` (infinite bounds ignored):
-    relative to the row's own box, so it scales with the problem. A row whose
-    finite bounds are all 0 (a locked row, or ``[0, inf)``) has no size of its
-    own; it gets ``bound_tol * |A_h| * speed``, with ``speed = |J^# xdot|`` the
-    size of the unconstrained answer, or 0 (the row is held exactly) when that
-    product is not a number (``0 * inf``) or beyond 1e308.
-    """
-    magnitude = np.maximum(
-        np.where(np.isfinite(b_min), np.abs(b_min), 0.0),
-        np.where(np.isfinite(b_max), np.abs(b_max), 0.0),
-    )
-    with np.errstate(over="ignore", invalid="ignore"):
-        fallback = bound_tol * row_lengths(A) * speed
-    fallback = np.where(fallback < np.inf, fallback, 0.0)  # no size to go by (0 inf, or beyond 1e308): exact
-    return np.where(magnitude > 0.0, bound_tol * magnitude, fallback)
+        return _Solve(J, xdot, A, b_min, b_max, options).run()
 
 
 def scale_intervals(alpha, beta, lower, upper):

@@ -16,18 +16,26 @@ class SNSStatus(enum.Enum):
         OK: The whole task is met (``scale == 1``) and every bound holds.
         SCALED: The task is met along its direction at ``scale < 1`` (possibly 0)
             and every bound holds.
-        INFEASIBLE: No velocity satisfying every bound was found (only possible
-            when ``0`` is outside some box); ``dq = 0`` and the violation is
-            reported in :attr:`SNSResult.max_violation`.
+        INFEASIBLE: No velocity satisfies every bound: the boxes do not
+            intersect (only possible when ``0`` is outside some box). ``dq``
+            minimises the largest distance ``max_h violation_h / |A_h|`` to the
+            rows' half-spaces (ties: the smallest ``|dq|``); the largest
+            violation is :attr:`SNSResult.max_violation`.
         SINGULAR: ``J`` is rank deficient and ``xdot`` has a component outside
             its range, so no ``scale > 0`` is exactly feasible. ``scale`` is 0 and
             ``dq`` is the SNS answer to the achievable (range) part of ``xdot``.
+        RELAXED: The boxes hold some velocity, but none with ``J dq = s xdot``
+            for an ``s`` in [0, 1] (a row must move the task off its direction,
+            e.g. to brake). Every bound holds; ``dq`` minimises
+            ``|J dq - xdot|`` inside the boxes (ties: the smallest ``|dq|``),
+            ``scale`` is 0 and ``task_residual`` is ``|J dq - xdot|``.
     """
 
     OK = "ok"
     SCALED = "scaled"
     INFEASIBLE = "infeasible"
     SINGULAR = "singular"
+    RELAXED = "relaxed"
 
 
 @dataclass(frozen=True)
@@ -48,13 +56,21 @@ class SNSOptions:
             ``rank_tol * sigma_max(J)`` (E12).
         dependence_tol: Row ``k`` is dependent on the saturated rows when
             ``|A_k P| <= dependence_tol * |A_k|`` (E11).
+        optimal: False (the default): the greedy SNS loop, whose scale is
+            locally maximal (E15). True: the scale is the optimum ``s*`` of the
+            LP and ``dq`` the minimum-norm velocity reaching it, with the KKT
+            :class:`Multipliers` that prove both (``docs/solver.md``).
     """
 
     bound_tol: float = 1e-10
     rank_tol: float = 1e-10
     dependence_tol: float = 1e-7
+    optimal: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.optimal, (bool, np.bool_)):
+            raise ValueError(f"SNSOptions.optimal must be True or False, got {self.optimal!r}")
+        object.__setattr__(self, "optimal", bool(self.optimal))
         for name in ("bound_tol", "rank_tol", "dependence_tol"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0.0 < float(value) < 1.0):
@@ -63,6 +79,33 @@ class SNSOptions:
 
 
 DEFAULT_OPTIONS = SNSOptions()
+
+
+class Multipliers(NamedTuple):
+    r"""KKT multipliers that prove an optimal answer (``SNSOptions(optimal=True)``), in the problem's units.
+
+    The scale: if ``J^T y + A^T v = 0``, ``-xdot^T y >= 1 - t`` and ``t >= 0``,
+    then every ``(dq, s)`` with ``J dq = s xdot``, the boxes and ``0 <= s <= 1``
+    has ``s (1 - t) <= -y^T J dq = v^T A dq``, so
+    ``s <= D = sum_{v_h > 0} v_h b_max_h + sum_{v_h < 0} v_h b_min_h + t``;
+    the returned scale meets ``D`` (a duality gap of 0). The norm: ``dq =
+    J^T lam + A^T mu`` with ``mu_h < 0`` only at an upper bound and ``> 0``
+    only at a lower one is the KKT condition of ``min |dq|^2`` over
+    ``J dq = s xdot`` and the boxes. :func:`sns_pin.certificate` checks both.
+
+    Attributes:
+        scale_task: ``y``, shape (m,), per task unit.
+        scale_rows: ``v``, shape (c,), per row unit.
+        scale_bound: ``t`` >= 0, the multiplier of ``s <= 1`` (1 when the scale is 1, else 0).
+        norm_task: ``lam``, shape (m,).
+        norm_rows: ``mu``, shape (c,).
+    """
+
+    scale_task: np.ndarray
+    scale_rows: np.ndarray
+    scale_bound: float
+    norm_task: np.ndarray
+    norm_rows: np.ndarray
 
 
 class SNSResult(NamedTuple):
@@ -85,6 +128,10 @@ class SNSResult(NamedTuple):
             status is SCALED and the answer is a pass's (not the ``dq = 0``
             fallback). It need not be in ``active``: the answer of a pass
             holds the rows saturated before it, not the one that stopped it.
+            With ``SNSOptions(optimal=True)``: the rows whose multipliers bound
+            the scale (several may).
+        multipliers: The :class:`Multipliers` of an optimal answer (status OK
+            or SCALED with ``SNSOptions(optimal=True)``), else None.
     """
 
     dq: np.ndarray
@@ -96,6 +143,7 @@ class SNSResult(NamedTuple):
     max_violation: float
     task_residual: float
     limiting: tuple[int, ...] = ()
+    multipliers: Multipliers | None = None
 
     @property
     def feasible(self) -> bool:

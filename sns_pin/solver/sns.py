@@ -13,7 +13,7 @@ reference: the same answers, 30-200x slower.
 
 from __future__ import annotations
 
-from sns_pin.solver import numerics, reference
+from sns_pin.solver import exact, numerics, reference
 from sns_pin.solver.inputs import coerced, raise_fault
 from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSResult, SNSStatus
 
@@ -22,7 +22,9 @@ SOLVE_DOC = r"""Joint velocity that tracks ``xdot`` as far as the bounds ``A dq`
 Solves ``J dq = s xdot``, ``b_min <= A dq <= b_max``, ``0 <= s <= 1`` with
 the SNS loop (Algorithms 1-2 of the paper with docs/errata.md E1-E17): rows of
 ``A`` are saturated one at a time, most critical first, and ``s`` is the
-largest scale the loop finds.
+largest scale the loop finds. With ``SNSOptions(optimal=True)`` the scale is
+the LP optimum ``s*`` and ``dq`` the minimum-norm velocity reaching it, with
+KKT multipliers (:func:`sns_pin.certificate` checks them).
 
 Args:
     J: Task Jacobian, shape (m, n), task units per joint unit.
@@ -33,9 +35,11 @@ Args:
     options: Tolerances, see :class:`SNSOptions` (keyword only); None: the defaults.
 
 Returns:
-    The immutable :class:`SNSResult`. When ``0`` lies in every box the
-    returned ``dq`` satisfies every bound to ``tol_h`` and the status is
-    OK, SCALED or SINGULAR; the minimum-norm ``J^# xdot`` is returned with
+    The immutable :class:`SNSResult`. Whenever the boxes hold some velocity
+    the returned ``dq`` satisfies every bound to ``tol_h``: the status is OK,
+    SCALED or SINGULAR when some ``s`` in [0, 1] keeps the direction, RELAXED
+    when none does; INFEASIBLE (the largest violation reported) only when the
+    boxes do not intersect. The minimum-norm ``J^# xdot`` is returned with
     scale 1 whenever it is feasible.
 
 Raises:
@@ -53,19 +57,26 @@ except ImportError:  # built without a C compiler: the numpy reference solves
     _entry = None
 
 
+def _finish(greedy: SNSResult, J, xdot, A, b_min, b_max, options: SNSOptions) -> SNSResult:
+    """The exact solve warm-started at the C kernel's answer, for the C entry (see :func:`exact.finished`)."""
+    return exact.solve(J, xdot, A, b_min, b_max, options, greedy=greedy)
+
+
 def _refused(refused, J, xdot, A, b_min, b_max, options: SNSOptions) -> SNSResult:
     """:func:`solve` for what the C entry refused: ``None`` (arrays to convert) or a value fault."""
     arrays = coerced(J, xdot, A, b_min, b_max)  # or the InputError that names the argument
     if refused is None:
         refused = _c_solve(*arrays, options.bound_tol, options.rank_tol, options.dependence_tol)
         if type(refused) is SNSResult:
-            return refused
+            return exact.finished(refused, arrays, options)
     raise_fault(refused, arrays)  # a value fault: (code, argument index, flat index)
 
 
 if _entry is not None:
     try:
-        solve = _entry.bind(SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, _refused, _SIGNATURE + SOLVE_DOC)
+        solve = _entry.bind(
+            SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, _refused, _finish, _SIGNATURE + SOLVE_DOC
+        )
         _built_with = _entry.constants()
         _kernel_build = _entry.build()
         _c_solve = _entry.solve_arrays

@@ -1,0 +1,118 @@
+r"""A primal active-set method for the small convex problems of the exact solve (:mod:`sns_pin.solver.exact`).
+
+It minimises a separable quadratic over a polyhedron,
+
+.. math::
+
+    \min_z \tfrac12 \sum_{i \in P} (z_i - f_i)^2 \quad \text{s.t.} \quad l \le G z \le u,
+
+from a feasible start, in dimensionless (normalised) coordinates. Each pass
+keeps the working rows ``W`` at their current values and takes the step to the
+minimiser on that face (the minimum-norm one when the face leaves unpenalised
+coordinates free); a row that blocks the step joins ``W``; at the face's
+minimiser the multipliers of ``W`` decide: all of the right sign, the point is
+optimal (KKT); otherwise the row with the most negative one leaves. A row that
+blocks a step is independent of ``W`` (``G_h p != 0`` while ``G_W p = 0``), so
+``W`` keeps full row rank. Nocedal and Wright, *Numerical Optimization*,
+Algorithm 16.3, with the minimum-norm step for the semidefinite objective.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+#: A singular value of the working rows below this (relative to the largest) is rank lost.
+RANK = 1e-12
+#: A step shorter than this (coordinates are of order 1) is no step: the face's minimiser is reached.
+STEP = 1e-13
+#: A multiplier below ``-SIGN * |gradient|`` is negative: its row leaves the working set.
+SIGN = 1e-10
+
+
+class Optimum(NamedTuple):
+    """End point of :func:`minimise`.
+
+    Attributes:
+        z: The point, shape (k,).
+        working: The working rows ``(row, side)``, side ``+1`` at the upper bound and ``-1`` at the lower.
+        multipliers: ``nu >= 0`` of each working row: ``grad + sum side_h nu_h G_h = 0``.
+        converged: False when the pass limit was reached (the point is feasible, not proven optimal).
+    """
+
+    z: np.ndarray
+    working: tuple[tuple[int, int], ...]
+    multipliers: np.ndarray
+    converged: bool
+
+
+def _null_basis(rows: np.ndarray, k: int) -> np.ndarray:
+    """Orthonormal basis of ``{p : rows p = 0}``, shape (k, k - rank)."""
+    if rows.shape[0] == 0:
+        return np.eye(k)
+    _, sigma, vt = np.linalg.svd(rows, full_matrices=True)
+    rank = int(np.count_nonzero(sigma > RANK * max(1.0, sigma[0])))
+    return vt[rank:].T
+
+
+def _least_squares(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Minimum-norm least-squares solution of ``matrix x = rhs``, singular values below ``RANK`` (absolute,
+    the matrices here have entries of order 1 at most) dropped."""
+    u, sigma, vt = np.linalg.svd(matrix, full_matrices=False)
+    keep = sigma > RANK * max(1.0, sigma[0] if sigma.size else 0.0)
+    return vt[keep].T @ ((u[:, keep].T @ rhs) / sigma[keep])
+
+
+def minimise(G, lower, upper, penalised, target, z, working=()) -> Optimum:
+    """Minimise ``1/2 sum_{i in penalised} (z_i - target_i)^2`` over ``lower <= G z <= upper`` from a feasible ``z``.
+
+    Args:
+        G: Rows, shape (r, k).
+        lower, upper: Bounds of ``G z``, shape (r,); infinite = none.
+        penalised: Boolean mask of the penalised coordinates, shape (k,).
+        target: Their targets ``f``, shape (k,) (read where penalised).
+        z: Feasible start, shape (k,).
+        working: Rows ``(row, side)`` to start from, at their bounds at ``z`` and independent.
+    """
+    z = np.array(z, dtype=float)
+    k = z.size
+    rows = [row for row, _ in working]
+    sides = [side for _, side in working]
+    limit = 50 + 10 * (G.shape[0] + k)
+    free = np.ones(G.shape[0], dtype=bool)
+    free[rows] = False
+    for _ in range(limit):
+        basis = _null_basis(G[rows], k)
+        step = np.zeros(k)
+        if basis.shape[1]:
+            coefficients = _least_squares(basis[penalised], (target - z)[penalised])
+            step = basis @ coefficients
+        if np.linalg.norm(step) <= STEP * max(1.0, np.linalg.norm(z)):
+            gradient = np.where(penalised, z - target, 0.0)
+            if not rows:
+                return Optimum(z, (), np.zeros(0), True)
+            signed = _least_squares(G[rows].T, -gradient)
+            multipliers = signed * np.array(sides, dtype=float)
+            worst = int(np.argmin(multipliers))
+            if multipliers[worst] >= -SIGN * max(np.linalg.norm(gradient), 1e-300):
+                return Optimum(z, tuple(zip(rows, sides, strict=True)), np.maximum(multipliers, 0.0), True)
+            free[rows.pop(worst)] = True
+            sides.pop(worst)
+            continue
+        rates = G @ step
+        values = G @ z
+        # a row of (nearly) zero length is constant: it never blocks
+        moving = np.abs(rates) > 1e-13 * np.linalg.norm(step) * np.maximum(np.linalg.norm(G, axis=1), 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            reach = np.where(rates > 0.0, (upper - values) / rates, (lower - values) / rates)
+        reach = np.where(free & moving, np.maximum(reach, 0.0), np.inf)
+        blocking = int(np.argmin(reach)) if reach.size else -1
+        if blocking < 0 or not reach[blocking] < 1.0:
+            z = z + step
+            continue
+        z = z + reach[blocking] * step
+        rows.append(blocking)
+        sides.append(1 if rates[blocking] > 0.0 else -1)
+        free[blocking] = False
+    return Optimum(z, tuple(zip(rows, sides, strict=True)), np.zeros(len(rows)), False)

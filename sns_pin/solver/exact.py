@@ -1,0 +1,320 @@
+r"""The exact solve: the optimal scale, the minimum-norm velocity, and an answer for any box.
+
+:func:`sns_pin.solve` hands a problem here when ``SNSOptions(optimal=True)``
+asks for the optimum, when the greedy loop found no velocity inside the boxes
+(possible only when ``0`` lies outside some box), or when its answer misses the
+task-direction promise. With ``d_0 = J^# xdot`` and ``N`` an orthonormal basis
+of ``null(J)``, every ``dq = s d_0 + N w`` keeps the direction, and the solve
+works in ``(s, w)``:
+
+1. **Scale.** ``s* = max s`` over ``b_min <= A dq <= b_max``, ``0 <= s <= 1``,
+   as ``min (s - 1)^2`` (the same optimum) by the active-set method of
+   :mod:`sns_pin.solver.active_set`, warm-started at the greedy answer and its
+   saturated rows.
+2. **Norm.** With ``s = s*`` fixed, ``min |w|^2`` over the boxes: ``|dq|^2 =
+   s*^2 |d_0|^2 + |w|^2``, so this is the minimum-norm velocity reaching ``s*``.
+3. **Boxes without 0.** Where no start is known, a phase 0 minimises the
+   largest distance ``t`` of ``dq`` to the half-spaces of the rows (each row's
+   violation over its norm, in the units of ``dq``): ``t* = 0`` gives the
+   start. Where no ``(s, w)`` has ``t = 0`` the task's direction cannot be
+   kept: phase 0 is run again over all of ``dq``. If that ``t* = 0`` the status
+   is RELAXED and ``dq`` minimises ``|J dq - xdot|`` inside the boxes, then
+   ``|dq|``; otherwise the boxes are empty, the status is INFEASIBLE and ``dq``
+   minimises ``t`` (then ``|dq|``).
+
+The multipliers of steps 1 and 2 are the result's :class:`Multipliers`;
+:func:`sns_pin.certificate` checks them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sns_pin.solver.active_set import Optimum, minimise
+from sns_pin.solver.numerics import length, misses_direction, row_lengths, row_tolerances
+from sns_pin.solver.result import Multipliers, SNSOptions, SNSResult, SNSStatus
+
+#: A phase-0 distance below this (in units of the problem's size) is no distance: a start is found.
+FEASIBLE = 1e-14
+
+
+class _Exact:
+    """One exact solve, in coordinates normalised by the problem's size ``kappa``."""
+
+    def __init__(self, J, xdot, A, b_min, b_max, options: SNSOptions) -> None:
+        self.J, self.xdot, self.A, self.b_min, self.b_max = J, xdot, A, b_min, b_max
+        m, n = J.shape
+        u, sigma, vt = np.linalg.svd(J, full_matrices=True)
+        rank = int(np.count_nonzero(sigma > options.rank_tol * sigma[0])) if sigma[0] > 0 else 0
+        self.rank = rank
+        self.U, self.sigma, self.V = u[:, :rank], sigma[:rank], vt[:rank].T
+        self.N = vt[rank:].T  # null(J)
+        task = self.U @ (self.U.T @ xdot)
+        outside = np.linalg.norm(xdot - task)
+        self.singular = rank < m and bool(outside > options.rank_tol * max(np.linalg.norm(xdot), 1e-300))
+        self.task = task if rank < m else xdot
+        self.d0 = self.V @ ((self.U.T @ self.task) / self.sigma)
+        norms = row_lengths(A)
+        self.norms = norms
+        tol = row_tolerances(A, b_min, b_max, length(self.d0), options.bound_tol)
+        self.tol = tol
+        self.rows = np.flatnonzero(norms > 0.0)  # zero rows are constant: inside their box or not
+        sizes = [length(self.d0)]
+        if self.rows.size:
+            reach = np.abs(np.concatenate([b_min, b_max]) / np.concatenate([norms, norms]))
+            reach = reach[np.isfinite(reach) & (reach > 0.0)]
+            if reach.size:
+                sizes.append(float(np.median(reach)))
+        self.kappa = max(sizes) if max(sizes) > 0.0 else 1.0
+        hat = A[self.rows] / norms[self.rows, None]
+        scale = norms[self.rows] * self.kappa
+        self.hat = hat  # unit rows
+        self.lower = b_min[self.rows] / scale  # the exact bounds: answers aim at them (E17)
+        self.upper = b_max[self.rows] / scale
+        self.slack = tol[self.rows] / 2 / scale  # a start may lie this far outside
+        self.constant_out = (norms == 0.0) & ((b_min - tol > 0.0) | (b_max + tol < 0.0))
+
+    # -- the problems, in (s, w), (w) and (dq, t) ----------------------------------------------------------------
+    def _scale_rows(self):
+        """Rows of ``(s, w)``: the boxes, then ``0 <= s <= 1`` (last row)."""
+        d = self.d0 / self.kappa
+        G = np.hstack([(self.hat @ d)[:, None], self.hat @ self.N])
+        e_s = np.zeros((1, G.shape[1]))
+        e_s[0, 0] = 1.0
+        return np.vstack([G, e_s]), np.append(self.lower, 0.0), np.append(self.upper, 1.0)
+
+    def _elastic(self, G, lower, upper):
+        """Rows of ``(z, t)``: ``G z - t <= upper``, ``G z + t >= lower``, ``t >= 0`` (last row)."""
+        k = G.shape[1]
+        column = np.ones((G.shape[0], 1))
+        rows = np.vstack([np.hstack([G, -column]), np.hstack([G, column]), np.eye(k + 1)[k:]])
+        lo = np.concatenate([np.full(G.shape[0], -np.inf), lower, [0.0]])
+        hi = np.concatenate([upper, np.full(G.shape[0], np.inf), [np.inf]])
+        return rows, lo, hi
+
+    def _phase_zero(self, G, lower, upper) -> tuple[np.ndarray, float]:
+        """Point of ``G z`` nearest its boxes from ``z = 0``: ``(z, t*)``, ``t*`` the largest distance left."""
+        k = G.shape[1]
+        rows, lo, hi = self._elastic(G, lower, upper)
+        start = np.zeros(k + 1)
+        start[k] = max(float(np.max(np.maximum(lower, -upper), initial=0.0)), 0.0)
+        penalised = np.zeros(k + 1, dtype=bool)
+        penalised[k] = True
+        end = minimise(rows, lo, hi, penalised, np.zeros(k + 1), start)
+        return end.z[:k], max(float(end.z[k]), 0.0)
+
+    # -- the solve ------------------------------------------------------------------------------------------------
+    def run(self, greedy: SNSResult | None) -> SNSResult:
+        if self.constant_out.any():
+            return self._infeasible()
+        G, lower, upper = self._scale_rows()
+        start, working = self._start(greedy, G, lower, upper)
+        if start is None:
+            start, distance = self._phase_zero(G, lower, upper)
+            if distance > FEASIBLE:
+                return self._relaxed_or_infeasible()
+            start[0] = min(max(start[0], 0.0), 1.0)
+        penalised = np.zeros(G.shape[1], dtype=bool)
+        penalised[0] = True
+        target = np.zeros(G.shape[1])
+        target[0] = 1.0
+        scale_end = minimise(G, lower, upper, penalised, target, start, working)
+        s = min(max(float(scale_end.z[0]), 0.0), 1.0)
+        if s > 1.0 - 1e-15:
+            s = 1.0
+        norm_end = self._least_norm(s, scale_end)
+        dq = self.kappa * (s * self.d0 / self.kappa + self.N @ norm_end.z)
+        multipliers = self._multipliers(s, scale_end, norm_end, dq) if scale_end.converged else None
+        limiting = (
+            tuple(
+                int(self.rows[h])
+                for (h, _), nu in zip(scale_end.working, scale_end.multipliers, strict=True)
+                if h < self.rows.size and nu > 0.0
+            )
+            if s < 1.0
+            else ()
+        )
+        active = tuple(int(self.rows[h]) for h, _ in norm_end.working)
+        status = SNSStatus.SINGULAR if self.singular else SNSStatus.OK if s == 1.0 else SNSStatus.SCALED
+        return self._result(dq, s, status, active, limiting, multipliers, scale_end, norm_end)
+
+    def _start(self, greedy, G, lower, upper):
+        """The greedy answer as ``(s, w)`` and its saturated rows at their bounds, or ``(None, ())``."""
+        if greedy is not None and greedy.status in (SNSStatus.OK, SNSStatus.SCALED, SNSStatus.SINGULAR):
+            s = 0.0 if self.singular else greedy.scale
+            if self.singular:  # the greedy scale of the achievable part is not reported: take the dq's own
+                d = self.d0 @ greedy.dq / max(self.d0 @ self.d0, 1e-300)
+                s = min(max(d, 0.0), 1.0)
+            z = np.concatenate([[s], self.N.T @ greedy.dq / self.kappa])
+            if self._inside(G, lower, upper, z):
+                position = {int(h): i for i, h in enumerate(self.rows)}
+                saturated = [position[h] for h in greedy.active + greedy.limiting if h in position]
+                return z, self._at_bounds(G, lower, upper, z, saturated)
+        z = np.zeros(G.shape[1])
+        if self._inside(G, lower, upper, z):
+            return z, ()
+        return None, ()
+
+    def _inside(self, G, lower, upper, z) -> bool:
+        """Whether ``G z`` lies in the boxes, each widened by half its tolerance (the last row: ``0 <= s <= 1``)."""
+        values = G @ z
+        slack = np.append(self.slack, 0.0) + 1e-15 * (1.0 + np.abs(G) @ np.abs(z))
+        return bool(np.all(values >= lower - slack) and np.all(values <= upper + slack))
+
+    @staticmethod
+    def _at_bounds(G, lower, upper, z, rows):
+        """Of ``rows`` (indices of ``G``), those at a bound at ``z`` and independent of the ones before, with sides.
+
+        ``G``'s rows are at most of unit length: a row that adds less than ``1e-10`` to the rank is dependent
+        (a row of ``A`` in the task's row space is constant in ``w``).
+        """
+        values = G @ z
+        chosen, sides = [], []
+        for h in dict.fromkeys(rows):
+            near = 1e-12 * (1.0 + abs(values[h]))
+            side = 1 if abs(values[h] - upper[h]) <= near else -1 if abs(values[h] - lower[h]) <= near else 0
+            if side == 0 or h in chosen:
+                continue
+            if np.linalg.matrix_rank(G[chosen + [h]], tol=1e-10) == len(chosen) + 1:
+                chosen.append(h)
+                sides.append(side)
+        return tuple(zip(chosen, sides, strict=True))
+
+    def _least_norm(self, s: float, scale_end: Optimum) -> Optimum:
+        """Step 2: ``min |w|^2`` over the boxes with ``s`` fixed, from the scale step's end."""
+        shift = self.hat @ (s * self.d0 / self.kappa)
+        G = self.hat @ self.N
+        lower, upper = self.lower - shift, self.upper - shift
+        w = scale_end.z[1:]
+        working = self._at_bounds(G, lower, upper, w, [h for h, _ in scale_end.working if h < G.shape[0]])
+        return minimise(G, lower, upper, np.ones(G.shape[1], dtype=bool), np.zeros(G.shape[1]), w, working)
+
+    def _multipliers(self, s, scale_end: Optimum, norm_end: Optimum, dq) -> Multipliers:
+        """The KKT multipliers in the problem's own units (see :class:`Multipliers`)."""
+        c = self.A.shape[0]
+        v = np.zeros(c)
+        if s < 1.0:
+            for (h, side), nu in zip(scale_end.working, scale_end.multipliers, strict=True):
+                if h < self.rows.size:
+                    row = self.rows[h]
+                    v[row] = side * nu / (self.norms[row] * self.kappa * (1.0 - s))
+        y = -self._pinv_t(self.A.T @ v)
+        mu = np.zeros(c)
+        for (h, side), nu in zip(norm_end.working, norm_end.multipliers, strict=True):
+            row = self.rows[h]
+            mu[row] = -side * nu * self.kappa / self.norms[row]
+        lam = self._pinv_t(dq - self.A.T @ mu)
+        return Multipliers(y, v, 0.0 if s < 1.0 else 1.0, lam, mu)
+
+    def _pinv_t(self, vector):
+        """``(J^#)^T vector``."""
+        return self.U @ ((self.V.T @ vector) / self.sigma)
+
+    # -- boxes that exclude every direction-keeping velocity -------------------------------------------------------
+    def _relaxed_or_infeasible(self) -> SNSResult:
+        z, distance = self._phase_zero(self.hat, self.lower, self.upper)
+        if distance > FEASIBLE:
+            return self._infeasible(z, distance)
+        # min |J dq - xdot|: dq / kappa = V diag(1/sigma) e + d0 / kappa + N w, J dq - task = kappa U e
+        d = self.d0 / self.kappa
+        columns = self.V / self.sigma
+        G = np.hstack([self.hat @ columns, self.hat @ self.N])
+        shift = self.hat @ d
+        lower, upper = self.lower - shift, self.upper - shift
+        start = np.concatenate([self.sigma * (self.V.T @ z) - self.U.T @ self.task / self.kappa, self.N.T @ z])
+        penalised = np.arange(G.shape[1]) < self.rank
+        error = minimise(G, lower, upper, penalised, np.zeros(G.shape[1]), start)
+        e = error.z[: self.rank]
+        shift = shift + self.hat @ (columns @ e)
+        G_w = self.hat @ self.N
+        working = self._at_bounds(
+            G_w,
+            self.lower - shift,
+            self.upper - shift,
+            error.z[self.rank :],
+            [h for h, _ in error.working],
+        )
+        w = minimise(
+            G_w,
+            self.lower - shift,
+            self.upper - shift,
+            np.ones(G_w.shape[1], dtype=bool),
+            np.zeros(G_w.shape[1]),
+            error.z[self.rank :],
+            working,
+        )
+        dq = self.kappa * (columns @ e + d + self.N @ w.z)
+        active = tuple(int(self.rows[h]) for h, _ in w.working)
+        return self._result(dq, 0.0, SNSStatus.RELAXED, active, (), None, error, w)
+
+    def _infeasible(self, z=None, distance=None) -> SNSResult:
+        """INFEASIBLE: ``dq`` minimises the largest distance to the rows' half-spaces, then ``|dq|``."""
+        n = self.A.shape[1]
+        if z is None:
+            z, distance = self._phase_zero(self.hat, self.lower, self.upper)
+        rows = self.hat
+        lower, upper = self.lower - distance, self.upper + distance
+        working = self._at_bounds(rows, lower, upper, z, list(range(rows.shape[0])))
+        end = minimise(rows, lower, upper, np.ones(n, dtype=bool), np.zeros(n), z, working)
+        dq = self.kappa * end.z
+        return self._result(dq, 0.0, SNSStatus.INFEASIBLE, (), (), None, end, end)
+
+    def _result(self, dq, scale, status, active, limiting, multipliers, first: Optimum, second: Optimum) -> SNSResult:
+        dq = np.array(dq, dtype=float)
+        iterations = 1 + len(first.working) + len(second.working)
+        with np.errstate(over="ignore", invalid="ignore"):
+            a_dot = self.A @ dq
+            excess = np.maximum(self.b_min - a_dot, a_dot - self.b_max)
+            inside = np.all(excess <= self.tol + 16 * np.finfo(float).eps * self.norms * length(dq))
+        if status is not SNSStatus.INFEASIBLE and not (np.isfinite(dq).all() and inside):
+            status, scale, multipliers, limiting = SNSStatus.INFEASIBLE, 0.0, None, ()  # never a silent violation
+        if not np.isfinite(dq).all():
+            dq = np.zeros_like(dq)
+            a_dot = self.A @ dq
+            excess = np.maximum(self.b_min - a_dot, a_dot - self.b_max)
+        dq.flags.writeable = False
+        if status is SNSStatus.RELAXED:
+            residual = float(np.linalg.norm(self.J @ dq - self.xdot))
+        else:
+            residual = float(np.linalg.norm(self.J @ dq - scale * self.xdot))
+        if status is SNSStatus.SINGULAR:
+            scale = 0.0
+            residual = float(np.linalg.norm(self.J @ dq))
+        return SNSResult(
+            dq=dq,
+            scale=float(scale),
+            status=status,
+            active=active,
+            iterations=iterations,
+            task_rank=self.rank,
+            max_violation=max(float(np.max(excess, initial=0.0)), 0.0),
+            task_residual=residual,
+            limiting=limiting if status is SNSStatus.SCALED else (),
+            multipliers=multipliers if status in (SNSStatus.OK, SNSStatus.SCALED) else None,
+        )
+
+
+def finished(greedy: SNSResult, arrays, options: SNSOptions) -> SNSResult:
+    """``greedy`` (the loop's answer to the checked ``arrays``), or the exact answer where it is asked for or needed.
+
+    The exact solve runs when ``options.optimal``, when the greedy answer is INFEASIBLE (0 outside some box:
+    the exact solve tells an empty box set from a non-empty one), or when its task residual breaks the
+    promise of ``numerics.TASK_TOL`` (OK and SCALED answers). The C entry makes the same test (``misses_direction`` in ``_entry.c``).
+    """
+    J, xdot = arrays[0], arrays[1]
+    if (
+        options.optimal
+        or greedy.status is SNSStatus.INFEASIBLE
+        or (
+            greedy.status in (SNSStatus.OK, SNSStatus.SCALED)
+            and misses_direction(J, xdot, greedy.dq, greedy.scale, greedy.task_residual)
+        )
+    ):
+        return solve(*arrays, options, greedy=greedy)
+    return greedy
+
+
+def solve(J, xdot, A, b_min, b_max, options: SNSOptions, greedy: SNSResult | None = None) -> SNSResult:
+    """The exact answer (module docstring) to checked, coerced arguments; ``greedy``: a warm start."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        return _Exact(J, xdot, A, b_min, b_max, options).run(greedy)
