@@ -35,6 +35,22 @@ FAMILIES = (
 )
 
 
+#: Families a new user meets (issue 18), where the greedy scale is furthest from the optimum: more
+#: Cartesian rows than joints, many tight rows, task speeds from 0.1 to 10 times what the boxes allow.
+USER_FAMILIES = (
+    "crowded",  # 1-3 times as many Cartesian rows as joints
+    "tight",  # most rows have a box of 1-30% of what the unconstrained answer needs
+    "fast",  # the task asks 0.1 to 10 times what the boxes allow, every joint bounded
+)
+
+#: Boxes that need not contain 0 (issue 18): the box set may be empty, or hold no direction-keeping velocity.
+BOX_FAMILIES = (
+    "shifted",  # 0 lies outside 0-30% of the boxes, by up to the box's width
+    "near_empty",  # boxes of width 1e-12 to 1e-6 of the problem's size, some beside 0
+    "face",  # pairs of opposite rows whose boxes meet on a face only (the pair pins A_h dq)
+)
+
+
 @dataclass(frozen=True)
 class Problem:
     """One velocity problem ``J dq = s xdot, b_min <= A dq <= b_max``."""
@@ -61,9 +77,58 @@ class Problem:
 WIDE = (8, 11, 16, 23, 30, 41)
 
 
+def _user_problem(rng, family: str) -> Problem:
+    """A problem of :data:`USER_FAMILIES` or :data:`BOX_FAMILIES`."""
+    n = int(rng.integers(3, 10))
+    m = int(rng.integers(1, min(n - 1, 3) + 1))
+    J = rng.normal(size=(m, n))
+    xdot = rng.normal(size=m)
+    xdot /= np.linalg.norm(xdot)
+    joints = np.eye(n) if family in ("fast", "shifted") else np.eye(n)[rng.random(n) < 0.5]
+    cartesian = rng.normal(
+        size=(int(rng.integers(n, 3 * n + 1)) if family == "crowded" else int(rng.integers(0, n)), n)
+    )
+    A = np.vstack([joints, cartesian])
+    c = A.shape[0]
+    reference = np.abs(A @ np.linalg.pinv(J) @ xdot)
+    size = max(reference.max(initial=0.0), 1e-3)
+    b_max = size * rng.uniform(0.05, 1.5, size=c)
+    b_min = -size * rng.uniform(0.05, 1.5, size=c)
+    if family == "tight":
+        tight = rng.random(c) < 0.7
+        b_max[tight] = reference[tight] * rng.uniform(0.01, 0.3, size=tight.sum()) + 1e-12
+        b_min[tight] = -reference[tight] * rng.uniform(0.01, 0.3, size=tight.sum()) - 1e-12
+    if family == "fast":  # rescale the task so that it asks 0.1-10 times what the tightest row allows
+        need = np.max(reference / np.maximum(np.minimum(b_max, -b_min), 1e-300), initial=1.0)
+        xdot *= 10.0 ** rng.uniform(-1, 1) / max(need, 1e-300)
+    if family == "shifted":
+        for h in np.flatnonzero(rng.random(c) < rng.uniform(0.0, 0.3)):
+            width = b_max[h] - b_min[h]
+            start = width * rng.uniform(1e-3, 1.0)
+            b_min[h], b_max[h] = (start, start + width) if rng.integers(2) else (-start - width, -start)
+    if family == "near_empty":
+        for h in np.flatnonzero(rng.random(c) < 0.4):
+            width = size * 10.0 ** rng.uniform(-12, -6)
+            centre = size * rng.uniform(-1.0, 1.0) * rng.integers(0, 2) * 10.0 ** rng.uniform(-3, 0)
+            b_min[h], b_max[h] = centre - width / 2, centre + width / 2
+    if family == "face":
+        pairs = []
+        for _ in range(int(rng.integers(1, 3))):
+            row = rng.normal(size=n)
+            value = size * rng.uniform(-0.5, 0.5)
+            factor = rng.uniform(0.5, 2.0)
+            pairs.append((row, value, -factor * row, -factor * value))
+        A = np.vstack([A] + [np.vstack([a, b]) for a, _, b, _ in pairs])
+        b_min = np.concatenate([b_min] + [[v, w] for _, v, _, w in pairs])
+        b_max = np.concatenate([b_max] + [[np.inf, np.inf] for _ in pairs])
+    return Problem(family, J, xdot, A, b_min, b_max)
+
+
 def make_problem(seed: int, family: str, joints: int | None = None) -> Problem:
     """A reproducible random problem of the given family, of 2 to 9 joints (or ``joints``)."""
     rng = np.random.default_rng(seed)
+    if family in USER_FAMILIES + BOX_FAMILIES:
+        return _user_problem(rng, family)
     n = int(rng.integers(2, 10))  # drawn also when joints is given, so that the rest of the draws stay the same
     n = n if joints is None else joints
     m = n if family == "square" else int(rng.integers(1, min(n, 6) + 1))
@@ -172,7 +237,7 @@ def bound_tolerance(problem: Problem, relative: float = TEST_TOL, dq: np.ndarray
     return relative * np.where(magnitude > 0.0, magnitude, fallback) + rounding
 
 
-def lp_scale(problem: Problem, widen: np.ndarray | float = 0.0) -> float | None:
+def lp_scale(problem: Problem, widen: np.ndarray | float = 0.0, tight: bool = False) -> float | None:
     """Largest ``s`` of ``max s : J dq = s xdot, b_min <= A dq <= b_max, 0 <= s <= 1``.
 
     Solved with scipy's HiGHS after normalising the problem to unit task speed
@@ -199,6 +264,92 @@ def lp_scale(problem: Problem, widen: np.ndarray | float = 0.0) -> float | None:
         b_eq=np.zeros(m),
         bounds=[(None, None)] * n + [(0.0, 1.0)],
         method="highs",
-        options={"presolve": False},  # presolve misjudges the very thin boxes of locked rows
+        options=dict(
+            presolve=False,  # presolve misjudges the very thin boxes of locked rows
+            **({"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10} if tight else {}),
+        ),
     )
     return float(result.x[-1]) if result.status == 0 else None
+
+
+def box_distance(problem: Problem) -> float:
+    """``min_dq max_h`` of ``A_h dq``'s distance to its box over ``|A_h|`` (HiGHS): 0 when the boxes intersect."""
+    A, n = problem.A, problem.J.shape[1]
+    norms = np.linalg.norm(A, axis=1)
+    rows = norms > 0.0
+    A_n = A[rows] / norms[rows, None]
+    upper, lower = problem.b_max[rows] / norms[rows], problem.b_min[rows] / norms[rows]
+    column = np.ones((A_n.shape[0], 1))
+    a_ub = np.vstack([np.hstack([A_n, -column]), np.hstack([-A_n, -column])])
+    b_ub = np.concatenate([upper, -lower])
+    finite = np.isfinite(b_ub)
+    objective = np.zeros(n + 1)
+    objective[-1] = 1.0
+    result = linprog(
+        objective,
+        A_ub=a_ub[finite],
+        b_ub=b_ub[finite],
+        bounds=[(None, None)] * n + [(0.0, None)],
+        method="highs",
+        options={"presolve": False, "primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
+    )
+    assert result.status == 0, result.message
+    return float(result.x[-1])
+
+
+def _quadprog(hessian, linear, equalities, targets, problem: Problem):
+    """``min 1/2 x^T H x - linear^T x`` s.t. ``equalities x = targets`` and the boxes (quadprog); None: it failed."""
+    import quadprog  # the QP oracle: tests only
+
+    A = problem.A
+    upper, lower = np.isfinite(problem.b_max), np.isfinite(problem.b_min)
+    k = hessian.shape[0]
+    pad = np.zeros((A.shape[0], k - A.shape[1]))
+    rows = np.hstack([A, pad])
+    constraint = np.vstack([equalities, -rows[upper], rows[lower]]).T
+    bound = np.concatenate([targets, -problem.b_max[upper], problem.b_min[lower]])
+    try:
+        return quadprog.solve_qp(hessian, linear, constraint, bound, equalities.shape[0])[0]
+    except ValueError:  # "constraints are inconsistent": a face thinner than quadprog's tolerance
+        return None
+
+
+def _widening(hessian, linear, equalities, targets, problem: Problem) -> np.ndarray | None:
+    """:func:`_quadprog` on the boxes, else on boxes widened by 1e-15, 1e-14... up to 1e-10 of their size.
+
+    Where the answer lies on a face (two opposite rows, or the optimal scale's face), quadprog may find the
+    constraints inconsistent by rounding; the answer moves by about the widening times the face's
+    conditioning.
+    """
+    for widen in (0.0, 1e-15, 1e-14, 1e-13, 1e-12, 1e-11, 1e-10):
+        tol = bound_tolerance(problem, relative=widen) + widen  # the boxes here are of order 1
+        wider = Problem(problem.family, problem.J, problem.xdot, problem.A, problem.b_min - tol, problem.b_max + tol)
+        answer = _quadprog(hessian, linear, equalities, targets, wider)
+        if answer is not None:
+            return answer
+    return None
+
+
+def qp_min_norm(problem: Problem, scale: float) -> np.ndarray | None:
+    """``argmin |dq|`` over ``J dq = scale xdot`` and the boxes (quadprog, :func:`_widening`); None: it failed.
+
+    The task rows are taken as an orthonormal basis of range(J), so that a rank-deficient ``J`` is no
+    dependent equality.
+    """
+    J = problem.J
+    u, sigma, _ = np.linalg.svd(J)
+    rank = int(np.count_nonzero(sigma > 1e-10 * sigma[0]))
+    basis = u[:, :rank].T
+    n = J.shape[1]
+    return _widening(np.eye(n), np.zeros(n), basis @ J, basis @ (scale * problem.xdot), problem)
+
+
+def qp_closest(problem: Problem) -> np.ndarray | None:
+    """``argmin |J dq - xdot|^2 + 1e-9 |J|^2 |dq|^2`` over the boxes (quadprog): the RELAXED answer.
+
+    The small regularisation makes the problem strictly convex, as quadprog needs; its task error is then
+    at least the smallest one, so it bounds the solver's from above.
+    """
+    J, n = problem.J, problem.J.shape[1]
+    hessian = J.T @ J + 1e-9 * np.linalg.norm(J, 2) ** 2 * np.eye(n)
+    return _widening(hessian, J.T @ problem.xdot, np.zeros((0, n)), np.zeros(0), problem)

@@ -299,7 +299,8 @@ def finished(greedy: SNSResult, arrays, options: SNSOptions) -> SNSResult:
 
     The exact solve runs when ``options.optimal``, when the greedy answer is INFEASIBLE (0 outside some box:
     the exact solve tells an empty box set from a non-empty one), or when its task residual breaks the
-    promise of ``numerics.TASK_TOL`` (OK and SCALED answers). The C entry makes the same test (``misses_direction`` in ``_entry.c``).
+    promise of ``numerics.TASK_TOL`` (OK and SCALED answers). The C entry makes the same test
+    (``misses_direction`` in ``_entry.c``).
     """
     J, xdot = arrays[0], arrays[1]
     if (
