@@ -272,16 +272,12 @@ def lp_scale(problem: Problem, widen: np.ndarray | float = 0.0, tight: bool = Fa
     return float(result.x[-1]) if result.status == 0 else None
 
 
-def box_distance(problem: Problem) -> float:
-    """``min_dq max_h`` of ``A_h dq``'s distance to its box over ``|A_h|`` (HiGHS): 0 when the boxes intersect."""
+def box_violation(problem: Problem) -> float:
+    """``min_dq max_h`` of ``A_h dq``'s violation of its box (HiGHS): 0 when the boxes intersect."""
     A, n = problem.A, problem.J.shape[1]
-    norms = np.linalg.norm(A, axis=1)
-    rows = norms > 0.0
-    A_n = A[rows] / norms[rows, None]
-    upper, lower = problem.b_max[rows] / norms[rows], problem.b_min[rows] / norms[rows]
-    column = np.ones((A_n.shape[0], 1))
-    a_ub = np.vstack([np.hstack([A_n, -column]), np.hstack([-A_n, -column])])
-    b_ub = np.concatenate([upper, -lower])
+    column = np.ones((A.shape[0], 1))
+    a_ub = np.vstack([np.hstack([A, -column]), np.hstack([-A, -column])])
+    b_ub = np.concatenate([problem.b_max, -problem.b_min])
     finite = np.isfinite(b_ub)
     objective = np.zeros(n + 1)
     objective[-1] = 1.0
@@ -315,19 +311,27 @@ def _quadprog(hessian, linear, equalities, targets, problem: Problem):
 
 
 def _widening(hessian, linear, equalities, targets, problem: Problem) -> np.ndarray | None:
-    """:func:`_quadprog` on the boxes, else on boxes widened by 1e-15, 1e-14... up to 1e-10 of their size.
+    """:func:`_quadprog` on the boxes, else extrapolated from boxes widened by ``w`` and ``10 w``.
 
     Where the answer lies on a face (two opposite rows, or the optimal scale's face), quadprog may find the
-    constraints inconsistent by rounding; the answer moves by about the widening times the face's
-    conditioning.
+    constraints inconsistent by rounding. Widened by ``w`` (1e-15, 1e-14... up to 1e-10 of their size), the
+    answer moves linearly in ``w`` while the active rows stay the same, so ``(10 x(w) - x(10 w)) / 9`` is the
+    answer on the boxes themselves to second order.
     """
-    for widen in (0.0, 1e-15, 1e-14, 1e-13, 1e-12, 1e-11, 1e-10):
+
+    def widened(widen: float) -> np.ndarray | None:
         tol = bound_tolerance(problem, relative=widen) + widen  # the boxes here are of order 1
         wider = Problem(problem.family, problem.J, problem.xdot, problem.A, problem.b_min - tol, problem.b_max + tol)
-        answer = _quadprog(hessian, linear, equalities, targets, wider)
+        return _quadprog(hessian, linear, equalities, targets, wider)
+
+    answer = widened(0.0)
+    for widen in (1e-15, 1e-14, 1e-13, 1e-12, 1e-11):
         if answer is not None:
             return answer
-    return None
+        near, far = widened(widen), widened(10 * widen)
+        if near is not None:
+            answer = near if far is None else (10 * near - far) / 9
+    return answer
 
 
 def qp_min_norm(problem: Problem, scale: float) -> np.ndarray | None:

@@ -143,4 +143,6 @@ def test_the_c_bounds_are_numpys_to_the_bit(rows, T):
     expected = velocity_bounds(position, p_min, p_max, -v_down, v_max, T, acceleration, margin)
     np.testing.assert_array_equal(b_min, expected[0])
     np.testing.assert_array_equal(b_max, expected[1])
-    assert np.all(b_min <= 0.0) and np.all(b_max >= 0.0) and not np.isnan(b_min).any() and not np.isnan(b_max).any()
+    assert np.all(b_min <= b_max) and not np.isnan(b_min).any() and not np.isnan(b_max).any()
+    inside = (p_min <= position) & (position <= p_max)
+    assert np.all(b_min[inside] <= 0.0) and np.all(b_max[inside] >= 0.0)

@@ -1,4 +1,4 @@
-"""Velocity boxes of equations (5)-(7), the braking term, the margin and the recovery policy (E16)."""
+"""Velocity boxes of equations (5)-(7), the braking term, the margin and the recovery policy (E16, issue 18)."""
 
 from __future__ import annotations
 
@@ -47,10 +47,18 @@ def test_margin_shrinks_the_position_box():
     assert box(1.0 - 1e-4, margin=5e-5)[1] == pytest.approx(5e-5 / T, rel=1e-9)
 
 
-def test_outside_a_limit_the_row_may_come_back_but_not_go_further():
-    assert box(1.2) == (-0.5, 0.0)
-    assert box(-1.3) == (0.0, 0.5)
+def test_in_the_margin_the_row_may_stand_still_or_come_back():
     assert box(1.0 - 1e-6, margin=1e-3) == (-0.5, 0.0)  # inside the limit but beyond the margin
+    assert box(-1.0 + 1e-6, margin=1e-3) == (0.0, 0.5)
+
+
+def test_beyond_a_limit_the_row_must_come_back_in_one_period_within_its_speed():
+    assert box(1.0 + 1e-4) == pytest.approx((-0.5, -0.1), rel=1e-9)  # back on the limit in T = 1 ms
+    assert box(-1.0 - 2e-4) == pytest.approx((0.2, 0.5), rel=1e-9)
+    assert box(1.2) == (-0.5, -0.5)  # 0.2 beyond: as fast as the velocity limit allows
+    assert box(1.0 + 1e-4, margin=1e-3) == pytest.approx((-0.5, -0.1), rel=1e-9)  # the limit, not the margin
+    b_min, b_max = box(1.0 + 1e-4, acceleration=1.0)  # braking does not forbid coming back
+    assert b_min <= b_max == pytest.approx(-0.1, rel=1e-9)
 
 
 def test_unbounded_rows_get_the_velocity_box():
@@ -66,18 +74,22 @@ def test_unbounded_rows_get_the_velocity_box():
     acceleration=st.one_of(st.none(), st.floats(1e-3, 50)),
     margin_share=st.floats(0, 0.49),
 )
-def test_every_box_is_non_empty_contains_zero_and_never_leads_further_out(
-    p, width, center, v, acceleration, margin_share
-):
+def test_every_box_is_non_empty_and_never_leads_further_out(p, width, center, v, acceleration, margin_share):
     p_min, p_max = center - width / 2, center + width / 2
     margin = margin_share * width
     b_min, b_max = box(p, p_min, p_max, v, acceleration, margin)
-    assert b_min <= 0.0 <= b_max
+    assert b_min <= b_max
     assert -v <= b_min and b_max <= v
     low, high = p_min + margin, p_max - margin
+    if p_min <= p <= p_max:
+        assert b_min <= 0.0 <= b_max  # 0 is left in the box inside the limits
     for speed in (b_min, b_max):
         nxt = p + T * speed
         if low <= p <= high:  # inside: the next position stays inside (first order)
             assert low - 1e-12 <= nxt <= high + 1e-12
-        else:  # outside: never further out
+        elif p_min <= p <= p_max:  # in the margin: never further out
             assert min(low, p) - 1e-12 <= nxt <= max(high, p) + 1e-12
+        else:  # beyond a limit: back towards it, never past the other one
+            assert (speed < 0.0 if p > p_max else speed > 0.0) or v == 0.0
+            assert p_min - 1e-12 <= nxt or p < p_min
+            assert nxt <= p_max + 1e-12 or p > p_max

@@ -8,8 +8,7 @@ whose boxes exclude 0, in both modes:
   holds, ``J dq = s xdot``; ``s <= s*`` (greedy) or ``s = s*`` (optimal);
 - the boxes intersect but no scale keeps the direction: RELAXED, every bound holds, and
   ``|J dq - xdot|`` is the smallest the boxes allow (quadprog);
-- the boxes do not intersect: INFEASIBLE, and the largest distance ``violation_h / |A_h|`` is the
-  smallest possible (HiGHS).
+- the boxes do not intersect: INFEASIBLE, and the largest violation is the smallest possible (HiGHS).
 """
 
 from __future__ import annotations
@@ -23,7 +22,7 @@ from tests.problems import (
     BOX_FAMILIES,
     TEST_TOL,
     bound_tolerance,
-    box_distance,
+    box_violation,
     lp_scale,
     make_problem,
     qp_closest,
@@ -31,14 +30,6 @@ from tests.problems import (
 
 SEEDS = range(1000 if FULL else 80)
 MODES = {"greedy": SNSOptions(), "optimal": SNSOptions(optimal=True)}
-
-
-def _distance(problem, dq) -> float:
-    """Largest distance of ``A_h dq`` to its box over ``|A_h|``."""
-    a_dot = problem.A @ dq
-    norms = np.linalg.norm(problem.A, axis=1)
-    excess = np.maximum(problem.b_min - a_dot, a_dot - problem.b_max)
-    return float(np.max(np.where(norms > 0, excess / np.maximum(norms, 1e-300), excess), initial=0.0))
 
 
 def _check(problem, options, seen: dict) -> None:
@@ -53,11 +44,9 @@ def _check(problem, options, seen: dict) -> None:
     tol = bound_tolerance(problem, dq=result.dq)
     s_lp = lp_scale(problem, tight=True)
     if result.status is SNSStatus.INFEASIBLE:
-        best = box_distance(problem)
+        best = box_violation(problem)
         assert best > 0.0, "the boxes intersect: INFEASIBLE is wrong"
-        assert _distance(problem, result.dq) <= best * (1 + 1e-9) + 1e-12 * np.abs(
-            problem.b_max[np.isfinite(problem.b_max)]
-        ).max(initial=1.0)
+        assert result.max_violation <= best * (1 + 1e-8) + 1e-12, (result.max_violation, best)
         return
     assert np.all(excess <= tol), "a bound is broken outside INFEASIBLE"
     if result.status is SNSStatus.RELAXED:

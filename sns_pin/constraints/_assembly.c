@@ -42,9 +42,16 @@ static void bounds_into(const double *position, const double *limits, int64_t c,
             upper = lesser(upper, sqrt(2.0 * acceleration[h] * greater(room_up, 0.0)));
             lower = greater(lower, -sqrt(2.0 * acceleration[h] * greater(room_down, 0.0)));
         }
-        /* Recovery: outside a position limit, stand still or move back, never further out. */
-        b_min[h] = lesser(lower, 0.0);
-        b_max[h] = greater(upper, 0.0);
+        /* Recovery: in the margin, stand still or move back; beyond the limit itself, move back at the speed
+         * that returns the row to it in one period, at most the velocity limit (bounds.py). */
+        upper = greater(upper, lesser(0.0, greater((p_max[h] - position[h]) / T, v_min[h])));
+        lower = lesser(lower, greater(0.0, lesser((p_min[h] - position[h]) / T, v_max[h])));
+        if (position[h] > p_max[h])
+            lower = lesser(lower, upper);
+        if (position[h] < p_min[h])
+            upper = greater(upper, lower);
+        b_min[h] = lower;
+        b_max[h] = upper;
     }
 }
 

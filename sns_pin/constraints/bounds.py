@@ -12,12 +12,14 @@ optional braking acceleration ``a`` and a margin ``d``:
 The braking term (E16) lets the row stop at its limit with deceleration
 ``a`` instead of having to drop its speed by ``V_max`` in one period.
 
-Recovery policy (E16): when ``p`` lies outside its (shrunk) position box the
-formula would give an empty box or one that excludes 0. Instead, the row may
-move back towards the box as fast as its velocity limit allows, and never
-further out: above ``P_max - d`` the box is ``[b_min, 0]``, below ``P_min + d``
-it is ``[0, b_max]``. So every box is non-empty and contains 0, which is
-what the solver needs to guarantee every bound.
+Recovery policy (E16, issue 18): inside the margin band (between ``P_max - d``
+and ``P_max``) the row may stand still or move back, never further out: the box
+is ``[b_min, 0]``. Beyond the limit itself it must move back, at the speed
+that returns it to the limit in one period, but not faster than its velocity
+limit: the box is ``[b_min, max((P_max - p) / T, V_min)]``, which excludes 0,
+so a first-order prediction error is undone at the next step instead of held
+(and summed). The same holds below ``P_min``. Every box is non-empty; the
+solver keeps the bounds of boxes that exclude 0 too.
 """
 
 from __future__ import annotations
@@ -49,7 +51,8 @@ def velocity_bounds(
         margin: Distance kept from the position limits, rad or m.
 
     Returns:
-        ``(b_min, b_max)``, each of shape (c,), with ``b_min <= 0 <= b_max``.
+        ``(b_min, b_max)``, each of shape (c,), with ``b_min <= b_max``; ``b_min <= 0 <= b_max``
+        unless the row is beyond a position limit.
     """
     position = np.asarray(position, dtype=float)
     if acceleration is None:
@@ -70,5 +73,9 @@ def velocity_bounds(
     with np.errstate(invalid="ignore"):  # inf * 0 where there is no braking term: not used
         upper = np.where(braking, np.minimum(upper, np.sqrt(2.0 * a * np.maximum(room_up, 0.0))), upper)
         lower = np.where(braking, np.maximum(lower, -np.sqrt(2.0 * a * np.maximum(room_down, 0.0))), lower)
-    # Recovery: outside a position limit, stand still or move back, never further out.
-    return np.minimum(lower, 0.0), np.maximum(upper, 0.0)
+    # Recovery: in the margin, stand still or move back; beyond the limit, move back (in one period at most).
+    upper = np.maximum(upper, np.minimum(0.0, np.maximum((p_max - position) / sampling_time, v_min)))
+    lower = np.minimum(lower, np.maximum(0.0, np.minimum((p_min - position) / sampling_time, v_max)))
+    lower = np.where(position > p_max, np.minimum(lower, upper), lower)
+    upper = np.where(position < p_min, np.maximum(upper, lower), upper)
+    return lower, upper

@@ -56,7 +56,7 @@ def _null_basis(rows: np.ndarray, k: int) -> np.ndarray:
     return vt[rank:].T
 
 
-def _least_squares(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+def least_squares(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Minimum-norm least-squares solution of ``matrix x = rhs``, singular values below ``RANK`` (absolute,
     the matrices here have entries of order 1 at most) dropped."""
     u, sigma, vt = np.linalg.svd(matrix, full_matrices=False)
@@ -86,13 +86,13 @@ def minimise(G, lower, upper, penalised, target, z, working=()) -> Optimum:
         basis = _null_basis(G[rows], k)
         step = np.zeros(k)
         if basis.shape[1]:
-            coefficients = _least_squares(basis[penalised], (target - z)[penalised])
+            coefficients = least_squares(basis[penalised], (target - z)[penalised])
             step = basis @ coefficients
         if np.linalg.norm(step) <= STEP * max(1.0, np.linalg.norm(z)):
             gradient = np.where(penalised, z - target, 0.0)
             if not rows:
                 return Optimum(z, (), np.zeros(0), True)
-            signed = _least_squares(G[rows].T, -gradient)
+            signed = least_squares(G[rows].T, -gradient)
             multipliers = signed * np.array(sides, dtype=float)
             worst = int(np.argmin(multipliers))
             if multipliers[worst] >= -SIGN * max(np.linalg.norm(gradient), 1e-300):

@@ -14,13 +14,13 @@ works in ``(s, w)``:
 2. **Norm.** With ``s = s*`` fixed, ``min |w|^2`` over the boxes: ``|dq|^2 =
    s*^2 |d_0|^2 + |w|^2``, so this is the minimum-norm velocity reaching ``s*``.
 3. **Boxes without 0.** Where no start is known, a phase 0 minimises the
-   largest distance ``t`` of ``dq`` to the half-spaces of the rows (each row's
-   violation over its norm, in the units of ``dq``): ``t* = 0`` gives the
-   start. Where no ``(s, w)`` has ``t = 0`` the task's direction cannot be
-   kept: phase 0 is run again over all of ``dq``. If that ``t* = 0`` the status
-   is RELAXED and ``dq`` minimises ``|J dq - xdot|`` inside the boxes, then
-   ``|dq|``; otherwise the boxes are empty, the status is INFEASIBLE and ``dq``
-   minimises ``t`` (then ``|dq|``).
+   largest violation ``t`` of the rows (in their own units, as
+   ``max_violation`` reports it): ``t* = 0`` gives the start. Where no
+   ``(s, w)`` has ``t = 0`` the task's direction cannot be kept, and phase 0
+   is run again over all of ``dq``. If that ``t* = 0`` the status is RELAXED
+   and ``dq`` minimises ``|J dq - xdot|`` inside the boxes, then ``|dq|``;
+   otherwise the boxes are empty, the status is INFEASIBLE and ``dq``
+   minimises ``t``, then ``|dq|``.
 
 The multipliers of steps 1 and 2 are the result's :class:`Multipliers`;
 :func:`sns_pin.certificate` checks them.
@@ -30,10 +30,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from sns_pin.solver.active_set import Optimum, minimise
+from sns_pin.solver.active_set import Optimum, least_squares, minimise
 from sns_pin.solver.numerics import length, misses_direction, row_lengths, row_tolerances
 from sns_pin.solver.result import Multipliers, SNSOptions, SNSResult, SNSStatus
 
+#: A bound this far from 0 (in units of the problem's size ``kappa``) is beyond reach: |dq| would exceed it.
+UNREACHABLE = 1e100
+#: A scale within this of 1 is 1: the rest is the rounding of the steps (the direction holds to 1e-9).
+FULL = 1e-12
 #: A phase-0 distance below this (in units of the problem's size) is no distance: a start is found.
 FEASIBLE = 1e-14
 
@@ -58,21 +62,29 @@ class _Exact:
         self.norms = norms
         tol = row_tolerances(A, b_min, b_max, length(self.d0), options.bound_tol)
         self.tol = tol
-        self.rows = np.flatnonzero(norms > 0.0)  # zero rows are constant: inside their box or not
         sizes = [length(self.d0)]
-        if self.rows.size:
+        with np.errstate(divide="ignore", invalid="ignore"):
             reach = np.abs(np.concatenate([b_min, b_max]) / np.concatenate([norms, norms]))
-            reach = reach[np.isfinite(reach) & (reach > 0.0)]
-            if reach.size:
-                sizes.append(float(np.median(reach)))
+        reach = reach[np.isfinite(reach) & (reach > 0.0)]
+        if reach.size:
+            sizes.append(float(np.median(reach)))
         self.kappa = max(sizes) if max(sizes) > 0.0 else 1.0
+        # A row that cannot move is constant: a zero row, or one whose box lies beyond UNREACHABLE kappa
+        # from 0 in the units of dq (meeting it would take such a velocity): it is inside its box or not.
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            beyond = np.maximum(np.maximum(b_min, -b_max), 0.0) / (norms * self.kappa)
+        self.rows = np.flatnonzero((norms > 0.0) & (beyond <= UNREACHABLE))
         hat = A[self.rows] / norms[self.rows, None]
         scale = norms[self.rows] * self.kappa
         self.hat = hat  # unit rows
-        self.lower = b_min[self.rows] / scale  # the exact bounds: answers aim at them (E17)
-        self.upper = b_max[self.rows] / scale
+        with np.errstate(over="ignore"):
+            lower, upper = b_min[self.rows] / scale, b_max[self.rows] / scale  # the exact bounds (E17)
+        self.lower = np.where(lower < -UNREACHABLE, -np.inf, lower)  # beyond reach: no bound
+        self.upper = np.where(upper > UNREACHABLE, np.inf, upper)
         self.slack = tol[self.rows] / 2 / scale  # a start may lie this far outside
-        self.constant_out = (norms == 0.0) & ((b_min - tol > 0.0) | (b_max + tol < 0.0))
+        constant = np.ones(A.shape[0], dtype=bool)
+        constant[self.rows] = False
+        self.constant_out = constant & ((b_min - tol > 0.0) | (b_max + tol < 0.0))
 
     # -- the problems, in (s, w), (w) and (dq, t) ----------------------------------------------------------------
     def _scale_rows(self):
@@ -84,20 +96,31 @@ class _Exact:
         return np.vstack([G, e_s]), np.append(self.lower, 0.0), np.append(self.upper, 1.0)
 
     def _elastic(self, G, lower, upper):
-        """Rows of ``(z, t)``: ``G z - t <= upper``, ``G z + t >= lower``, ``t >= 0`` (last row)."""
+        """Rows of ``(z, t)``: ``G z - w t <= upper``, ``G z + w t >= lower``, ``t >= 0`` (last row).
+
+        ``w_h`` makes ``t`` a violation in the rows' own units (a row's normalised excess is its violation
+        over ``|A_h| kappa``), the same for every row; the row ``0 <= s <= 1`` of the scale problem has 1.
+        """
         k = G.shape[1]
-        column = np.ones((G.shape[0], 1))
+        column = self._weights(G.shape[0])[:, None]
         rows = np.vstack([np.hstack([G, -column]), np.hstack([G, column]), np.eye(k + 1)[k:]])
         lo = np.concatenate([np.full(G.shape[0], -np.inf), lower, [0.0]])
         hi = np.concatenate([upper, np.full(G.shape[0], np.inf), [np.inf]])
         return rows, lo, hi
 
+    def _weights(self, count: int) -> np.ndarray:
+        """``w_h = median |A| / |A_h|`` of the box rows, 1 for a row beyond them (``0 <= s <= 1``)."""
+        norms = self.norms[self.rows]
+        weights = np.median(norms) / norms if norms.size else norms
+        return np.concatenate([weights, np.ones(count - weights.size)])
+
     def _phase_zero(self, G, lower, upper) -> tuple[np.ndarray, float]:
-        """Point of ``G z`` nearest its boxes from ``z = 0``: ``(z, t*)``, ``t*`` the largest distance left."""
+        """Point of ``G z`` whose largest violation ``t`` is smallest, from ``z = 0``: ``(z, t*)``."""
         k = G.shape[1]
         rows, lo, hi = self._elastic(G, lower, upper)
+        weights = self._weights(G.shape[0])
         start = np.zeros(k + 1)
-        start[k] = max(float(np.max(np.maximum(lower, -upper), initial=0.0)), 0.0)
+        start[k] = max(float(np.max(np.maximum(lower, -upper) / weights, initial=0.0)), 0.0)
         penalised = np.zeros(k + 1, dtype=bool)
         penalised[k] = True
         end = minimise(rows, lo, hi, penalised, np.zeros(k + 1), start)
@@ -120,7 +143,7 @@ class _Exact:
         target[0] = 1.0
         scale_end = minimise(G, lower, upper, penalised, target, start, working)
         s = min(max(float(scale_end.z[0]), 0.0), 1.0)
-        if s > 1.0 - 1e-15:
+        if s > 1.0 - FULL:
             s = 1.0
         norm_end = self._least_norm(s, scale_end)
         dq = self.kappa * (s * self.d0 / self.kappa + self.N @ norm_end.z)
@@ -248,19 +271,53 @@ class _Exact:
         return self._result(dq, 0.0, SNSStatus.RELAXED, active, (), None, error, w)
 
     def _infeasible(self, z=None, distance=None) -> SNSResult:
-        """INFEASIBLE: ``dq`` minimises the largest distance to the rows' half-spaces, then ``|dq|``."""
+        """INFEASIBLE: ``dq`` minimises the largest violation (in the rows' units), then ``|dq|``."""
         n = self.A.shape[1]
         if z is None:
             z, distance = self._phase_zero(self.hat, self.lower, self.upper)
         rows = self.hat
-        lower, upper = self.lower - distance, self.upper + distance
+        widening = distance * self._weights(rows.shape[0])
+        lower, upper = self.lower - widening, self.upper + widening
         working = self._at_bounds(rows, lower, upper, z, list(range(rows.shape[0])))
         end = minimise(rows, lower, upper, np.ones(n, dtype=bool), np.zeros(n), z, working)
         dq = self.kappa * end.z
         return self._result(dq, 0.0, SNSStatus.INFEASIBLE, (), (), None, end, end)
 
+    def _polish(self, dq: np.ndarray, scale: float, active, status: SNSStatus) -> tuple[np.ndarray, float]:
+        """``(dq, scale)`` moved by the least change that puts the ``active`` rows, and any row beyond its box,
+        on their nearest bounds, and keeps the rows next to a bound where they are.
+
+        Assembling ``dq`` from the normalised steps rounds at about ``eps kappa``, more than a box of 1e-12
+        allows; the correction is of that size (a larger one is not made). It keeps the task's direction:
+        along ``null(J)``, and along ``d_0`` for a SCALED answer (whose scale moves by as little); anywhere
+        for a RELAXED one.
+        """
+        with np.errstate(over="ignore", invalid="ignore"):
+            a_dot = self.A @ dq
+        near = 1e-9 * self.kappa * self.norms  # rows this close to a bound must not be pushed across it
+        beyond = np.flatnonzero((a_dot > self.b_max - near) | (a_dot < self.b_min + near))
+        rows = np.intersect1d(np.union1d(np.asarray(active, dtype=int), beyond), self.rows)
+        speed = length(self.d0)
+        along_task = status is SNSStatus.SCALED and speed > 0.0
+        if status is SNSStatus.RELAXED:
+            basis = np.eye(dq.size)
+        else:
+            basis = np.hstack([self.d0[:, None] / speed, self.N]) if along_task else self.N
+        if rows.size == 0 or basis.shape[1] == 0 or not np.isfinite(a_dot).all():
+            return dq, scale
+        target = np.clip(a_dot[rows], self.b_min[rows], self.b_max[rows])
+        unit = self.A[rows] / self.norms[rows, None]
+        coefficients = least_squares(unit @ basis, (target - a_dot[rows]) / self.norms[rows])
+        correction = basis @ coefficients
+        moved = scale + coefficients[0] / speed if along_task else scale
+        if not (np.linalg.norm(correction) <= 1e-10 * (length(dq) + self.kappa) and 0.0 <= moved <= 1.0):
+            return dq, scale
+        return dq + correction, moved
+
     def _result(self, dq, scale, status, active, limiting, multipliers, first: Optimum, second: Optimum) -> SNSResult:
         dq = np.array(dq, dtype=float)
+        if status is not SNSStatus.INFEASIBLE:
+            dq, scale = self._polish(dq, scale, active, status)
         iterations = 1 + len(first.working) + len(second.working)
         with np.errstate(over="ignore", invalid="ignore"):
             a_dot = self.A @ dq

@@ -18,9 +18,8 @@ class SNSStatus(enum.Enum):
             and every bound holds.
         INFEASIBLE: No velocity satisfies every bound: the boxes do not
             intersect (only possible when ``0`` is outside some box). ``dq``
-            minimises the largest distance ``max_h violation_h / |A_h|`` to the
-            rows' half-spaces (ties: the smallest ``|dq|``); the largest
-            violation is :attr:`SNSResult.max_violation`.
+            minimises the largest violation, :attr:`SNSResult.max_violation`
+            (in the rows' own units; ties: the smallest ``|dq|``).
         SINGULAR: ``J`` is rank deficient and ``xdot`` has a component outside
             its range, so no ``scale > 0`` is exactly feasible. ``scale`` is 0 and
             ``dq`` is the SNS answer to the achievable (range) part of ``xdot``.
