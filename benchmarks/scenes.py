@@ -90,8 +90,14 @@ def panda(quick: bool) -> list[Problem]:
     return _recorded(panda_controller(), "panda", quick)
 
 
-def random_problems(*, n: int, m: int, extra: int, count: int, seed: int, tight: float = 1.0) -> list[Problem]:
-    """Joint rows plus ``extra`` random rows; boxes around the minimum-norm answer so that rows saturate."""
+def random_problems(
+    *, n: int, m: int, extra: int, count: int, seed: int, tight: float = 1.0, shifted: float = 0.0
+) -> list[Problem]:
+    """Joint rows plus ``extra`` random rows; boxes around the minimum-norm answer so that rows saturate.
+
+    ``shifted``: the share of rows whose box is moved off 0 (by 10-50% of its width, to either side), as
+    braking at the acceleration level or bounds changed online make them.
+    """
     rng = np.random.default_rng(seed)
     problems = []
     for _ in range(count):
@@ -100,9 +106,12 @@ def random_problems(*, n: int, m: int, extra: int, count: int, seed: int, tight:
         A = np.vstack([np.eye(n), rng.normal(size=(extra, n))])
         reference = np.abs(A @ np.linalg.pinv(J) @ xdot)
         size = tight * reference.max() * rng.uniform(0.3, 1.5, size=A.shape[0])
-        problems.append(
-            Problem(f"random_n{n}_m{m}_c{n + extra}", J, xdot, A, -size * rng.uniform(0.5, 1.0, size=A.shape[0]), size)
-        )
+        b_min, b_max = -size * rng.uniform(0.5, 1.0, size=A.shape[0]), size
+        for h in np.flatnonzero(rng.random(A.shape[0]) < shifted):
+            width = b_max[h] - b_min[h]
+            start = width * rng.uniform(0.1, 0.5)
+            b_min[h], b_max[h] = (start, start + width) if rng.integers(2) else (-start - width, -start)
+        problems.append(Problem(f"random_n{n}_m{m}_c{n + extra}", J, xdot, A, b_min, b_max))
     return problems
 
 
@@ -116,3 +125,4 @@ for _m in (3, 6):
         SCENES[_name] = partial(_random, n=7, m=_m, extra=_extra, count=500, seed=100 * _m + _extra)
 SCENES["random_n30_m6_c70"] = partial(_random, n=30, m=6, extra=40, count=500, seed=30)
 SCENES["near_limit_n7_m6_c15"] = partial(_random, n=7, m=6, extra=8, count=500, seed=7, tight=0.2)
+SCENES["shifted_n7_m3_c15"] = partial(_random, n=7, m=3, extra=8, count=500, seed=15, shifted=0.2)

@@ -50,16 +50,18 @@ from qp_baselines import DIRECT, VIA_QPSOLVERS
 from scenes import SCENES, random_problems
 from timing import figures, machine, schedule
 
-from sns_pin import solve
+from sns_pin import SNSOptions, solve
 from sns_pin.solver import reference
 
 IDENTICAL = 1e-9
-#: Every method: SNS, each QP from the inputs (directly, then through qpsolvers), each direct solver's call alone.
-METHODS = ["sns", *DIRECT, *VIA_QPSOLVERS, *(f"{name} (call)" for name in DIRECT)]
+OPTIMAL = SNSOptions(optimal=True)
+#: Every method: SNS (greedy, then optimal), each QP from the inputs (directly, then through qpsolvers), each
+#: direct solver's call alone.
+METHODS = ["sns", "sns[optimal]", *DIRECT, *VIA_QPSOLVERS, *(f"{name} (call)" for name in DIRECT)]
 
 
-def sns(problem):
-    return solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
+def sns(problem, options: SNSOptions | None = None):
+    return solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max, options=options)
 
 
 def direction_error(J, dq, xdot) -> float:
@@ -98,7 +100,7 @@ def run_scene(problems, rounds: int, rng, methods=None, block: int = 1, evict: n
     methods = ["sns", *(name for name in (methods or METHODS) if name != "sns")]
     qp_names = [name for name in methods if name in qps]
     calls = [name for name in methods if name.endswith(" (call)")]
-    direct = [name for name in qp_names if name in DIRECT]
+    direct = [name for name in qp_names if name in DIRECT] + [name for name in methods if name == "sns[optimal]"]
     called = [name.removesuffix(" (call)") for name in calls]
     times = {name: [] for name in methods}
     paired = {name: ([], []) for name in direct + calls}  # its times, and those of the SNS calls next to it
@@ -111,6 +113,9 @@ def run_scene(problems, rounds: int, rng, methods=None, block: int = 1, evict: n
         if name == "sns":
             start = time.perf_counter()
             sns(problem)
+        elif name == "sns[optimal]":
+            start = time.perf_counter()
+            sns(problem, OPTIMAL)
         elif name in qps:
             start = time.perf_counter()
             answer = qps[name].call(*qps[name].prepare(problem))
@@ -189,7 +194,7 @@ def verdict(stats: dict, suffix: str) -> tuple[str, float, bool] | None:
     With paired figures (``run_scene``) the fastest is the one of the lowest paired ratio, against the SNS
     calls timed next to it; else the one of the lowest median, against every SNS call. None: no such method.
     """
-    names = [f"{name}{suffix}" for name in DIRECT if f"{name}{suffix}" in stats]
+    names = [f"{name}{suffix}" for name in DIRECT if f"{name}{suffix}" in stats]  # SNS's optimal mode is no QP
     if not names:
         return None
     if all("paired_ratio" in stats[m] for m in names):
@@ -220,13 +225,26 @@ def print_scene(name: str, count: int, stats: dict) -> None:
         fastest, ratio, p99 = judged
         how = "against the SNS calls next to it" if "paired_ratio" in stats[fastest] else "of the medians"
         print(f"  fastest direct QP, {label}: {fastest}: QP/SNS = {ratio:.2f} ({how}), SNS p99 no slower: {p99}")
+        if "sns[optimal]" in stats:
+            print(f"    ... QP/SNS[optimal] = {ratio / optimal_ratio(stats):.2f}")
+    if "sns[optimal]" in stats:
+        print(f"  optimal mode: {optimal_ratio(stats):.2f} x the greedy mode's median")
+
+
+def optimal_ratio(stats: dict) -> float:
+    """The optimal mode's median over the greedy mode's: against the SNS calls next to it where paired."""
+    row = stats["sns[optimal]"]
+    return row["paired_ratio"] if "paired_ratio" in row else row["median"] / stats["sns"]["median"]
 
 
 def print_summary(report: dict) -> None:
     """Per scene: SNS; the fastest direct QP from the inputs and by its call alone, with the ratio of the
     verdict (where paired: that QP's median and p99, then those of the SNS calls next to it)."""
-    print("\n| scene | rows | SNS median / p99 | fastest QP from inputs: median / p99 | ratio | QP call only | ratio |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "\n| scene | rows | SNS median / p99 | fastest QP from inputs: median / p99 | ratio | QP call only | ratio"
+        " | optimal / greedy |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for name, stats in report["scenes"].items():
         s = stats["sns"]
         cells = [name, str(stats["rows"]), f"{s['median']:.1f} / {s['p99']:.1f}"]
@@ -245,6 +263,7 @@ def print_summary(report: dict) -> None:
             else:
                 cell = f"{solver} {row['median']:.1f} / {row['p99']:.1f}"
             cells += [cell, f"{ratio:.2f}"]
+        cells.append(f"{optimal_ratio(stats):.2f}" if "sns[optimal]" in stats else "-")
         print("| " + " | ".join(cells) + " |")
 
 
