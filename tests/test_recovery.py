@@ -1,10 +1,11 @@
 """Recovery that pulls back (issue 18): a row beyond its position limit must move back, so that the
 first-order prediction error of one step is undone at the next instead of held and summed.
 
-The scenario the issue measured: the paper's arm with links of 1 m, joints at +-0.4 rad/s, control
-points held above y = -1.1 m, the tip on a quintic path to (1, -1) over 8 s, then held to 10 s. With
-the old policy (a row beyond its limit may stand still) a control point stayed below -1.1 m for 0.78 s
-and reached 1.13e-5 m beyond it.
+The scenario of the issue: the paper's arm with links of 1 m, joints at +-0.4 rad/s, control points
+held above y = -1.1 m, the tip on a quintic path over 8 s, then held to 10 s. The path goes to (1, -2),
+below the points' limit, so that a point rides its limit for seconds while its curvature pushes it out
+every step. With the old policy (a row beyond its limit may stand still) the point went 2.9e-5 m
+beyond; now every step's overshoot is the last step's prediction error, which is undone at the next.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from sns_pin import Controller
+from sns_pin import Controller, SNSOptions
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 CONFIG = """
@@ -45,10 +46,10 @@ def run(tmp_path_factory):
     model, T = controller.model, controller.sampling_time
     q = np.array([np.pi / 6, -np.pi / 6, -np.pi / 6, np.pi / 3, -np.pi / 6, -np.pi / 6])
     start = controller.problem(q).task_position[:2]
-    end, duration, gain = np.array([1.0, -1.0]), 8.0, 50.0
+    end, duration, gain = np.array([1.0, -2.0]), 8.0, 50.0
     rows = np.flatnonzero(np.array(controller.rows.cartesian))
     limits = controller.limits
-    positions, rates, errors = [], [], []
+    positions, rates, tolerances = [], [], []
     for k in range(10_000):
         tau = min(k * T / duration, 1.0)
         shape = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
@@ -58,15 +59,10 @@ def run(tmp_path_factory):
         result = controller.solve(problem, target_speed + gain * (target - problem.task_position[:2]))
         positions.append(problem.row_position[rows])
         rates.append(problem.A[rows] @ result.dq)
-        errors.append(np.linalg.norm(target - problem.task_position[:2]))
+        box = np.maximum(np.abs(problem.b_min[rows]), np.abs(problem.b_max[rows]))
+        tolerances.append(2 * SNSOptions().bound_tol * box)  # the solver's own, with its rounding
         q = pin.integrate(model, q, result.dq * T)
-    return (
-        np.array(positions),
-        np.array(rates),
-        limits.position_min[rows],
-        T,
-        np.array(errors),
-    )
+    return np.array(positions), np.array(rates), limits.position_min[rows], T, np.array(tolerances)
 
 
 def test_the_scenario_drives_control_points_onto_their_limit(run):
@@ -75,21 +71,17 @@ def test_the_scenario_drives_control_points_onto_their_limit(run):
 
 
 def test_every_overshoot_is_within_the_prediction_error_of_the_step_before(run):
-    positions, rates, lower, T, _ = run
+    positions, rates, lower, T, tolerances = run
     predicted = positions[:-1] + T * rates[:-1]
     prediction_error = np.abs(positions[1:] - predicted)  # second order: the row's own curvature
     beyond = np.maximum(lower - positions[1:], 0.0)
-    assert np.all(beyond <= prediction_error * (1 + 1e-9) + 1e-15), (beyond.max(), prediction_error.max())
-    assert beyond.max() < 2e-6  # one step's error, not 1.13e-5 m summed over 0.78 s
+    allowed = prediction_error + T * tolerances[:-1] + 1e-15  # the velocity box holds to its tolerance
+    assert np.all(beyond <= allowed), np.max(beyond - allowed)
+    assert beyond.max() <= prediction_error.max() * (1 + 1e-6), (beyond.max(), prediction_error.max())
 
 
-def test_a_point_beyond_its_limit_is_back_within_two_steps(run):
+def test_a_point_rides_its_limit_without_drifting_out(run):
     positions, _, lower, _, _ = run
-    beyond = positions < lower
-    longest = 0
-    for column in beyond.T:
-        run_length = 0
-        for outside in column:
-            run_length = run_length + 1 if outside else 0
-            longest = max(longest, run_length)
-    assert longest <= 2, longest
+    riding = np.max(np.sum(positions < lower, axis=0))
+    assert riding > 500  # the scenario keeps a point at its limit for over half a second
+    assert np.max(lower - positions) < 1e-6  # and its overshoot never adds up
