@@ -1,6 +1,6 @@
 """Property tests of the SNS solver against an LP oracle (scipy HiGHS).
 
-Each property runs on 1000 seeded random problems drawn from the families of
+Each property runs, in the greedy and the optimal mode, on 1000 seeded random problems drawn from the families of
 ``tests/problems.py``: near-limit boxes, rows violated by the null-space term,
 dependent and duplicated rows, alpha = 0 rows, square and rank-deficient J,
 xdot = 0, twists from 1e-10 to 1e-4, locked rows.
@@ -9,9 +9,10 @@ xdot = 0, twists from 1e-10 to 1e-4, locked rows.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 
-from sns_pin import SNSStatus, solve
+from sns_pin import SNSOptions, SNSStatus, solve
 from tests.conftest import FULL
 from tests.problems import TEST_TOL, bound_tolerance, lp_scale, problems
 
@@ -24,17 +25,21 @@ PROPERTY = settings(
 )
 
 
-def _solve(problem):
-    result = solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
+MODES = pytest.mark.parametrize("options", [SNSOptions(), SNSOptions(optimal=True)], ids=["greedy", "optimal"])
+
+
+def _solve(problem, options):
+    result = solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max, options=options)
     assert np.isfinite(result.dq).all() and np.isfinite(result.scale)
     assert np.isfinite(result.max_violation) and np.isfinite(result.task_residual)
     return result
 
 
+@MODES
 @PROPERTY
-@given(problems())
-def test_bounds_hold_whenever_zero_is_in_every_box(problem):
-    result = _solve(problem)
+@given(problem=problems())
+def test_bounds_hold_whenever_zero_is_in_every_box(problem, options):
+    result = _solve(problem, options)
     a_dot = problem.A @ result.dq
     if problem.zero_in_boxes:
         assert result.status is not SNSStatus.INFEASIBLE
@@ -50,10 +55,11 @@ def test_bounds_hold_whenever_zero_is_in_every_box(problem):
         assert not problem.zero_in_boxes and result.max_violation > 0.0
 
 
+@MODES
 @PROPERTY
-@given(problems())
-def test_task_direction_is_kept(problem):
-    result = _solve(problem)
+@given(problem=problems())
+def test_task_direction_is_kept(problem, options):
+    result = _solve(problem, options)
     if result.status in (SNSStatus.RELAXED, SNSStatus.INFEASIBLE):  # no scale keeps the direction
         assert lp_scale(problem) is None and result.scale == 0.0
         return
@@ -69,10 +75,11 @@ def test_task_direction_is_kept(problem):
     assert np.isclose(result.task_residual, residual, rtol=1e-6, atol=1e-13 * size + 1e-300)
 
 
+@MODES
 @PROPERTY
-@given(problems())
-def test_scale_is_in_unit_interval_and_at_most_the_lp_optimum(problem):
-    result = _solve(problem)
+@given(problem=problems())
+def test_scale_is_in_unit_interval_and_at_most_the_lp_optimum(problem, options):
+    result = _solve(problem, options)
     assert 0.0 <= result.scale <= 1.0
     # The solver accepts rows within its tolerance, so the oracle gets the same.
     s_lp = lp_scale(problem, widen=bound_tolerance(problem))
@@ -84,34 +91,36 @@ def test_scale_is_in_unit_interval_and_at_most_the_lp_optimum(problem):
     assert result.scale <= s_lp + 1e-7
 
 
+@MODES
 @PROPERTY
-@given(problems())
-def test_feasible_minimum_norm_answer_is_returned_with_scale_one(problem):
+@given(problem=problems())
+def test_feasible_minimum_norm_answer_is_returned_with_scale_one(problem, options):
     dq_min_norm = np.linalg.pinv(problem.J, rcond=1e-10) @ problem.xdot
     a_dot = problem.A @ dq_min_norm
     feasible = np.all(a_dot >= problem.b_min) and np.all(a_dot <= problem.b_max)
     if not (feasible and problem.xdot_in_range):
         return
-    result = _solve(problem)
+    result = _solve(problem, options)
     assert result.status is SNSStatus.OK and result.scale == 1.0 and result.active == ()
     np.testing.assert_allclose(result.dq, dq_min_norm, rtol=1e-9, atol=1e-9 * np.linalg.norm(dq_min_norm) + 1e-300)
 
 
+@MODES
 @PROPERTY
-@given(problems(families=("zero_task", "plain", "locked", "near_limit")))
-def test_zero_task_gives_zero_velocity(problem):
+@given(problem=problems(families=("zero_task", "plain", "locked", "near_limit")))
+def test_zero_task_gives_zero_velocity(problem, options):
     if not problem.zero_in_boxes:
         return
-    result = solve(problem.J, np.zeros_like(problem.xdot), problem.A, problem.b_min, problem.b_max)
+    result = solve(problem.J, np.zeros_like(problem.xdot), problem.A, problem.b_min, problem.b_max, options=options)
     assert result.status is SNSStatus.OK
     assert np.all(result.dq == 0.0)
 
 
 @PROPERTY
-@given(problems())
+@given(problem=problems())
 def test_the_limiting_row_is_at_its_bound_and_free(problem):
     """``limiting`` names a row at one of its bounds at the returned dq, which the answer did not saturate."""
-    result = _solve(problem)
+    result = _solve(problem, SNSOptions())
     if result.status is not SNSStatus.SCALED or not problem.zero_in_boxes:
         assert result.limiting == () or result.status is SNSStatus.SCALED
         return
