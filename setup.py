@@ -1,5 +1,5 @@
-"""Build of the C extensions (everything else is in pyproject.toml): the SNS kernel and its entry,
-``sns_pin.solver._entry``, and a control step's assembly, ``sns_pin.constraints._assembly``.
+"""Build of the C extensions (everything else is in pyproject.toml): the SNS kernel, the exact solve
+(``_exact.c``) and their entry, ``sns_pin.solver._entry``, and a control step's assembly, ``sns_pin.constraints._assembly``.
 
 ``optional=True``: without a C compiler or the Python headers the install
 still succeeds, and ``sns_pin.solve`` runs the numpy reference instead (same
@@ -19,8 +19,13 @@ setup(
     ext_modules=[
         Extension(
             "sns_pin.solver._entry",
-            ["sns_pin/solver/_entry.c", "sns_pin/solver/_kernel.c", "sns_pin/solver/_kernel_x86_64_v3.c"],
-            depends=["sns_pin/solver/_kernel.h"],
+            [
+                "sns_pin/solver/_entry.c",
+                "sns_pin/solver/_kernel.c",
+                "sns_pin/solver/_kernel_x86_64_v3.c",
+                "sns_pin/solver/_exact.c",
+            ],
+            depends=["sns_pin/solver/_kernel.h", "sns_pin/solver/_exact.h"],
             include_dirs=[numpy.get_include()],
             extra_compile_args=["-O3", "-ffp-contract=off", "-fno-trapping-math"],
             optional=True,

@@ -13,7 +13,7 @@ import pytest
 
 from sns_pin import InputError, SNSOptions, SNSResult, SNSStatus, solve
 from sns_pin.solver import numerics, reference, sns
-from sns_pin.solver.result import DEFAULT_OPTIONS
+from sns_pin.solver.result import DEFAULT_OPTIONS, Multipliers
 from tests.problems import FAMILIES, make_problem, needs_kernel
 
 TOLERANCES = (DEFAULT_OPTIONS.bound_tol, DEFAULT_OPTIONS.rank_tol, DEFAULT_OPTIONS.dependence_tol)
@@ -276,16 +276,16 @@ def test_a_tolerance_that_is_not_a_number_is_a_type_error():
 
 @needs_kernel
 def test_bind_refuses_what_it_cannot_build_results_from():
-    bound = (SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, sns._refused, sns._finish, "doc")
-    with pytest.raises(TypeError, match="tuple subclass"):
+    bound = (SNSResult, Multipliers, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, sns._refused, "doc")
+    with pytest.raises(TypeError, match="tuple subclasses"):
         sns._entry.bind(dict, *bound[1:])
+    with pytest.raises(TypeError, match="tuple subclasses"):
+        sns._entry.bind(SNSResult, dict, *bound[2:])
     with pytest.raises(ValueError, match="status"):
-        sns._entry.bind(SNSResult, tuple(SNSStatus)[:3], *bound[2:])
-    with pytest.raises(TypeError, match="default options and two callable"):
-        sns._entry.bind(*bound[:3], SNSOptions, *bound[4:])
-    with pytest.raises(TypeError, match="default options and two callable"):
-        sns._entry.bind(*bound[:4], None, sns._finish, "doc")
-    with pytest.raises(TypeError, match="default options and two callable"):
+        sns._entry.bind(*bound[:2], tuple(SNSStatus)[:4], *bound[3:])
+    with pytest.raises(TypeError, match="default options and a callable"):
+        sns._entry.bind(*bound[:4], SNSOptions, *bound[5:])
+    with pytest.raises(TypeError, match="default options and a callable"):
         sns._entry.bind(*bound[:5], None, "doc")
     p = make_problem(2, FAMILIES[0])
     assert type(solve(p.J, p.xdot, p.A, p.b_min, p.b_max)) is SNSResult  # still bound

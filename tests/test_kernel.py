@@ -9,17 +9,20 @@ import pytest
 from hypothesis import given, settings
 
 from sns_pin import InputError
-from sns_pin.solver import reference, solve
+from sns_pin.solver import reference, sns, solve
+from sns_pin.solver.result import DEFAULT_OPTIONS
 from tests.problems import FAMILIES, WIDE, make_problem, needs_kernel, problems
 
 pytestmark = needs_kernel  # without the C kernel, solve is the reference
 
 IDENTICAL = 1e-9  # the issue's bar for "identical", on dq and scale
+TOLERANCES = (DEFAULT_OPTIONS.bound_tol, DEFAULT_OPTIONS.rank_tol, DEFAULT_OPTIONS.dependence_tol)
 
 
 def assert_same(problem):
+    """The kernel's answer is the reference loop's, decision by decision; the finished answers agree."""
     args = (problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
-    fast, slow = solve(*args), reference.solve(*args)
+    fast, slow = sns._c_solve(*args, *TOLERANCES), reference.greedy(*args)
     assert fast.status is slow.status
     assert fast.active == slow.active
     assert fast.limiting == slow.limiting
@@ -28,6 +31,12 @@ def assert_same(problem):
     assert abs(fast.scale - slow.scale) <= IDENTICAL
     np.testing.assert_allclose(fast.dq, slow.dq, rtol=0.0, atol=IDENTICAL)
     assert fast.max_violation == pytest.approx(slow.max_violation, abs=1e-12)
+    # Where the exact solve takes over (INFEASIBLE greedy answers), the C one (_exact.c) and the numpy one
+    # (exact.py) may order degenerate working rows differently: tests/test_exact_kernel.py compares them.
+    fast, slow = solve(*args), reference.solve(*args)
+    assert fast.status is slow.status
+    assert abs(fast.scale - slow.scale) <= IDENTICAL
+    np.testing.assert_allclose(fast.dq, slow.dq, rtol=0.0, atol=IDENTICAL)
 
 
 # Boxes of 1e-12 sit below the rounding of A dq: which of two equally valid answers

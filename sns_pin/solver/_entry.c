@@ -8,11 +8,15 @@
  * dq that owns its memory, Python ints in active, the SNSStatus member). C-contiguous views, read-only
  * arrays and ndarray subclasses are taken.
  *
+ * With SNSOptions(optimal=True), or when the greedy answer is INFEASIBLE or breaks the direction promise,
+ * the exact solve (sns_exact, _exact.c) takes over from the kernel's answer, and the SNSResult carries
+ * its status (RELAXED too) and, for OK and SCALED, its Multipliers.
+ *
  * Anything else (lists, strided views, other dtypes, wrong shapes), and any value the kernel rejects (NaN,
  * an infinity where none is allowed, b_min > b_max...), goes to sns.py's handler: it converts the
  * arguments and solves again, or raises the InputError that names them. solve_arrays is the same solve on
  * the arrays and tolerances alone: it returns None for arguments to convert and the kernel's fault, a tuple
- * (code, argument index, flat index), for a value it rejects.
+ * (code, argument index, flat index), for a value it rejects; given optimal, the exact solve runs as above.
  */
 #define PY_SSIZE_T_CLEAN
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
@@ -21,20 +25,21 @@
 
 #include <math.h>
 
+#include "_exact.h"
 #include "_kernel.h"
 
-enum { RESULT_FIELDS = 10 };
+enum { RESULT_FIELDS = 10, MULTIPLIER_FIELDS = 5 };
 enum { SMALL = 128 }; /* active rows kept on the stack */
 
 enum { GIL_FROM = 500 };  /* entries of J and A beyond which the solve releases the GIL (numpy's threshold) */
 
 static PyTypeObject *result_type = NULL;  /* SNSResult */
+static PyTypeObject *multipliers_type = NULL; /* Multipliers */
 static PyObject *statuses = NULL;         /* tuple(SNSStatus), indexed by the kernel's status codes */
 static PyTypeObject *options_type = NULL; /* SNSOptions */
 static PyObject *default_options = NULL;  /* DEFAULT_OPTIONS, whose tolerances are kept in defaults */
 static double defaults[3];
 static PyObject *refused_handler = NULL; /* sns.py's handler of arguments the kernel refuses */
-static PyObject *finish_handler = NULL;  /* sns.py's _finish: the exact solve, from the greedy answer */
 static int default_optimal = 0;          /* DEFAULT_OPTIONS.optimal */
 
 static const char *const TOLERANCES[3] = {"bound_tol", "rank_tol", "dependence_tol"};
@@ -81,27 +86,27 @@ static int optimal_of(PyObject *options) {
 
 static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames);
 
-/* bind(SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, handler, finish, doc) -> the public solve. doc starts
- * with the signature line that inspect reads ("solve(...)\n--\n\n"). The types, defaults and handler are the
- * module's state: a second bind (a reload of sns.py) makes a new function and rebinds the state of every
+/* bind(SNSResult, Multipliers, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, handler, doc) -> the public solve.
+ * doc starts with the signature line that inspect reads ("solve(...)\n--\n\n"). The types, defaults and handler
+ * are the module's state: a second bind (a reload of sns.py) makes a new function and rebinds the state of every
  * function made before. */
 static PyObject *bind(PyObject *self, PyObject *args) {
-    PyObject *type, *members, *options, *defaults_object, *handler, *finish;
+    PyObject *type, *multipliers, *members, *options, *defaults_object, *handler;
     const char *doc;
-    if (!PyArg_ParseTuple(args, "O!O!O!OOOs", &PyType_Type, &type, &PyTuple_Type, &members, &PyType_Type, &options,
-                          &defaults_object, &handler, &finish, &doc))
+    if (!PyArg_ParseTuple(args, "O!O!O!O!OOs", &PyType_Type, &type, &PyType_Type, &multipliers, &PyTuple_Type,
+                          &members, &PyType_Type, &options, &defaults_object, &handler, &doc))
         return NULL;
-    if (!PyType_IsSubtype((PyTypeObject *)type, &PyTuple_Type)) {
-        PyErr_SetString(PyExc_TypeError, "bind: the result type must be a tuple subclass");
-        return NULL;
-    }
-    if (PyTuple_GET_SIZE(members) < SNS_SINGULAR + 1) {
-        PyErr_SetString(PyExc_ValueError, "bind: expected a status member for every kernel status code");
+    if (!PyType_IsSubtype((PyTypeObject *)type, &PyTuple_Type) ||
+        !PyType_IsSubtype((PyTypeObject *)multipliers, &PyTuple_Type)) {
+        PyErr_SetString(PyExc_TypeError, "bind: the result and multiplier types must be tuple subclasses");
         return NULL;
     }
-    if (!PyObject_TypeCheck(defaults_object, (PyTypeObject *)options) || !PyCallable_Check(handler) ||
-        !PyCallable_Check(finish)) {
-        PyErr_SetString(PyExc_TypeError, "bind: expected the default options and two callable handlers");
+    if (PyTuple_GET_SIZE(members) < SNS_RELAXED + 1) {
+        PyErr_SetString(PyExc_ValueError, "bind: expected a status member for every status code");
+        return NULL;
+    }
+    if (!PyObject_TypeCheck(defaults_object, (PyTypeObject *)options) || !PyCallable_Check(handler)) {
+        PyErr_SetString(PyExc_TypeError, "bind: expected the default options and a callable handler");
         return NULL;
     }
     double tolerances[3];
@@ -131,8 +136,8 @@ static PyObject *bind(PyObject *self, PyObject *args) {
     for (int i = 0; i < 3; i++)
         defaults[i] = tolerances[i];
     default_optimal = optimal;
-    Py_INCREF(finish);
-    Py_XSETREF(finish_handler, finish);
+    Py_INCREF(multipliers);
+    Py_XSETREF(multipliers_type, (PyTypeObject *)multipliers);
     Py_INCREF(type);
     Py_INCREF(members);
     Py_INCREF(options);
@@ -185,10 +190,110 @@ static int misses_direction(const double *J, const double *xdot, const double *d
     return !(residual <= SNS_TASK_TOL * (size > other ? size : other));
 }
 
+/* A tuple of Python ints from rows[:count], or NULL with the error. */
+static PyObject *int_tuple(const int64_t *rows, int64_t count) {
+    PyObject *tuple = PyTuple_New(count);
+    if (tuple == NULL)
+        return NULL;
+    for (int64_t j = 0; j < count; j++) {
+        PyObject *row = PyLong_FromLongLong(rows[j]);
+        if (row == NULL) {
+            Py_DECREF(tuple);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(tuple, j, row);
+    }
+    return tuple;
+}
+
+/* A new instance of the tuple subclass type from its fields, whose references it steals (all of them, also
+ * on failure). A NULL field (its making failed, an exception is set) makes it fail. */
+static PyObject *tuple_of(PyTypeObject *type, PyObject **fields, int count) {
+    PyObject *tuple = NULL;
+    int made = 1;
+    for (int i = 0; i < count; i++)
+        made &= fields[i] != NULL;
+    if (made)
+        tuple = type->tp_alloc(type, count);
+    if (tuple == NULL) {
+        for (int i = 0; i < count; i++)
+            Py_XDECREF(fields[i]);
+        return NULL;
+    }
+    for (int i = 0; i < count; i++)
+        PyTuple_SET_ITEM(tuple, i, fields[i]);
+    return tuple;
+}
+
+/* The exact solve's SNSResult, from the kernel's answer (start) to the plain arrays: NULL with MemoryError
+ * when its work arrays or the result's could not be allocated. */
+static PyObject *exact_result(PyArrayObject *J, PyArrayObject *xdot, PyArrayObject *A, PyArrayObject *b_min,
+                              PyArrayObject *b_max, const double *tolerances, const sns_start *start) {
+    npy_intp m = PyArray_DIM(J, 0), n = PyArray_DIM(J, 1), c = PyArray_DIM(A, 0);
+    PyObject *dq = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
+    PyObject *y = PyArray_SimpleNew(1, &m, NPY_DOUBLE), *v = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
+    PyObject *lam = PyArray_SimpleNew(1, &m, NPY_DOUBLE), *mu = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
+    int64_t *rows = PyMem_Malloc(sizeof(int64_t) * (2 * c + 1)); /* active, then limiting */
+    PyObject *result = NULL;
+    if (dq == NULL || y == NULL || v == NULL || lam == NULL || mu == NULL || rows == NULL) {
+        if (rows == NULL)
+            PyErr_NoMemory();
+        goto done;
+    }
+    sns_exact_report report;
+    PyThreadState *released = ((double)c + m) * n > GIL_FROM ? PyEval_SaveThread() : NULL;
+    int failed = sns_exact(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA(A), PyArray_DATA(b_min),
+                           PyArray_DATA(b_max), m, n, c, tolerances[0], tolerances[1], start,
+                           PyArray_DATA((PyArrayObject *)dq), rows, rows + c, PyArray_DATA((PyArrayObject *)y),
+                           PyArray_DATA((PyArrayObject *)v), PyArray_DATA((PyArrayObject *)lam),
+                           PyArray_DATA((PyArrayObject *)mu), &report);
+    if (released != NULL)
+        PyEval_RestoreThread(released);
+    if (failed || report.status < 0 || report.status >= PyTuple_GET_SIZE(statuses)) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    PyArray_CLEARFLAGS((PyArrayObject *)dq, NPY_ARRAY_WRITEABLE);
+    PyObject *multipliers = Py_None;
+    Py_INCREF(Py_None);
+    if (report.multiplied) {
+        Py_DECREF(Py_None);
+        PyObject *fields[MULTIPLIER_FIELDS] = {y, v, PyFloat_FromDouble(report.scale_bound), lam, mu};
+        y = v = lam = mu = NULL; /* owned by fields now */
+        multipliers = tuple_of(multipliers_type, fields, MULTIPLIER_FIELDS);
+    }
+    PyObject *fields[RESULT_FIELDS] = {dq,
+                                       PyFloat_FromDouble(report.scale),
+                                       PyTuple_GET_ITEM(statuses, report.status),
+                                       int_tuple(rows, report.count),
+                                       PyLong_FromLongLong(report.iterations),
+                                       PyLong_FromLongLong(report.task_rank),
+                                       PyFloat_FromDouble(report.max_violation),
+                                       PyFloat_FromDouble(report.task_residual),
+                                       int_tuple(rows + c, report.limits),
+                                       multipliers};
+    Py_INCREF(fields[2]);
+    dq = NULL;
+    result = tuple_of(result_type, fields, RESULT_FIELDS);
+
+done:
+    PyMem_Free(rows);
+    Py_XDECREF(dq);
+    Py_XDECREF(y);
+    Py_XDECREF(v);
+    Py_XDECREF(lam);
+    Py_XDECREF(mu);
+    return result;
+}
+
+/* How solved() finishes the kernel's answer. */
+enum { GREEDY_ONLY = -1, EXACT_WHEN_NEEDED = 0, EXACT = 1 };
+
 /* The solve of the five arguments (J, xdot, A, b_min, b_max) with these tolerances: a new SNSResult, None
- * (arguments to convert), the kernel's fault tuple, or NULL with an exception set. *suspect (when not NULL)
- * is set when the answer is INFEASIBLE or breaks the direction promise: the exact solve takes over. */
-static PyObject *solved(PyObject *const *args, const double *tolerances, int *suspect) {
+ * (arguments to convert), the kernel's fault tuple, or NULL with an exception set. Unless finish is
+ * GREEDY_ONLY, the exact solve takes over from the kernel's answer when finish is EXACT or the answer is
+ * INFEASIBLE or breaks the direction promise. */
+static PyObject *solved(PyObject *const *args, const double *tolerances, int finish) {
     if (result_type == NULL) {
         PyErr_SetString(PyExc_RuntimeError, "sns_pin.solver._entry: bind() was not called");
         return NULL;
@@ -218,7 +323,7 @@ static PyObject *solved(PyObject *const *args, const double *tolerances, int *su
     if (released != NULL)
         PyEval_RestoreThread(released);
 
-    PyObject *result = NULL, *active = NULL;
+    PyObject *result = NULL;
     if (report.fault != 0) {
         result = Py_BuildValue("(LLL)", (long long)report.fault, (long long)report.fault_argument,
                                (long long)report.fault_index);
@@ -228,61 +333,56 @@ static PyObject *solved(PyObject *const *args, const double *tolerances, int *su
         PyErr_NoMemory(); /* SNS_NO_MEMORY: the kernel's work arrays could not be allocated */
         goto done;
     }
-    if (suspect != NULL)
-        *suspect = report.status == SNS_INFEASIBLE ||
-                   ((report.status == SNS_OK || report.status == SNS_SCALED) &&
-                    misses_direction(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA((PyArrayObject *)dq), m, n,
-                                     report.scale, report.task_residual));
+    if (finish == EXACT ||
+        (finish == EXACT_WHEN_NEEDED &&
+         (report.status == SNS_INFEASIBLE ||
+          ((report.status == SNS_OK || report.status == SNS_SCALED) &&
+           misses_direction(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA((PyArrayObject *)dq), m, n,
+                            report.scale, report.task_residual))))) {
+        sns_start start = {report.status, report.scale, PyArray_DATA((PyArrayObject *)dq), rows, report.count,
+                           report.limiting};
+        result = exact_result(J, xdot, A, b_min, b_max, tolerances, &start);
+        goto done;
+    }
     PyArray_CLEARFLAGS((PyArrayObject *)dq, NPY_ARRAY_WRITEABLE);
-    active = PyTuple_New(report.count);
-    if (active == NULL)
-        goto done;
-    for (int64_t j = 0; j < report.count; j++) {
-        PyObject *row = PyLong_FromLongLong(rows[j]);
-        if (row == NULL)
-            goto done;
-        PyTuple_SET_ITEM(active, j, row);
-    }
-    PyObject *fields[RESULT_FIELDS] = {dq, NULL, PyTuple_GET_ITEM(statuses, report.status), active};
+    Py_INCREF(Py_None);
+    PyObject *fields[RESULT_FIELDS] = {dq,
+                                       PyFloat_FromDouble(report.scale),
+                                       PyTuple_GET_ITEM(statuses, report.status),
+                                       int_tuple(rows, report.count),
+                                       PyLong_FromLongLong(report.iterations),
+                                       PyLong_FromLongLong(report.task_rank),
+                                       PyFloat_FromDouble(report.max_violation),
+                                       PyFloat_FromDouble(report.task_residual),
+                                       report.limiting >= 0 ? int_tuple(&report.limiting, 1) : PyTuple_New(0),
+                                       Py_None};
     Py_INCREF(fields[2]);
-    dq = active = NULL; /* owned by fields now */
-    /* one at a time: none is made once one has failed (an exception is then set) */
-    if ((fields[1] = PyFloat_FromDouble(report.scale)) && (fields[4] = PyLong_FromLongLong(report.iterations)) &&
-        (fields[5] = PyLong_FromLongLong(report.task_rank)) && (fields[6] = PyFloat_FromDouble(report.max_violation)) &&
-        (fields[7] = PyFloat_FromDouble(report.task_residual)) &&
-        (fields[8] = report.limiting >= 0 ? Py_BuildValue("(L)", (long long)report.limiting) : PyTuple_New(0))) {
-        fields[9] = Py_None;
-        Py_INCREF(Py_None);
-        result = result_type->tp_alloc(result_type, RESULT_FIELDS);
-    }
-    if (result == NULL) {
-        for (int i = 0; i < RESULT_FIELDS; i++)
-            Py_XDECREF(fields[i]);
-        goto done;
-    }
-    for (int i = 0; i < RESULT_FIELDS; i++)
-        PyTuple_SET_ITEM(result, i, fields[i]);
+    dq = NULL; /* owned by fields now */
+    result = tuple_of(result_type, fields, RESULT_FIELDS);
 
 done:
     if (rows != small)
         PyMem_Free(rows);
     Py_XDECREF(dq);
-    Py_XDECREF(active);
     return result;
 }
 
-/* solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol): the SNSResult, None for
- * arguments to convert, or the kernel's fault (code, argument index, flat index). */
+/* solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol[, optimal]): the SNSResult, None
+ * for arguments to convert, or the kernel's fault (code, argument index, flat index). Without optimal: the
+ * kernel's answer alone; with it: finished as sns_pin.solve finishes it. */
 static PyObject *solve_arrays(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 8) {
-        PyErr_SetString(PyExc_TypeError,
-                        "solve_arrays takes (J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol)");
+    if (nargs != 8 && nargs != 9) {
+        PyErr_SetString(PyExc_TypeError, "solve_arrays takes (J, xdot, A, b_min, b_max, bound_tol, rank_tol, "
+                                         "dependence_tol[, optimal])");
         return NULL;
     }
     double tolerances[3];
     if (tolerances_of(args + 5, tolerances) < 0)
         return NULL;
-    return solved(args, tolerances, NULL);
+    int finish = GREEDY_ONLY;
+    if (nargs == 9 && (finish = PyObject_IsTrue(args[8])) < 0)
+        return NULL;
+    return solved(args, tolerances, finish);
 }
 
 static const char *const ARGUMENTS[6] = {"J", "xdot", "A", "b_min", "b_max", "options"};
@@ -328,7 +428,7 @@ static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t 
         return NULL;
     PyObject *options = slots[5] != NULL && slots[5] != Py_None ? slots[5] : default_options;
     double tolerances[3] = {defaults[0], defaults[1], defaults[2]}; /* a copy: the kernel reads them without the GIL */
-    int optimal = default_optimal, suspect = 0;
+    int optimal = default_optimal;
     if (options != default_options) {
         if (!PyObject_TypeCheck(options, options_type)) {
             PyErr_Format(PyExc_TypeError, "solve(): options must be an SNSOptions or None, got %R", options);
@@ -337,13 +437,7 @@ static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t 
         if (tolerances_from(options, tolerances) < 0 || (optimal = optimal_of(options)) < 0)
             return NULL;
     }
-    PyObject *result = solved(slots, tolerances, &suspect);
-    if (result != NULL && Py_IS_TYPE(result, result_type) && (optimal || suspect)) {
-        PyObject *finish[7] = {result, slots[0], slots[1], slots[2], slots[3], slots[4], options};
-        PyObject *exact = PyObject_Vectorcall(finish_handler, finish, 7, NULL);
-        Py_DECREF(result);
-        return exact;
-    }
+    PyObject *result = solved(slots, tolerances, optimal ? EXACT : EXACT_WHEN_NEEDED);
     if (result == NULL || Py_IS_TYPE(result, result_type))
         return result;
     /* None or a fault: the handler converts the arguments and solves, or raises the InputError */
@@ -379,12 +473,12 @@ static PyObject *inside(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 
 static PyMethodDef methods[] = {
     {"bind", bind, METH_VARARGS,
-     "bind(SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, handler, finish, doc) -> the public solve."},
+     "bind(SNSResult, Multipliers, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, handler, doc) -> the public solve."},
     {"build", build, METH_NOARGS, "The kernel build that runs on this CPU: 'x86-64-v3' or 'portable'."},
     {"constants", constants, METH_NOARGS, "The kernel's tolerances and limits, by their names in numerics.py."},
     {"solve_arrays", (PyCFunction)(void (*)(void))solve_arrays, METH_FASTCALL,
-     "solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol) -> SNSResult; None for "
-     "arguments to convert; (code, argument, index) for a value fault."},
+     "solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol[, optimal]) -> SNSResult; None "
+     "for arguments to convert; (code, argument, index) for a value fault. With optimal: finished as solve()."},
     {"inside", (PyCFunction)(void (*)(void))inside, METH_FASTCALL,
      "inside(A, dq, b_min, b_max, tol) -> (bool, violation): the solve's final check of dq."},
     {NULL, NULL, 0, NULL},

@@ -13,9 +13,9 @@ reference: the same answers, 30-200x slower.
 
 from __future__ import annotations
 
-from sns_pin.solver import exact, numerics, reference
+from sns_pin.solver import numerics, reference
 from sns_pin.solver.inputs import coerced, raise_fault
-from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSResult, SNSStatus
+from sns_pin.solver.result import DEFAULT_OPTIONS, Multipliers, SNSOptions, SNSResult, SNSStatus
 
 SOLVE_DOC = r"""Joint velocity that tracks ``xdot`` as far as the bounds ``A dq`` allow.
 
@@ -57,25 +57,20 @@ except ImportError:  # built without a C compiler: the numpy reference solves
     _entry = None
 
 
-def _finish(greedy: SNSResult, J, xdot, A, b_min, b_max, options: SNSOptions) -> SNSResult:
-    """The exact solve warm-started at the C kernel's answer, for the C entry (see :func:`exact.finished`)."""
-    return exact.solve(J, xdot, A, b_min, b_max, options, greedy=greedy)
-
-
 def _refused(refused, J, xdot, A, b_min, b_max, options: SNSOptions) -> SNSResult:
     """:func:`solve` for what the C entry refused: ``None`` (arrays to convert) or a value fault."""
     arrays = coerced(J, xdot, A, b_min, b_max)  # or the InputError that names the argument
     if refused is None:
-        refused = _c_solve(*arrays, options.bound_tol, options.rank_tol, options.dependence_tol)
+        refused = _c_solve(*arrays, options.bound_tol, options.rank_tol, options.dependence_tol, options.optimal)
         if type(refused) is SNSResult:
-            return exact.finished(refused, arrays, options)
+            return refused
     raise_fault(refused, arrays)  # a value fault: (code, argument index, flat index)
 
 
 if _entry is not None:
     try:
         solve = _entry.bind(
-            SNSResult, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, _refused, _finish, _SIGNATURE + SOLVE_DOC
+            SNSResult, Multipliers, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, _refused, _SIGNATURE + SOLVE_DOC
         )
         _built_with = _entry.constants()
         _kernel_build = _entry.build()

@@ -1,0 +1,1107 @@
+/* The exact solve: sns_pin/solver/exact.py and active_set.py (the numpy specification), in C.
+ *
+ * Same phases, same decisions, same answers (to rounding) as the specification: the SVD of J, then in the
+ * coordinates (s, w) of dq = s d0 + N w the scale phase min (s - 1)^2 warm-started at the greedy answer,
+ * the norm phase min |w|^2 with s fixed, phase 0 (the elastic problem) where no start is known, and the
+ * RELAXED and INFEASIBLE answers. What changes is the linear algebra:
+ *
+ *  - the SVD of J is a one-sided Jacobi SVD of its rows (singular values sorted as LAPACK's), and N
+ *    completes J's right singular vectors by the Householder reflectors of their QR;
+ *  - the active-set method (minimise) factors its working rows by a Householder QR with column pivoting
+ *    (rank: |R_jj| > RANK max(1, |R_00|), where active_set.py takes singular values): the step is the
+ *    projection of the gradient on the face's null space, applied by the reflectors; the multipliers are
+ *    R^{-1} Q^T of the gradient. Where the working rows lose rank, or the penalised coordinates are neither
+ *    all nor one, the minimum-norm least squares take a Jacobi SVD, as active_set._least_squares;
+ *  - exact._at_bounds's rank test (singular values above INDEPENDENT) is certified from the triangle of
+ *    a QR where it can be, else taken from a Jacobi SVD.
+ *
+ * The functions are named after the specification's: svd_of_j and setup (_Exact.__init__), scale_rows,
+ * elastic and phase_zero, run, start_of (_start), inside (_inside), at_bounds, least_norm, multipliers,
+ * relaxed_or_infeasible, infeasible and result (_result); minimise is active_set.minimise. Work arrays:
+ * one block of doubles and one of int64s from malloc, carved once per call.
+ */
+#include "_exact.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define EPS SNS_EPS
+#define FEW_SQUARES SNS_FEW_SQUARES
+#define MAX_SWEEPS 60
+#define FEASIBLE 1e-14    /* exact.FEASIBLE: a phase-0 distance below this is none */
+#define RANK 1e-12        /* active_set.RANK: a singular value below this (relative, at least 1) is rank lost */
+#define STEP 1e-13        /* active_set.STEP: a shorter step (relative to max(1, |z|)) is none */
+#define SIGN 1e-10        /* active_set.SIGN: a multiplier below -SIGN |gradient| is negative */
+#define INDEPENDENT 1e-10 /* exact._at_bounds: a row adds to the rank when the smallest singular value passes this */
+
+typedef int64_t idx;
+
+static inline double pmax(double a, double b) { return b > a ? b : a; }
+static inline double pmin(double a, double b) { return b < a ? b : a; }
+
+static inline double dot(const double *a, const double *b, idx count) {
+    double total = 0.0;
+    for (idx i = 0; i < count; i++)
+        total += a[i] * b[i];
+    return total;
+}
+
+/* |v[:count]|, rescaled when the sum of squares over- or underflows (numerics.length). */
+static double length(const double *v, idx count) {
+    double total = dot(v, v, count);
+    if (FEW_SQUARES <= total && total < INFINITY)
+        return sqrt(total);
+    double big = 0.0;
+    for (idx i = 0; i < count; i++)
+        big = pmax(big, fabs(v[i]));
+    if (big == 0.0 || !(big < INFINITY))
+        return big;
+    total = 0.0;
+    for (idx i = 0; i < count; i++) {
+        double x = v[i] / big;
+        total += x * x;
+    }
+    return big * sqrt(total);
+}
+
+/* One-sided Jacobi SVD of the rows G[:a, :k] (stride ld), in place: G_in = V G_out with V (a x a,
+ * orthogonal; not kept when NULL) and the rows of G_out mutually orthogonal, row j being sigma_j u_j^T. */
+static void jacobi(double *G, idx a, idx ld, idx k, double *V, double *sigma) {
+    double big = 0.0;
+    for (idx i = 0; i < a; i++) {
+        if (V != NULL)
+            for (idx j = 0; j < a; j++)
+                V[i * a + j] = i == j ? 1.0 : 0.0;
+        for (idx r = 0; r < k; r++)
+            big = pmax(big, fabs(G[i * ld + r]));
+    }
+    if (!(big > 0.0 && big < INFINITY)) {
+        for (idx j = 0; j < a; j++)
+            sigma[j] = big == 0.0 ? 0.0 : length(G + j * ld, k);
+        return;
+    }
+    double negligible = 0.0;
+    for (idx i = 0; i < a; i++)
+        for (idx r = 0; r < k; r++) {
+            G[i * ld + r] /= big;
+            negligible += G[i * ld + r] * G[i * ld + r];
+        }
+    negligible *= EPS * EPS;
+    for (int sweep = 0; sweep < MAX_SWEEPS; sweep++) {
+        int rotated = 0;
+        for (idx i = 0; i < a - 1; i++)
+            for (idx j = i + 1; j < a; j++) {
+                double *gi = G + i * ld, *gj = G + j * ld;
+                double alpha = dot(gi, gi, k), beta = dot(gj, gj, k), gamma = dot(gi, gj, k);
+                if (alpha <= negligible || beta <= negligible || fabs(gamma) <= EPS * sqrt(alpha) * sqrt(beta))
+                    continue;
+                rotated = 1;
+                double zeta = (beta - alpha) / (2.0 * gamma), t;
+                if (fabs(zeta) > 1e150)
+                    t = 0.5 / zeta;
+                else
+                    t = copysign(1.0, zeta) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
+                double cs = 1.0 / sqrt(1.0 + t * t), sn = cs * t;
+                for (idx r = 0; r < k; r++) {
+                    double x = gi[r], z = gj[r];
+                    gi[r] = cs * x - sn * z;
+                    gj[r] = sn * x + cs * z;
+                }
+                if (V != NULL)
+                    for (idx r = 0; r < a; r++) {
+                        double x = V[r * a + i], z = V[r * a + j];
+                        V[r * a + i] = cs * x - sn * z;
+                        V[r * a + j] = sn * x + cs * z;
+                    }
+            }
+        if (!rotated)
+            break;
+    }
+    for (idx j = 0; j < a; j++) {
+        for (idx r = 0; r < k; r++)
+            G[j * ld + r] *= big;
+        sigma[j] = sqrt(dot(G + j * ld, G + j * ld, k));
+    }
+}
+
+/* Scratch of the small dense algebra, sized for the largest problem of a solve: K coordinates, R rows. */
+typedef struct {
+    double *T;           /* R x K: the rows being factored (qr) */
+    double *beta, *diag; /* K: the reflectors' scales and R's diagonal */
+    idx *perm;           /* R: the pivoting */
+    double *copy;        /* K x R: min_norm's matrix */
+    double *W;           /* K x K: min_norm's rotations; the basis of a face (minimise) */
+    double *sigma;       /* R */
+    double *x, *y;       /* R: solutions */
+} algebra;
+
+/* Householder QR with column pivoting of M = G_W^T (k x w: column i is row rows[i] of G, stride ld; rows
+ * NULL: the first w rows): M P = Q R, Q = H_0 ... H_{rank-1}. Stops at the first |R_jj| <= RANK max(1,
+ * |R_00|). Column i of M is a.T[i * k:], reflector j is T[j * k + j:] with a.beta[j]; R_ji (j < i) is
+ * T[i * k + j], R_jj is a.diag[j]. Returns the rank. */
+static idx qr(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w) {
+    for (idx i = 0; i < w; i++) {
+        memcpy(a->T + i * k, G + (rows != NULL ? rows[i] : i) * ld, sizeof(double) * k);
+        a->perm[i] = i;
+    }
+    idx rank = 0, top = w < k ? w : k;
+    double first = 0.0;
+    for (idx j = 0; j < top; j++) {
+        idx pivot = j;
+        double best = -1.0;
+        for (idx i = j; i < w; i++) {
+            double squares = dot(a->T + i * k + j, a->T + i * k + j, k - j);
+            if (squares > best) {
+                best = squares;
+                pivot = i;
+            }
+        }
+        if (pivot != j) {
+            for (idx r = 0; r < k; r++) {
+                double swap = a->T[j * k + r];
+                a->T[j * k + r] = a->T[pivot * k + r];
+                a->T[pivot * k + r] = swap;
+            }
+            idx swap = a->perm[j];
+            a->perm[j] = a->perm[pivot];
+            a->perm[pivot] = swap;
+        }
+        double size = sqrt(best);
+        if (j == 0)
+            first = size;
+        if (!(size > RANK * pmax(1.0, first)))
+            break;
+        double *v = a->T + j * k + j, head = v[0];
+        a->diag[j] = -copysign(size, head);
+        v[0] = head - a->diag[j];
+        a->beta[j] = 2.0 / dot(v, v, k - j);
+        for (idx i = j + 1; i < w; i++) {
+            double *u = a->T + i * k + j;
+            double along = a->beta[j] * dot(v, u, k - j);
+            for (idx r = 0; r < k - j; r++)
+                u[r] -= along * v[r];
+        }
+        rank++;
+    }
+    return rank;
+}
+
+/* x <- Q^T x (transposed) or Q x, Q of qr's rank reflectors. */
+static void reflect(const algebra *a, idx k, idx rank, double *x, int transposed) {
+    for (idx step = 0; step < rank; step++) {
+        idx j = transposed ? step : rank - 1 - step;
+        const double *v = a->T + j * k + j;
+        double along = a->beta[j] * dot(v, x + j, k - j);
+        for (idx r = 0; r < k - j; r++)
+            x[j + r] -= along * v[r];
+    }
+}
+
+/* x (d) = the minimum-norm least-squares solution of M x = rhs (M: p x d, stride ld), singular values below
+ * RANK max(1, sigma_max) dropped (active_set._least_squares), by a Jacobi SVD of the shorter side. */
+static void min_norm(algebra *a, const double *M, idx p, idx d, idx ld, const double *rhs, double *x) {
+    for (idx j = 0; j < d; j++)
+        x[j] = 0.0;
+    if (p == 0 || d == 0)
+        return;
+    int by_rows = p <= d; /* the Jacobi rows: M's (p of length d), else M^T's (d of length p) */
+    idx rows = by_rows ? p : d, width = by_rows ? d : p;
+    for (idx i = 0; i < p; i++)
+        for (idx j = 0; j < d; j++) {
+            if (by_rows)
+                a->copy[i * d + j] = M[i * ld + j];
+            else
+                a->copy[j * p + i] = M[i * ld + j];
+        }
+    jacobi(a->copy, rows, width, width, a->W, a->sigma);
+    double big = 0.0;
+    for (idx j = 0; j < rows; j++)
+        big = pmax(big, a->sigma[j]);
+    double cut = RANK * pmax(1.0, big);
+    for (idx j = 0; j < rows; j++) {
+        double sigma = a->sigma[j];
+        if (!(sigma > cut))
+            continue;
+        const double *g = a->copy + j * width;
+        if (by_rows) { /* M = W G: x += g_j (W[:, j] . rhs) / sigma_j^2 */
+            double along = 0.0;
+            for (idx r = 0; r < p; r++)
+                along += a->W[r * p + j] * rhs[r];
+            along /= sigma * sigma;
+            for (idx r = 0; r < d; r++)
+                x[r] += along * g[r];
+        } else { /* M^T = W G: x += W[:, j] (g_j . rhs) / sigma_j^2 */
+            double along = dot(g, rhs, p) / (sigma * sigma);
+            for (idx r = 0; r < d; r++)
+                x[r] += along * a->W[r * d + j];
+        }
+    }
+}
+
+/* Rows l <= G z <= u of a problem: G (r x k, stride ld). */
+typedef struct {
+    const double *G;
+    idx ld, r, k;
+    const double *lower, *upper;
+} rows_t;
+
+/* End point of minimise (active_set.Optimum): z (k), the working rows with their sides (+1 upper, -1
+ * lower) and multipliers nu >= 0, count of them; converged 0 when the pass limit was reached. */
+typedef struct {
+    double *z, *nu;
+    idx *rows, *sides;
+    idx count;
+    int converged;
+} optimum;
+
+/* Scratch of minimise and at_bounds, R rows and K coordinates at most. */
+typedef struct {
+    algebra a;
+    double *step, *gradient, *rhs; /* K */
+    double *rates, *values, *norms; /* R */
+    idx *free_rows;                 /* R */
+    idx *sides;                     /* R: at_bounds's */
+} scratch;
+
+/* active_set.minimise: min 1/2 sum_{penalised} (z_i - target_i)^2 over p from the feasible start and the
+ * working rows (rows[:count], sides), which may be out's own arrays. */
+static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised, const double *target,
+                     const double *start, const idx *rows, const idx *sides, idx count, optimum *out) {
+    idx r = p->r, k = p->k, ld = p->ld;
+    const double *G = p->G;
+    algebra *a = &s->a;
+    memmove(out->z, start, sizeof(double) * k);
+    if (count > 0) {
+        memmove(out->rows, rows, sizeof(idx) * count);
+        memmove(out->sides, sides, sizeof(idx) * count);
+    }
+    out->count = count;
+    double *z = out->z, *step = s->step, *gradient = s->gradient;
+    idx marked = 0, single = -1;
+    for (idx i = 0; i < k; i++)
+        if (penalised[i]) {
+            marked++;
+            single = i;
+        }
+    for (idx h = 0; h < r; h++) {
+        s->free_rows[h] = 1;
+        s->norms[h] = sqrt(dot(G + h * ld, G + h * ld, k));
+    }
+    for (idx i = 0; i < count; i++)
+        s->free_rows[out->rows[i]] = 0;
+    idx limit = 50 + 10 * (r + k);
+    for (idx pass = 0; pass < limit; pass++) {
+        idx w = out->count, rank = qr(a, G, ld, k, out->rows, w);
+        for (idx i = 0; i < k; i++)
+            step[i] = 0.0;
+        if (rank < k && marked == k) { /* the projection of target - z on the face */
+            for (idx i = 0; i < k; i++)
+                step[i] = target[i] - z[i];
+            reflect(a, k, rank, step, 1);
+            for (idx i = 0; i < rank; i++)
+                step[i] = 0.0;
+            reflect(a, k, rank, step, 0);
+        } else if (rank < k && marked == 1) { /* along the projection b of e_single: b (f - z) / |b|^2 */
+            step[single] = 1.0;
+            reflect(a, k, rank, step, 1);
+            for (idx i = 0; i < rank; i++)
+                step[i] = 0.0;
+            double squares = dot(step + rank, step + rank, k - rank), size = sqrt(squares);
+            if (size > RANK * pmax(1.0, size)) {
+                reflect(a, k, rank, step, 0);
+                double along = (target[single] - z[single]) / squares;
+                for (idx i = 0; i < k; i++)
+                    step[i] *= along;
+            } else
+                for (idx i = 0; i < k; i++)
+                    step[i] = 0.0;
+        } else if (rank < k && marked > 0) { /* the basis of the face, its penalised rows' least squares */
+            idx d = k - rank;
+            double *basis = a->W + k * k; /* d x k: basis[j] = Q e_{rank + j} */
+            for (idx j = 0; j < d; j++) {
+                double *b = basis + j * k;
+                for (idx i = 0; i < k; i++)
+                    b[i] = i == rank + j ? 1.0 : 0.0;
+                reflect(a, k, rank, b, 0);
+            }
+            idx q = 0;
+            for (idx i = 0; i < k; i++)
+                if (penalised[i]) {
+                    for (idx j = 0; j < d; j++)
+                        s->rhs[q * d + j] = basis[j * k + i]; /* basis[penalised] (q x d) */
+                    a->y[q] = target[i] - z[i];
+                    q++;
+                }
+            min_norm(a, s->rhs, q, d, d, a->y, a->x);
+            for (idx j = 0; j < d; j++)
+                for (idx i = 0; i < k; i++)
+                    step[i] += basis[j * k + i] * a->x[j];
+        }
+        double size = sqrt(dot(step, step, k));
+        if (size <= STEP * pmax(1.0, sqrt(dot(z, z, k)))) {
+            for (idx i = 0; i < k; i++)
+                gradient[i] = penalised[i] ? z[i] - target[i] : 0.0;
+            if (w == 0) {
+                out->converged = 1;
+                return;
+            }
+            double *signed_nu = a->x;
+            if (rank == w) { /* M P = Q R: nu = P R^{-1} (Q^T (-gradient))[:w] */
+                for (idx i = 0; i < k; i++)
+                    a->y[i] = -gradient[i];
+                reflect(a, k, rank, a->y, 1);
+                for (idx i = w - 1; i >= 0; i--) {
+                    double value = a->y[i];
+                    for (idx l = i + 1; l < w; l++)
+                        value -= a->T[l * k + i] * a->sigma[l];
+                    a->sigma[i] = value / a->diag[i];
+                }
+                for (idx i = 0; i < w; i++)
+                    signed_nu[a->perm[i]] = a->sigma[i];
+            } else { /* rank lost: the SVD's minimum-norm least squares of G_W^T nu = -gradient */
+                double *Mt = s->rhs; /* G_W^T: k x w */
+                for (idx i = 0; i < w; i++)
+                    for (idx j = 0; j < k; j++)
+                        Mt[j * w + i] = G[out->rows[i] * ld + j];
+                for (idx i = 0; i < k; i++)
+                    a->y[i] = -gradient[i];
+                double *solution = a->x + w; /* past signed_nu's w entries */
+                min_norm(a, Mt, k, w, w, a->y, solution);
+                memmove(signed_nu, solution, sizeof(double) * w);
+            }
+            idx worst = 0;
+            for (idx i = 0; i < w; i++) {
+                out->nu[i] = signed_nu[i] * (double)out->sides[i];
+                if (out->nu[i] < out->nu[worst])
+                    worst = i;
+            }
+            if (out->nu[worst] >= -SIGN * pmax(sqrt(dot(gradient, gradient, k)), 1e-300)) {
+                for (idx i = 0; i < w; i++)
+                    out->nu[i] = pmax(out->nu[i], 0.0);
+                out->converged = 1;
+                return;
+            }
+            s->free_rows[out->rows[worst]] = 1;
+            for (idx i = worst; i + 1 < w; i++) {
+                out->rows[i] = out->rows[i + 1];
+                out->sides[i] = out->sides[i + 1];
+            }
+            out->count--;
+            continue;
+        }
+        idx blocking = -1;
+        double nearest = INFINITY, tiny = 1e-13 * size;
+        for (idx h = 0; h < r; h++) {
+            const double *g = G + h * ld;
+            double rate = dot(g, step, k), value = dot(g, z, k), reach = INFINITY;
+            s->rates[h] = rate;
+            if (s->free_rows[h] && fabs(rate) > tiny * pmax(s->norms[h], 1.0)) {
+                reach = rate > 0.0 ? (p->upper[h] - value) / rate : (p->lower[h] - value) / rate;
+                reach = reach < 0.0 ? 0.0 : reach; /* NaN stays NaN */
+            }
+            if (isnan(reach)) { /* numpy's argmin: the first NaN */
+                blocking = h;
+                nearest = reach;
+                break;
+            }
+            if (blocking < 0 || reach < nearest) {
+                blocking = h;
+                nearest = reach;
+            }
+        }
+        if (blocking < 0 || !(nearest < 1.0)) {
+            for (idx i = 0; i < k; i++)
+                z[i] += step[i];
+            continue;
+        }
+        for (idx i = 0; i < k; i++)
+            z[i] += nearest * step[i];
+        out->rows[out->count] = blocking;
+        out->sides[out->count] = s->rates[blocking] > 0.0 ? 1 : -1;
+        out->count++;
+        s->free_rows[blocking] = 0;
+    }
+    for (idx i = 0; i < out->count; i++)
+        out->nu[i] = 0.0;
+    out->converged = 0;
+}
+
+/* Whether the rows G[rows[:count]] and G[h] (k long) have INDEPENDENT-rank count + 1: the smallest
+ * singular value above INDEPENDENT (numpy's matrix_rank with tol). */
+static int independent(scratch *s, const double *G, idx ld, idx k, const idx *rows, idx count, idx h) {
+    idx a = count + 1;
+    if (a > k)
+        return 0;
+    double *copy = s->a.copy;
+    for (idx i = 0; i < count; i++)
+        memcpy(copy + i * k, G + rows[i] * ld, sizeof(double) * k);
+    memcpy(copy + count * k, G + h * ld, sizeof(double) * k);
+    jacobi(copy, a, k, k, NULL, s->a.sigma);
+    idx rank = 0;
+    for (idx i = 0; i < a; i++)
+        rank += s->a.sigma[i] > INDEPENDENT;
+    return rank == a;
+}
+
+/* exact._at_bounds: of candidates[:total] (rows of p, repeats skipped), those at a bound at z (within 1e-12
+ * (1 + |G_h z|)) and independent of the ones chosen before, into rows and sides; returns their count. */
+static idx at_bounds(scratch *s, const rows_t *p, const double *z, const idx *candidates, idx total, idx *rows,
+                     idx *sides) {
+    idx chosen = 0;
+    for (idx i = 0; i < total; i++) {
+        idx h = candidates[i];
+        int repeated = 0;
+        for (idx j = 0; j < i && !repeated; j++)
+            repeated = candidates[j] == h;
+        if (repeated)
+            continue;
+        double value = dot(p->G + h * p->ld, z, p->k), near = 1e-12 * (1.0 + fabs(value));
+        idx side = fabs(value - p->upper[h]) <= near ? 1 : fabs(value - p->lower[h]) <= near ? -1 : 0;
+        if (side == 0)
+            continue;
+        if (independent(s, p->G, p->ld, p->k, rows, chosen, h)) {
+            rows[chosen] = h;
+            sides[chosen] = side;
+            chosen++;
+        }
+    }
+    return chosen;
+}
+
+/* One exact solve (exact._Exact), in coordinates normalised by the problem's size kappa. */
+typedef struct {
+    const double *J, *xdot, *A, *b_min, *b_max;
+    idx m, n, c;
+    idx rank, d, r; /* rank(J), d = n - rank columns of N, r rows of nonzero length */
+    int singular;
+    double kappa;
+    double *Ut, *sigma, *Vt, *Nt; /* rank x m, rank, rank x n, d x n: U^T, sigma, V^T, N^T */
+    double *task, *d0;            /* m, n */
+    double *norms, *tol;          /* c: |A_h|, the rows' tolerances */
+    idx *rows;                    /* r: the rows of nonzero length */
+    double *hat;                  /* r x n: A[rows] / norms */
+    double *lower, *upper, *slack; /* r + 1: the rows' exact bounds and half tolerances, over norms kappa */
+    double *Gs;                    /* (r + 1) x (1 + d): the scale phase's rows (scale_rows) */
+    double *lo, *hi;               /* r + 1: its bounds (lower, upper and 0 <= s <= 1) */
+    double *Ge, *elo, *ehi;        /* (2 (r + 1) + 1) x (n + 2): phase 0's elastic rows */
+    double *Gr;                    /* r x n: the relaxed rows */
+    double *shifted_lo, *shifted_hi, *shift; /* r: bounds shifted by a fixed part of dq */
+    double *zs, *vec, *vec2;                 /* n + 2, n + 2, max(m, n, c) */
+    unsigned char *penalised;                /* n + 2 */
+    idx *candidates, *wrows, *wsides;        /* R */
+    idx *order;                              /* m: J's singular values by size */
+    optimum first, second, zero;             /* the phases' ends (scale or error; norm; phase 0) */
+    scratch s;
+} exact_t;
+
+/* The work arrays' sizes, in doubles and int64s, for m, n, c (as sns_exact carves them). */
+static void sizes_of(idx m, idx n, idx c, idx R, idx K, idx big, double *doubles, double *ints) {
+    double M = (double)m, N = (double)n, C = (double)c, Rd = (double)R, Kd = (double)K;
+    *doubles = 2 * M * M + 3 * M + 2 * M * N + N * N + N + 2 * C + C * N + 5 * (C + 1) + (C + 1) * (N + 1) +
+               Rd * Kd + 2 * Rd + C * N + 3 * C + 2 * Kd + (double)big + 3 * (Kd + Rd) + Rd * Kd + 2 * Kd +
+               Kd * Rd + 2 * Kd * Kd + Rd + 2 * Rd + Kd + Rd + 2 * Kd + Kd * Rd + 3 * Rd;
+    *ints = 6 * Rd + 3 * Rd + C + 3 * Rd + M + (Kd + 8) / 8 + 1;
+}
+
+static inline double *carve(double **next, idx size) {
+    double *start = *next;
+    *next += size;
+    return start;
+}
+
+static inline idx *carve_ints(idx **next, idx size) {
+    idx *start = *next;
+    *next += size;
+    return start;
+}
+
+/* The SVD of J (exact._Exact.__init__'s first lines): U^T, sigma, V^T of its rank, N^T of the rest. */
+static void svd_of_j(exact_t *e, double rank_tol, double *Jw, double *Um, double *sig) {
+    idx m = e->m, n = e->n;
+    memcpy(Jw, e->J, sizeof(double) * m * n);
+    jacobi(Jw, m, n, n, Um, sig);
+    idx *order = e->order;
+    for (idx i = 0; i < m; i++) { /* singular values in decreasing order (insertion sort, stable) */
+        idx j = i;
+        while (j > 0 && sig[order[j - 1]] < sig[i]) {
+            order[j] = order[j - 1];
+            j--;
+        }
+        order[j] = i;
+    }
+    double top = m > 0 ? sig[order[0]] : 0.0;
+    idx rank = 0;
+    if (top > 0.0)
+        for (idx i = 0; i < m && i < n; i++)
+            rank += sig[order[i]] > rank_tol * top;
+    e->rank = rank;
+    e->d = n - rank;
+    for (idx i = 0; i < rank; i++) {
+        idx j = order[i];
+        e->sigma[i] = sig[j];
+        for (idx a = 0; a < m; a++)
+            e->Ut[i * m + a] = Um[a * m + j];
+        for (idx b = 0; b < n; b++)
+            e->Vt[i * n + b] = Jw[j * n + b] / sig[j];
+    }
+    /* N: the reflectors of the QR of V (columns: V's) applied to e_rank, ..., e_{n-1} */
+    algebra *a = &e->s.a;
+    idx kept = qr(a, e->Vt, n, n, NULL, rank);
+    for (idx j = 0; j < e->d; j++) {
+        double *b = e->Nt + j * n;
+        for (idx i = 0; i < n; i++)
+            b[i] = i == kept + j ? 1.0 : 0.0;
+        reflect(a, n, kept, b, 0);
+    }
+}
+
+/* x (n) -> U diag(1/sigma) V^T x (m): (J^#)^T x (exact._pinv_t). */
+static void pinv_t(const exact_t *e, const double *x, double *out, double *scratch_rank) {
+    for (idx i = 0; i < e->rank; i++)
+        scratch_rank[i] = dot(e->Vt + i * e->n, x, e->n) / e->sigma[i];
+    for (idx a = 0; a < e->m; a++) {
+        double total = 0.0;
+        for (idx i = 0; i < e->rank; i++)
+            total += e->Ut[i * e->m + a] * scratch_rank[i];
+        out[a] = total;
+    }
+}
+
+static int compare_doubles(const void *x, const void *y) {
+    double a = *(const double *)x, b = *(const double *)y;
+    return (a > b) - (a < b);
+}
+
+/* exact._Exact.__init__ from the SVD on: task, d0, the rows' lengths and tolerances, kappa, the unit rows and
+ * their bounds. Returns whether some row of zero length has 0 outside its box (constant_out). */
+static int setup(exact_t *e, double bound_tol, double *reach) {
+    idx m = e->m, n = e->n, c = e->c, rank = e->rank;
+    double *coefficients = e->vec2;
+    for (idx i = 0; i < rank; i++)
+        coefficients[i] = dot(e->Ut + i * m, e->xdot, m);
+    for (idx a = 0; a < m; a++) {
+        double value = 0.0;
+        for (idx i = 0; i < rank; i++)
+            value += e->Ut[i * m + a] * coefficients[i];
+        e->task[a] = rank < m ? value : e->xdot[a];
+    }
+    for (idx i = 0; i < rank; i++)
+        coefficients[i] = dot(e->Ut + i * m, e->task, m) / e->sigma[i];
+    for (idx b = 0; b < n; b++) {
+        double value = 0.0;
+        for (idx i = 0; i < rank; i++)
+            value += e->Vt[i * n + b] * coefficients[i];
+        e->d0[b] = value;
+    }
+    double speed = length(e->d0, n);
+    idx r = 0, found = 0;
+    int constant_out = 0;
+    for (idx h = 0; h < c; h++) {
+        double norm = length(e->A + h * n, n), lo = e->b_min[h], hi = e->b_max[h];
+        double magnitude = pmax(isfinite(lo) ? fabs(lo) : 0.0, isfinite(hi) ? fabs(hi) : 0.0);
+        double fallback = bound_tol * norm * speed;
+        fallback = fallback < INFINITY ? fallback : 0.0;
+        e->norms[h] = norm;
+        e->tol[h] = magnitude > 0.0 ? bound_tol * magnitude : fallback;
+        if (norm > 0.0)
+            e->rows[r++] = h;
+        else
+            constant_out |= lo - e->tol[h] > 0.0 || hi + e->tol[h] < 0.0;
+    }
+    e->r = r;
+    double kappa = speed;
+    if (r > 0) {
+        for (idx side = 0; side < 2; side++)
+            for (idx h = 0; h < c; h++) {
+                double value = fabs((side ? e->b_max[h] : e->b_min[h]) / e->norms[h]);
+                if (isfinite(value) && value > 0.0)
+                    reach[found++] = value;
+            }
+        if (found > 0) {
+            qsort(reach, (size_t)found, sizeof(double), compare_doubles);
+            double median = found % 2 ? reach[found / 2] : (reach[found / 2 - 1] + reach[found / 2]) / 2.0;
+            kappa = pmax(kappa, median);
+        }
+    }
+    e->kappa = kappa > 0.0 ? kappa : 1.0;
+    for (idx i = 0; i < r; i++) {
+        idx h = e->rows[i];
+        double norm = e->norms[h], scale = norm * e->kappa;
+        for (idx j = 0; j < n; j++)
+            e->hat[i * n + j] = e->A[h * n + j] / norm;
+        e->lower[i] = e->b_min[h] / scale;
+        e->upper[i] = e->b_max[h] / scale;
+        e->slack[i] = e->tol[h] / 2.0 / scale;
+    }
+    return constant_out;
+}
+
+/* exact._Exact._scale_rows: the rows of (s, w), the boxes then 0 <= s <= 1 (last row). */
+static void scale_rows(exact_t *e) {
+    idx n = e->n, r = e->r, d = e->d, k = 1 + d;
+    double *scaled = e->vec;
+    for (idx j = 0; j < n; j++)
+        scaled[j] = e->d0[j] / e->kappa;
+    for (idx h = 0; h < r; h++) {
+        const double *row = e->hat + h * n;
+        double *g = e->Gs + h * k;
+        g[0] = dot(row, scaled, n);
+        for (idx j = 0; j < d; j++)
+            g[1 + j] = dot(row, e->Nt + j * n, n);
+        e->lo[h] = e->lower[h];
+        e->hi[h] = e->upper[h];
+    }
+    for (idx j = 0; j < k; j++)
+        e->Gs[r * k + j] = j == 0 ? 1.0 : 0.0;
+    e->lo[r] = 0.0;
+    e->hi[r] = 1.0;
+    e->slack[r] = 0.0;
+}
+
+/* exact._Exact._phase_zero: the point z of p nearest its boxes from z = 0 (into out.z, with the distance t
+ * at z[k]), by the elastic rows G z - t <= upper, G z + t >= lower, t >= 0. Returns t* >= 0. */
+static double phase_zero(exact_t *e, const rows_t *p, optimum *out) {
+    idx r = p->r, k = p->k, K = k + 1;
+    for (idx h = 0; h < r; h++) {
+        double *minus = e->Ge + h * K, *plus = e->Ge + (r + h) * K;
+        for (idx j = 0; j < k; j++)
+            minus[j] = plus[j] = p->G[h * p->ld + j];
+        minus[k] = -1.0;
+        plus[k] = 1.0;
+        e->elo[h] = -INFINITY;
+        e->ehi[h] = p->upper[h];
+        e->elo[r + h] = p->lower[h];
+        e->ehi[r + h] = INFINITY;
+    }
+    for (idx j = 0; j < K; j++)
+        e->Ge[2 * r * K + j] = j == k ? 1.0 : 0.0;
+    e->elo[2 * r] = 0.0;
+    e->ehi[2 * r] = INFINITY;
+    double farthest = 0.0;
+    for (idx h = 0; h < r; h++)
+        farthest = pmax(farthest, pmax(p->lower[h], -p->upper[h]));
+    for (idx j = 0; j < K; j++) {
+        e->zs[j] = j == k ? pmax(farthest, 0.0) : 0.0;
+        e->penalised[j] = j == k;
+        e->vec[j] = 0.0;
+    }
+    rows_t elastic = {e->Ge, K, 2 * r + 1, K, e->elo, e->ehi};
+    minimise(&e->s, &elastic, e->penalised, e->vec, e->zs, NULL, NULL, 0, out);
+    return pmax(out->z[k], 0.0);
+}
+
+/* exact._Exact._inside: whether Gs z lies in the boxes, each widened by half its tolerance. */
+static int inside(const exact_t *e, const double *z) {
+    idx k = 1 + e->d;
+    for (idx h = 0; h <= e->r; h++) {
+        const double *g = e->Gs + h * k;
+        double value = 0.0, size = 0.0;
+        for (idx j = 0; j < k; j++) {
+            value += g[j] * z[j];
+            size += fabs(g[j]) * fabs(z[j]);
+        }
+        double slack = e->slack[h] + 1e-15 * (1.0 + size);
+        if (!(value >= e->lo[h] - slack && value <= e->hi[h] + slack))
+            return 0;
+    }
+    return 1;
+}
+
+/* exact._Exact._start: the greedy answer as (s, w) with its saturated rows at their bounds (into e->zs,
+ * e->wrows, e->wsides; returns their count), else 0 when z = 0 is inside, else -1 (no start). */
+static idx start_of(exact_t *e, const sns_start *greedy) {
+    idx n = e->n, k = 1 + e->d, r = e->r;
+    rows_t p = {e->Gs, k, r + 1, k, e->lo, e->hi};
+    if (greedy != NULL &&
+        (greedy->status == SNS_OK || greedy->status == SNS_SCALED || greedy->status == SNS_SINGULAR)) {
+        double s = e->singular ? 0.0 : greedy->scale;
+        if (e->singular) {
+            double along = dot(e->d0, greedy->dq, n) / pmax(dot(e->d0, e->d0, n), 1e-300);
+            s = pmin(pmax(along, 0.0), 1.0);
+        }
+        e->zs[0] = s;
+        for (idx j = 0; j < e->d; j++)
+            e->zs[1 + j] = dot(e->Nt + j * n, greedy->dq, n) / e->kappa;
+        if (inside(e, e->zs)) {
+            idx total = 0;
+            for (idx i = 0; i < greedy->count + (greedy->limiting >= 0); i++) {
+                idx h = i < greedy->count ? greedy->active[i] : greedy->limiting;
+                for (idx j = 0; j < r; j++) /* its position among the rows of nonzero length */
+                    if (e->rows[j] == h) {
+                        e->candidates[total++] = j;
+                        break;
+                    }
+            }
+            return at_bounds(&e->s, &p, e->zs, e->candidates, total, e->wrows, e->wsides);
+        }
+    }
+    for (idx j = 0; j < k; j++)
+        e->zs[j] = 0.0;
+    return inside(e, e->zs) ? 0 : -1;
+}
+
+/* exact._Exact._result: dq checked against the boxes, the report's figures; status may become INFEASIBLE. */
+static void result(exact_t *e, double *dq, double scale, idx status, const optimum *first, const optimum *second,
+                   sns_exact_report *report) {
+    idx m = e->m, n = e->n, c = e->c;
+    report->iterations = 1 + first->count + second->count;
+    int finite = 1;
+    for (idx j = 0; j < n; j++)
+        finite &= isfinite(dq[j]) != 0;
+    double size = length(dq, n), violation = 0.0;
+    int held = finite;
+    for (int pass = 0; pass < 2; pass++) {
+        violation = 0.0;
+        for (idx h = 0; h < c; h++) {
+            double value = dot(e->A + h * n, dq, n);
+            double excess = pmax(e->b_min[h] - value, value - e->b_max[h]);
+            if (pass == 0 && !(excess <= e->tol[h] + 16 * EPS * e->norms[h] * size))
+                held = 0;
+            violation = pmax(violation, excess);
+        }
+        if (finite)
+            break;
+        for (idx j = 0; j < n; j++)
+            dq[j] = 0.0;
+        finite = 1;
+    }
+    if (status != SNS_INFEASIBLE && !held) {
+        status = SNS_INFEASIBLE;
+        scale = 0.0;
+        report->multiplied = 0;
+        report->limits = 0;
+    }
+    double squares = 0.0;
+    for (idx a = 0; a < m; a++) {
+        double value = dot(e->J + a * n, dq, n) - (status == SNS_RELAXED ? e->xdot[a] : scale * e->xdot[a]);
+        if (status == SNS_SINGULAR)
+            value = dot(e->J + a * n, dq, n);
+        squares += value * value;
+    }
+    if (status == SNS_SINGULAR)
+        scale = 0.0;
+    report->status = status;
+    report->scale = scale;
+    report->task_rank = e->rank;
+    report->max_violation = pmax(violation, 0.0);
+    report->task_residual = sqrt(squares);
+    if (status != SNS_SCALED)
+        report->limits = 0;
+    if (status != SNS_OK && status != SNS_SCALED)
+        report->multiplied = 0;
+}
+
+/* exact._Exact._infeasible: dq minimises the largest distance t to the rows' half-spaces, then |dq|; z, t: a
+ * phase 0 end over the unit rows already taken (z NULL: take it). */
+static void infeasible(exact_t *e, const optimum *zero, double distance, double *dq, sns_exact_report *report) {
+    idx n = e->n, r = e->r;
+    rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
+    if (zero == NULL) {
+        distance = phase_zero(e, &hat, &e->zero);
+        zero = &e->zero;
+    }
+    for (idx h = 0; h < r; h++) {
+        e->shifted_lo[h] = e->lower[h] - distance;
+        e->shifted_hi[h] = e->upper[h] + distance;
+        e->candidates[h] = h;
+    }
+    rows_t widened = {e->hat, n, r, n, e->shifted_lo, e->shifted_hi};
+    idx count = at_bounds(&e->s, &widened, zero->z, e->candidates, r, e->wrows, e->wsides);
+    for (idx j = 0; j < n; j++) {
+        e->penalised[j] = 1;
+        e->vec[j] = 0.0;
+    }
+    minimise(&e->s, &widened, e->penalised, e->vec, zero->z, e->wrows, e->wsides, count, &e->first);
+    for (idx j = 0; j < n; j++)
+        dq[j] = e->kappa * e->first.z[j];
+    report->count = report->limits = 0;
+    report->multiplied = 0;
+    result(e, dq, 0.0, SNS_INFEASIBLE, &e->first, &e->first, report);
+}
+
+/* exact._Exact._relaxed_or_infeasible: no (s, w) keeps the direction; RELAXED when the boxes hold some dq
+ * (dq minimises |J dq - xdot|, then |dq|), else INFEASIBLE. */
+static void relaxed_or_infeasible(exact_t *e, double *dq, int64_t *active, sns_exact_report *report) {
+    idx n = e->n, r = e->r, rank = e->rank, d = e->d;
+    rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
+    double distance = phase_zero(e, &hat, &e->zero);
+    if (distance > FEASIBLE) {
+        infeasible(e, &e->zero, distance, dq, report);
+        return;
+    }
+    /* dq / kappa = V diag(1/sigma) err + d0 / kappa + N w; J dq - task = kappa U err */
+    double *scaled = e->vec2;
+    for (idx j = 0; j < n; j++)
+        scaled[j] = e->d0[j] / e->kappa;
+    for (idx h = 0; h < r; h++) {
+        const double *row = e->hat + h * n;
+        double *g = e->Gr + h * n;
+        for (idx i = 0; i < rank; i++)
+            g[i] = dot(row, e->Vt + i * n, n) / e->sigma[i];
+        for (idx j = 0; j < d; j++)
+            g[rank + j] = dot(row, e->Nt + j * n, n);
+        e->shift[h] = dot(row, scaled, n);
+        e->shifted_lo[h] = e->lower[h] - e->shift[h];
+        e->shifted_hi[h] = e->upper[h] - e->shift[h];
+    }
+    const double *z = e->zero.z;
+    for (idx i = 0; i < rank; i++)
+        e->zs[i] = e->sigma[i] * dot(e->Vt + i * n, z, n) - dot(e->Ut + i * e->m, e->task, e->m) / e->kappa;
+    for (idx j = 0; j < d; j++)
+        e->zs[rank + j] = dot(e->Nt + j * n, z, n);
+    for (idx j = 0; j < n; j++) {
+        e->penalised[j] = j < rank;
+        e->vec[j] = 0.0;
+    }
+    rows_t error_rows = {e->Gr, n, r, n, e->shifted_lo, e->shifted_hi};
+    minimise(&e->s, &error_rows, e->penalised, e->vec, e->zs, NULL, NULL, 0, &e->first);
+    const double *err = e->first.z;
+    for (idx j = 0; j < n; j++) { /* columns @ err: V diag(1/sigma) err */
+        double value = 0.0;
+        for (idx i = 0; i < rank; i++)
+            value += e->Vt[i * n + j] / e->sigma[i] * err[i];
+        e->vec2[j] = value;
+    }
+    for (idx h = 0; h < r; h++) {
+        double moved = e->shift[h] + dot(e->hat + h * n, e->vec2, n);
+        e->shifted_lo[h] = e->lower[h] - moved;
+        e->shifted_hi[h] = e->upper[h] - moved;
+    }
+    rows_t norm_rows = {e->Gr + rank, n, r, d, e->shifted_lo, e->shifted_hi};
+    for (idx i = 0; i < e->first.count; i++)
+        e->candidates[i] = e->first.rows[i];
+    idx count = at_bounds(&e->s, &norm_rows, err + rank, e->candidates, e->first.count, e->wrows, e->wsides);
+    for (idx j = 0; j < d; j++) {
+        e->penalised[j] = 1;
+        e->vec[j] = 0.0;
+    }
+    minimise(&e->s, &norm_rows, e->penalised, e->vec, err + rank, e->wrows, e->wsides, count, &e->second);
+    for (idx j = 0; j < n; j++) {
+        double value = 0.0;
+        for (idx i = 0; i < d; i++)
+            value += e->Nt[i * n + j] * e->second.z[i];
+        dq[j] = e->kappa * (e->vec2[j] + e->d0[j] / e->kappa + value);
+    }
+    for (idx i = 0; i < e->second.count; i++)
+        active[i] = e->rows[e->second.rows[i]];
+    report->count = e->second.count;
+    report->limits = 0;
+    report->multiplied = 0;
+    result(e, dq, 0.0, SNS_RELAXED, &e->first, &e->second, report);
+}
+
+/* exact._Exact._multipliers: the KKT multipliers in the problem's units. */
+static void multipliers(exact_t *e, double s, const double *dq, double *y, double *v, double *lam, double *mu,
+                        sns_exact_report *report) {
+    idx n = e->n, c = e->c;
+    double *x = e->vec, *coefficients = e->vec2;
+    for (idx h = 0; h < c; h++)
+        v[h] = mu[h] = 0.0;
+    if (s < 1.0)
+        for (idx i = 0; i < e->first.count; i++) {
+            idx h = e->first.rows[i];
+            if (h < e->r) {
+                idx row = e->rows[h];
+                v[row] = (double)e->first.sides[i] * e->first.nu[i] / (e->norms[row] * e->kappa * (1.0 - s));
+            }
+        }
+    for (idx j = 0; j < n; j++)
+        x[j] = 0.0;
+    for (idx h = 0; h < c; h++)
+        if (v[h] != 0.0)
+            for (idx j = 0; j < n; j++)
+                x[j] += e->A[h * n + j] * v[h];
+    pinv_t(e, x, y, coefficients);
+    for (idx a = 0; a < e->m; a++)
+        y[a] = -y[a];
+    for (idx i = 0; i < e->second.count; i++) {
+        idx row = e->rows[e->second.rows[i]];
+        mu[row] = -(double)e->second.sides[i] * e->second.nu[i] * e->kappa / e->norms[row];
+    }
+    for (idx j = 0; j < n; j++)
+        x[j] = dq[j];
+    for (idx h = 0; h < c; h++)
+        if (mu[h] != 0.0)
+            for (idx j = 0; j < n; j++)
+                x[j] -= e->A[h * n + j] * mu[h];
+    pinv_t(e, x, lam, coefficients);
+    report->scale_bound = s < 1.0 ? 0.0 : 1.0;
+    report->multiplied = 1;
+}
+
+/* exact._Exact.run. */
+static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active, int64_t *limiting, double *y,
+                double *v, double *lam, double *mu, int constant_out, sns_exact_report *report) {
+    idx n = e->n, r = e->r, d = e->d, k = 1 + d;
+    report->count = report->limits = report->multiplied = 0;
+    report->scale_bound = 0.0;
+    if (constant_out) {
+        infeasible(e, NULL, 0.0, dq, report);
+        return;
+    }
+    scale_rows(e);
+    rows_t scale = {e->Gs, k, r + 1, k, e->lo, e->hi};
+    idx working = start_of(e, greedy);
+    if (working < 0) {
+        double distance = phase_zero(e, &scale, &e->zero);
+        if (distance > FEASIBLE) {
+            relaxed_or_infeasible(e, dq, active, report);
+            return;
+        }
+        memcpy(e->zs, e->zero.z, sizeof(double) * k);
+        e->zs[0] = pmin(pmax(e->zs[0], 0.0), 1.0);
+        working = 0;
+    }
+    for (idx j = 0; j < k; j++) {
+        e->penalised[j] = j == 0;
+        e->vec[j] = j == 0 ? 1.0 : 0.0;
+    }
+    minimise(&e->s, &scale, e->penalised, e->vec, e->zs, e->wrows, e->wsides, working, &e->first);
+    double s = pmin(pmax(e->first.z[0], 0.0), 1.0);
+    if (s > 1.0 - 1e-15)
+        s = 1.0;
+    /* least_norm: min |w|^2 with s fixed, from the scale phase's end */
+    double *fixed = e->vec2;
+    for (idx j = 0; j < n; j++)
+        fixed[j] = s * e->d0[j] / e->kappa;
+    for (idx h = 0; h < r; h++) {
+        double shift = dot(e->hat + h * n, fixed, n);
+        e->shifted_lo[h] = e->lower[h] - shift;
+        e->shifted_hi[h] = e->upper[h] - shift;
+    }
+    rows_t norm_rows = {e->Gs + 1, k, r, d, e->shifted_lo, e->shifted_hi};
+    idx total = 0;
+    for (idx i = 0; i < e->first.count; i++)
+        if (e->first.rows[i] < r)
+            e->candidates[total++] = e->first.rows[i];
+    idx count = at_bounds(&e->s, &norm_rows, e->first.z + 1, e->candidates, total, e->wrows, e->wsides);
+    for (idx j = 0; j < d; j++) {
+        e->penalised[j] = 1;
+        e->vec[j] = 0.0;
+    }
+    minimise(&e->s, &norm_rows, e->penalised, e->vec, e->first.z + 1, e->wrows, e->wsides, count, &e->second);
+    for (idx j = 0; j < n; j++) {
+        double value = 0.0;
+        for (idx i = 0; i < d; i++)
+            value += e->Nt[i * n + j] * e->second.z[i];
+        dq[j] = e->kappa * (s * e->d0[j] / e->kappa + value);
+    }
+    if (e->first.converged)
+        multipliers(e, s, dq, y, v, lam, mu, report);
+    report->limits = 0;
+    if (s < 1.0)
+        for (idx i = 0; i < e->first.count; i++)
+            if (e->first.rows[i] < r && e->first.nu[i] > 0.0)
+                limiting[report->limits++] = e->rows[e->first.rows[i]];
+    for (idx i = 0; i < e->second.count; i++)
+        active[i] = e->rows[e->second.rows[i]];
+    report->count = e->second.count;
+    idx status = e->singular ? SNS_SINGULAR : s == 1.0 ? SNS_OK : SNS_SCALED;
+    result(e, dq, s, status, &e->first, &e->second, report);
+}
+
+int sns_exact(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
+              int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, const sns_start *start, double *dq,
+              int64_t *active, int64_t *limiting, double *y, double *v, double *lam, double *mu,
+              sns_exact_report *report) {
+    idx K = n + 2, R = 2 * (c + 1) + 1, big = m > n ? m : n;
+    R = R > m ? R : m;
+    R = R > K ? R : K;
+    big = big > c ? big : c;
+    double doubles, ints;
+    sizes_of(m, n, c, R, K, big, &doubles, &ints);
+    if (!(doubles < 1e15 && ints < 1e15))
+        return -1;
+    double *block = malloc(sizeof(double) * (size_t)doubles);
+    idx *int_block = malloc(sizeof(idx) * (size_t)ints);
+    if (block == NULL || int_block == NULL) {
+        free(block);
+        free(int_block);
+        return -1;
+    }
+    exact_t e = {J, xdot, A, b_min, b_max, m, n, c};
+    double *next = block, *Jw, *Um, *sig;
+    idx *next_int = int_block;
+    Um = carve(&next, m * m);
+    sig = carve(&next, m);
+    Jw = carve(&next, m * n);
+    e.Ut = carve(&next, m * m);
+    e.sigma = carve(&next, m);
+    e.Vt = carve(&next, m * n);
+    e.Nt = carve(&next, n * n);
+    e.task = carve(&next, m);
+    e.d0 = carve(&next, n);
+    e.norms = carve(&next, c);
+    e.tol = carve(&next, c);
+    e.hat = carve(&next, c * n);
+    e.lower = carve(&next, c + 1);
+    e.upper = carve(&next, c + 1);
+    e.slack = carve(&next, c + 1);
+    e.Gs = carve(&next, (c + 1) * (n + 1));
+    e.lo = carve(&next, c + 1);
+    e.hi = carve(&next, c + 1);
+    e.Ge = carve(&next, R * K);
+    e.elo = carve(&next, R);
+    e.ehi = carve(&next, R);
+    e.Gr = carve(&next, c * n);
+    e.shifted_lo = carve(&next, c);
+    e.shifted_hi = carve(&next, c);
+    e.shift = carve(&next, c);
+    e.zs = carve(&next, K);
+    e.vec = carve(&next, K);
+    e.vec2 = carve(&next, big);
+    optimum *ends[3] = {&e.first, &e.second, &e.zero};
+    for (int i = 0; i < 3; i++) {
+        ends[i]->z = carve(&next, K);
+        ends[i]->nu = carve(&next, R);
+        ends[i]->rows = carve_ints(&next_int, R);
+        ends[i]->sides = carve_ints(&next_int, R);
+        ends[i]->count = 0;
+        ends[i]->converged = 1;
+    }
+    scratch *s = &e.s;
+    s->a.T = carve(&next, R * K);
+    s->a.beta = carve(&next, K);
+    s->a.diag = carve(&next, K);
+    s->a.copy = carve(&next, K * R);
+    s->a.W = carve(&next, 2 * K * K);
+    s->a.sigma = carve(&next, R);
+    s->a.x = carve(&next, 2 * R);
+    s->a.y = carve(&next, K + R);
+    s->step = carve(&next, K);
+    s->gradient = carve(&next, K);
+    s->rhs = carve(&next, K * R);
+    s->rates = carve(&next, R);
+    s->values = carve(&next, R);
+    s->norms = carve(&next, R);
+    s->a.perm = carve_ints(&next_int, R);
+    s->free_rows = carve_ints(&next_int, R);
+    s->sides = carve_ints(&next_int, R);
+    e.rows = carve_ints(&next_int, c);
+    e.candidates = carve_ints(&next_int, R);
+    e.wrows = carve_ints(&next_int, R);
+    e.wsides = carve_ints(&next_int, R);
+    e.order = carve_ints(&next_int, m);
+    e.penalised = (unsigned char *)next_int;
+    double *reach = e.Ge; /* setup's median: 2 c entries, before phase 0 needs the elastic rows */
+
+    svd_of_j(&e, rank_tol, Jw, Um, sig);
+    e.kappa = 0.0;
+    int constant_out = setup(&e, bound_tol, reach);
+    {   /* singular: xdot has a part outside range(J) beyond rank_tol |xdot| */
+        double outside = 0.0, total = 0.0;
+        for (idx a = 0; a < m; a++) {
+            double value = 0.0;
+            for (idx i = 0; i < e.rank; i++)
+                value += e.Ut[i * m + a] * dot(e.Ut + i * m, xdot, m);
+            outside += (xdot[a] - value) * (xdot[a] - value);
+            total += xdot[a] * xdot[a];
+        }
+        e.singular = e.rank < m && sqrt(outside) > rank_tol * pmax(sqrt(total), 1e-300);
+    }
+    run(&e, start, dq, active, limiting, y, v, lam, mu, constant_out, report);
+    free(block);
+    free(int_block);
+    return 0;
+}

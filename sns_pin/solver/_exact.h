@@ -1,0 +1,40 @@
+/* The exact solve (_exact.c): plain C, no Python. Arrays are C-contiguous float64, row-major. */
+#ifndef SNS_EXACT_H
+#define SNS_EXACT_H
+
+#include <stdint.h>
+
+#include "_kernel.h"
+
+/* The status the greedy kernel never returns: SNSStatus.RELAXED, after SNS_SINGULAR. */
+enum { SNS_RELAXED = SNS_SINGULAR + 1 };
+
+/* The greedy answer the exact solve starts from (the kernel's): its status, scale, dq (n), saturated
+ * rows (active[:count]) and limiting row (-1: none). */
+typedef struct {
+    int64_t status;
+    double scale;
+    const double *dq;
+    const int64_t *active;
+    int64_t count, limiting;
+} sns_start;
+
+typedef struct {
+    int64_t status, iterations, task_rank;
+    int64_t count;      /* the rows in active[] */
+    int64_t limits;     /* the rows in limiting[] */
+    int64_t multiplied; /* 1: y, v, lam, mu and scale_bound hold the KKT multipliers; 0: there are none */
+    double scale, max_violation, task_residual, scale_bound;
+} sns_exact_report;
+
+/* The exact solve of sns_pin/solver/exact.py: J dq = s xdot, b_min <= A dq <= b_max, 0 <= s <= 1 with the
+ * largest s, then the smallest |dq|; RELAXED or INFEASIBLE answers when no s keeps the direction. The
+ * arguments are those sns_solve accepted (no fault). start: the greedy answer, or NULL. Writes dq (n),
+ * active (c), limiting (c), and where report->multiplied the multipliers y (m), v (c), lam (m), mu (c).
+ * Returns 0, or -1 when the work arrays could not be allocated. Thread-safe, no state. */
+int sns_exact(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
+              int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, const sns_start *start, double *dq,
+              int64_t *active, int64_t *limiting, double *y, double *v, double *lam, double *mu,
+              sns_exact_report *report);
+
+#endif
