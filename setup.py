@@ -1,5 +1,6 @@
 """Build of the C extensions (everything else is in pyproject.toml): the SNS kernel, the exact solve
-(``_exact.c``) and their entry, ``sns_pin.solver._entry``, and a control step's assembly, ``sns_pin.constraints._assembly``.
+(``_exact.c``) and their entry, ``sns_pin.solver._entry``, and a control step's assembly,
+``sns_pin.constraints._assembly``.
 
 ``optional=True``: without a C compiler or the Python headers the install
 still succeeds, and ``sns_pin.solve`` runs the numpy reference instead (same

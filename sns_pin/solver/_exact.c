@@ -5,8 +5,12 @@
  * the norm phase min |w|^2 with s fixed, phase 0 (the elastic problem) where no start is known, and the
  * RELAXED and INFEASIBLE answers. What changes is the linear algebra:
  *
- *  - the SVD of J is a one-sided Jacobi SVD of its rows (singular values sorted as LAPACK's), and N
- *    completes J's right singular vectors by the Householder reflectors of their QR;
+ *  - J (m <= n) is first factored as J^T = Q R (Householder). Where 1 / |R^{-1}|_F > rank_tol |J|_F
+ *    (so sigma_min > rank_tol sigma_max: rank m for certain) the solve works with J = R^T Q_1^T, where
+ *    exact.py has U diag(sigma) V^T: J^# = Q_1 R^{-T}, N = Q_2, and the RELAXED phase's error
+ *    coordinates are R^T Q_1^T dq instead of diag(sigma) V^T dq (the same |J dq - xdot|). Otherwise a
+ *    one-sided Jacobi SVD of R^T (or of J's rows, m > n or rank lost) decides the rank as exact.py, with
+ *    singular values sorted as LAPACK's, and N completes V by the reflectors of its QR;
  *  - the active-set method (minimise) factors its working rows by a Householder QR with column pivoting
  *    (rank: |R_jj| > RANK max(1, |R_00|), where active_set.py takes singular values): the step is the
  *    projection of the gradient on the face's null space, applied by the reflectors; the multipliers are
@@ -15,10 +19,11 @@
  *  - exact._at_bounds's rank test (singular values above INDEPENDENT) is certified from the triangle of
  *    a QR where it can be, else taken from a Jacobi SVD.
  *
- * The functions are named after the specification's: svd_of_j and setup (_Exact.__init__), scale_rows,
+ * The functions are named after the specification's: svd_of_j (svd_by_qr) and setup (_Exact.__init__), scale_rows,
  * elastic and phase_zero, run, start_of (_start), inside (_inside), at_bounds, least_norm, multipliers,
  * relaxed_or_infeasible, infeasible and result (_result); minimise is active_set.minimise. Work arrays:
- * one block of doubles and one of int64s from malloc, carved once per call.
+ * one block of doubles and one of int64s, on the stack up to STACK_DOUBLES and STACK_INTS, else from
+ * malloc, carved once per call.
  */
 #include "_exact.h"
 
@@ -37,14 +42,42 @@
 
 typedef int64_t idx;
 
+enum { STACK_DOUBLES = 4096, STACK_INTS = 512 }; /* work arrays on the stack up to 32 KB and 4 KB, else malloc */
+
 static inline double pmax(double a, double b) { return b > a ? b : a; }
 static inline double pmin(double a, double b) { return b < a ? b : a; }
 
+/* a . b in four interleaved partial sums (the vectors are short: one sum would wait on every addition). */
 static inline double dot(const double *a, const double *b, idx count) {
-    double total = 0.0;
-    for (idx i = 0; i < count; i++)
-        total += a[i] * b[i];
-    return total;
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    idx i = 0;
+    for (; i + 4 <= count; i += 4) {
+        s0 += a[i] * b[i];
+        s1 += a[i + 1] * b[i + 1];
+        s2 += a[i + 2] * b[i + 2];
+        s3 += a[i + 3] * b[i + 3];
+    }
+    for (; i < count; i++)
+        s0 += a[i] * b[i];
+    return (s0 + s1) + (s2 + s3);
+}
+
+/* a . b and a . d together. */
+static inline void dot2(const double *a, const double *b, const double *d, idx count, double *first, double *second) {
+    double s0 = 0.0, s1 = 0.0, t0 = 0.0, t1 = 0.0;
+    idx i = 0;
+    for (; i + 2 <= count; i += 2) {
+        s0 += a[i] * b[i];
+        s1 += a[i + 1] * b[i + 1];
+        t0 += a[i] * d[i];
+        t1 += a[i + 1] * d[i + 1];
+    }
+    for (; i < count; i++) {
+        s0 += a[i] * b[i];
+        t0 += a[i] * d[i];
+    }
+    *first = s0 + s1;
+    *second = t0 + t1;
 }
 
 /* |v[:count]|, rescaled when the sum of squares over- or underflows (numerics.length). */
@@ -93,8 +126,13 @@ static void jacobi(double *G, idx a, idx ld, idx k, double *V, double *sigma) {
         for (idx i = 0; i < a - 1; i++)
             for (idx j = i + 1; j < a; j++) {
                 double *gi = G + i * ld, *gj = G + j * ld;
-                double alpha = dot(gi, gi, k), beta = dot(gj, gj, k), gamma = dot(gi, gj, k);
-                if (alpha <= negligible || beta <= negligible || fabs(gamma) <= EPS * sqrt(alpha) * sqrt(beta))
+                double alpha = 0.0, beta = 0.0, gamma = 0.0;
+                for (idx r = 0; r < k; r++) {
+                    alpha += gi[r] * gi[r];
+                    beta += gj[r] * gj[r];
+                    gamma += gi[r] * gj[r];
+                }
+                if (alpha <= negligible || beta <= negligible || gamma * gamma <= EPS * EPS * alpha * beta)
                     continue;
                 rotated = 1;
                 double zeta = (beta - alpha) / (2.0 * gamma), t;
@@ -394,7 +432,8 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
         double nearest = INFINITY, tiny = 1e-13 * size;
         for (idx h = 0; h < r; h++) {
             const double *g = G + h * ld;
-            double rate = dot(g, step, k), value = dot(g, z, k), reach = INFINITY;
+            double rate, value, reach = INFINITY;
+            dot2(g, step, z, k, &rate, &value);
             s->rates[h] = rate;
             if (s->free_rows[h] && fabs(rate) > tiny * pmax(s->norms[h], 1.0)) {
                 reach = rate > 0.0 ? (p->upper[h] - value) / rate : (p->lower[h] - value) / rate;
@@ -427,8 +466,8 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
     out->converged = 0;
 }
 
-/* Whether the rows G[rows[:count]] and G[h] (k long) have INDEPENDENT-rank count + 1: the smallest
- * singular value above INDEPENDENT (numpy's matrix_rank with tol). */
+/* Whether the rows G[rows[:count]] and G[h] (k long) have count + 1 singular values above INDEPENDENT
+ * (numpy's matrix_rank with that tol), from a Jacobi SVD. */
 static int independent(scratch *s, const double *G, idx ld, idx k, const idx *rows, idx count, idx h) {
     idx a = count + 1;
     if (a > k)
@@ -445,26 +484,57 @@ static int independent(scratch *s, const double *G, idx ld, idx k, const idx *ro
 }
 
 /* exact._at_bounds: of candidates[:total] (rows of p, repeats skipped), those at a bound at z (within 1e-12
- * (1 + |G_h z|)) and independent of the ones chosen before, into rows and sides; returns their count. */
+ * (1 + |G_h z|)) and independent of the ones chosen before, into rows and sides; returns their count.
+ *
+ * The chosen rows are kept as a Householder QR (columns of M = G_C^T, M = Q R) with R^{-1}: a candidate's
+ * R' = [R, u; 0, rho] (u, rho from Q^T G_h) has sigma_min <= |rho| and sigma_min >= 1 / |R'^{-1}|_F, which
+ * decide the rank test but where INDEPENDENT lies between them (then a Jacobi SVD does). */
 static idx at_bounds(scratch *s, const rows_t *p, const double *z, const idx *candidates, idx total, idx *rows,
                      idx *sides) {
-    idx chosen = 0;
+    algebra *a = &s->a;
+    idx chosen = 0, k = p->k;
+    double inverse_squares = 0.0; /* |R^{-1}|_F^2 */
+    double *R_inv = a->W, *x = a->x; /* k x k, stride k */
     for (idx i = 0; i < total; i++) {
         idx h = candidates[i];
         int repeated = 0;
         for (idx j = 0; j < i && !repeated; j++)
             repeated = candidates[j] == h;
-        if (repeated)
+        if (repeated || chosen >= k)
             continue;
-        double value = dot(p->G + h * p->ld, z, p->k), near = 1e-12 * (1.0 + fabs(value));
+        const double *g = p->G + h * p->ld;
+        double value = dot(g, z, k), near = 1e-12 * (1.0 + fabs(value));
         idx side = fabs(value - p->upper[h]) <= near ? 1 : fabs(value - p->lower[h]) <= near ? -1 : 0;
         if (side == 0)
             continue;
-        if (independent(s, p->G, p->ld, p->k, rows, chosen, h)) {
-            rows[chosen] = h;
-            sides[chosen] = side;
-            chosen++;
+        double *u = a->T + chosen * k;
+        memcpy(u, g, sizeof(double) * k);
+        reflect(a, k, chosen, u, 1);
+        double squares = dot(u + chosen, u + chosen, k - chosen), rho = sqrt(squares);
+        if (!(rho > INDEPENDENT))
+            continue;
+        double along = 0.0;
+        for (idx l = 0; l < chosen; l++) { /* x = R^{-1} u[:chosen] */
+            double value_l = 0.0;
+            for (idx j = l; j < chosen; j++)
+                value_l += R_inv[l * k + j] * u[j];
+            x[l] = value_l;
+            along += value_l * value_l;
         }
+        double inverse = inverse_squares + (along + 1.0) / squares;
+        if (!(1.0 / sqrt(inverse) > INDEPENDENT) && !independent(s, p->G, p->ld, k, rows, chosen, h))
+            continue;
+        double head = u[chosen];
+        a->diag[chosen] = -copysign(rho, head);
+        u[chosen] = head - a->diag[chosen];
+        a->beta[chosen] = 2.0 / dot(u + chosen, u + chosen, k - chosen);
+        for (idx l = 0; l < chosen; l++)
+            R_inv[l * k + chosen] = -x[l] / a->diag[chosen];
+        R_inv[chosen * k + chosen] = 1.0 / a->diag[chosen];
+        inverse_squares = inverse;
+        rows[chosen] = h;
+        sides[chosen] = side;
+        chosen++;
     }
     return chosen;
 }
@@ -477,6 +547,8 @@ typedef struct {
     int singular;
     double kappa;
     double *Ut, *sigma, *Vt, *Nt; /* rank x m, rank, rank x n, d x n: U^T, sigma, V^T, N^T */
+    double *Rm;                   /* m x m: R of J^T = Q R where the middle factor is R^T (triangular) */
+    int triangular;               /* J = U M V^T with M = R^T, U = I (1), or M = diag(sigma) (0) */
     double *task, *d0;            /* m, n */
     double *norms, *tol;          /* c: |A_h|, the rows' tolerances */
     idx *rows;                    /* r: the rows of nonzero length */
@@ -486,6 +558,7 @@ typedef struct {
     double *lo, *hi;               /* r + 1: its bounds (lower, upper and 0 <= s <= 1) */
     double *Ge, *elo, *ehi;        /* (2 (r + 1) + 1) x (n + 2): phase 0's elastic rows */
     double *Gr;                    /* r x n: the relaxed rows */
+    double *columns;               /* n x (1 + d): scale_rows's [d0 / kappa, N] */
     double *shifted_lo, *shifted_hi, *shift; /* r: bounds shifted by a fixed part of dq */
     double *zs, *vec, *vec2;                 /* n + 2, n + 2, max(m, n, c) */
     unsigned char *penalised;                /* n + 2 */
@@ -500,7 +573,7 @@ static void sizes_of(idx m, idx n, idx c, idx R, idx K, idx big, double *doubles
     double M = (double)m, N = (double)n, C = (double)c, Rd = (double)R, Kd = (double)K;
     *doubles = 2 * M * M + 3 * M + 2 * M * N + N * N + N + 2 * C + C * N + 5 * (C + 1) + (C + 1) * (N + 1) +
                Rd * Kd + 2 * Rd + C * N + 3 * C + 2 * Kd + (double)big + 3 * (Kd + Rd) + Rd * Kd + 2 * Kd +
-               Kd * Rd + 2 * Kd * Kd + Rd + 2 * Rd + Kd + Rd + 2 * Kd + Kd * Rd + 3 * Rd;
+               Kd * Rd + 2 * Kd * Kd + Rd + 2 * Rd + Kd + Rd + 2 * Kd + Kd * Rd + 3 * Rd + N * (N + 1) + M * M;
     *ints = 6 * Rd + 3 * Rd + C + 3 * Rd + M + (Kd + 8) / 8 + 1;
 }
 
@@ -516,13 +589,10 @@ static inline idx *carve_ints(idx **next, idx size) {
     return start;
 }
 
-/* The SVD of J (exact._Exact.__init__'s first lines): U^T, sigma, V^T of its rank, N^T of the rest. */
-static void svd_of_j(exact_t *e, double rank_tol, double *Jw, double *Um, double *sig) {
-    idx m = e->m, n = e->n;
-    memcpy(Jw, e->J, sizeof(double) * m * n);
-    jacobi(Jw, m, n, n, Um, sig);
-    idx *order = e->order;
-    for (idx i = 0; i < m; i++) { /* singular values in decreasing order (insertion sort, stable) */
+/* The order of sig[:count] by decreasing value (insertion sort, stable) into order, and the rank: the count
+ * above rank_tol times the largest (0 when that is 0). */
+static idx ranked(const double *sig, idx count, idx *order, double rank_tol) {
+    for (idx i = 0; i < count; i++) {
         idx j = i;
         while (j > 0 && sig[order[j - 1]] < sig[i]) {
             order[j] = order[j - 1];
@@ -530,18 +600,110 @@ static void svd_of_j(exact_t *e, double rank_tol, double *Jw, double *Um, double
         }
         order[j] = i;
     }
-    double top = m > 0 ? sig[order[0]] : 0.0;
+    double top = count > 0 ? sig[order[0]] : 0.0;
     idx rank = 0;
     if (top > 0.0)
-        for (idx i = 0; i < m && i < n; i++)
+        for (idx i = 0; i < count; i++)
             rank += sig[order[i]] > rank_tol * top;
+    return rank;
+}
+
+/* The SVD of J by its QR first, for m <= n: J^T = Q R (Householder, no pivoting), then the Jacobi SVD of
+ * R^T (m x m): R^T = W diag(sigma) X^T gives J = W diag(sigma) (Q X)^T, and N = Q [0; I]. Returns 0 (for
+ * svd_of_j's direct SVD) when the rank is below m. */
+static int svd_by_qr(exact_t *e, double rank_tol, double *Jw, double *Um, double *sig) {
+    idx m = e->m, n = e->n;
+    algebra *a = &e->s.a;
+    memcpy(a->T, e->J, sizeof(double) * m * n); /* column j of J^T is row j of J */
+    for (idx j = 0; j < m; j++) {
+        double *v = a->T + j * n + j, squares = dot(v, v, n - j), head = v[0];
+        if (!(squares > 0.0 && squares < INFINITY))
+            return 0;
+        a->diag[j] = -copysign(sqrt(squares), head);
+        v[0] = head - a->diag[j];
+        a->beta[j] = 2.0 / dot(v, v, n - j);
+        for (idx i = j + 1; i < m; i++) {
+            double *u = a->T + i * n + j, along = a->beta[j] * dot(v, u, n - j);
+            for (idx r = 0; r < n - j; r++)
+                u[r] -= along * v[r];
+        }
+    }
+    for (idx i = 0; i < m; i++) /* R, upper triangular */
+        for (idx j = 0; j < m; j++)
+            e->Rm[i * m + j] = j > i ? a->T[j * n + i] : j == i ? a->diag[i] : 0.0;
+    /* rank m is certain when 1 / |R^{-1}|_F (<= sigma_min) passes rank_tol |J|_F (>= sigma_max): J's
+     * factors are then Q and R (J^# = Q R^{-T}), with no SVD */
+    double inverse = 0.0, frobenius;
+    for (idx col = 0; col < m; col++) { /* R^{-1}, column by column, in Jw */
+        for (idx row = col; row >= 0; row--) {
+            double value = row == col ? 1.0 : 0.0;
+            for (idx inner = row + 1; inner <= col; inner++)
+                value -= e->Rm[row * m + inner] * Jw[inner * m + col];
+            Jw[row * m + col] = value / e->Rm[row * m + row];
+            inverse += Jw[row * m + col] * Jw[row * m + col];
+        }
+    }
+    frobenius = dot(e->J, e->J, m * n);
+    if (inverse > 0.0 && inverse < INFINITY && frobenius < INFINITY &&
+        1.0 / sqrt(inverse) > rank_tol * sqrt(frobenius)) {
+        e->triangular = 1;
+        e->rank = m;
+        e->d = n - m;
+        for (idx i = 0; i < m; i++)
+            for (idx j = 0; j < m; j++)
+                e->Ut[i * m + j] = i == j ? 1.0 : 0.0;
+        for (idx i = 0; i < n; i++) { /* V^T: Q's first m columns; N^T: the rest */
+            double *b = i < m ? e->Vt + i * n : e->Nt + (i - m) * n;
+            for (idx j = 0; j < n; j++)
+                b[j] = i == j ? 1.0 : 0.0;
+            reflect(a, n, m, b, 0);
+        }
+        return 1;
+    }
+    for (idx i = 0; i < m; i++) /* row i of R^T: R[0..i][i] */
+        for (idx j = 0; j < m; j++)
+            Jw[i * m + j] = e->Rm[j * m + i];
+    jacobi(Jw, m, m, m, Um, sig);
+    idx rank = ranked(sig, m, e->order, rank_tol);
+    if (rank < m)
+        return 0;
     e->rank = rank;
     e->d = n - rank;
     for (idx i = 0; i < rank; i++) {
-        idx j = order[i];
+        idx j = e->order[i];
         e->sigma[i] = sig[j];
-        for (idx a = 0; a < m; a++)
-            e->Ut[i * m + a] = Um[a * m + j];
+        for (idx b = 0; b < m; b++)
+            e->Ut[i * m + b] = Um[b * m + j];
+        double *v = e->Vt + i * n;
+        for (idx b = 0; b < n; b++)
+            v[b] = b < m ? Jw[j * m + b] / sig[j] : 0.0;
+        reflect(a, n, m, v, 0);
+    }
+    for (idx j = 0; j < e->d; j++) {
+        double *b = e->Nt + j * n;
+        for (idx i = 0; i < n; i++)
+            b[i] = i == m + j ? 1.0 : 0.0;
+        reflect(a, n, m, b, 0);
+    }
+    return 1;
+}
+
+/* The SVD of J (exact._Exact.__init__'s first lines): U^T, sigma, V^T of its rank, N^T of the rest. */
+static void svd_of_j(exact_t *e, double rank_tol, double *Jw, double *Um, double *sig) {
+    idx m = e->m, n = e->n;
+    if (m <= n && svd_by_qr(e, rank_tol, Jw, Um, sig))
+        return;
+    memcpy(Jw, e->J, sizeof(double) * m * n);
+    jacobi(Jw, m, n, n, Um, sig);
+    idx rank = ranked(sig, m, e->order, rank_tol);
+    rank = rank < n ? rank : n;
+    e->rank = rank;
+    e->d = n - rank;
+    for (idx i = 0; i < rank; i++) {
+        idx j = e->order[i];
+        e->sigma[i] = sig[j];
+        for (idx b = 0; b < m; b++)
+            e->Ut[i * m + b] = Um[b * m + j];
         for (idx b = 0; b < n; b++)
             e->Vt[i * n + b] = Jw[j * n + b] / sig[j];
     }
@@ -556,10 +718,50 @@ static void svd_of_j(exact_t *e, double rank_tol, double *Jw, double *Um, double
     }
 }
 
-/* x (n) -> U diag(1/sigma) V^T x (m): (J^#)^T x (exact._pinv_t). */
+/* x (rank) <- M^{-1} x (transposed 0) or M^{-T} x (transposed 1), J = U M V^T. */
+static void middle_solve(const exact_t *e, double *x, int transposed) {
+    idx rank = e->rank, m = e->m;
+    if (!e->triangular) {
+        for (idx i = 0; i < rank; i++)
+            x[i] /= e->sigma[i];
+        return;
+    }
+    const double *R = e->Rm;
+    if (!transposed) /* R^T y = x, forward */
+        for (idx i = 0; i < rank; i++) {
+            double value = x[i];
+            for (idx j = 0; j < i; j++)
+                value -= R[j * m + i] * x[j];
+            x[i] = value / R[i * m + i];
+        }
+    else /* R y = x, backward */
+        for (idx i = rank - 1; i >= 0; i--) {
+            double value = x[i];
+            for (idx j = i + 1; j < rank; j++)
+                value -= R[i * m + j] * x[j];
+            x[i] = value / R[i * m + i];
+        }
+}
+
+/* out (rank) = M x. */
+static void middle_times(const exact_t *e, const double *x, double *out) {
+    idx rank = e->rank, m = e->m;
+    for (idx i = 0; i < rank; i++) {
+        double value = 0.0;
+        if (!e->triangular)
+            value = e->sigma[i] * x[i];
+        else
+            for (idx j = 0; j <= i; j++)
+                value += e->Rm[j * m + i] * x[j];
+        out[i] = value;
+    }
+}
+
+/* x (n) -> U M^{-T} V^T x (m): (J^#)^T x (exact._pinv_t). */
 static void pinv_t(const exact_t *e, const double *x, double *out, double *scratch_rank) {
     for (idx i = 0; i < e->rank; i++)
-        scratch_rank[i] = dot(e->Vt + i * e->n, x, e->n) / e->sigma[i];
+        scratch_rank[i] = dot(e->Vt + i * e->n, x, e->n);
+    middle_solve(e, scratch_rank, 1);
     for (idx a = 0; a < e->m; a++) {
         double total = 0.0;
         for (idx i = 0; i < e->rank; i++)
@@ -568,9 +770,36 @@ static void pinv_t(const exact_t *e, const double *x, double *out, double *scrat
     }
 }
 
-static int compare_doubles(const void *x, const void *y) {
-    double a = *(const double *)x, b = *(const double *)y;
-    return (a > b) - (a < b);
+/* The median of v[:count] (count > 0, reordered), as numpy's: the mean of the two middle values of an even count. */
+static double median_of(double *v, idx count) {
+    idx middle = count / 2, low = 0, high = count - 1;
+    while (low < high) { /* quickselect: v[middle] in its sorted place, smaller ones before it */
+        double pivot = v[(low + high) / 2];
+        idx i = low, j = high;
+        while (i <= j) {
+            while (v[i] < pivot)
+                i++;
+            while (v[j] > pivot)
+                j--;
+            if (i <= j) {
+                double swap = v[i];
+                v[i++] = v[j];
+                v[j--] = swap;
+            }
+        }
+        if (middle <= j)
+            high = j;
+        else if (middle >= i)
+            low = i;
+        else
+            break;
+    }
+    if (count % 2)
+        return v[middle];
+    double below = v[0];
+    for (idx i = 1; i < middle; i++)
+        below = pmax(below, v[i]);
+    return (below + v[middle]) / 2.0;
 }
 
 /* exact._Exact.__init__ from the SVD on: task, d0, the rows' lengths and tolerances, kappa, the unit rows and
@@ -587,7 +816,8 @@ static int setup(exact_t *e, double bound_tol, double *reach) {
         e->task[a] = rank < m ? value : e->xdot[a];
     }
     for (idx i = 0; i < rank; i++)
-        coefficients[i] = dot(e->Ut + i * m, e->task, m) / e->sigma[i];
+        coefficients[i] = dot(e->Ut + i * m, e->task, m);
+    middle_solve(e, coefficients, 0);
     for (idx b = 0; b < n; b++) {
         double value = 0.0;
         for (idx i = 0; i < rank; i++)
@@ -619,17 +849,15 @@ static int setup(exact_t *e, double bound_tol, double *reach) {
                     reach[found++] = value;
             }
         if (found > 0) {
-            qsort(reach, (size_t)found, sizeof(double), compare_doubles);
-            double median = found % 2 ? reach[found / 2] : (reach[found / 2 - 1] + reach[found / 2]) / 2.0;
-            kappa = pmax(kappa, median);
+            kappa = pmax(kappa, median_of(reach, found));
         }
     }
     e->kappa = kappa > 0.0 ? kappa : 1.0;
     for (idx i = 0; i < r; i++) {
         idx h = e->rows[i];
-        double norm = e->norms[h], scale = norm * e->kappa;
+        double norm = e->norms[h], scale = norm * e->kappa, inverse = 1.0 / norm;
         for (idx j = 0; j < n; j++)
-            e->hat[i * n + j] = e->A[h * n + j] / norm;
+            e->hat[i * n + j] = e->A[h * n + j] * inverse;
         e->lower[i] = e->b_min[h] / scale;
         e->upper[i] = e->b_max[h] / scale;
         e->slack[i] = e->tol[h] / 2.0 / scale;
@@ -640,15 +868,23 @@ static int setup(exact_t *e, double bound_tol, double *reach) {
 /* exact._Exact._scale_rows: the rows of (s, w), the boxes then 0 <= s <= 1 (last row). */
 static void scale_rows(exact_t *e) {
     idx n = e->n, r = e->r, d = e->d, k = 1 + d;
-    double *scaled = e->vec;
-    for (idx j = 0; j < n; j++)
-        scaled[j] = e->d0[j] / e->kappa;
+    double *C = e->columns; /* n x k: [d0 / kappa, N] */
+    for (idx b = 0; b < n; b++) {
+        C[b * k] = e->d0[b] / e->kappa;
+        for (idx j = 0; j < d; j++)
+            C[b * k + 1 + j] = e->Nt[j * n + b];
+    }
     for (idx h = 0; h < r; h++) {
         const double *row = e->hat + h * n;
         double *g = e->Gs + h * k;
-        g[0] = dot(row, scaled, n);
-        for (idx j = 0; j < d; j++)
-            g[1 + j] = dot(row, e->Nt + j * n, n);
+        for (idx j = 0; j < k; j++)
+            g[j] = 0.0;
+        for (idx b = 0; b < n; b++) {
+            double x = row[b];
+            const double *column = C + b * k;
+            for (idx j = 0; j < k; j++)
+                g[j] += x * column[j];
+        }
         e->lo[h] = e->lower[h];
         e->hi[h] = e->upper[h];
     }
@@ -830,7 +1066,7 @@ static void relaxed_or_infeasible(exact_t *e, double *dq, int64_t *active, sns_e
         infeasible(e, &e->zero, distance, dq, report);
         return;
     }
-    /* dq / kappa = V diag(1/sigma) err + d0 / kappa + N w; J dq - task = kappa U err */
+    /* dq / kappa = V M^{-1} err + d0 / kappa + N w; J dq - task = kappa U err */
     double *scaled = e->vec2;
     for (idx j = 0; j < n; j++)
         scaled[j] = e->d0[j] / e->kappa;
@@ -838,7 +1074,8 @@ static void relaxed_or_infeasible(exact_t *e, double *dq, int64_t *active, sns_e
         const double *row = e->hat + h * n;
         double *g = e->Gr + h * n;
         for (idx i = 0; i < rank; i++)
-            g[i] = dot(row, e->Vt + i * n, n) / e->sigma[i];
+            g[i] = dot(row, e->Vt + i * n, n);
+        middle_solve(e, g, 1); /* hat V M^{-1} */
         for (idx j = 0; j < d; j++)
             g[rank + j] = dot(row, e->Nt + j * n, n);
         e->shift[h] = dot(row, scaled, n);
@@ -847,7 +1084,10 @@ static void relaxed_or_infeasible(exact_t *e, double *dq, int64_t *active, sns_e
     }
     const double *z = e->zero.z;
     for (idx i = 0; i < rank; i++)
-        e->zs[i] = e->sigma[i] * dot(e->Vt + i * n, z, n) - dot(e->Ut + i * e->m, e->task, e->m) / e->kappa;
+        e->vec[i] = dot(e->Vt + i * n, z, n);
+    middle_times(e, e->vec, e->zs);
+    for (idx i = 0; i < rank; i++)
+        e->zs[i] -= dot(e->Ut + i * e->m, e->task, e->m) / e->kappa;
     for (idx j = 0; j < d; j++)
         e->zs[rank + j] = dot(e->Nt + j * n, z, n);
     for (idx j = 0; j < n; j++) {
@@ -857,10 +1097,12 @@ static void relaxed_or_infeasible(exact_t *e, double *dq, int64_t *active, sns_e
     rows_t error_rows = {e->Gr, n, r, n, e->shifted_lo, e->shifted_hi};
     minimise(&e->s, &error_rows, e->penalised, e->vec, e->zs, NULL, NULL, 0, &e->first);
     const double *err = e->first.z;
-    for (idx j = 0; j < n; j++) { /* columns @ err: V diag(1/sigma) err */
+    memcpy(e->vec, err, sizeof(double) * rank);
+    middle_solve(e, e->vec, 0);
+    for (idx j = 0; j < n; j++) { /* columns @ err: V M^{-1} err */
         double value = 0.0;
         for (idx i = 0; i < rank; i++)
-            value += e->Vt[i * n + j] / e->sigma[i] * err[i];
+            value += e->Vt[i * n + j] * e->vec[i];
         e->vec2[j] = value;
     }
     for (idx h = 0; h < r; h++) {
@@ -1013,20 +1255,25 @@ int sns_exact(const double *J, const double *xdot, const double *A, const double
     sizes_of(m, n, c, R, K, big, &doubles, &ints);
     if (!(doubles < 1e15 && ints < 1e15))
         return -1;
-    double *block = malloc(sizeof(double) * (size_t)doubles);
-    idx *int_block = malloc(sizeof(idx) * (size_t)ints);
+    double stack[STACK_DOUBLES];
+    idx stack_ints[STACK_INTS];
+    double *block = doubles <= STACK_DOUBLES ? stack : malloc(sizeof(double) * (size_t)doubles);
+    idx *int_block = ints <= STACK_INTS ? stack_ints : malloc(sizeof(idx) * (size_t)ints);
     if (block == NULL || int_block == NULL) {
-        free(block);
-        free(int_block);
+        if (block != stack)
+            free(block);
+        if (int_block != stack_ints)
+            free(int_block);
         return -1;
     }
-    exact_t e = {J, xdot, A, b_min, b_max, m, n, c};
+    exact_t e = {.J = J, .xdot = xdot, .A = A, .b_min = b_min, .b_max = b_max, .m = m, .n = n, .c = c};
     double *next = block, *Jw, *Um, *sig;
     idx *next_int = int_block;
     Um = carve(&next, m * m);
     sig = carve(&next, m);
     Jw = carve(&next, m * n);
     e.Ut = carve(&next, m * m);
+    e.Rm = carve(&next, m * m);
     e.sigma = carve(&next, m);
     e.Vt = carve(&next, m * n);
     e.Nt = carve(&next, n * n);
@@ -1045,6 +1292,7 @@ int sns_exact(const double *J, const double *xdot, const double *A, const double
     e.elo = carve(&next, R);
     e.ehi = carve(&next, R);
     e.Gr = carve(&next, c * n);
+    e.columns = carve(&next, n * (n + 1));
     e.shifted_lo = carve(&next, c);
     e.shifted_hi = carve(&next, c);
     e.shift = carve(&next, c);
@@ -1101,7 +1349,9 @@ int sns_exact(const double *J, const double *xdot, const double *A, const double
         e.singular = e.rank < m && sqrt(outside) > rank_tol * pmax(sqrt(total), 1e-300);
     }
     run(&e, start, dq, active, limiting, y, v, lam, mu, constant_out, report);
-    free(block);
-    free(int_block);
+    if (block != stack)
+        free(block);
+    if (int_block != stack_ints)
+        free(int_block);
     return 0;
 }
