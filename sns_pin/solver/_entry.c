@@ -225,25 +225,28 @@ static PyObject *tuple_of(PyTypeObject *type, PyObject **fields, int count) {
     return tuple;
 }
 
-/* The exact solve's SNSResult, from the kernel's answer (start) to the plain arrays: NULL with MemoryError
- * when its work arrays or the result's could not be allocated. */
+/* The exact solve's SNSResult, from the kernel's answer (start, whose velocity is dq's) to the plain arrays,
+ * into dq (stolen): NULL with MemoryError when its work arrays or the result's could not be allocated. */
 static PyObject *exact_result(PyArrayObject *J, PyArrayObject *xdot, PyArrayObject *A, PyArrayObject *b_min,
-                              PyArrayObject *b_max, const double *tolerances, const sns_start *start) {
+                              PyArrayObject *b_max, const double *tolerances, sns_start start, PyObject *dq) {
     npy_intp m = PyArray_DIM(J, 0), n = PyArray_DIM(J, 1), c = PyArray_DIM(A, 0);
-    PyObject *dq = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
     PyObject *y = PyArray_SimpleNew(1, &m, NPY_DOUBLE), *v = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
     PyObject *lam = PyArray_SimpleNew(1, &m, NPY_DOUBLE), *mu = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
-    int64_t *rows = PyMem_Malloc(sizeof(int64_t) * (2 * c + 1)); /* active, then limiting */
+    /* active and limiting (c each), then the kernel's velocity (n): dq receives the exact one */
+    int64_t *rows = PyMem_Malloc(sizeof(int64_t) * (2 * c + 1) + sizeof(double) * n);
     PyObject *result = NULL;
-    if (dq == NULL || y == NULL || v == NULL || lam == NULL || mu == NULL || rows == NULL) {
+    if (y == NULL || v == NULL || lam == NULL || mu == NULL || rows == NULL) {
         if (rows == NULL)
             PyErr_NoMemory();
         goto done;
     }
+    double *greedy = (double *)(rows + 2 * c + 1);
+    memcpy(greedy, start.dq, sizeof(double) * n);
+    start.dq = greedy;
     sns_exact_report report;
     PyThreadState *released = ((double)c + m) * n > GIL_FROM ? PyEval_SaveThread() : NULL;
     int failed = sns_exact(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA(A), PyArray_DATA(b_min),
-                           PyArray_DATA(b_max), m, n, c, tolerances[0], tolerances[1], start,
+                           PyArray_DATA(b_max), m, n, c, tolerances[0], tolerances[1], &start,
                            PyArray_DATA((PyArrayObject *)dq), rows, rows + c, PyArray_DATA((PyArrayObject *)y),
                            PyArray_DATA((PyArrayObject *)v), PyArray_DATA((PyArrayObject *)lam),
                            PyArray_DATA((PyArrayObject *)mu), &report);
@@ -341,7 +344,8 @@ static PyObject *solved(PyObject *const *args, const double *tolerances, int fin
                             report.scale, report.task_residual))))) {
         sns_start start = {report.status, report.scale, PyArray_DATA((PyArrayObject *)dq), rows, report.count,
                            report.limiting};
-        result = exact_result(J, xdot, A, b_min, b_max, tolerances, &start);
+        result = exact_result(J, xdot, A, b_min, b_max, tolerances, start, dq);
+        dq = NULL; /* stolen */
         goto done;
     }
     PyArray_CLEARFLAGS((PyArrayObject *)dq, NPY_ARRAY_WRITEABLE);
