@@ -176,17 +176,23 @@ static int tolerances_of(PyObject *const *args, double *tolerances) {
     return 0;
 }
 
+/* |v| by its largest entry, so that neither squares of 1e-200 nor of 1e200 under- or overflow. */
+static double scaled_length(const double *v, int64_t count) {
+    double big = 0.0, total = 0.0;
+    for (int64_t i = 0; i < count; i++)
+        big = fabs(v[i]) > big ? fabs(v[i]) : big;
+    if (!(big > 0.0 && big < INFINITY))
+        return big;
+    for (int64_t i = 0; i < count; i++)
+        total += (v[i] / big) * (v[i] / big);
+    return big * sqrt(total);
+}
+
 /* Whether the answer breaks the task-direction promise of numerics.TASK_TOL (numerics.misses_direction). */
 static int misses_direction(const double *J, const double *xdot, const double *dq, int64_t m, int64_t n,
                             double scale, double residual) {
-    double task = 0.0, frobenius = 0.0, velocity = 0.0;
-    for (int64_t i = 0; i < m; i++)
-        task += xdot[i] * xdot[i];
-    for (int64_t i = 0; i < m * n; i++)
-        frobenius += J[i] * J[i];
-    for (int64_t j = 0; j < n; j++)
-        velocity += dq[j] * dq[j];
-    double size = scale * sqrt(task), other = sqrt(frobenius) * sqrt(velocity) / sqrt((double)(m < n ? m : n));
+    double size = scale * scaled_length(xdot, m);
+    double other = scaled_length(J, m * n) * scaled_length(dq, n) / sqrt((double)(m < n ? m : n));
     return !(residual <= SNS_TASK_TOL * (size > other ? size : other));
 }
 

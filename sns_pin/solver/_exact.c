@@ -39,6 +39,8 @@
 #define STEP 1e-13        /* active_set.STEP: a shorter step (relative to max(1, |z|)) is none */
 #define SIGN 1e-10        /* active_set.SIGN: a multiplier below -SIGN |gradient| is negative */
 #define INDEPENDENT 1e-10 /* exact._at_bounds: a row adds to the rank when the smallest singular value passes this */
+#define FULL 1e-12        /* exact.FULL: a scale within this of 1 is 1 */
+#define UNREACHABLE 1e100 /* exact.UNREACHABLE: a bound this far from 0 (in units of kappa) is beyond reach */
 
 typedef int64_t idx;
 
@@ -545,7 +547,7 @@ typedef struct {
     idx m, n, c;
     idx rank, d, r; /* rank(J), d = n - rank columns of N, r rows of nonzero length */
     int singular;
-    double kappa;
+    double kappa, weight; /* weight: the median |A_h| of the rows (exact._weights) */
     double *Ut, *sigma, *Vt, *Nt; /* rank x m, rank, rank x n, d x n: U^T, sigma, V^T, N^T */
     double *Rm;                   /* m x m: R of J^T = Q R where the middle factor is R^T (triangular) */
     int triangular;               /* J = U M V^T with M = R^T, U = I (1), or M = diag(sigma) (0) */
@@ -573,7 +575,8 @@ static void sizes_of(idx m, idx n, idx c, idx R, idx K, idx big, double *doubles
     double M = (double)m, N = (double)n, C = (double)c, Rd = (double)R, Kd = (double)K;
     *doubles = 2 * M * M + 3 * M + 2 * M * N + N * N + N + 2 * C + C * N + 5 * (C + 1) + (C + 1) * (N + 1) +
                Rd * Kd + 2 * Rd + C * N + 3 * C + 2 * Kd + (double)big + 3 * (Kd + Rd) + Rd * Kd + 2 * Kd +
-               Kd * Rd + 2 * Kd * Kd + Rd + 2 * Rd + Kd + Rd + 2 * Kd + Kd * Rd + 3 * Rd + N * (N + 1) + M * M;
+               Kd * Rd + 2 * Kd * Kd + Rd + 2 * Rd + Kd + Rd + 2 * Kd + Kd * Rd + 3 * Rd + N * (N + 1) + M * M +
+               M * N + M;
     *ints = 6 * Rd + 3 * Rd + C + 3 * Rd + M + (Kd + 8) / 8 + 1;
 }
 
@@ -834,32 +837,38 @@ static int setup(exact_t *e, double bound_tol, double *reach) {
         fallback = fallback < INFINITY ? fallback : 0.0;
         e->norms[h] = norm;
         e->tol[h] = magnitude > 0.0 ? bound_tol * magnitude : fallback;
-        if (norm > 0.0)
+    }
+    double kappa = speed;
+    for (idx side = 0; side < 2; side++)
+        for (idx h = 0; h < c; h++) {
+            double value = fabs((side ? e->b_max[h] : e->b_min[h]) / e->norms[h]);
+            if (isfinite(value) && value > 0.0)
+                reach[found++] = value;
+        }
+    if (found > 0)
+        kappa = pmax(kappa, median_of(reach, found));
+    e->kappa = kappa > 0.0 ? kappa : 1.0;
+    /* a row that cannot move is constant: a zero row, or one whose box lies beyond UNREACHABLE kappa from 0 */
+    for (idx h = 0; h < c; h++) {
+        double norm = e->norms[h], lo = e->b_min[h], hi = e->b_max[h];
+        double beyond = pmax(pmax(lo, -hi), 0.0) / (norm * e->kappa);
+        if (norm > 0.0 && beyond <= UNREACHABLE)
             e->rows[r++] = h;
         else
             constant_out |= lo - e->tol[h] > 0.0 || hi + e->tol[h] < 0.0;
     }
     e->r = r;
-    double kappa = speed;
-    if (r > 0) {
-        for (idx side = 0; side < 2; side++)
-            for (idx h = 0; h < c; h++) {
-                double value = fabs((side ? e->b_max[h] : e->b_min[h]) / e->norms[h]);
-                if (isfinite(value) && value > 0.0)
-                    reach[found++] = value;
-            }
-        if (found > 0) {
-            kappa = pmax(kappa, median_of(reach, found));
-        }
-    }
-    e->kappa = kappa > 0.0 ? kappa : 1.0;
+    for (idx i = 0; i < r; i++)
+        reach[i] = e->norms[e->rows[i]];
+    e->weight = r > 0 ? median_of(reach, r) : 1.0;
     for (idx i = 0; i < r; i++) {
         idx h = e->rows[i];
         double norm = e->norms[h], scale = norm * e->kappa, inverse = 1.0 / norm;
         for (idx j = 0; j < n; j++)
             e->hat[i * n + j] = e->A[h * n + j] * inverse;
-        e->lower[i] = e->b_min[h] / scale;
-        e->upper[i] = e->b_max[h] / scale;
+        double lower = e->b_min[h] / scale, upper = e->b_max[h] / scale;
+        e->lower[i] = lower < -UNREACHABLE ? -INFINITY : lower; /* beyond reach: no bound */
+        e->upper[i] = upper > UNREACHABLE ? INFINITY : upper;
         e->slack[i] = e->tol[h] / 2.0 / scale;
     }
     return constant_out;
@@ -895,16 +904,20 @@ static void scale_rows(exact_t *e) {
     e->slack[r] = 0.0;
 }
 
-/* exact._Exact._phase_zero: the point z of p nearest its boxes from z = 0 (into out.z, with the distance t
- * at z[k]), by the elastic rows G z - t <= upper, G z + t >= lower, t >= 0. Returns t* >= 0. */
+/* exact._Exact._weights: w_h = median |A| / |A_h| of box row h (h < e->r), 1 for a row beyond them. */
+static inline double weight_of(const exact_t *e, idx h) { return h < e->r ? e->weight / e->norms[e->rows[h]] : 1.0; }
+
+/* exact._Exact._phase_zero: the point z of p whose largest violation t (in the rows' own units) is smallest,
+ * from z = 0 (into out.z, with t at z[k]), by the elastic rows G z - w t <= upper, G z + w t >= lower, t >= 0.
+ * Returns t* >= 0. */
 static double phase_zero(exact_t *e, const rows_t *p, optimum *out) {
     idx r = p->r, k = p->k, K = k + 1;
     for (idx h = 0; h < r; h++) {
         double *minus = e->Ge + h * K, *plus = e->Ge + (r + h) * K;
         for (idx j = 0; j < k; j++)
             minus[j] = plus[j] = p->G[h * p->ld + j];
-        minus[k] = -1.0;
-        plus[k] = 1.0;
+        minus[k] = -weight_of(e, h);
+        plus[k] = weight_of(e, h);
         e->elo[h] = -INFINITY;
         e->ehi[h] = p->upper[h];
         e->elo[r + h] = p->lower[h];
@@ -916,7 +929,7 @@ static double phase_zero(exact_t *e, const rows_t *p, optimum *out) {
     e->ehi[2 * r] = INFINITY;
     double farthest = 0.0;
     for (idx h = 0; h < r; h++)
-        farthest = pmax(farthest, pmax(p->lower[h], -p->upper[h]));
+        farthest = pmax(farthest, pmax(p->lower[h], -p->upper[h]) / weight_of(e, h));
     for (idx j = 0; j < K; j++) {
         e->zs[j] = j == k ? pmax(farthest, 0.0) : 0.0;
         e->penalised[j] = j == k;
@@ -977,11 +990,69 @@ static idx start_of(exact_t *e, const sns_start *greedy) {
     return inside(e, e->zs) ? 0 : -1;
 }
 
-/* exact._Exact._result: dq checked against the boxes, the report's figures; status may become INFEASIBLE. */
+/* exact._Exact._polish: (dq, scale) moved by the least change that puts the active rows (count of them,
+ * original indices), and any row beyond its box, on their nearest bounds, and keeps the rows next to a bound
+ * where they are: along N (OK, SINGULAR), along d0 / |d0| and N (SCALED), anywhere (RELAXED). A change beyond
+ * 1e-10 (|dq| + kappa), or one that takes the scale out of [0, 1], is not made. */
+static void polish(exact_t *e, double *dq, double *scale, idx status, const int64_t *active, idx count) {
+    idx n = e->n, d = e->d, p = 0;
+    double speed = length(e->d0, n);
+    int along_task = status == SNS_SCALED && speed > 0.0, anywhere = status == SNS_RELAXED;
+    idx width = anywhere ? n : d + along_task;
+    if (width == 0)
+        return;
+    double *M = e->Gr, *change = e->shift, *coefficients = e->vec, *correction = e->vec2;
+    for (idx i = 0; i < e->r; i++) { /* the rows, in the order of e->rows (a sorted union, as numpy's) */
+        idx h = e->rows[i];
+        double value = dot(e->A + h * n, dq, n), near = 1e-9 * e->kappa * e->norms[h];
+        if (!isfinite(value))
+            return;
+        int chosen = value > e->b_max[h] - near || value < e->b_min[h] + near;
+        for (idx j = 0; j < count && !chosen; j++)
+            chosen = active[j] == h;
+        if (!chosen)
+            continue;
+        const double *unit = e->hat + i * n;
+        double *row = M + p * width;
+        for (idx j = 0; j < width; j++) {
+            if (anywhere)
+                row[j] = unit[j];
+            else if (along_task && j == 0)
+                row[j] = dot(unit, e->d0, n) / speed;
+            else
+                row[j] = dot(unit, e->Nt + (j - along_task) * n, n);
+        }
+        change[p++] = (pmin(pmax(value, e->b_min[h]), e->b_max[h]) - value) / e->norms[h];
+    }
+    if (p == 0)
+        return;
+    min_norm(&e->s.a, M, p, width, width, change, coefficients);
+    for (idx j = 0; j < n; j++) {
+        double value = 0.0;
+        for (idx i = 0; i < width; i++) {
+            double basis = anywhere ? (i == j ? 1.0 : 0.0)
+                           : along_task && i == 0 ? e->d0[j] / speed
+                                                  : e->Nt[(i - along_task) * n + j];
+            value += basis * coefficients[i];
+        }
+        correction[j] = value;
+    }
+    double moved = along_task ? *scale + coefficients[0] / speed : *scale;
+    if (!(length(correction, n) <= 1e-10 * (length(dq, n) + e->kappa) && moved >= 0.0 && moved <= 1.0))
+        return;
+    for (idx j = 0; j < n; j++)
+        dq[j] += correction[j];
+    *scale = moved;
+}
+
+/* exact._Exact._result: dq polished (but INFEASIBLE) and checked against the boxes, the report's figures;
+ * status may become INFEASIBLE. active: the count rows of the last phase's working set (original indices). */
 static void result(exact_t *e, double *dq, double scale, idx status, const optimum *first, const optimum *second,
-                   sns_exact_report *report) {
+                   const int64_t *active, idx count, sns_exact_report *report) {
     idx m = e->m, n = e->n, c = e->c;
     report->iterations = 1 + first->count + second->count;
+    if (status != SNS_INFEASIBLE)
+        polish(e, dq, &scale, status, active, count);
     int finite = 1;
     for (idx j = 0; j < n; j++)
         finite &= isfinite(dq[j]) != 0;
@@ -1028,8 +1099,8 @@ static void result(exact_t *e, double *dq, double scale, idx status, const optim
         report->multiplied = 0;
 }
 
-/* exact._Exact._infeasible: dq minimises the largest distance t to the rows' half-spaces, then |dq|; z, t: a
- * phase 0 end over the unit rows already taken (z NULL: take it). */
+/* exact._Exact._infeasible: dq minimises the largest violation t (in the rows' units), then |dq|; zero,
+ * distance: a phase 0 end over the unit rows already taken (zero NULL: take it). */
 static void infeasible(exact_t *e, const optimum *zero, double distance, double *dq, sns_exact_report *report) {
     idx n = e->n, r = e->r;
     rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
@@ -1038,8 +1109,8 @@ static void infeasible(exact_t *e, const optimum *zero, double distance, double 
         zero = &e->zero;
     }
     for (idx h = 0; h < r; h++) {
-        e->shifted_lo[h] = e->lower[h] - distance;
-        e->shifted_hi[h] = e->upper[h] + distance;
+        e->shifted_lo[h] = e->lower[h] - distance * weight_of(e, h);
+        e->shifted_hi[h] = e->upper[h] + distance * weight_of(e, h);
         e->candidates[h] = h;
     }
     rows_t widened = {e->hat, n, r, n, e->shifted_lo, e->shifted_hi};
@@ -1053,7 +1124,7 @@ static void infeasible(exact_t *e, const optimum *zero, double distance, double 
         dq[j] = e->kappa * e->first.z[j];
     report->count = report->limits = 0;
     report->multiplied = 0;
-    result(e, dq, 0.0, SNS_INFEASIBLE, &e->first, &e->first, report);
+    result(e, dq, 0.0, SNS_INFEASIBLE, &e->first, &e->first, NULL, 0, report);
 }
 
 /* exact._Exact._relaxed_or_infeasible: no (s, w) keeps the direction; RELAXED when the boxes hold some dq
@@ -1130,7 +1201,7 @@ static void relaxed_or_infeasible(exact_t *e, double *dq, int64_t *active, sns_e
     report->count = e->second.count;
     report->limits = 0;
     report->multiplied = 0;
-    result(e, dq, 0.0, SNS_RELAXED, &e->first, &e->second, report);
+    result(e, dq, 0.0, SNS_RELAXED, &e->first, &e->second, active, e->second.count, report);
 }
 
 /* exact._Exact._multipliers: the KKT multipliers in the problem's units. */
@@ -1201,7 +1272,7 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     }
     minimise(&e->s, &scale, e->penalised, e->vec, e->zs, e->wrows, e->wsides, working, &e->first);
     double s = pmin(pmax(e->first.z[0], 0.0), 1.0);
-    if (s > 1.0 - 1e-15)
+    if (s > 1.0 - FULL)
         s = 1.0;
     /* least_norm: min |w|^2 with s fixed, from the scale phase's end */
     double *fixed = e->vec2;
@@ -1240,7 +1311,7 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
         active[i] = e->rows[e->second.rows[i]];
     report->count = e->second.count;
     idx status = e->singular ? SNS_SINGULAR : s == 1.0 ? SNS_OK : SNS_SCALED;
-    result(e, dq, s, status, &e->first, &e->second, report);
+    result(e, dq, s, status, &e->first, &e->second, active, e->second.count, report);
 }
 
 int sns_exact(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
@@ -1333,6 +1404,23 @@ int sns_exact(const double *J, const double *xdot, const double *A, const double
     e.order = carve_ints(&next_int, m);
     e.penalised = (unsigned char *)next_int;
     double *reach = e.Ge; /* setup's median: 2 c entries, before phase 0 needs the elastic rows */
+    /* J and xdot by a power of two (exact) when J's entries are so small that their squares underflow:
+     * J dq = s xdot is the same equation; the task multipliers and residual are scaled back below. */
+    double *Js = carve(&next, m * n), *xs = carve(&next, m), largest = 0.0, unit = 1.0;
+    for (idx i = 0; i < m * n; i++)
+        largest = pmax(largest, fabs(J[i]));
+    if (largest > 0.0 && largest < 1e-100) {
+        int exponent;
+        frexp(largest, &exponent);
+        unit = ldexp(1.0, exponent); /* J / unit has entries in [0.5, 1) */
+        for (idx i = 0; i < m * n; i++)
+            Js[i] = J[i] / unit;
+        for (idx a = 0; a < m; a++)
+            xs[a] = xdot[a] / unit;
+        e.J = Js;
+        e.xdot = xs;
+        xdot = xs;
+    }
 
     svd_of_j(&e, rank_tol, Jw, Um, sig);
     e.kappa = 0.0;
@@ -1349,6 +1437,13 @@ int sns_exact(const double *J, const double *xdot, const double *A, const double
         e.singular = e.rank < m && sqrt(outside) > rank_tol * pmax(sqrt(total), 1e-300);
     }
     run(&e, start, dq, active, limiting, y, v, lam, mu, constant_out, report);
+    if (unit != 1.0) { /* back to the units of J: J^T y = (J / unit)^T (y unit), so y = y' / unit */
+        report->task_residual *= unit;
+        for (idx a = 0; a < m; a++) {
+            y[a] /= unit;
+            lam[a] /= unit;
+        }
+    }
     if (block != stack)
         free(block);
     if (int_block != stack_ints)

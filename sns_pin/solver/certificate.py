@@ -70,6 +70,13 @@ def certificate(result: SNSResult, J, xdot, A, b_min, b_max) -> Certificate:
         raise InputError(
             "result", f"carries no multipliers (status {result.status.value}); solve it with SNSOptions(optimal=True)"
         )
+    with np.errstate(over="ignore", invalid="ignore"):
+        figures = _figures(result, J, xdot, A, b_min, b_max)
+    # where a magnitude overflowed (velocities beyond 1e154) nothing is proven: a figure that is not a number is inf
+    return Certificate(*(value if np.isfinite(value) else np.inf for value in figures))
+
+
+def _figures(result, J, xdot, A, b_min, b_max) -> tuple[float, ...]:
     y, v, t, lam, mu = result.multipliers
     dq, s = np.asarray(result.dq), result.scale
     a_dot = A @ dq
@@ -85,4 +92,4 @@ def certificate(result: SNSResult, J, xdot, A, b_min, b_max) -> Certificate:
     if primal == 0.0 and dual == 0.0:
         norm_gap = 0.0
     norm_stationarity = float(np.linalg.norm(dq - x)) / size if primal > 0.0 else float(np.linalg.norm(x))
-    return Certificate(violation, residual, scale_gap, stationarity, norm_gap, norm_stationarity)
+    return violation, residual, scale_gap, stationarity, norm_gap, norm_stationarity

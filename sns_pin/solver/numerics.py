@@ -92,8 +92,7 @@ def _scan(values: np.ndarray, array_id: int, finite_only: bool) -> tuple[int, in
 def misses_direction(J: np.ndarray, xdot: np.ndarray, dq: np.ndarray, scale: float, residual: float) -> bool:
     """Whether ``residual = |J dq - scale xdot|`` breaks the :data:`TASK_TOL` promise (or is not a number)."""
     with np.errstate(over="ignore", invalid="ignore"):
-        task = scale * float(np.sqrt(xdot @ xdot))
-        size = max(task, float(np.sqrt(np.sum(J * J)) * np.sqrt(dq @ dq)) / np.sqrt(min(J.shape)))
+        size = max(scale * length(xdot), length(J.ravel()) * length(dq) / np.sqrt(min(J.shape)))
     return not residual <= TASK_TOL * size
 
 
