@@ -3,9 +3,11 @@
 On every family, in both modes wherever the exact solve runs (``SNSOptions(optimal=True)``, or a greedy
 answer that is INFEASIBLE or misses the direction), ``sns_pin.solve`` (the kernel, then the C exact solve)
 and ``exact.solve`` started from the numpy loop's answer (``reference.greedy``) agree: same status, the
-scale to 1e-12 relative, ``dq`` to 1e-10 relative, multipliers where the numpy ones exist, and the C
+scale to 1e-10 relative, ``dq`` to 1e-9 relative, multipliers where the numpy ones exist, and the C
 multipliers' certificate holds. The two need not agree to the bit, nor on the working rows where the
-problem is degenerate (the multipliers, and so the limiting rows, are then not unique).
+problem is degenerate (the multipliers, and so the limiting rows, are then not unique); one may certify
+the greedy answer where the other finishes it with the active-set method (their rank tests differ at
+the threshold), and the greedy answer sits within 1e-10 of its bounds, not on them.
 """
 
 from __future__ import annotations
@@ -21,8 +23,8 @@ pytestmark = needs_kernel  # without the C kernel, solve is the numpy exact solv
 
 SEEDS = range(150)
 MODES = {"greedy": SNSOptions(), "optimal": SNSOptions(optimal=True)}
-SCALE_TOL = 1e-12
-DQ_TOL = 1e-10
+SCALE_TOL = 1e-10
+DQ_TOL = 1e-9
 
 
 def _compare(problem, options) -> tuple[float, float] | None:
@@ -62,5 +64,5 @@ def test_converted_arguments_are_finished_in_c_too():
     got = solve(p.J.tolist(), p.xdot.tolist(), p.A.tolist(), p.b_min.tolist(), p.b_max.tolist(), options=options)
     assert got.status is expected.status and got.scale == expected.scale
     np.testing.assert_array_equal(got.dq, expected.dq)
-    for mine, theirs in zip(got.multipliers, expected.multipliers, strict=True):
-        np.testing.assert_array_equal(mine, theirs)
+    np.testing.assert_array_equal(got.multipliers.flat, expected.multipliers.flat)
+    assert got.multipliers.tasks == expected.multipliers.tasks

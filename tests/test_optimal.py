@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sns_pin import SNSOptions, SNSStatus, certificate, solve
+from sns_pin import Multipliers, SNSOptions, SNSStatus, certificate, solve
 from tests.conftest import FULL
 from tests.problems import (
     FAMILIES,
@@ -33,7 +33,7 @@ SEEDS = range(1000 if FULL else 60)
 
 def _dual_bound(problem, multipliers) -> tuple[float, float]:
     """The scale's dual bound ``D`` and the multipliers' stationarity residual, computed here from scratch."""
-    y, v, t, _, _ = multipliers
+    y, v, t, _, _ = multipliers.parts()
     stationarity = np.linalg.norm(problem.J.T @ y + problem.A.T @ v)
     assert -problem.xdot @ y >= 1.0 - t - 1e-9, "the s-component of the scale's dual"
     upper, lower = v > 0.0, v < 0.0
@@ -121,8 +121,9 @@ def test_a_wrong_multiplier_breaks_the_certificate():
     args = (J, [1.0], np.eye(3), -0.3 * np.ones(3), 0.3 * np.ones(3))
     result = solve(*args, options=OPTIMAL)
     assert certificate(result, *args).holds()
-    y, v, t, lam, mu = result.multipliers
-    bent = result._replace(multipliers=result.multipliers._replace(scale_rows=v * 1.01))
+    y, v, t, lam, mu = result.multipliers.parts()
+    bent = result._replace(multipliers=Multipliers.of(y, v * 1.01, t, lam, mu))
     assert not certificate(bent, *args).holds()
-    shifted = result._replace(multipliers=result.multipliers._replace(norm_task=lam + 0.01))
+    shifted = result._replace(multipliers=Multipliers.of(y, v, t, lam + 0.01, mu))
+    assert not result.multipliers.flat.flags.writeable
     assert not certificate(shifted, *args).holds()

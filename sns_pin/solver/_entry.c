@@ -28,7 +28,7 @@
 #include "_exact.h"
 #include "_kernel.h"
 
-enum { RESULT_FIELDS = 10, MULTIPLIER_FIELDS = 5 };
+enum { RESULT_FIELDS = 10, MULTIPLIER_FIELDS = 2 };
 enum { SMALL = 128 }; /* active rows kept on the stack */
 
 enum { GIL_FROM = 500 };  /* entries of J and A beyond which the solve releases the GIL (numpy's threshold) */
@@ -43,6 +43,9 @@ static PyObject *refused_handler = NULL; /* sns.py's handler of arguments the ke
 static int default_optimal = 0;          /* DEFAULT_OPTIONS.optimal */
 
 static const char *const TOLERANCES[3] = {"bound_tol", "rank_tol", "dependence_tol"};
+/* The names of TOLERANCES and "optimal", interned once by bind(): a lookup by C string makes a new string
+ * per call, which costs more than the rest of reading an SNSOptions. */
+static PyObject *attribute_names[4] = {NULL};
 /* How an error names them: from options, or given by sns.py's handler (from options too). */
 static const char *const NAMED[3] = {"solve(): options.bound_tol", "solve(): options.rank_tol",
                                      "solve(): options.dependence_tol"};
@@ -63,7 +66,7 @@ static int tolerance_of(PyObject *value, const char *what, double *tolerance) {
  * could hold anything). */
 static int tolerances_from(PyObject *options, double *tolerances) {
     for (int i = 0; i < 3; i++) {
-        PyObject *value = PyObject_GetAttrString(options, TOLERANCES[i]);
+        PyObject *value = PyObject_GetAttr(options, attribute_names[i]);
         if (value == NULL)
             return -1;
         int refused = tolerance_of(value, NAMED[i], tolerances + i);
@@ -76,7 +79,7 @@ static int tolerances_from(PyObject *options, double *tolerances) {
 
 /* options.optimal as 0 or 1, or -1 with the error. */
 static int optimal_of(PyObject *options) {
-    PyObject *value = PyObject_GetAttrString(options, "optimal");
+    PyObject *value = PyObject_GetAttr(options, attribute_names[3]);
     if (value == NULL)
         return -1;
     int optimal = PyObject_IsTrue(value);
@@ -109,6 +112,9 @@ static PyObject *bind(PyObject *self, PyObject *args) {
         PyErr_SetString(PyExc_TypeError, "bind: expected the default options and a callable handler");
         return NULL;
     }
+    for (int i = 0; i < 4 && attribute_names[i] == NULL; i++)
+        if ((attribute_names[i] = PyUnicode_InternFromString(i < 3 ? TOLERANCES[i] : "optimal")) == NULL)
+            return NULL;
     double tolerances[3];
     int optimal;
     if (tolerances_from(defaults_object, tolerances) < 0 || (optimal = optimal_of(defaults_object)) < 0)
@@ -236,26 +242,25 @@ static PyObject *tuple_of(PyTypeObject *type, PyObject **fields, int count) {
 static PyObject *exact_result(PyArrayObject *J, PyArrayObject *xdot, PyArrayObject *A, PyArrayObject *b_min,
                               PyArrayObject *b_max, const double *tolerances, sns_start start, PyObject *dq) {
     npy_intp m = PyArray_DIM(J, 0), n = PyArray_DIM(J, 1), c = PyArray_DIM(A, 0);
-    PyObject *y = PyArray_SimpleNew(1, &m, NPY_DOUBLE), *v = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
-    PyObject *lam = PyArray_SimpleNew(1, &m, NPY_DOUBLE), *mu = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
+    npy_intp size = 2 * m + 2 * c + 1; /* Multipliers.flat: y (m), v (c), t, lam (m), mu (c) */
+    PyObject *flat = PyArray_SimpleNew(1, &size, NPY_DOUBLE);
     /* active and limiting (c each), then the kernel's velocity (n): dq receives the exact one */
     int64_t *rows = PyMem_Malloc(sizeof(int64_t) * (2 * c + 1) + sizeof(double) * n);
     PyObject *result = NULL;
-    if (y == NULL || v == NULL || lam == NULL || mu == NULL || rows == NULL) {
+    if (flat == NULL || rows == NULL) {
         if (rows == NULL)
             PyErr_NoMemory();
         goto done;
     }
-    double *greedy = (double *)(rows + 2 * c + 1);
+    double *greedy = (double *)(rows + 2 * c + 1), *multipliers_of = PyArray_DATA((PyArrayObject *)flat);
     memcpy(greedy, start.dq, sizeof(double) * n);
     start.dq = greedy;
     sns_exact_report report;
     PyThreadState *released = ((double)c + m) * n > GIL_FROM ? PyEval_SaveThread() : NULL;
     int failed = sns_exact(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA(A), PyArray_DATA(b_min),
                            PyArray_DATA(b_max), m, n, c, tolerances[0], tolerances[1], &start,
-                           PyArray_DATA((PyArrayObject *)dq), rows, rows + c, PyArray_DATA((PyArrayObject *)y),
-                           PyArray_DATA((PyArrayObject *)v), PyArray_DATA((PyArrayObject *)lam),
-                           PyArray_DATA((PyArrayObject *)mu), &report);
+                           PyArray_DATA((PyArrayObject *)dq), rows, rows + c, multipliers_of, multipliers_of + m,
+                           multipliers_of + m + c + 1, multipliers_of + 2 * m + c + 1, &report);
     if (released != NULL)
         PyEval_RestoreThread(released);
     if (failed || report.status < 0 || report.status >= PyTuple_GET_SIZE(statuses)) {
@@ -267,8 +272,10 @@ static PyObject *exact_result(PyArrayObject *J, PyArrayObject *xdot, PyArrayObje
     Py_INCREF(Py_None);
     if (report.multiplied) {
         Py_DECREF(Py_None);
-        PyObject *fields[MULTIPLIER_FIELDS] = {y, v, PyFloat_FromDouble(report.scale_bound), lam, mu};
-        y = v = lam = mu = NULL; /* owned by fields now */
+        multipliers_of[m + c] = report.scale_bound;
+        PyArray_CLEARFLAGS((PyArrayObject *)flat, NPY_ARRAY_WRITEABLE);
+        PyObject *fields[MULTIPLIER_FIELDS] = {flat, PyLong_FromLongLong(m)};
+        flat = NULL; /* owned by fields now */
         multipliers = tuple_of(multipliers_type, fields, MULTIPLIER_FIELDS);
     }
     PyObject *fields[RESULT_FIELDS] = {dq,
@@ -288,10 +295,7 @@ static PyObject *exact_result(PyArrayObject *J, PyArrayObject *xdot, PyArrayObje
 done:
     PyMem_Free(rows);
     Py_XDECREF(dq);
-    Py_XDECREF(y);
-    Py_XDECREF(v);
-    Py_XDECREF(lam);
-    Py_XDECREF(mu);
+    Py_XDECREF(flat);
     return result;
 }
 
@@ -348,8 +352,12 @@ static PyObject *solved(PyObject *const *args, const double *tolerances, int fin
           ((report.status == SNS_OK || report.status == SNS_SCALED) &&
            misses_direction(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA((PyArrayObject *)dq), m, n,
                             report.scale, report.task_residual))))) {
-        sns_start start = {report.status, report.scale, PyArray_DATA((PyArrayObject *)dq), rows, report.count,
-                           report.limiting};
+        int kept = !misses_direction(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA((PyArrayObject *)dq), m, n,
+                                     report.scale, report.task_residual);
+        sns_start start = {report.status,     report.scale,     PyArray_DATA((PyArrayObject *)dq),
+                           rows,              report.count,     report.limiting,
+                           report.iterations, report.task_rank, report.max_violation,
+                           report.task_residual, kept};
         result = exact_result(J, xdot, A, b_min, b_max, tolerances, start, dq);
         dq = NULL; /* stolen */
         goto done;

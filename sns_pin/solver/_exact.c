@@ -40,6 +40,8 @@
 #define SIGN 1e-10        /* active_set.SIGN: a multiplier below -SIGN |gradient| is negative */
 #define INDEPENDENT 1e-10 /* exact._at_bounds: a row adds to the rank when the smallest singular value passes this */
 #define FULL 1e-12        /* exact.FULL: a scale within this of 1 is 1 */
+#define CERTIFIED 1e-10      /* exact.CERTIFIED: at a bound, a multiplier's wrong sign, a residual: within this */
+#define CERTIFIED_RANK 1e-9  /* exact.CERTIFIED_RANK: a dependency among the unit rows below this, relative */
 #define UNREACHABLE 1e100 /* exact.UNREACHABLE: a bound this far from 0 (in units of kappa) is beyond reach */
 
 typedef int64_t idx;
@@ -545,6 +547,7 @@ static idx at_bounds(scratch *s, const rows_t *p, const double *z, const idx *ca
 typedef struct {
     const double *J, *xdot, *A, *b_min, *b_max;
     idx m, n, c;
+    idx R, K;       /* the scratch's rows and coordinates */
     idx rank, d, r; /* rank(J), d = n - rank columns of N, r rows of nonzero length */
     int singular;
     double kappa, weight; /* weight: the median |A_h| of the rows (exact._weights) */
@@ -1243,6 +1246,134 @@ static void multipliers(exact_t *e, double s, const double *dq, double *y, doubl
     report->multiplied = 1;
 }
 
+/* exact._Exact._certified: the greedy answer itself, with its multipliers, when they prove it optimal (1),
+ * else 0 (the active-set method takes over). The rows' independence is decided from the diagonal of the
+ * pivoted QR of K_hat^T (exact.py: from its singular values); the rest is the specification's. */
+static int certified(exact_t *e, const sns_start *g, double *dq, int64_t *active, int64_t *limiting, double *y,
+                     double *v, double *lam, double *mu, sns_exact_report *report) {
+    if (g == NULL || !g->direction_kept || (g->status != SNS_OK && g->status != SNS_SCALED))
+        return 0;
+    int scaled = g->status == SNS_SCALED;
+    idx m = e->m, n = e->n, c = e->c, S = g->count, w = S + scaled, p = m + S;
+    if ((scaled && g->limiting < 0) || p > e->R || p * n > e->R * e->K || w > e->R)
+        return 0;
+    idx *rows = e->candidates, *sides = e->wsides;
+    double size = length(g->dq, n), *lengths = e->s.norms, *K = e->Ge;
+    for (idx i = 0; i < w; i++) {
+        idx h = i < S ? g->active[i] : g->limiting;
+        for (idx j = 0; j < i; j++)
+            if (rows[j] == h)
+                return 0;
+        rows[i] = h;
+        double norm = length(e->A + h * n, n), value = dot(e->A + h * n, g->dq, n);
+        double near = CERTIFIED * (fabs(value) + norm * size);
+        int up = fabs(value - e->b_max[h]) <= near, down = fabs(value - e->b_min[h]) <= near;
+        if (!(norm > 0.0) || !(up || down))
+            return 0;
+        sides[i] = up ? 1 : -1;
+        if (i < S)
+            lengths[m + i] = norm;
+    }
+    for (idx i = 0; i < p; i++) { /* K_hat: J's rows, then A_S's, at unit length */
+        const double *row = i < m ? e->J + i * n : e->A + rows[i - m] * n;
+        double norm = i < m ? length(row, n) : lengths[i];
+        if (!(norm > 0.0))
+            return 0;
+        lengths[i] = norm;
+        for (idx j = 0; j < n; j++)
+            K[i * n + j] = row[j] / norm;
+    }
+    algebra *a = &e->s.a;
+    if (qr(a, K, n, n, NULL, p) < p)
+        return 0;
+    double first = fabs(a->diag[0]), smallest = first;
+    for (idx j = 1; j < p; j++)
+        smallest = pmin(smallest, fabs(a->diag[j]));
+    if (!(smallest > CERTIFIED_RANK * first))
+        return 0; /* dependent rows: the multipliers would not be unique */
+    double *x = a->x, *solution = a->y;
+    /* w = P R^{-1} (Q^T x)[:p], the least squares of K_hat^T w = x; returns |(Q^T x)[p:]|, the residual */
+#define SOLVE_K(target)                                                                                      \
+    do {                                                                                                     \
+        reflect(a, n, p, x, 1);                                                                              \
+        residual = 0.0;                                                                                      \
+        for (idx i = p; i < n; i++)                                                                          \
+            residual += x[i] * x[i];                                                                         \
+        residual = sqrt(residual);                                                                           \
+        for (idx i = p - 1; i >= 0; i--) {                                                                   \
+            double value = x[i];                                                                             \
+            for (idx j = i + 1; j < p; j++)                                                                  \
+                value -= a->T[j * n + i] * solution[j];                                                      \
+            solution[i] = value / a->diag[i];                                                                \
+        }                                                                                                    \
+        for (idx i = 0; i < p; i++)                                                                          \
+            (target)[a->perm[i]] = solution[i] / lengths[a->perm[i]];                                        \
+    } while (0)
+    double residual, *coefficients = e->s.rhs, largest = 0.0; /* K R >= 2 p + 1 entries */
+    memcpy(x, g->dq, sizeof(double) * n);
+    SOLVE_K(coefficients);
+    if (!(residual <= CERTIFIED * size))
+        return 0; /* dq is not the minimum-norm velocity of its saturated rows */
+    for (idx i = 0; i < p; i++)
+        largest = pmax(largest, fabs(coefficients[i]));
+    for (idx i = 0; i < S; i++)
+        if (coefficients[m + i] * sides[i] > CERTIFIED * largest)
+            return 0;
+    double t = 1.0;
+    for (idx h = 0; h < c; h++)
+        v[h] = mu[h] = 0.0;
+    for (idx a_ = 0; a_ < m; a_++)
+        y[a_] = 0.0;
+    if (scaled) { /* the scale: A_k in the span of K's rows, the dependency leaning on the rows' bounds */
+        idx k = rows[S];
+        double norm = length(e->A + k * n, n), *z = coefficients + p; /* p + 1 of them */
+        for (idx j = 0; j < n; j++)
+            x[j] = e->A[k * n + j] / norm;
+        SOLVE_K(z);
+        if (!(residual <= CERTIFIED_RANK))
+            return 0;
+        z[p] = -1.0 / norm; /* sum z_i K_i - A_k = 0 */
+        double along = -dot(e->xdot, z, m), most = 0.0;
+        if (!(fabs(along) > 0.0))
+            return 0;
+        for (idx i = 0; i <= p; i++)
+            z[i] /= along;
+        for (idx i = 0; i < w; i++)
+            most = pmax(most, fabs(z[m + i]));
+        for (idx i = 0; i < w; i++)
+            if (z[m + i] * sides[i] < -CERTIFIED * most)
+                return 0;
+        for (idx a_ = 0; a_ < m; a_++)
+            y[a_] = z[a_];
+        for (idx i = 0; i < w; i++)
+            v[rows[i]] = z[m + i] * sides[i] < 0.0 ? 0.0 : z[m + i];
+        t = 0.0;
+    }
+#undef SOLVE_K
+    for (idx a_ = 0; a_ < m; a_++)
+        lam[a_] = coefficients[a_];
+    for (idx i = 0; i < S; i++)
+        mu[rows[i]] = coefficients[m + i] * sides[i] > 0.0 ? 0.0 : coefficients[m + i];
+    memcpy(dq, g->dq, sizeof(double) * n);
+    for (idx i = 0; i < S; i++)
+        active[i] = g->active[i];
+    report->count = S;
+    report->limits = 0;
+    if (scaled)
+        for (idx i = 0; i < w; i++)
+            if (v[rows[i]] != 0.0)
+                limiting[report->limits++] = rows[i];
+    report->status = g->status;
+    report->scale = g->scale;
+    report->iterations = g->iterations;
+    report->task_rank = g->task_rank;
+    report->max_violation = g->max_violation;
+    report->task_residual = g->task_residual;
+    report->scale_bound = t;
+    report->multiplied = 1;
+    return 1;
+}
+
 /* exact._Exact.run. */
 static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active, int64_t *limiting, double *y,
                 double *v, double *lam, double *mu, int constant_out, sns_exact_report *report) {
@@ -1422,6 +1553,19 @@ int sns_exact(const double *J, const double *xdot, const double *A, const double
         xdot = xs;
     }
 
+    e.R = R;
+    e.K = K;
+    if (certified(&e, start, dq, active, limiting, y, v, lam, mu, report)) {
+        for (idx a = 0; a < m && unit != 1.0; a++) { /* back to the units of J (below) */
+            y[a] /= unit;
+            lam[a] /= unit;
+        }
+        if (block != stack)
+            free(block);
+        if (int_block != stack_ints)
+            free(int_block);
+        return 0;
+    }
     svd_of_j(&e, rank_tol, Jw, Um, sig);
     e.kappa = 0.0;
     int constant_out = setup(&e, bound_tol, reach);

@@ -77,7 +77,7 @@ def certificate(result: SNSResult, J, xdot, A, b_min, b_max) -> Certificate:
 
 
 def _figures(result, J, xdot, A, b_min, b_max) -> tuple[float, ...]:
-    y, v, t, lam, mu = result.multipliers
+    y, v, t, lam, mu = result.multipliers.parts()
     dq, s = np.asarray(result.dq), result.scale
     a_dot = A @ dq
     violation = max(float(np.max(np.maximum(b_min - a_dot, a_dot - b_max), initial=0.0)), 0.0)

@@ -36,6 +36,11 @@ from sns_pin.solver.result import Multipliers, SNSOptions, SNSResult, SNSStatus
 
 #: A bound this far from 0 (in units of the problem's size ``kappa``) is beyond reach: |dq| would exceed it.
 UNREACHABLE = 1e100
+#: The certified greedy answer (:meth:`_Exact._certified`): a row within this (relative) of a bound is at it,
+#: a multiplier of the other sign within it is 0, a residual within it is none.
+CERTIFIED = 1e-10
+#: ... and a singular value of the (unit) rows below this, relative to the largest, is a dependency.
+CERTIFIED_RANK = 1e-9
 #: A scale within this of 1 is 1: the rest is the rounding of the steps (the direction holds to 1e-9).
 FULL = 1e-12
 #: A phase-0 distance below this (in units of the problem's size) is no distance: a start is found.
@@ -130,6 +135,9 @@ class _Exact:
     def run(self, greedy: SNSResult | None) -> SNSResult:
         if self.constant_out.any():
             return self._infeasible()
+        certified = self._certified(greedy)
+        if certified is not None:
+            return certified
         G, lower, upper = self._scale_rows()
         start, working = self._start(greedy, G, lower, upper)
         if start is None:
@@ -160,6 +168,74 @@ class _Exact:
         active = tuple(int(self.rows[h]) for h, _ in norm_end.working)
         status = SNSStatus.SINGULAR if self.singular else SNSStatus.OK if s == 1.0 else SNSStatus.SCALED
         return self._result(dq, s, status, active, limiting, multipliers, scale_end, norm_end)
+
+    def _certified(self, greedy: SNSResult | None) -> SNSResult | None:
+        """The greedy answer itself, with its multipliers, when they prove it optimal (most problems); else None.
+
+        With ``S`` the greedy answer's saturated rows (at their bounds) and, for a scaled answer, ``k`` its
+        limiting row: ``dq`` is optimal for the norm when the rows of ``K = [J; A_S]`` are independent and
+        ``dq = J^T lam + A_S^T mu_S`` with ``mu_h <= 0`` at an upper bound and ``>= 0`` at a lower one; the
+        scale is optimal when ``A_k = K^T z`` (the one dependency of ``[K; A_k]``), which gives
+        ``J^T y + A_W^T v = 0`` with ``v_k = -1`` before scaling to ``-xdot^T y = 1``, and each ``v_h``
+        leans on its row's own bound (``>= 0`` at an upper bound, ``<= 0`` at a lower one). Anything else
+        (ranks lost, ``A_k`` off the rows' span, a wrong sign) goes to the active-set method. The rows are
+        taken at unit length (``K_hat``); ``J``'s rows too. An answer that breaks the direction promise is
+        not certified.
+        """
+        if greedy is None or greedy.status not in (SNSStatus.OK, SNSStatus.SCALED):
+            return None
+        scaled = greedy.status is SNSStatus.SCALED
+        if scaled and not greedy.limiting:
+            return None
+        dq, rows = np.asarray(greedy.dq), list(greedy.active) + (list(greedy.limiting) if scaled else [])
+        if len(set(rows)) < len(rows) or not np.all(self.norms[rows] > 0.0):
+            return None
+        if misses_direction(self.J, self.xdot, dq, greedy.scale, greedy.task_residual):
+            return None  # an answer off the task's direction is solved again
+        values = self.A[rows] @ dq
+        near = CERTIFIED * (np.abs(values) + self.norms[rows] * length(dq))
+        upper, lower = np.abs(values - self.b_max[rows]) <= near, np.abs(values - self.b_min[rows]) <= near
+        if not np.all(upper | lower):
+            return None
+        sides = np.where(upper, 1.0, -1.0)
+        m, saturated, c = self.J.shape[0], len(greedy.active), self.A.shape[0]
+        K = np.vstack([self.J, self.A[rows[:saturated]]])
+        lengths = np.linalg.norm(K, axis=1)
+        u, sigma, vt = np.linalg.svd((K / lengths[:, None]).T, full_matrices=False)  # K_hat^T = U S V^T
+        if not (sigma.size and sigma[-1] > CERTIFIED_RANK * sigma[0]):
+            return None  # dependent rows: the multipliers would not be unique
+
+        def solved(x):  # K_hat^T w = x in the least-squares sense, and its residual
+            w = vt.T @ ((u.T @ x) / sigma)
+            return w, float(np.linalg.norm(x - u @ (u.T @ x)))
+
+        # the norm: dq in the row space of K, with multipliers of the right signs
+        coefficients, residual = solved(dq)
+        coefficients = coefficients / lengths
+        if not residual <= CERTIFIED * length(dq):
+            return None  # dq is not the minimum-norm velocity of its saturated rows
+        lam, mu_s = coefficients[:m], coefficients[m:]
+        if np.any(mu_s * sides[:saturated] > CERTIFIED * np.abs(coefficients).max(initial=0.0)):
+            return None
+        mu = np.zeros(c)
+        mu[rows[:saturated]] = np.where(mu_s * sides[:saturated] > 0.0, 0.0, mu_s)
+        v, y, t = np.zeros(c), np.zeros(m), 1.0
+        if scaled:  # the scale: A_k in the span of K's rows, the dependency leaning on the rows' bounds
+            k = rows[-1]
+            z, residual = solved(self.A[k] / self.norms[k])
+            if not residual <= CERTIFIED_RANK:
+                return None
+            z = np.append(z / lengths, -1.0 / self.norms[k])  # sum z_i K_i - A_k = 0
+            along = -float(self.xdot @ z[:m])
+            if not abs(along) > 0.0:
+                return None
+            y, v_w = z[:m] / along, z[m:] / along
+            if np.any(v_w * sides < -CERTIFIED * np.abs(v_w).max(initial=0.0)):
+                return None
+            v[rows] = np.where(v_w * sides < 0.0, 0.0, v_w)
+            t = 0.0
+        limiting = tuple(int(h) for h in rows if v[h] != 0.0) if scaled else ()
+        return greedy._replace(multipliers=Multipliers.of(y, v, t, lam, mu), limiting=limiting)
 
     def _start(self, greedy, G, lower, upper):
         """The greedy answer as ``(s, w)`` and its saturated rows at their bounds, or ``(None, ())``."""
@@ -227,7 +303,7 @@ class _Exact:
             row = self.rows[h]
             mu[row] = -side * nu * self.kappa / self.norms[row]
         lam = self._pinv_t(dq - self.A.T @ mu)
-        return Multipliers(y, v, 0.0 if s < 1.0 else 1.0, lam, mu)
+        return Multipliers.of(y, v, 0.0 if s < 1.0 else 1.0, lam, mu)
 
     def _pinv_t(self, vector):
         """``(J^#)^T vector``."""

@@ -92,19 +92,57 @@ class Multipliers(NamedTuple):
     only at a lower one is the KKT condition of ``min |dq|^2`` over
     ``J dq = s xdot`` and the boxes. :func:`sns_pin.certificate` checks both.
 
+    They live in one read-only array (a control step makes one object, not five); the properties are
+    views of it.
+
     Attributes:
-        scale_task: ``y``, shape (m,), per task unit.
-        scale_rows: ``v``, shape (c,), per row unit.
-        scale_bound: ``t`` >= 0, the multiplier of ``s <= 1`` (1 when the scale is 1, else 0).
-        norm_task: ``lam``, shape (m,).
-        norm_rows: ``mu``, shape (c,).
+        flat: ``[y, v, t, lam, mu]``, shape (2 m + 2 c + 1,). Read-only.
+        tasks: ``m``, the task's dimension.
     """
 
-    scale_task: np.ndarray
-    scale_rows: np.ndarray
-    scale_bound: float
-    norm_task: np.ndarray
-    norm_rows: np.ndarray
+    flat: np.ndarray
+    tasks: int
+
+    @classmethod
+    def of(cls, scale_task, scale_rows, scale_bound: float, norm_task, norm_rows) -> Multipliers:
+        """The multipliers from their five parts."""
+        flat = np.concatenate([scale_task, scale_rows, [scale_bound], norm_task, norm_rows]).astype(float)
+        flat.flags.writeable = False
+        return cls(flat, len(scale_task))
+
+    @property
+    def _rows(self) -> int:
+        return (self.flat.size - 1 - 2 * self.tasks) // 2
+
+    @property
+    def scale_task(self) -> np.ndarray:
+        """``y``, shape (m,), per task unit."""
+        return self.flat[: self.tasks]
+
+    @property
+    def scale_rows(self) -> np.ndarray:
+        """``v``, shape (c,), per row unit."""
+        return self.flat[self.tasks : self.tasks + self._rows]
+
+    @property
+    def scale_bound(self) -> float:
+        """``t >= 0``, the multiplier of ``s <= 1`` (1 when the scale is 1, else 0)."""
+        return float(self.flat[self.tasks + self._rows])
+
+    @property
+    def norm_task(self) -> np.ndarray:
+        """``lam``, shape (m,)."""
+        start = self.tasks + self._rows + 1
+        return self.flat[start : start + self.tasks]
+
+    @property
+    def norm_rows(self) -> np.ndarray:
+        """``mu``, shape (c,)."""
+        return self.flat[2 * self.tasks + self._rows + 1 :]
+
+    def parts(self) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray]:
+        """``(y, v, t, lam, mu)``."""
+        return self.scale_task, self.scale_rows, self.scale_bound, self.norm_task, self.norm_rows
 
 
 class SNSResult(NamedTuple):
