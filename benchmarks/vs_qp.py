@@ -32,9 +32,10 @@ time the solver call alone, on matrices built beforehand. ``dir. err.`` is the
 largest angle (degrees) between ``J dq`` and ``xdot`` over the problems whose
 task SNS had to scale: SNS keeps it 0 by construction.
 
-Every problem is also solved by the numpy reference (``sns_pin.solver.reference``):
-the run fails (exit status 1) if the kernel's ``dq`` or scale differ by more
-than 1e-9, or a decision (status, active set, passes) differs.
+Every problem is also solved by the numpy reference's greedy loop
+(``sns_pin.solver.reference.greedy``): the run fails (exit status 1) if the
+kernel's ``dq`` or scale differ by more than 1e-9, or a decision (status,
+active set, passes) differs.
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ from timing import figures, machine, schedule
 
 from sns_pin import SNSOptions, solve
 from sns_pin.solver import reference
+from sns_pin.solver.sns import _c_solve as greedy_kernel  # the C loop alone (8 arguments)
 
 IDENTICAL = 1e-9
 OPTIMAL = SNSOptions(optimal=True)
@@ -72,12 +74,14 @@ def direction_error(J, dq, xdot) -> float:
     return float(np.degrees(np.arccos(np.clip(achieved @ xdot / norm, -1.0, 1.0))))
 
 
-def difference(problem, fast) -> tuple[float, bool]:
-    """Largest |kernel - reference| over dq and scale, and whether a decision differs.
+def difference(problem) -> tuple[float, bool]:
+    """Largest |kernel - reference| over dq and scale of the greedy loop, and whether a decision differs.
 
-    ``fast`` is the kernel's result for ``problem``.
+    The loop alone on both sides (``greedy_kernel``, ``reference.greedy``): where the exact solve follows, C and
+    numpy finish it each their own way (``tests/test_exact_kernel.py`` holds those together).
     """
-    slow = reference.solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
+    args = (problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
+    fast, slow = greedy_kernel(*args, 1e-10, 1e-10, 1e-7), reference.greedy(*args)
     gap = max(float(np.abs(fast.dq - slow.dq).max()), abs(fast.scale - slow.scale))
     decided = (fast.status, fast.active, fast.iterations) == (slow.status, slow.active, slow.iterations)
     return gap, not decided
@@ -170,7 +174,7 @@ def run_scene(problems, rounds: int, rng, methods=None, block: int = 1, evict: n
     for index, problem in enumerate(problems):
         expected = sns(problem)
         iterations.append(expected.iterations)
-        problem_gap, differs = difference(problem, expected)
+        problem_gap, differs = difference(problem)
         gap, mismatches = max(gap, problem_gap), mismatches + differs
         for name in qp_names:
             answer = answers[name][index]
