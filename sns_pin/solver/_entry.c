@@ -40,7 +40,12 @@ static PyTypeObject *options_type = NULL; /* SNSOptions */
 static PyObject *default_options = NULL;  /* DEFAULT_OPTIONS, whose tolerances are kept in defaults */
 static double defaults[3];
 static PyObject *refused_handler = NULL; /* sns.py's handler of arguments the kernel refuses */
-static int default_optimal = 0;          /* DEFAULT_OPTIONS.optimal */
+static int default_optimal = 0;
+/* The last non-default SNSOptions a call gave, with its values: a control loop passes the same one every
+ * step, and reading four attributes costs more than a third of a greedy solve. */
+static PyObject *last_options = NULL;
+static double last_tolerances[3];
+static int last_optimal = 0;          /* DEFAULT_OPTIONS.optimal */
 
 static const char *const TOLERANCES[3] = {"bound_tol", "rank_tol", "dependence_tol"};
 /* The names of TOLERANCES and "optimal", interned once by bind(): a lookup by C string makes a new string
@@ -142,6 +147,7 @@ static PyObject *bind(PyObject *self, PyObject *args) {
     for (int i = 0; i < 3; i++)
         defaults[i] = tolerances[i];
     default_optimal = optimal;
+    Py_CLEAR(last_options);
     Py_INCREF(multipliers);
     Py_XSETREF(multipliers_type, (PyTypeObject *)multipliers);
     Py_INCREF(type);
@@ -197,8 +203,20 @@ static double scaled_length(const double *v, int64_t count) {
 /* Whether the answer breaks the task-direction promise of numerics.TASK_TOL (numerics.misses_direction). */
 static int misses_direction(const double *J, const double *xdot, const double *dq, int64_t m, int64_t n,
                             double scale, double residual) {
-    double size = scale * scaled_length(xdot, m);
-    double other = scaled_length(J, m * n) * scaled_length(dq, n) / sqrt((double)(m < n ? m : n));
+    double task = 0.0, frobenius = 0.0, velocity = 0.0;
+    for (int64_t i = 0; i < m; i++)
+        task += xdot[i] * xdot[i];
+    for (int64_t i = 0; i < m * n; i++)
+        frobenius += J[i] * J[i];
+    for (int64_t j = 0; j < n; j++)
+        velocity += dq[j] * dq[j];
+    double sums[3] = {task, frobenius, velocity}, lengths[3];
+    const double *vectors[3] = {xdot, J, dq};
+    const int64_t counts[3] = {m, m * n, n};
+    for (int i = 0; i < 3; i++) /* a sum of squares that under- or overflowed is taken again by scaled_length */
+        lengths[i] = sums[i] >= SNS_FEW_SQUARES && sums[i] < INFINITY ? sqrt(sums[i])
+                                                                       : scaled_length(vectors[i], counts[i]);
+    double size = scale * lengths[0], other = lengths[1] * lengths[2] / sqrt((double)(m < n ? m : n));
     return !(residual <= SNS_TASK_TOL * (size > other ? size : other));
 }
 
@@ -447,13 +465,24 @@ static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t 
     PyObject *options = slots[5] != NULL && slots[5] != Py_None ? slots[5] : default_options;
     double tolerances[3] = {defaults[0], defaults[1], defaults[2]}; /* a copy: the kernel reads them without the GIL */
     int optimal = default_optimal;
-    if (options != default_options) {
+    if (options == last_options) { /* the options of the last call (an SNSOptions itself, frozen): read then */
+        for (int i = 0; i < 3; i++)
+            tolerances[i] = last_tolerances[i];
+        optimal = last_optimal;
+    } else if (options != default_options) {
         if (!PyObject_TypeCheck(options, options_type)) {
             PyErr_Format(PyExc_TypeError, "solve(): options must be an SNSOptions or None, got %R", options);
             return NULL;
         }
         if (tolerances_from(options, tolerances) < 0 || (optimal = optimal_of(options)) < 0)
             return NULL;
+        if (Py_IS_TYPE(options, options_type)) { /* not a subclass, whose attributes could be computed */
+            Py_INCREF(options);
+            Py_XSETREF(last_options, options);
+            for (int i = 0; i < 3; i++)
+                last_tolerances[i] = tolerances[i];
+            last_optimal = optimal;
+        }
     }
     PyObject *result = solved(slots, tolerances, optimal ? EXACT : EXACT_WHEN_NEEDED);
     if (result == NULL || Py_IS_TYPE(result, result_type))

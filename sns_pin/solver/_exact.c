@@ -1445,10 +1445,77 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     result(e, dq, s, status, &e->first, &e->second, active, e->second.count, report);
 }
 
+/* certified() where the greedy answer is OK with no saturated row (most control steps): dq = J^# xdot is the
+ * minimum-norm velocity of the task, inside every box, so it is optimal and y = 0, v = 0, mu = 0, t = 1; lam
+ * solves J J^T lam = J dq = xdot, by a Cholesky factorisation of the Gram matrix of J's unit rows (its
+ * pivots decide J's rank: a pivot below CERTIFIED_RANK^2 of the largest is a dependency). Returns 0 where
+ * that does not apply (the general certificate, or the active-set method, takes over). */
+enum { FREE_TASKS = 8 };
+static int certified_free(const double *J, const double *xdot, idx m, idx n, idx c, const sns_start *g, double *dq,
+                          double *y, double *v, double *lam, double *mu, sns_exact_report *report) {
+    if (g == NULL || !g->direction_kept || g->status != SNS_OK || g->count != 0 || m > FREE_TASKS || m > n)
+        return 0;
+    double gram[FREE_TASKS * FREE_TASKS], lengths[FREE_TASKS], x[FREE_TASKS], largest = 0.0;
+    for (idx i = 0; i < m; i++) {
+        lengths[i] = length(J + i * n, n);
+        if (!(lengths[i] > 1e-100 && lengths[i] < 1e100))
+            return 0;
+    }
+    for (idx i = 0; i < m; i++)
+        for (idx j = 0; j <= i; j++)
+            gram[i * m + j] = dot(J + i * n, J + j * n, n) / (lengths[i] * lengths[j]);
+    for (idx j = 0; j < m; j++) { /* L L^T, L in the lower triangle */
+        double pivot = gram[j * m + j];
+        for (idx k = 0; k < j; k++)
+            pivot -= gram[j * m + k] * gram[j * m + k];
+        largest = pmax(largest, pivot);
+        if (!(pivot > CERTIFIED_RANK * CERTIFIED_RANK * largest))
+            return 0; /* J's rows are (nearly) dependent */
+        gram[j * m + j] = sqrt(pivot);
+        for (idx i = j + 1; i < m; i++) {
+            double value = gram[i * m + j];
+            for (idx k = 0; k < j; k++)
+                value -= gram[i * m + k] * gram[j * m + k];
+            gram[i * m + j] = value / gram[j * m + j];
+        }
+    }
+    for (idx i = 0; i < m; i++) { /* (D^-1 J J^T D^-1) x = D^-1 xdot, lam = D^-1 x */
+        double value = xdot[i] / lengths[i];
+        for (idx k = 0; k < i; k++)
+            value -= gram[i * m + k] * x[k];
+        x[i] = value / gram[i * m + i];
+    }
+    for (idx i = m - 1; i >= 0; i--) {
+        double value = x[i];
+        for (idx k = i + 1; k < m; k++)
+            value -= gram[k * m + i] * x[k];
+        x[i] = value / gram[i * m + i];
+    }
+    for (idx i = 0; i < m; i++) {
+        lam[i] = x[i] / lengths[i];
+        y[i] = 0.0;
+    }
+    for (idx h = 0; h < c; h++)
+        v[h] = mu[h] = 0.0;
+    memcpy(dq, g->dq, sizeof(double) * n);
+    report->status = SNS_OK;
+    report->scale = g->scale;
+    report->iterations = g->iterations;
+    report->task_rank = g->task_rank;
+    report->max_violation = g->max_violation;
+    report->task_residual = g->task_residual;
+    report->count = report->limits = 0;
+    report->scale_bound = 1.0;
+    report->multiplied = 1;
+    return 1;
+}
+
 int sns_exact(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
               int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, const sns_start *start, double *dq,
               int64_t *active, int64_t *limiting, double *y, double *v, double *lam, double *mu,
               sns_exact_report *report) {
+    if (certified_free(J, xdot, m, n, c, start, dq, y, v, lam, mu, report))
+        return 0;
     idx K = n + 2, R = 2 * (c + 1) + 1, big = m > n ? m : n;
     R = R > m ? R : m;
     R = R > K ? R : K;
