@@ -60,7 +60,10 @@ def _check_optimal(problem, counts: dict) -> None:
     assert np.linalg.norm(problem.J @ result.dq - result.scale * problem.xdot) <= TEST_TOL * size + 1e-300
     # The certificate: the dual bound is the scale, dq is stationary.
     bound, stationarity = _dual_bound(problem, result.multipliers)
-    assert abs(bound - result.scale) <= 1e-9 * max(result.scale, 1e-3), (bound, result.scale)
+    # the answer's rows sit on their bounds to the solver's tolerance (a certified greedy answer: to 1e-10 of
+    # their size), and each such slack moves the bound by its multiplier times it
+    slack = np.abs(result.multipliers.scale_rows) @ bound_tolerance(problem, relative=1e-10, dq=result.dq)
+    assert abs(bound - result.scale) <= 1e-9 * max(result.scale, 1e-3) + slack, (bound, result.scale, slack)
     assert stationarity * np.linalg.norm(result.dq) <= 1e-9 * max(result.scale, 1e-3)
     proof = certificate(result, problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
     assert proof.holds(1e-7), proof
