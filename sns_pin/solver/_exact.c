@@ -229,6 +229,31 @@ static idx qr(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w
     return rank;
 }
 
+/* qr without the pivoting, in the same layout (a.perm the identity), for certified(): M = G^T (k x w, column
+ * i row i of G, stride ld) = Q R. Returns 0 where a column has no length left (a dependency), else w. The
+ * smallest |R_jj| bounds sigma_min from above; certified() compares it with its threshold. */
+static idx qr_plain(algebra *a, const double *G, idx ld, idx k, idx w) {
+    for (idx i = 0; i < w; i++) {
+        memcpy(a->T + i * k, G + i * ld, sizeof(double) * k);
+        a->perm[i] = i;
+    }
+    for (idx j = 0; j < w; j++) {
+        double *v = a->T + j * k + j, size = sqrt(dot(v, v, k - j)), head = v[0];
+        if (!(size > 0.0))
+            return 0;
+        a->diag[j] = -copysign(size, head);
+        v[0] = head - a->diag[j];
+        a->beta[j] = 2.0 / dot(v, v, k - j);
+        for (idx i = j + 1; i < w; i++) {
+            double *u = a->T + i * k + j;
+            double along = a->beta[j] * dot(v, u, k - j);
+            for (idx r = 0; r < k - j; r++)
+                u[r] -= along * v[r];
+        }
+    }
+    return w;
+}
+
 /* x <- Q^T x (transposed) or Q x, Q of qr's rank reflectors. */
 static void reflect(const algebra *a, idx k, idx rank, double *x, int transposed) {
     for (idx step = 0; step < rank; step++) {
@@ -1247,8 +1272,8 @@ static void multipliers(exact_t *e, double s, const double *dq, double *y, doubl
 }
 
 /* exact._Exact._certified: the greedy answer itself, with its multipliers, when they prove it optimal (1),
- * else 0 (the active-set method takes over). The rows' independence is decided from the diagonal of the
- * pivoted QR of K_hat^T (exact.py: from its singular values); the rest is the specification's. */
+ * else 0 (the active-set method takes over). The rows' independence is decided from the diagonal of a
+ * Householder QR of K_hat^T (exact.py: from its singular values); the rest is the specification's. */
 static int certified(exact_t *e, const sns_start *g, double *dq, int64_t *active, int64_t *limiting, double *y,
                      double *v, double *lam, double *mu, sns_exact_report *report) {
     if (g == NULL || !g->direction_kept || (g->status != SNS_OK && g->status != SNS_SCALED))
@@ -1284,8 +1309,8 @@ static int certified(exact_t *e, const sns_start *g, double *dq, int64_t *active
             K[i * n + j] = row[j] / norm;
     }
     algebra *a = &e->s.a;
-    if (qr(a, K, n, n, NULL, p) < p)
-        return 0;
+    if (p > n || qr_plain(a, K, n, n, p) < p)
+        return 0; /* more rows than coordinates: dependent */
     double first = fabs(a->diag[0]), smallest = first;
     for (idx j = 1; j < p; j++)
         smallest = pmin(smallest, fabs(a->diag[j]));
