@@ -26,7 +26,7 @@ setup(
                 "sns_pin/solver/_kernel_x86_64_v3.c",
                 "sns_pin/solver/_exact.c",
             ],
-            depends=["sns_pin/solver/_kernel.h", "sns_pin/solver/_exact.h"],
+            depends=["sns_pin/solver/_kernel.h", "sns_pin/solver/_exact.h", "sns_pin/solver/_dense.h"],
             include_dirs=[numpy.get_include()],
             extra_compile_args=["-O3", "-ffp-contract=off", "-fno-trapping-math"],
             optional=True,

@@ -25,8 +25,8 @@
 
 #include <math.h>
 
+#include "_dense.h"
 #include "_exact.h"
-#include "_kernel.h"
 
 enum { RESULT_FIELDS = 10, MULTIPLIER_FIELDS = 2 };
 enum { SMALL = 128 }; /* active rows kept on the stack */
@@ -188,35 +188,10 @@ static int tolerances_of(PyObject *const *args, double *tolerances) {
     return 0;
 }
 
-/* |v| by its largest entry, so that neither squares of 1e-200 nor of 1e200 under- or overflow. */
-static double scaled_length(const double *v, int64_t count) {
-    double big = 0.0, total = 0.0;
-    for (int64_t i = 0; i < count; i++)
-        big = fabs(v[i]) > big ? fabs(v[i]) : big;
-    if (!(big > 0.0 && big < INFINITY))
-        return big;
-    for (int64_t i = 0; i < count; i++)
-        total += (v[i] / big) * (v[i] / big);
-    return big * sqrt(total);
-}
-
 /* Whether the answer breaks the task-direction promise of numerics.TASK_TOL (numerics.misses_direction). */
 static int misses_direction(const double *J, const double *xdot, const double *dq, int64_t m, int64_t n,
                             double scale, double residual) {
-    double task = 0.0, frobenius = 0.0, velocity = 0.0;
-    for (int64_t i = 0; i < m; i++)
-        task += xdot[i] * xdot[i];
-    for (int64_t i = 0; i < m * n; i++)
-        frobenius += J[i] * J[i];
-    for (int64_t j = 0; j < n; j++)
-        velocity += dq[j] * dq[j];
-    double sums[3] = {task, frobenius, velocity}, lengths[3];
-    const double *vectors[3] = {xdot, J, dq};
-    const int64_t counts[3] = {m, m * n, n};
-    for (int i = 0; i < 3; i++) /* a sum of squares that under- or overflowed is taken again by scaled_length */
-        lengths[i] = sums[i] >= SNS_FEW_SQUARES && sums[i] < INFINITY ? sqrt(sums[i])
-                                                                       : scaled_length(vectors[i], counts[i]);
-    double size = scale * lengths[0], other = lengths[1] * lengths[2] / sqrt((double)(m < n ? m : n));
+    double size = scale * length(xdot, m), other = length(J, m * n) * length(dq, n) / sqrt((double)(m < n ? m : n));
     return !(residual <= SNS_TASK_TOL * (size > other ? size : other));
 }
 
@@ -253,6 +228,24 @@ static PyObject *tuple_of(PyTypeObject *type, PyObject **fields, int count) {
     for (int i = 0; i < count; i++)
         PyTuple_SET_ITEM(tuple, i, fields[i]);
     return tuple;
+}
+
+/* An SNSResult of these fields, or NULL with the error; dq and multipliers are stolen. */
+static PyObject *result_of(PyObject *dq, double scale, int64_t status, const int64_t *active, int64_t count,
+                           int64_t iterations, int64_t task_rank, double max_violation, double task_residual,
+                           const int64_t *limiting, int64_t limits, PyObject *multipliers) {
+    PyObject *fields[RESULT_FIELDS] = {dq,
+                                       PyFloat_FromDouble(scale),
+                                       PyTuple_GET_ITEM(statuses, status),
+                                       int_tuple(active, count),
+                                       PyLong_FromLongLong(iterations),
+                                       PyLong_FromLongLong(task_rank),
+                                       PyFloat_FromDouble(max_violation),
+                                       PyFloat_FromDouble(task_residual),
+                                       int_tuple(limiting, limits),
+                                       multipliers};
+    Py_INCREF(fields[2]);
+    return tuple_of(result_type, fields, RESULT_FIELDS);
 }
 
 /* The exact solve's SNSResult, from the kernel's answer (start, whose velocity is dq's) to the plain arrays,
@@ -296,19 +289,9 @@ static PyObject *exact_result(PyArrayObject *J, PyArrayObject *xdot, PyArrayObje
         flat = NULL; /* owned by fields now */
         multipliers = tuple_of(multipliers_type, fields, MULTIPLIER_FIELDS);
     }
-    PyObject *fields[RESULT_FIELDS] = {dq,
-                                       PyFloat_FromDouble(report.scale),
-                                       PyTuple_GET_ITEM(statuses, report.status),
-                                       int_tuple(rows, report.count),
-                                       PyLong_FromLongLong(report.iterations),
-                                       PyLong_FromLongLong(report.task_rank),
-                                       PyFloat_FromDouble(report.max_violation),
-                                       PyFloat_FromDouble(report.task_residual),
-                                       int_tuple(rows + c, report.limits),
-                                       multipliers};
-    Py_INCREF(fields[2]);
-    dq = NULL;
-    result = tuple_of(result_type, fields, RESULT_FIELDS);
+    result = result_of(dq, report.scale, report.status, rows, report.count, report.iterations, report.task_rank,
+                       report.max_violation, report.task_residual, rows + c, report.limits, multipliers);
+    dq = NULL; /* stolen */
 
 done:
     PyMem_Free(rows);
@@ -382,19 +365,9 @@ static PyObject *solved(PyObject *const *args, const double *tolerances, int fin
     }
     PyArray_CLEARFLAGS((PyArrayObject *)dq, NPY_ARRAY_WRITEABLE);
     Py_INCREF(Py_None);
-    PyObject *fields[RESULT_FIELDS] = {dq,
-                                       PyFloat_FromDouble(report.scale),
-                                       PyTuple_GET_ITEM(statuses, report.status),
-                                       int_tuple(rows, report.count),
-                                       PyLong_FromLongLong(report.iterations),
-                                       PyLong_FromLongLong(report.task_rank),
-                                       PyFloat_FromDouble(report.max_violation),
-                                       PyFloat_FromDouble(report.task_residual),
-                                       report.limiting >= 0 ? int_tuple(&report.limiting, 1) : PyTuple_New(0),
-                                       Py_None};
-    Py_INCREF(fields[2]);
-    dq = NULL; /* owned by fields now */
-    result = tuple_of(result_type, fields, RESULT_FIELDS);
+    result = result_of(dq, report.scale, report.status, rows, report.count, report.iterations, report.task_rank,
+                       report.max_violation, report.task_residual, &report.limiting, report.limiting >= 0, Py_None);
+    dq = NULL; /* stolen */
 
 done:
     if (rows != small)

@@ -26,13 +26,13 @@
  * malloc, carved once per call.
  */
 #include "_exact.h"
+#include "_dense.h"
 
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
 #define EPS SNS_EPS
-#define FEW_SQUARES SNS_FEW_SQUARES
 #define MAX_SWEEPS 60
 #define FEASIBLE 1e-14    /* exact.FEASIBLE: a phase-0 distance below this is none */
 #define RANK 1e-12        /* active_set.RANK: a singular value below this (relative, at least 1) is rank lost */
@@ -44,63 +44,9 @@
 #define CERTIFIED_RANK 1e-9  /* exact.CERTIFIED_RANK: a dependency among the unit rows below this, relative */
 #define UNREACHABLE 1e100 /* exact.UNREACHABLE: a bound this far from 0 (in units of kappa) is beyond reach */
 
-typedef int64_t idx;
 
 enum { STACK_DOUBLES = 4096, STACK_INTS = 512 }; /* work arrays on the stack up to 32 KB and 4 KB, else malloc */
 
-static inline double pmax(double a, double b) { return b > a ? b : a; }
-static inline double pmin(double a, double b) { return b < a ? b : a; }
-
-/* a . b in four interleaved partial sums (the vectors are short: one sum would wait on every addition). */
-static inline double dot(const double *a, const double *b, idx count) {
-    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
-    idx i = 0;
-    for (; i + 4 <= count; i += 4) {
-        s0 += a[i] * b[i];
-        s1 += a[i + 1] * b[i + 1];
-        s2 += a[i + 2] * b[i + 2];
-        s3 += a[i + 3] * b[i + 3];
-    }
-    for (; i < count; i++)
-        s0 += a[i] * b[i];
-    return (s0 + s1) + (s2 + s3);
-}
-
-/* a . b and a . d together. */
-static inline void dot2(const double *a, const double *b, const double *d, idx count, double *first, double *second) {
-    double s0 = 0.0, s1 = 0.0, t0 = 0.0, t1 = 0.0;
-    idx i = 0;
-    for (; i + 2 <= count; i += 2) {
-        s0 += a[i] * b[i];
-        s1 += a[i + 1] * b[i + 1];
-        t0 += a[i] * d[i];
-        t1 += a[i + 1] * d[i + 1];
-    }
-    for (; i < count; i++) {
-        s0 += a[i] * b[i];
-        t0 += a[i] * d[i];
-    }
-    *first = s0 + s1;
-    *second = t0 + t1;
-}
-
-/* |v[:count]|, rescaled when the sum of squares over- or underflows (numerics.length). */
-static double length(const double *v, idx count) {
-    double total = dot(v, v, count);
-    if (FEW_SQUARES <= total && total < INFINITY)
-        return sqrt(total);
-    double big = 0.0;
-    for (idx i = 0; i < count; i++)
-        big = pmax(big, fabs(v[i]));
-    if (big == 0.0 || !(big < INFINITY))
-        return big;
-    total = 0.0;
-    for (idx i = 0; i < count; i++) {
-        double x = v[i] / big;
-        total += x * x;
-    }
-    return big * sqrt(total);
-}
 
 /* One-sided Jacobi SVD of the rows G[:a, :k] (stride ld), in place: G_in = V G_out with V (a x a,
  * orthogonal; not kept when NULL) and the rows of G_out mutually orthogonal, row j being sigma_j u_j^T. */
@@ -178,11 +124,11 @@ typedef struct {
     double *x, *y;       /* R: solutions */
 } algebra;
 
-/* Householder QR with column pivoting of M = G_W^T (k x w: column i is row rows[i] of G, stride ld; rows
- * NULL: the first w rows): M P = Q R, Q = H_0 ... H_{rank-1}. Stops at the first |R_jj| <= RANK max(1,
- * |R_00|). Column i of M is a.T[i * k:], reflector j is T[j * k + j:] with a.beta[j]; R_ji (j < i) is
+/* Householder QR of M = G_W^T (k x w: column i is row rows[i] of G, stride ld; rows NULL: the first w rows),
+ * with column pivoting unless pivoting is 0 (certified() needs no rank revealed, only the smallest |R_jj|):
+ * M P = Q R, Q = H_0 ... H_{rank-1}. Stops at the first |R_jj| <= RANK max(1, |R_00|). Column i of M is a.T[i * k:], reflector j is T[j * k + j:] with a.beta[j]; R_ji (j < i) is
  * T[i * k + j], R_jj is a.diag[j]. Returns the rank. */
-static idx qr(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w) {
+static idx qr(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w, int pivoting) {
     for (idx i = 0; i < w; i++) {
         memcpy(a->T + i * k, G + (rows != NULL ? rows[i] : i) * ld, sizeof(double) * k);
         a->perm[i] = i;
@@ -192,7 +138,7 @@ static idx qr(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w
     for (idx j = 0; j < top; j++) {
         idx pivot = j;
         double best = -1.0;
-        for (idx i = j; i < w; i++) {
+        for (idx i = j; i < (pivoting ? w : j + 1); i++) {
             double squares = dot(a->T + i * k + j, a->T + i * k + j, k - j);
             if (squares > best) {
                 best = squares;
@@ -227,31 +173,6 @@ static idx qr(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w
         rank++;
     }
     return rank;
-}
-
-/* qr without the pivoting, in the same layout (a.perm the identity), for certified(): M = G^T (k x w, column
- * i row i of G, stride ld) = Q R. Returns 0 where a column has no length left (a dependency), else w. The
- * smallest |R_jj| bounds sigma_min from above; certified() compares it with its threshold. */
-static idx qr_plain(algebra *a, const double *G, idx ld, idx k, idx w) {
-    for (idx i = 0; i < w; i++) {
-        memcpy(a->T + i * k, G + i * ld, sizeof(double) * k);
-        a->perm[i] = i;
-    }
-    for (idx j = 0; j < w; j++) {
-        double *v = a->T + j * k + j, size = sqrt(dot(v, v, k - j)), head = v[0];
-        if (!(size > 0.0))
-            return 0;
-        a->diag[j] = -copysign(size, head);
-        v[0] = head - a->diag[j];
-        a->beta[j] = 2.0 / dot(v, v, k - j);
-        for (idx i = j + 1; i < w; i++) {
-            double *u = a->T + i * k + j;
-            double along = a->beta[j] * dot(v, u, k - j);
-            for (idx r = 0; r < k - j; r++)
-                u[r] -= along * v[r];
-        }
-    }
-    return w;
 }
 
 /* x <- Q^T x (transposed) or Q x, Q of qr's rank reflectors. */
@@ -359,7 +280,7 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
         s->free_rows[out->rows[i]] = 0;
     idx limit = 50 + 10 * (r + k);
     for (idx pass = 0; pass < limit; pass++) {
-        idx w = out->count, rank = qr(a, G, ld, k, out->rows, w);
+        idx w = out->count, rank = qr(a, G, ld, k, out->rows, w, 1);
         for (idx i = 0; i < k; i++)
             step[i] = 0.0;
         if (rank < k && marked == k) { /* the projection of target - z on the face */
@@ -740,7 +661,7 @@ static void svd_of_j(exact_t *e, double rank_tol, double *Jw, double *Um, double
     }
     /* N: the reflectors of the QR of V (columns: V's) applied to e_rank, ..., e_{n-1} */
     algebra *a = &e->s.a;
-    idx kept = qr(a, e->Vt, n, n, NULL, rank);
+    idx kept = qr(a, e->Vt, n, n, NULL, rank, 1);
     for (idx j = 0; j < e->d; j++) {
         double *b = e->Nt + j * n;
         for (idx i = 0; i < n; i++)
@@ -1273,7 +1194,8 @@ static void multipliers(exact_t *e, double s, const double *dq, double *y, doubl
 
 /* exact._Exact._certified: the greedy answer itself, with its multipliers, when they prove it optimal (1),
  * else 0 (the active-set method takes over). The rows' independence is decided from the diagonal of a
- * Householder QR of K_hat^T (exact.py: from its singular values); the rest is the specification's. */
+ * Householder QR of K_hat^T without pivoting (exact.py: from its singular values); the rest is the
+ * specification's. */
 static int certified(exact_t *e, const sns_start *g, double *dq, int64_t *active, int64_t *limiting, double *y,
                      double *v, double *lam, double *mu, sns_exact_report *report) {
     if (g == NULL || !g->direction_kept || (g->status != SNS_OK && g->status != SNS_SCALED))
@@ -1309,7 +1231,7 @@ static int certified(exact_t *e, const sns_start *g, double *dq, int64_t *active
             K[i * n + j] = row[j] / norm;
     }
     algebra *a = &e->s.a;
-    if (p > n || qr_plain(a, K, n, n, p) < p)
+    if (p > n || qr(a, K, n, n, NULL, p, 0) < p)
         return 0; /* more rows than coordinates: dependent */
     double first = fabs(a->diag[0]), smallest = first;
     for (idx j = 1; j < p; j++)

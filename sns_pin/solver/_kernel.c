@@ -27,7 +27,7 @@
  * STACK_DOUBLES and STACK_INTS, else in one block from malloc. max and min are Python's (the first argument
  * unless the second compares greater, or smaller), as in the reference.
  */
-#include "_kernel.h"
+#include "_dense.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -55,7 +55,6 @@
 
 enum { STACK_DOUBLES = 4096, STACK_INTS = 512 }; /* 36 KB: n = 30, c = 70 fits */
 
-typedef int64_t idx;
 
 /* The work arrays of a solve, carved once from a block of doubles and one of int64s (work_carved): each in
  * an array of its own type, so that no double is read through an int64 lvalue or the converse (strict
@@ -127,8 +126,6 @@ enum { VM_ROWS = 9, VN_ROWS = 8, VC_ROWS = 9, VI_ROWS = 4 };
 #define ALWAYS_INLINE inline
 #endif
 
-static inline double pmax(double a, double b) { return b > a ? b : a; }
-static inline double pmin(double a, double b) { return b < a ? b : a; }
 
 /* How many entries are NaN, infinite or beyond LARGEST in size (one pass, no branch). */
 static idx irregular(const double *v, idx size) {
@@ -209,89 +206,6 @@ static fault_t value_fault(const double *J, const double *xdot, const double *A,
         if (b_min[h] > b_max[h])
             return (fault_t){SNS_EMPTY_BOX, 3, h};
     return none;
-}
-
-/* Sums of products a . b: of fewer than LANES_FROM terms in order; of more in four interleaved partial sums,
- * term r into part r mod 4 (the tail after the last full four in order, after the parts were added as
- * (p0 + p1) + (p2 + p3)). GCC and Clang run the four parts as one vector (two in the portable build), other
- * compilers as four scalars: the same operations on every lane, so the same rounding. */
-enum { LANES_FROM = 8 };
-
-#if defined(__GNUC__)
-typedef double lanes __attribute__((vector_size(4 * sizeof(double))));
-#define LOAD(v, p) __builtin_memcpy(&(v), (p), sizeof(v))
-#endif
-
-static inline double dot(const double *restrict a, const double *restrict b, idx count) {
-    double total = 0.0;
-    if (count < LANES_FROM) {
-        for (idx r = 0; r < count; r++)
-            total += a[r] * b[r];
-        return total;
-    }
-    idx r = 0;
-    {
-#if defined(__GNUC__)
-        lanes part = {0.0, 0.0, 0.0, 0.0}, x, y;
-        for (; r + 4 <= count; r += 4) {
-            LOAD(x, a + r);
-            LOAD(y, b + r);
-            part += x * y;
-        }
-#else
-        double part[4] = {0.0, 0.0, 0.0, 0.0};
-        for (; r + 4 <= count; r += 4)
-            for (int l = 0; l < 4; l++)
-                part[l] += a[r + l] * b[r + l];
-#endif
-        total = (part[0] + part[1]) + (part[2] + part[3]);
-    }
-    for (; r < count; r++)
-        total += a[r] * b[r];
-    return total;
-}
-
-/* *first = a . b and *second = a . d, each summed as dot sums it, in one pass over a. */
-static inline void dot2(const double *restrict a, const double *restrict b, const double *restrict d, idx count,
-                        double *first, double *second) {
-    double one = 0.0, two = 0.0;
-    if (count < LANES_FROM) {
-        for (idx r = 0; r < count; r++) {
-            one += a[r] * b[r];
-            two += a[r] * d[r];
-        }
-        *first = one;
-        *second = two;
-        return;
-    }
-    idx r = 0;
-    {
-#if defined(__GNUC__)
-        lanes part = {0.0, 0.0, 0.0, 0.0}, other = part, x, y, z;
-        for (; r + 4 <= count; r += 4) {
-            LOAD(x, a + r);
-            LOAD(y, b + r);
-            LOAD(z, d + r);
-            part += x * y;
-            other += x * z;
-        }
-#else
-        double part[4] = {0.0, 0.0, 0.0, 0.0}, other[4] = {0.0, 0.0, 0.0, 0.0};
-        for (; r + 4 <= count; r += 4)
-            for (int l = 0; l < 4; l++) {
-                part[l] += a[r + l] * b[r + l];
-                other[l] += a[r + l] * d[r + l];
-            }
-#endif
-        one = (part[0] + part[1]) + (part[2] + part[3]);
-        two = (other[0] + other[1]) + (other[2] + other[3]);
-    }
-    for (; r < count; r++) {
-        one += a[r] * b[r];
-        two += a[r] * d[r];
-    }
-    *first = one;
-    *second = two;
 }
 
 /* One-sided Jacobi SVD of G[:, :k] (m rows of stride ld), in place; singular values in sigma (m).
@@ -540,24 +454,6 @@ static ALWAYS_INLINE void apply_pinv(const double *restrict task_r, const double
             }
         }
     }
-}
-
-/* |v[:count]|, rescaled when the sum of squares over- or underflows (FEW_SQUARES). */
-static double length(const double *v, idx count) {
-    double total = dot(v, v, count);
-    if (FEW_SQUARES <= total && total < INFINITY)
-        return sqrt(total);
-    double big = 0.0;
-    for (idx i = 0; i < count; i++)
-        big = pmax(big, fabs(v[i]));
-    if (big == 0.0 || !(big < INFINITY))
-        return big;
-    total = 0.0;
-    for (idx i = 0; i < count; i++) {
-        double x = v[i] / big;
-        total += x * x;
-    }
-    return big * sqrt(total);
 }
 
 /* a . v for a row a of A; a joint row (unit >= 0: a = e_unit) reads v[unit], the products with its zeros
