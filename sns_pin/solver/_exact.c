@@ -994,6 +994,17 @@ static void polish(exact_t *e, double *dq, double *scale, idx status, const int6
     *scale = moved;
 }
 
+/* exact._Exact._nearest_zero: min |z|^2 over the rows p from the feasible start, starting from those of
+ * e->candidates[:total] that are at a bound there, into out. */
+static void nearest_zero(exact_t *e, const rows_t *p, const double *start, idx total, optimum *out) {
+    idx count = at_bounds(&e->s, p, start, e->candidates, total, e->wrows, e->wsides);
+    for (idx j = 0; j < p->k; j++) {
+        e->penalised[j] = 1;
+        e->vec[j] = 0.0;
+    }
+    minimise(&e->s, p, e->penalised, e->vec, start, e->wrows, e->wsides, count, out);
+}
+
 /* exact._Exact._result: dq polished (but INFEASIBLE) and checked against the boxes, the report's figures;
  * status may become INFEASIBLE. active: the count rows of the last phase's working set (original indices). */
 static void result(exact_t *e, double *dq, double scale, idx status, const optimum *first, const optimum *second,
@@ -1063,12 +1074,7 @@ static void infeasible(exact_t *e, const optimum *zero, double distance, double 
         e->candidates[h] = h;
     }
     rows_t widened = {e->hat, n, r, n, e->shifted_lo, e->shifted_hi};
-    idx count = at_bounds(&e->s, &widened, zero->z, e->candidates, r, e->wrows, e->wsides);
-    for (idx j = 0; j < n; j++) {
-        e->penalised[j] = 1;
-        e->vec[j] = 0.0;
-    }
-    minimise(&e->s, &widened, e->penalised, e->vec, zero->z, e->wrows, e->wsides, count, &e->first);
+    nearest_zero(e, &widened, zero->z, r, &e->first);
     for (idx j = 0; j < n; j++)
         dq[j] = e->kappa * e->first.z[j];
     report->count = report->limits = 0;
@@ -1133,12 +1139,7 @@ static void relaxed_or_infeasible(exact_t *e, double *dq, int64_t *active, sns_e
     rows_t norm_rows = {e->Gr + rank, n, r, d, e->shifted_lo, e->shifted_hi};
     for (idx i = 0; i < e->first.count; i++)
         e->candidates[i] = e->first.rows[i];
-    idx count = at_bounds(&e->s, &norm_rows, err + rank, e->candidates, e->first.count, e->wrows, e->wsides);
-    for (idx j = 0; j < d; j++) {
-        e->penalised[j] = 1;
-        e->vec[j] = 0.0;
-    }
-    minimise(&e->s, &norm_rows, e->penalised, e->vec, err + rank, e->wrows, e->wsides, count, &e->second);
+    nearest_zero(e, &norm_rows, err + rank, e->first.count, &e->second);
     for (idx j = 0; j < n; j++) {
         double value = 0.0;
         for (idx i = 0; i < d; i++)
@@ -1366,12 +1367,7 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     for (idx i = 0; i < e->first.count; i++)
         if (e->first.rows[i] < r)
             e->candidates[total++] = e->first.rows[i];
-    idx count = at_bounds(&e->s, &norm_rows, e->first.z + 1, e->candidates, total, e->wrows, e->wsides);
-    for (idx j = 0; j < d; j++) {
-        e->penalised[j] = 1;
-        e->vec[j] = 0.0;
-    }
-    minimise(&e->s, &norm_rows, e->penalised, e->vec, e->first.z + 1, e->wrows, e->wsides, count, &e->second);
+    nearest_zero(e, &norm_rows, e->first.z + 1, total, &e->second);
     for (idx j = 0; j < n; j++) {
         double value = 0.0;
         for (idx i = 0; i < d; i++)

@@ -240,10 +240,9 @@ class _Exact:
     def _start(self, greedy, G, lower, upper):
         """The greedy answer as ``(s, w)`` and its saturated rows at their bounds, or ``(None, ())``."""
         if greedy is not None and greedy.status in (SNSStatus.OK, SNSStatus.SCALED, SNSStatus.SINGULAR):
-            s = 0.0 if self.singular else greedy.scale
+            s = greedy.scale
             if self.singular:  # the greedy scale of the achievable part is not reported: take the dq's own
-                d = self.d0 @ greedy.dq / max(self.d0 @ self.d0, 1e-300)
-                s = min(max(d, 0.0), 1.0)
+                s = min(max(self.d0 @ greedy.dq / max(self.d0 @ self.d0, 1e-300), 0.0), 1.0)
             z = np.concatenate([[s], self.N.T @ greedy.dq / self.kappa])
             if self._inside(G, lower, upper, z):
                 position = {int(h): i for i, h in enumerate(self.rows)}
@@ -283,10 +282,14 @@ class _Exact:
         """Step 2: ``min |w|^2`` over the boxes with ``s`` fixed, from the scale step's end."""
         shift = self.hat @ (s * self.d0 / self.kappa)
         G = self.hat @ self.N
-        lower, upper = self.lower - shift, self.upper - shift
-        w = scale_end.z[1:]
-        working = self._at_bounds(G, lower, upper, w, [h for h, _ in scale_end.working if h < G.shape[0]])
-        return minimise(G, lower, upper, np.ones(G.shape[1], dtype=bool), np.zeros(G.shape[1]), w, working)
+        rows = [h for h, _ in scale_end.working if h < G.shape[0]]
+        return self._nearest_zero(G, self.lower - shift, self.upper - shift, scale_end.z[1:], rows)
+
+    def _nearest_zero(self, G, lower, upper, z, rows) -> Optimum:
+        """``min |z|^2`` over ``lower <= G z <= upper`` from a feasible ``z``, starting from those of ``rows``
+        (indices of ``G``) that are at a bound there."""
+        working = self._at_bounds(G, lower, upper, z, rows)
+        return minimise(G, lower, upper, np.ones(G.shape[1], dtype=bool), np.zeros(G.shape[1]), z, working)
 
     def _multipliers(self, s, scale_end: Optimum, norm_end: Optimum, dq) -> Multipliers:
         """The KKT multipliers in the problem's own units (see :class:`Multipliers`)."""
@@ -326,36 +329,20 @@ class _Exact:
         e = error.z[: self.rank]
         shift = shift + self.hat @ (columns @ e)
         G_w = self.hat @ self.N
-        working = self._at_bounds(
-            G_w,
-            self.lower - shift,
-            self.upper - shift,
-            error.z[self.rank :],
-            [h for h, _ in error.working],
-        )
-        w = minimise(
-            G_w,
-            self.lower - shift,
-            self.upper - shift,
-            np.ones(G_w.shape[1], dtype=bool),
-            np.zeros(G_w.shape[1]),
-            error.z[self.rank :],
-            working,
-        )
+        rows = [h for h, _ in error.working]
+        w = self._nearest_zero(G_w, self.lower - shift, self.upper - shift, error.z[self.rank :], rows)
         dq = self.kappa * (columns @ e + d + self.N @ w.z)
         active = tuple(int(self.rows[h]) for h, _ in w.working)
         return self._result(dq, 0.0, SNSStatus.RELAXED, active, (), None, error, w)
 
     def _infeasible(self, z=None, distance=None) -> SNSResult:
         """INFEASIBLE: ``dq`` minimises the largest violation (in the rows' units), then ``|dq|``."""
-        n = self.A.shape[1]
         if z is None:
             z, distance = self._phase_zero(self.hat, self.lower, self.upper)
         rows = self.hat
         widening = distance * self._weights(rows.shape[0])
         lower, upper = self.lower - widening, self.upper + widening
-        working = self._at_bounds(rows, lower, upper, z, list(range(rows.shape[0])))
-        end = minimise(rows, lower, upper, np.ones(n, dtype=bool), np.zeros(n), z, working)
+        end = self._nearest_zero(rows, lower, upper, z, list(range(rows.shape[0])))
         dq = self.kappa * end.z
         return self._result(dq, 0.0, SNSStatus.INFEASIBLE, (), (), None, end, end)
 
