@@ -21,6 +21,7 @@ COMPILING = (
     "test_kernel_candidates.py",
     "test_kernel_downdate.py",
     "test_kernel_builds.py",
+    "test_kernel_proof.py",
 )
 
 

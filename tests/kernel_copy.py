@@ -46,6 +46,18 @@ class Report(ctypes.Structure):
     ]
 
 
+class Proof(ctypes.Structure):
+    """``sns_proof`` of ``_kernel.h``: pointers to the caller's arrays, then t, limits and certified."""
+
+    _fields_ = [
+        *((name, ctypes.POINTER(ctypes.c_double)) for name in ("y", "v", "lam", "mu")),
+        ("limiting", ctypes.POINTER(ctypes.c_int64)),
+        ("t", ctypes.c_double),
+        ("limits", ctypes.c_int64),
+        ("certified", ctypes.c_int),
+    ]
+
+
 def built(directory: Path, *defines: str, sources: Path = SOURCES) -> ctypes.CDLL:
     """The kernel in ``sources`` built into ``directory`` with ``-D`` for each of ``defines``.
 
@@ -75,8 +87,12 @@ def _compiled(library: Path, files: list[Path], defines: tuple[str, ...], source
     return ctypes.CDLL(str(library))
 
 
-def solved(sns_solve, J, xdot, A, b_min, b_max) -> tuple[np.ndarray, np.ndarray, Report]:
-    """``(dq, active, report)`` of the kernel function ``sns_solve`` (default tolerances)."""
+def solved(sns_solve, J, xdot, A, b_min, b_max, proof: dict | None = None) -> tuple[np.ndarray, np.ndarray, Report]:
+    """``(dq, active, report)`` of the kernel function ``sns_solve`` (default tolerances).
+
+    ``proof``: a dict to receive the kernel's proof (``certified``, ``y``, ``v``, ``t``, ``lam``, ``mu``,
+    ``limiting``), which is then asked for; None: not asked.
+    """
     J, xdot, A, b_min, b_max = (np.ascontiguousarray(x, dtype=np.float64) for x in (J, xdot, A, b_min, b_max))
     (m, n), c = J.shape, A.shape[0]
     dq, active, report = np.empty(n), np.zeros(max(c, 1), dtype=np.int64), Report()
@@ -84,6 +100,11 @@ def solved(sns_solve, J, xdot, A, b_min, b_max) -> tuple[np.ndarray, np.ndarray,
     def pointer(array):  # read-only arrays too
         return array.ctypes.data_as(ctypes.POINTER(np.ctypeslib.as_ctypes_type(array.dtype)))
 
+    asked = None
+    if proof is not None:
+        arrays = {"y": np.zeros(m), "v": np.zeros(max(c, 1)), "lam": np.zeros(m), "mu": np.zeros(max(c, 1))}
+        limiting = np.zeros(max(c, 1), dtype=np.int64)
+        asked = Proof(*(pointer(arrays[name]) for name in ("y", "v", "lam", "mu")), pointer(limiting), 0.0, 0, 0)
     sns_solve.restype = None
     sns_solve(
         *(pointer(x) for x in (J, xdot, A, b_min, b_max)),
@@ -95,5 +116,9 @@ def solved(sns_solve, J, xdot, A, b_min, b_max) -> tuple[np.ndarray, np.ndarray,
         pointer(dq),
         pointer(active),
         ctypes.byref(report),
+        None if asked is None else ctypes.byref(asked),
     )
+    if proof is not None:
+        proof.update(arrays, v=arrays["v"][:c], mu=arrays["mu"][:c], t=asked.t, certified=bool(asked.certified))
+        proof["limiting"] = limiting[: asked.limits]
     return dq, active[: report.count], report

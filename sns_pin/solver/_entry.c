@@ -8,9 +8,10 @@
  * dq that owns its memory, Python ints in active, the SNSStatus member). C-contiguous views, read-only
  * arrays and ndarray subclasses are taken.
  *
- * With SNSOptions(optimal=True), or when the greedy answer is INFEASIBLE or breaks the direction promise,
- * the exact solve (sns_exact, _exact.c) takes over from the kernel's answer, and the SNSResult carries
- * its status (RELAXED too) and, for OK and SCALED, its Multipliers.
+ * With SNSOptions(optimal=True) the kernel is asked for the multipliers that prove its answer optimal; where
+ * it has them (most problems) its answer is the result, with them. Otherwise, and when the greedy answer is
+ * INFEASIBLE or breaks the direction promise, the exact solve (sns_exact, _exact.c) takes over from the
+ * kernel's answer, and the SNSResult carries its status (RELAXED too) and, for OK and SCALED, its Multipliers.
  *
  * Anything else (lists, strided views, other dtypes, wrong shapes), and any value the kernel rejects (NaN,
  * an infinity where none is allowed, b_min > b_max...), goes to sns.py's handler: it converts the
@@ -29,7 +30,7 @@
 #include "_exact.h"
 
 enum { RESULT_FIELDS = 10, MULTIPLIER_FIELDS = 2 };
-enum { SMALL = 128 }; /* active rows kept on the stack */
+enum { SMALL = 128 }; /* active and limiting rows kept on the stack, 64 each */
 
 enum { GIL_FROM = 500 };  /* entries of J and A beyond which the solve releases the GIL (numpy's threshold) */
 
@@ -321,23 +322,32 @@ static PyObject *solved(PyObject *const *args, const double *tolerances, int fin
         PyArray_DIM(b_max, 0) != c)
         Py_RETURN_NONE;
 
-    PyObject *dq = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
+    PyObject *dq = PyArray_SimpleNew(1, &n, NPY_DOUBLE), *flat = NULL;
     if (dq == NULL)
         return NULL;
     int64_t small[SMALL];
-    int64_t *rows = c > SMALL ? PyMem_Malloc(sizeof(int64_t) * c) : small;
+    int64_t *rows = 2 * c > SMALL ? PyMem_Malloc(sizeof(int64_t) * 2 * c) : small; /* active, then limiting */
+    PyObject *result = NULL;
+    sns_proof proof = {NULL}, *asked = NULL; /* finish EXACT: the kernel's proof, in the result's Multipliers */
     if (rows == NULL) {
-        Py_DECREF(dq);
-        return PyErr_NoMemory();
+        PyErr_NoMemory();
+        goto done;
+    }
+    if (finish == EXACT) {
+        npy_intp size = 2 * m + 2 * c + 1; /* Multipliers.flat: y (m), v (c), t, lam (m), mu (c) */
+        if ((flat = PyArray_SimpleNew(1, &size, NPY_DOUBLE)) == NULL)
+            goto done;
+        double *parts = PyArray_DATA((PyArrayObject *)flat);
+        proof = (sns_proof){parts, parts + m, parts + m + c + 1, parts + 2 * m + c + 1, rows + c, 0.0, 0, 0};
+        asked = &proof;
     }
     sns_report report;
     PyThreadState *released = ((double)c + m) * n > GIL_FROM ? PyEval_SaveThread() : NULL;
     sns_solve(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), m, n,
-              c, tolerances[0], tolerances[1], tolerances[2], PyArray_DATA((PyArrayObject *)dq), rows, &report);
+              c, tolerances[0], tolerances[1], tolerances[2], PyArray_DATA((PyArrayObject *)dq), rows, &report, asked);
     if (released != NULL)
         PyEval_RestoreThread(released);
 
-    PyObject *result = NULL;
     if (report.fault != 0) {
         result = Py_BuildValue("(LLL)", (long long)report.fault, (long long)report.fault_argument,
                                (long long)report.fault_index);
@@ -353,12 +363,23 @@ static PyObject *solved(PyObject *const *args, const double *tolerances, int fin
           ((report.status == SNS_OK || report.status == SNS_SCALED) &&
            misses_direction(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA((PyArrayObject *)dq), m, n,
                             report.scale, report.task_residual))))) {
-        int kept = !misses_direction(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA((PyArrayObject *)dq), m, n,
-                                     report.scale, report.task_residual);
-        sns_start start = {report.status,     report.scale,     PyArray_DATA((PyArrayObject *)dq),
-                           rows,              report.count,     report.limiting,
-                           report.iterations, report.task_rank, report.max_violation,
-                           report.task_residual, kept};
+        if (proof.certified && !misses_direction(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA((PyArrayObject *)dq),
+                                                 m, n, report.scale, report.task_residual)) {
+            /* the kernel's answer, proven optimal by its own factors */
+            proof.y[m + c] = proof.t; /* Multipliers.flat[m + c]: t, after v */
+            PyArray_CLEARFLAGS((PyArrayObject *)dq, NPY_ARRAY_WRITEABLE);
+            PyArray_CLEARFLAGS((PyArrayObject *)flat, NPY_ARRAY_WRITEABLE);
+            PyObject *fields[MULTIPLIER_FIELDS] = {flat, PyLong_FromLongLong(m)};
+            flat = NULL; /* owned by fields now */
+            PyObject *multipliers = tuple_of(multipliers_type, fields, MULTIPLIER_FIELDS);
+            result = result_of(dq, report.scale, report.status, rows, report.count, report.iterations,
+                               report.task_rank, report.max_violation, report.task_residual, proof.limiting,
+                               proof.limits, multipliers);
+            dq = NULL; /* stolen */
+            goto done;
+        }
+        sns_start start = {report.status, report.scale, PyArray_DATA((PyArrayObject *)dq), rows, report.count,
+                           report.limiting};
         result = exact_result(J, xdot, A, b_min, b_max, tolerances, start, dq);
         dq = NULL; /* stolen */
         goto done;
@@ -373,6 +394,7 @@ done:
     if (rows != small)
         PyMem_Free(rows);
     Py_XDECREF(dq);
+    Py_XDECREF(flat);
     return result;
 }
 

@@ -1,6 +1,7 @@
 /* The exact solve: sns_pin/solver/exact.py and active_set.py (the numpy specification), in C.
  *
- * Same phases, same decisions, same answers (to rounding) as the specification: the SVD of J, then in the
+ * Same phases, same decisions, same answers (to rounding) as the specification, but for exact._Exact._certified,
+ * which the kernel makes from its own factors (prove in _kernel.c, asked for by the entry): the SVD of J, then in the
  * coordinates (s, w) of dq = s d0 + N w the scale phase min (s - 1)^2 warm-started at the greedy answer,
  * the norm phase min |w|^2 with s fixed, phase 0 (the elastic problem) where no start is known, and the
  * RELAXED and INFEASIBLE answers. What changes is the linear algebra:
@@ -40,8 +41,6 @@
 #define SIGN 1e-10        /* active_set.SIGN: a multiplier below -SIGN |gradient| is negative */
 #define INDEPENDENT 1e-10 /* exact._at_bounds: a row adds to the rank when the smallest singular value passes this */
 #define FULL 1e-12        /* exact.FULL: a scale within this of 1 is 1 */
-#define CERTIFIED 1e-10      /* exact.CERTIFIED: at a bound, a multiplier's wrong sign, a residual: within this */
-#define CERTIFIED_RANK 1e-9  /* exact.CERTIFIED_RANK: a dependency among the unit rows below this, relative */
 #define UNREACHABLE 1e100 /* exact.UNREACHABLE: a bound this far from 0 (in units of kappa) is beyond reach */
 
 
@@ -125,10 +124,10 @@ typedef struct {
 } algebra;
 
 /* Householder QR of M = G_W^T (k x w: column i is row rows[i] of G, stride ld; rows NULL: the first w rows),
- * with column pivoting unless pivoting is 0 (certified() needs no rank revealed, only the smallest |R_jj|):
- * M P = Q R, Q = H_0 ... H_{rank-1}. Stops at the first |R_jj| <= RANK max(1, |R_00|). Column i of M is a.T[i * k:], reflector j is T[j * k + j:] with a.beta[j]; R_ji (j < i) is
- * T[i * k + j], R_jj is a.diag[j]. Returns the rank. */
-static idx qr(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w, int pivoting) {
+ * with column pivoting: M P = Q R, Q = H_0 ... H_{rank-1}. Stops at the first |R_jj| <= RANK max(1, |R_00|).
+ * Column i of M is a.T[i * k:], reflector j is T[j * k + j:] with a.beta[j]; R_ji (j < i) is T[i * k + j],
+ * R_jj is a.diag[j]. Returns the rank. */
+static idx qr(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w) {
     for (idx i = 0; i < w; i++) {
         memcpy(a->T + i * k, G + (rows != NULL ? rows[i] : i) * ld, sizeof(double) * k);
         a->perm[i] = i;
@@ -138,7 +137,7 @@ static idx qr(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w
     for (idx j = 0; j < top; j++) {
         idx pivot = j;
         double best = -1.0;
-        for (idx i = j; i < (pivoting ? w : j + 1); i++) {
+        for (idx i = j; i < w; i++) {
             double squares = dot(a->T + i * k + j, a->T + i * k + j, k - j);
             if (squares > best) {
                 best = squares;
@@ -280,7 +279,7 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
         s->free_rows[out->rows[i]] = 0;
     idx limit = 50 + 10 * (r + k);
     for (idx pass = 0; pass < limit; pass++) {
-        idx w = out->count, rank = qr(a, G, ld, k, out->rows, w, 1);
+        idx w = out->count, rank = qr(a, G, ld, k, out->rows, w);
         for (idx i = 0; i < k; i++)
             step[i] = 0.0;
         if (rank < k && marked == k) { /* the projection of target - z on the face */
@@ -661,7 +660,7 @@ static void svd_of_j(exact_t *e, double rank_tol, double *Jw, double *Um, double
     }
     /* N: the reflectors of the QR of V (columns: V's) applied to e_rank, ..., e_{n-1} */
     algebra *a = &e->s.a;
-    idx kept = qr(a, e->Vt, n, n, NULL, rank, 1);
+    idx kept = qr(a, e->Vt, n, n, NULL, rank);
     for (idx j = 0; j < e->d; j++) {
         double *b = e->Nt + j * n;
         for (idx i = 0; i < n; i++)
@@ -1193,135 +1192,6 @@ static void multipliers(exact_t *e, double s, const double *dq, double *y, doubl
     report->multiplied = 1;
 }
 
-/* exact._Exact._certified: the greedy answer itself, with its multipliers, when they prove it optimal (1),
- * else 0 (the active-set method takes over). The rows' independence is decided from the diagonal of a
- * Householder QR of K_hat^T without pivoting (exact.py: from its singular values); the rest is the
- * specification's. */
-static int certified(exact_t *e, const sns_start *g, double *dq, int64_t *active, int64_t *limiting, double *y,
-                     double *v, double *lam, double *mu, sns_exact_report *report) {
-    if (g == NULL || !g->direction_kept || (g->status != SNS_OK && g->status != SNS_SCALED))
-        return 0;
-    int scaled = g->status == SNS_SCALED;
-    idx m = e->m, n = e->n, c = e->c, S = g->count, w = S + scaled, p = m + S;
-    if ((scaled && g->limiting < 0) || p > e->R || p * n > e->R * e->K || w > e->R)
-        return 0;
-    idx *rows = e->candidates, *sides = e->wsides;
-    double size = length(g->dq, n), *lengths = e->s.norms, *K = e->Ge;
-    for (idx i = 0; i < w; i++) {
-        idx h = i < S ? g->active[i] : g->limiting;
-        for (idx j = 0; j < i; j++)
-            if (rows[j] == h)
-                return 0;
-        rows[i] = h;
-        double norm = length(e->A + h * n, n), value = dot(e->A + h * n, g->dq, n);
-        double near = CERTIFIED * (fabs(value) + norm * size);
-        int up = fabs(value - e->b_max[h]) <= near, down = fabs(value - e->b_min[h]) <= near;
-        if (!(norm > 0.0) || !(up || down))
-            return 0;
-        sides[i] = up ? 1 : -1;
-        if (i < S)
-            lengths[m + i] = norm;
-    }
-    for (idx i = 0; i < p; i++) { /* K_hat: J's rows, then A_S's, at unit length */
-        const double *row = i < m ? e->J + i * n : e->A + rows[i - m] * n;
-        double norm = i < m ? length(row, n) : lengths[i];
-        if (!(norm > 0.0))
-            return 0;
-        lengths[i] = norm;
-        for (idx j = 0; j < n; j++)
-            K[i * n + j] = row[j] / norm;
-    }
-    algebra *a = &e->s.a;
-    if (p > n || qr(a, K, n, n, NULL, p, 0) < p)
-        return 0; /* more rows than coordinates: dependent */
-    double first = fabs(a->diag[0]), smallest = first;
-    for (idx j = 1; j < p; j++)
-        smallest = pmin(smallest, fabs(a->diag[j]));
-    if (!(smallest > CERTIFIED_RANK * first))
-        return 0; /* dependent rows: the multipliers would not be unique */
-    double *x = a->x, *solution = a->y;
-    /* w = P R^{-1} (Q^T x)[:p], the least squares of K_hat^T w = x; returns |(Q^T x)[p:]|, the residual */
-#define SOLVE_K(target)                                                                                      \
-    do {                                                                                                     \
-        reflect(a, n, p, x, 1);                                                                              \
-        residual = 0.0;                                                                                      \
-        for (idx i = p; i < n; i++)                                                                          \
-            residual += x[i] * x[i];                                                                         \
-        residual = sqrt(residual);                                                                           \
-        for (idx i = p - 1; i >= 0; i--) {                                                                   \
-            double value = x[i];                                                                             \
-            for (idx j = i + 1; j < p; j++)                                                                  \
-                value -= a->T[j * n + i] * solution[j];                                                      \
-            solution[i] = value / a->diag[i];                                                                \
-        }                                                                                                    \
-        for (idx i = 0; i < p; i++)                                                                          \
-            (target)[a->perm[i]] = solution[i] / lengths[a->perm[i]];                                        \
-    } while (0)
-    double residual, *coefficients = e->s.rhs, largest = 0.0; /* K R >= 2 p + 1 entries */
-    memcpy(x, g->dq, sizeof(double) * n);
-    SOLVE_K(coefficients);
-    if (!(residual <= CERTIFIED * size))
-        return 0; /* dq is not the minimum-norm velocity of its saturated rows */
-    for (idx i = 0; i < p; i++)
-        largest = pmax(largest, fabs(coefficients[i]));
-    for (idx i = 0; i < S; i++)
-        if (coefficients[m + i] * sides[i] > CERTIFIED * largest)
-            return 0;
-    double t = 1.0;
-    for (idx h = 0; h < c; h++)
-        v[h] = mu[h] = 0.0;
-    for (idx a_ = 0; a_ < m; a_++)
-        y[a_] = 0.0;
-    if (scaled) { /* the scale: A_k in the span of K's rows, the dependency leaning on the rows' bounds */
-        idx k = rows[S];
-        double norm = length(e->A + k * n, n), *z = coefficients + p; /* p + 1 of them */
-        for (idx j = 0; j < n; j++)
-            x[j] = e->A[k * n + j] / norm;
-        SOLVE_K(z);
-        if (!(residual <= CERTIFIED_RANK))
-            return 0;
-        z[p] = -1.0 / norm; /* sum z_i K_i - A_k = 0 */
-        double along = -dot(e->xdot, z, m), most = 0.0;
-        if (!(fabs(along) > 0.0))
-            return 0;
-        for (idx i = 0; i <= p; i++)
-            z[i] /= along;
-        for (idx i = 0; i < w; i++)
-            most = pmax(most, fabs(z[m + i]));
-        for (idx i = 0; i < w; i++)
-            if (z[m + i] * sides[i] < -CERTIFIED * most)
-                return 0;
-        for (idx a_ = 0; a_ < m; a_++)
-            y[a_] = z[a_];
-        for (idx i = 0; i < w; i++)
-            v[rows[i]] = z[m + i] * sides[i] < 0.0 ? 0.0 : z[m + i];
-        t = 0.0;
-    }
-#undef SOLVE_K
-    for (idx a_ = 0; a_ < m; a_++)
-        lam[a_] = coefficients[a_];
-    for (idx i = 0; i < S; i++)
-        mu[rows[i]] = coefficients[m + i] * sides[i] > 0.0 ? 0.0 : coefficients[m + i];
-    memcpy(dq, g->dq, sizeof(double) * n);
-    for (idx i = 0; i < S; i++)
-        active[i] = g->active[i];
-    report->count = S;
-    report->limits = 0;
-    if (scaled)
-        for (idx i = 0; i < w; i++)
-            if (v[rows[i]] != 0.0)
-                limiting[report->limits++] = rows[i];
-    report->status = g->status;
-    report->scale = g->scale;
-    report->iterations = g->iterations;
-    report->task_rank = g->task_rank;
-    report->max_violation = g->max_violation;
-    report->task_residual = g->task_residual;
-    report->scale_bound = t;
-    report->multiplied = 1;
-    return 1;
-}
-
 /* exact._Exact.run. */
 static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active, int64_t *limiting, double *y,
                 double *v, double *lam, double *mu, int constant_out, sns_exact_report *report) {
@@ -1388,77 +1258,10 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     result(e, dq, s, status, &e->first, &e->second, active, e->second.count, report);
 }
 
-/* certified() where the greedy answer is OK with no saturated row (most control steps): dq = J^# xdot is the
- * minimum-norm velocity of the task, inside every box, so it is optimal and y = 0, v = 0, mu = 0, t = 1; lam
- * solves J J^T lam = J dq = xdot, by a Cholesky factorisation of the Gram matrix of J's unit rows (its
- * pivots decide J's rank: a pivot below CERTIFIED_RANK^2 of the largest is a dependency). Returns 0 where
- * that does not apply (the general certificate, or the active-set method, takes over). */
-enum { FREE_TASKS = 8 };
-static int certified_free(const double *J, const double *xdot, idx m, idx n, idx c, const sns_start *g, double *dq,
-                          double *y, double *v, double *lam, double *mu, sns_exact_report *report) {
-    if (g == NULL || !g->direction_kept || g->status != SNS_OK || g->count != 0 || m > FREE_TASKS || m > n)
-        return 0;
-    double gram[FREE_TASKS * FREE_TASKS], lengths[FREE_TASKS], x[FREE_TASKS], largest = 0.0;
-    for (idx i = 0; i < m; i++) {
-        lengths[i] = length(J + i * n, n);
-        if (!(lengths[i] > 1e-100 && lengths[i] < 1e100))
-            return 0;
-    }
-    for (idx i = 0; i < m; i++)
-        for (idx j = 0; j <= i; j++)
-            gram[i * m + j] = dot(J + i * n, J + j * n, n) / (lengths[i] * lengths[j]);
-    for (idx j = 0; j < m; j++) { /* L L^T, L in the lower triangle */
-        double pivot = gram[j * m + j];
-        for (idx k = 0; k < j; k++)
-            pivot -= gram[j * m + k] * gram[j * m + k];
-        largest = pmax(largest, pivot);
-        if (!(pivot > CERTIFIED_RANK * CERTIFIED_RANK * largest))
-            return 0; /* J's rows are (nearly) dependent */
-        gram[j * m + j] = sqrt(pivot);
-        for (idx i = j + 1; i < m; i++) {
-            double value = gram[i * m + j];
-            for (idx k = 0; k < j; k++)
-                value -= gram[i * m + k] * gram[j * m + k];
-            gram[i * m + j] = value / gram[j * m + j];
-        }
-    }
-    for (idx i = 0; i < m; i++) { /* (D^-1 J J^T D^-1) x = D^-1 xdot, lam = D^-1 x */
-        double value = xdot[i] / lengths[i];
-        for (idx k = 0; k < i; k++)
-            value -= gram[i * m + k] * x[k];
-        x[i] = value / gram[i * m + i];
-    }
-    for (idx i = m - 1; i >= 0; i--) {
-        double value = x[i];
-        for (idx k = i + 1; k < m; k++)
-            value -= gram[k * m + i] * x[k];
-        x[i] = value / gram[i * m + i];
-    }
-    for (idx i = 0; i < m; i++) {
-        lam[i] = x[i] / lengths[i];
-        y[i] = 0.0;
-    }
-    for (idx h = 0; h < c; h++)
-        v[h] = mu[h] = 0.0;
-    memcpy(dq, g->dq, sizeof(double) * n);
-    report->status = SNS_OK;
-    report->scale = g->scale;
-    report->iterations = g->iterations;
-    report->task_rank = g->task_rank;
-    report->max_violation = g->max_violation;
-    report->task_residual = g->task_residual;
-    report->count = report->limits = 0;
-    report->scale_bound = 1.0;
-    report->multiplied = 1;
-    return 1;
-}
-
 int sns_exact(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
               int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, const sns_start *start, double *dq,
               int64_t *active, int64_t *limiting, double *y, double *v, double *lam, double *mu,
               sns_exact_report *report) {
-    if (certified_free(J, xdot, m, n, c, start, dq, y, v, lam, mu, report))
-        return 0;
     idx K = n + 2, R = 2 * (c + 1) + 1, big = m > n ? m : n;
     R = R > m ? R : m;
     R = R > K ? R : K;
@@ -1565,17 +1368,6 @@ int sns_exact(const double *J, const double *xdot, const double *A, const double
 
     e.R = R;
     e.K = K;
-    if (certified(&e, start, dq, active, limiting, y, v, lam, mu, report)) {
-        for (idx a = 0; a < m && unit != 1.0; a++) { /* back to the units of J (below) */
-            y[a] /= unit;
-            lam[a] /= unit;
-        }
-        if (block != stack)
-            free(block);
-        if (int_block != stack_ints)
-            free(int_block);
-        return 0;
-    }
     svd_of_j(&e, rank_tol, Jw, Um, sig);
     e.kappa = 0.0;
     int constant_out = setup(&e, bound_tol, reach);

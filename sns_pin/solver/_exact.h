@@ -10,17 +10,13 @@
 enum { SNS_RELAXED = SNS_SINGULAR + 1 };
 
 /* The greedy answer the exact solve starts from (the kernel's): its status, scale, dq (n), saturated
- * rows (active[:count]) and limiting row (-1: none), and the figures of its report, which a certified
- * answer keeps. */
+ * rows (active[:count]) and limiting row (-1: none). */
 typedef struct {
     int64_t status;
     double scale;
     const double *dq;
     const int64_t *active;
     int64_t count, limiting;
-    int64_t iterations, task_rank;
-    double max_violation, task_residual;
-    int64_t direction_kept; /* 0: the answer breaks the direction promise; it cannot be certified */
 } sns_start;
 
 typedef struct {

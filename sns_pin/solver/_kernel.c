@@ -14,12 +14,15 @@
  *  - otherwise (rank in doubt) the pass takes a one-sided Jacobi SVD of M and decides the rank as the
  *    reference does, with rank_tol sigma_max(J);
  *  - the passes' candidate velocities (E9, E10) are checked against the boxes after the loop, and only
- *    when it ends below scale 1, largest scale first (best_candidate); the reference checks each in its pass.
+ *    when it ends below scale 1, largest scale first (best_candidate); the reference checks each in its pass;
+ *  - asked for a proof (SNSOptions(optimal=True)), each candidate keeps what its pass's factors give the
+ *    multipliers (keep_proof), and prove() finishes those of the answer: exact._Exact._certified, which
+ *    takes an SVD where this takes the loop's own factors.
  *
  * solve() runs the reference's _Solve.run, and its steps are named after the reference's: pinv (_pinv),
  * achievable_task, row_tolerances, scale_intervals (with _exact_scale), most_critical, crossed_bound,
- * saturate (_saturate) and result (_result); the kernel's own steps are velocities (d_task, d_null and the
- * rows' alpha, beta), row_in_null (A_h Z) and store_candidate.
+ * saturate (_saturate), result (_result) and prove (exact._Exact._certified); the kernel's own steps are
+ * velocities (d_task, d_null and the rows' alpha, beta), row_in_null (A_h Z), store_candidate and keep_proof.
  *
  * E-numbers refer to docs/errata.md, as in the reference. Sums are taken in a fixed order (dot: in order
  * below 8 terms, else in four interleaved partial sums) and built with -ffp-contract=off: the rounding does
@@ -53,7 +56,7 @@
 #define DOWNDATE_LEAST 1e-3
 #endif
 
-enum { STACK_DOUBLES = 4096, STACK_INTS = 512 }; /* 36 KB: n = 30, c = 70 fits */
+enum { STACK_DOUBLES = 6144, STACK_INTS = 512 }; /* 52 KB: n = 30, c = 70 fits */
 
 
 /* The work arrays of a solve, carved once from a block of doubles and one of int64s (work_carved): each in
@@ -95,10 +98,16 @@ typedef struct {
     double *scales, *dqs;   /* the scale of each, and its velocity (n each) */
     int64_t *held, *counts; /* whether each holds (-1: not checked yet); its saturated rows, active[:counts[i]] */
     int64_t *limits;        /* the row whose exact bound gives each candidate's scale (-1: none) */
+    /* the proof of each candidate, and of the pass that reaches scale 1 (keep_proof, prove), when asked */
+    int64_t *provable;         /* n + 1: its factors were a QR (not the SVD) */
+    double *proof_factor;      /* (n + 1) x m x m: F with F F^T = (M M^T)^{-1} at the pass (keep_proof) */
+    double *proof_rhs, *proof_row; /* (n + 1) x m: J dq_N, and M Z^T A_k */
+    double *T;                            /* n x n: the saturated rows in the basis of their directions */
+    double *g, *along;                    /* n each: prove's residual and its part along the saturated rows */
 } sns_work;
 
 /* How many vectors sns_work holds of size m, n and c (doubles), and c (int64s); rotations counts as 3. */
-enum { VM_ROWS = 9, VN_ROWS = 8, VC_ROWS = 9, VI_ROWS = 4 };
+enum { VM_ROWS = 9, VN_ROWS = 10, VC_ROWS = 9, VI_ROWS = 4 };
 
 /* The two functions of _kernel.h are named through SNS_NAME: this file builds them as sns_solve_portable and
  * sns_inside_portable, and _kernel_x86_64_v3.c builds the whole file again for x86-64-v3 (AVX2), which
@@ -734,10 +743,10 @@ static idx best_candidate(const double *A, idx c, idx n, const int64_t *unit, co
 /* The sizes of sns_work's two blocks, in doubles and in int64s (work_carved carves them in this order), counted
  * in floating point: no integer overflow, and beyond 2^40 (8 TB) no allocation can succeed. */
 static inline double work_doubles(idx m, idx n, idx c) {
-    return (double)n * n + 2.0 * m * n + 3.0 * m * m + VM_ROWS * (double)m + VN_ROWS * (double)n + VC_ROWS * (double)c +
-           (n + 1.0) * (n + 1.0);
+    return 2.0 * n * n + 2.0 * m * n + 3.0 * m * m + VM_ROWS * (double)m + VN_ROWS * (double)n + VC_ROWS * (double)c +
+           (n + 1.0) * (n + 1.0) + (n + 1.0) * m * (m + 2.0);
 }
-static inline double work_ints(idx n, idx c) { return VI_ROWS * (double)c + 3.0 * (n + 1.0); }
+static inline double work_ints(idx n, idx c) { return VI_ROWS * (double)c + 4.0 * (n + 1.0); }
 
 static inline double *taken(double **next, idx size) {
     double *start = *next;
@@ -774,6 +783,8 @@ static ALWAYS_INLINE sns_work work_carved(double *doubles, int64_t *ints, idx m,
     w.dq = taken(&doubles, n);
     w.reflect = taken(&doubles, n);
     w.scratch = taken(&doubles, n);
+    w.g = taken(&doubles, n);
+    w.along = taken(&doubles, n);
     w.alpha = taken(&doubles, c); /* VC_ROWS vectors of c; alpha to upper in this order (screened) */
     w.beta = taken(&doubles, c);
     w.norm = taken(&doubles, c);
@@ -785,6 +796,10 @@ static ALWAYS_INLINE sns_work work_carved(double *doubles, int64_t *ints, idx m,
     w.excess = taken(&doubles, c);
     w.scales = taken(&doubles, n + 1);
     w.dqs = taken(&doubles, (n + 1) * n);
+    w.T = taken(&doubles, n * n);
+    w.proof_factor = taken(&doubles, (n + 1) * m * m);
+    w.proof_rhs = taken(&doubles, (n + 1) * m);
+    w.proof_row = taken(&doubles, (n + 1) * m);
     w.free_rows = taken_ints(&ints, c); /* VI_ROWS vectors of c */
     w.unit = taken_ints(&ints, c);
     w.violated = taken_ints(&ints, c);
@@ -792,6 +807,7 @@ static ALWAYS_INLINE sns_work work_carved(double *doubles, int64_t *ints, idx m,
     w.held = taken_ints(&ints, n + 1);
     w.counts = taken_ints(&ints, n + 1);
     w.limits = taken_ints(&ints, n + 1);
+    w.provable = taken_ints(&ints, n + 1);
     return w;
 }
 
@@ -1033,15 +1049,200 @@ static ALWAYS_INLINE void saturate(const sns_work *w, int product, idx m, idx n,
         dq_null[i] += step * z0[i];
 }
 
+/* out = F F^T x (m): (M M^T)^{-1} x for the factor F that keep_proof kept (m x m). */
+static void normal_solve(const double *restrict F, idx m, const double *restrict x, double *restrict out,
+                         double *restrict scratch) {
+    for (idx i = 0; i < m; i++) { /* F^T x */
+        double value = 0.0;
+        for (idx j = 0; j < m; j++)
+            value += F[j * m + i] * x[j];
+        scratch[i] = value;
+    }
+    for (idx i = 0; i < m; i++) {
+        double value = 0.0;
+        for (idx j = 0; j < m; j++)
+            value += F[i * m + j] * scratch[j];
+        out[i] = value;
+    }
+}
+
+/* With a proof asked: what the pass's factors give the proof of candidate `index` (prove, after the loop, for
+ * the answer's only): F with F F^T = (M M^T)^{-1} (R^{-1} of the QR, R^T R = M M^T; or V diag(1 / sigma) of
+ * the SVD M = V diag(sigma) U^T) and J dq_N, whose lam = F F^T (s task - J dq_N) is the velocity's task
+ * multiplier (s d_task + d_null = dq_N + Z M^T lam), and for the row k that gives the candidate's scale
+ * (k >= 0), M Z^T A_k, whose F F^T is the task part of A_k's dependency on [J; A_S]. A pass whose M lost
+ * rank proves nothing. Overwrites w->y. */
+static ALWAYS_INLINE void keep_proof(const sns_work *w, int product, const double *A, idx m, idx n, idx first,
+                                     pinv_t factors, idx index, idx k) {
+    w->provable[index] = factors.rank == m;
+    if (factors.rank < m)
+        return;
+    double *F = w->proof_factor + index * m * m;
+    if (factors.by == BY_SVD)
+        for (idx i = 0; i < m; i++)
+            for (idx j = 0; j < m; j++)
+                F[i * m + j] = w->V[i * m + j] / w->sigma[j];
+    else
+        memcpy(F, w->R_inv, sizeof(double) * m * m);
+    memcpy(w->proof_rhs + index * m, w->rhs, sizeof(double) * m);
+    if (k < 0)
+        return;
+    idx free = n - first;
+    row_in_null(w, product, A + k * n, w->unit[k], n, first); /* y = Z^T A_k */
+    for (idx i = 0; i < m; i++)
+        w->proof_row[index * m + i] = dot(w->M + i * n + first, w->y, free);
+}
+
+/* out[:S] = Q_S^T x: x along the directions q_0..q_{S-1} that the saturations took (rows of B, or the product
+ * form's first S reflectors, which later ones leave unchanged). */
+static void along_saturated(const sns_work *w, int product, idx n, idx S, const double *x, double *out) {
+    if (!product) {
+        for (idx j = 0; j < S; j++)
+            out[j] = dot(w->B + j * n, x, n);
+        return;
+    }
+    double *scratch = w->scratch;
+    memcpy(scratch, x, sizeof(double) * n);
+    reflected(scratch, w->B, w->reflect, 0, S, n);
+    for (idx j = 0; j < S; j++)
+        out[j] = scratch[j];
+}
+
+/* x (S) <- the solution of T^T x = x, T = w->T (S x S, lower triangular, stride n): A_S = T Q_S^T, so
+ * A_S^T x = r for r in the saturated rows' span is T^T x = Q_S^T r. */
+static void saturated_solve(const sns_work *w, idx n, idx S, double *x) {
+    for (idx j = S - 1; j >= 0; j--) {
+        double value = x[j];
+        for (idx i = j + 1; i < S; i++)
+            value -= w->T[i * n + j] * x[i];
+        x[j] = value / w->T[j * n + j];
+    }
+}
+
+/* The residual of u on [J; A_S] given its task part z (m): x (S) solves A_S^T x = u - J^T z along the saturated
+ * rows (T^T x = Q_S^T (u - J^T z)); returns |u - J^T z - A_S^T x|. g (n) is scratch. */
+static double rows_part(const sns_work *w, int product, const double *J, const double *A, const int64_t *active,
+                        idx m, idx n, idx S, const double *u, const double *z, double *g, double *x) {
+    for (idx j = 0; j < n; j++) {
+        double value = u[j];
+        for (idx a = 0; a < m; a++)
+            value -= J[a * n + j] * z[a];
+        g[j] = value;
+    }
+    along_saturated(w, product, n, S, g, x);
+    saturated_solve(w, n, S, x);
+    for (idx i = 0; i < S; i++) {
+        const double *a = A + active[i] * n;
+        for (idx j = 0; j < n; j++)
+            g[j] -= x[i] * a[j];
+    }
+    return length(g, n);
+}
+
+/* The proof of the answer (exact._Exact._certified; the multipliers of sns_pin.certificate), from the factors
+ * of the pass that gave it (keep_proof; `index`: its candidate, or the pass that reached scale 1): the
+ * saturated rows S and J are independent (the loop took each row's part outside the others, E11, and M = J Z
+ * has rank m by a certified QR), so
+ *  - the norm: dq = J^T lam + A_S^T mu with lam = s lam_task - lam_rhs and T^T mu = Q_S^T (dq - J^T lam), where
+ *    mu_h <= 0 at an upper bound and >= 0 at a lower one (within CERTIFIED of the largest), the residual below
+ *    CERTIFIED |dq|;
+ *  - the scale (SCALED, k the row that gives it): A_k = J^T z_J + A_S^T z_S (z_J = lam_row, z_S by T, the
+ *    residual below CERTIFIED_RANK |A_k|), scaled to -xdot^T z_J = 1: y = z_J, v_S = z_S, v_k = -1, each
+ *    v_h leaning on its row's own bound (>= 0 at an upper bound, <= 0 at a lower one), t = 0; OK: y = v = 0, t = 1.
+ * Leaves proof->certified 0 where a test fails (the exact solve takes over). */
+static void prove(const sns_work *w, int product, const double *J, const double *xdot, const double *A,
+                  const double *b_min, const double *b_max, idx m, idx n, idx c, idx index, const int64_t *active,
+                  const sns_report *report, sns_proof *proof) {
+    int scaled = report->status == SNS_SCALED;
+    idx S = report->count, k = report->limiting, rows = S + scaled;
+    proof->certified = 0;
+    if (index < 0 || !w->provable[index] || (report->status != SNS_OK && !scaled) || (scaled && k < 0))
+        return;
+    const double *dq = w->dq;
+    double size = length(dq, n), *g = w->g, *x = w->along, *lam = proof->lam, *mu = proof->mu;
+    int64_t *sides = proof->limiting; /* scratch until the end */
+    for (idx i = 0; i < rows; i++) { /* each row at one of its bounds */
+        idx h = i < S ? active[i] : k;
+        double value = row_times(A + h * n, w->unit[h], dq, n), near = SNS_CERTIFIED * (fabs(value) + w->norm[h] * size);
+        int up = fabs(value - b_max[h]) <= near, down = fabs(value - b_min[h]) <= near;
+        if (!(up || down))
+            return;
+        sides[i] = up ? 1 : -1;
+    }
+    for (idx i = 0; i < S; i++) { /* T: row i is A_{h_i} along q_0..q_i */
+        along_saturated(w, product, n, i + 1, A + active[i] * n, x);
+        for (idx j = 0; j < i + 1; j++)
+            w->T[i * n + j] = x[j];
+        if (!(fabs(x[i]) > 0.0))
+            return;
+    }
+    const double *F = w->proof_factor + index * m * m;
+    double s = report->scale, largest = 0.0;
+    for (idx a = 0; a < m; a++)
+        g[a] = s * w->task[a] - w->proof_rhs[index * m + a];
+    normal_solve(F, m, g, lam, w->scratch);
+    for (idx a = 0; a < m; a++)
+        largest = pmax(largest, fabs(lam[a]));
+    if (!(rows_part(w, product, J, A, active, m, n, S, dq, lam, g, x) <= SNS_CERTIFIED * size))
+        return; /* dq is not the minimum-norm velocity of its saturated rows */
+    for (idx i = 0; i < S; i++)
+        largest = pmax(largest, fabs(x[i]));
+    for (idx i = 0; i < S; i++)
+        if (x[i] * sides[i] > SNS_CERTIFIED * largest)
+            return;
+    for (idx h = 0; h < c; h++)
+        proof->v[h] = mu[h] = 0.0;
+    for (idx i = 0; i < S; i++)
+        mu[active[i]] = x[i] * sides[i] > 0.0 ? 0.0 : x[i];
+    for (idx a = 0; a < m; a++)
+        proof->y[a] = 0.0;
+    proof->t = 1.0;
+    proof->limits = 0;
+    if (!scaled) {
+        proof->certified = 1;
+        return;
+    }
+    double *z = proof->y; /* z_J = (M M^T)^{-1} M Z^T A_k, scaled into y below */
+    normal_solve(F, m, w->proof_row + index * m, z, w->scratch);
+    if (!(rows_part(w, product, J, A, active, m, n, S, A + k * n, z, g, x) <= SNS_CERTIFIED_RANK * w->norm[k]))
+        return; /* A_k is not in the span of J and the saturated rows */
+    double along = -dot(xdot, z, m);
+    if (!(fabs(along) > 0.0))
+        return;
+    double most = 1.0 / fabs(along);
+    x[S] = -1.0; /* v_k, before the scaling by 1 / along */
+    for (idx i = 0; i < S; i++)
+        most = pmax(most, fabs(x[i] / along));
+    for (idx i = 0; i < rows; i++)
+        if (x[i] / along * sides[i] < -SNS_CERTIFIED * most)
+            return;
+    for (idx a = 0; a < m; a++)
+        z[a] /= along;
+    idx limits = 0;
+    for (idx i = 0; i < rows; i++) {
+        idx h = i < S ? active[i] : k;
+        double v = x[i] / along;
+        proof->v[h] = v * sides[i] < 0.0 ? 0.0 : v;
+        sides[i] = proof->v[h] != 0.0; /* sides[i] is read no more: whether row i limits */
+    }
+    for (idx i = 0; i < rows; i++)
+        if (sides[i])
+            proof->limiting[limits++] = i < S ? active[i] : k;
+    proof->t = 0.0;
+    proof->limits = limits;
+    proof->certified = 1;
+}
+
 /* The final check (E10, E17) of w->dq at `scale` with active[:count] saturated, falling back to dq = 0 rather
- * than break a bound; then the status, the residual |J dq - scale xdot| and the report, and dq. */
-static ALWAYS_INLINE void result(const sns_work *w, const double *J, const double *xdot, const double *A,
+ * than break a bound; then the status, the residual |J dq - scale xdot| and the report, and dq. Returns
+ * whether w->dq was kept (no fallback). */
+static ALWAYS_INLINE int result(const sns_work *w, const double *J, const double *xdot, const double *A,
                                  const double *b_min, const double *b_max, idx m, idx n, idx c, double scale, idx count,
                                  idx limiting, int singular, idx iterations, idx task_rank, double *dq,
                                  sns_report *report) {
     double *dq_v = w->dq;
     double max_violation;
-    int ok = inside(A, c, n, w->unit, w->norm, w->tol, dq_v, b_min, b_max, &max_violation);
+    int ok = inside(A, c, n, w->unit, w->norm, w->tol, dq_v, b_min, b_max, &max_violation), kept = ok;
     if (!ok) { /* E10, E17: never return a broken bound */
         for (idx i = 0; i < n; i++)
             dq_v[i] = 0.0;
@@ -1075,6 +1276,7 @@ static ALWAYS_INLINE void result(const sns_work *w, const double *J, const doubl
     report->max_violation = max_violation;
     report->task_residual = sqrt(residual);
     report->limiting = status == SNS_SCALED ? limiting : -1;
+    return kept;
 }
 
 /* sns_solve for n joints: the reference's _Solve.run. sns_solve (below) also calls it with n = 6 and n = 7
@@ -1082,7 +1284,8 @@ static ALWAYS_INLINE void result(const sns_work *w, const double *J, const doubl
  * unrolls them: the same operations in the same order, so the same bits. */
 static ALWAYS_INLINE void solve(const double *J, const double *xdot, const double *A, const double *b_min,
                                 const double *b_max, idx m, idx n, idx c, double bound_tol, double rank_tol,
-                                double dependence_tol, double *dq, int64_t *active, sns_report *report) {
+                                double dependence_tol, double *dq, int64_t *active, sns_report *report,
+                                sns_proof *proof) {
     fault_t fault = value_fault(J, xdot, A, b_min, b_max, m, n, c);
     report->fault = fault.code;
     report->fault_argument = fault.argument;
@@ -1117,7 +1320,7 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         w.free_rows[h] = 1;
     rows_into(A, c, n, w.unit, w.norm);
     double sigma_max = -1.0; /* computed only when a pass needs the SVD */
-    idx first = 0, task_rank = m, candidates = 0, iterations = 0;
+    idx first = 0, task_rank = m, candidates = 0, iterations = 0, proved = -1; /* proved: the answer's candidate */
     int singular = 0, solved = 0, downdate = 0; /* downdate: R and R_inv hold the last pass's factors */
     double scale = 0.0;
     for (;;) { /* E1: repeat while a free row is violated; E13: rows enter once */
@@ -1137,6 +1340,8 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         intervals_t intervals = scale_intervals(&w, b_min, b_max, n, c);
         idx h = most_critical(&w, intervals);
         if (h < 0) {
+            if (proof != NULL)
+                keep_proof(&w, product, A, m, n, first, factors, proved = candidates, -1);
             for (idx i = 0; i < n; i++)
                 w.dq[i] = w.d_task[i] + w.d_null[i];
             scale = 1.0;
@@ -1145,6 +1350,8 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         }
         if (intervals.highest >= intervals.lowest) { /* E6: a scale keeps every row inside */
             w.limits[candidates] = intervals.exact_row;
+            if (proof != NULL)
+                keep_proof(&w, product, A, m, n, first, factors, candidates, intervals.exact_row);
             store_candidate(&w, n, candidates++, intervals, first);
         }
         idx unit = w.unit[h];
@@ -1165,23 +1372,30 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         count = best >= 0 ? w.counts[best] : 0;
         limiting = best >= 0 ? w.limits[best] : -1;
         scale = best >= 0 ? w.scales[best] : 0.0;
+        proved = best;
         for (idx i = 0; i < n; i++)
             w.dq[i] = best >= 0 ? w.dqs[best * n + i] : 0.0;
     }
-    result(&w, J, xdot, A, b_min, b_max, m, n, c, scale, count, limiting, singular, iterations, task_rank, dq, report);
+    int kept = result(&w, J, xdot, A, b_min, b_max, m, n, c, scale, count, limiting, singular, iterations, task_rank, dq,
+                      report);
+    if (proof != NULL) {
+        proof->certified = 0;
+        if (kept)
+            prove(&w, product, J, xdot, A, b_min, b_max, m, n, c, proved, active, report, proof);
+    }
     if (!on_stack)
         free(block);
 }
 
 void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
                          int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol,
-                         double *dq, int64_t *active, sns_report *report) {
+                         double *dq, int64_t *active, sns_report *report, sns_proof *proof) {
     if (n == 7)
-        solve(J, xdot, A, b_min, b_max, m, 7, c, bound_tol, rank_tol, dependence_tol, dq, active, report);
+        solve(J, xdot, A, b_min, b_max, m, 7, c, bound_tol, rank_tol, dependence_tol, dq, active, report, proof);
     else if (n == 6)
-        solve(J, xdot, A, b_min, b_max, m, 6, c, bound_tol, rank_tol, dependence_tol, dq, active, report);
+        solve(J, xdot, A, b_min, b_max, m, 6, c, bound_tol, rank_tol, dependence_tol, dq, active, report, proof);
     else
-        solve(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, dq, active, report);
+        solve(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, dq, active, report, proof);
 }
 
 #ifndef SNS_VARIANT /* once, in the portable build: the entry points, which pick a build for the CPU */
@@ -1204,15 +1418,16 @@ const char *sns_build(void) {
 
 void sns_solve(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
                int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol, double *dq,
-               int64_t *active, sns_report *report) {
+               int64_t *active, sns_report *report, sns_proof *proof) {
 #if SNS_X86_64_V3
     if (has_x86_64_v3()) {
         sns_solve_x86_64_v3(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, dq, active,
-                            report);
+                            report, proof);
         return;
     }
 #endif
-    sns_solve_portable(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, dq, active, report);
+    sns_solve_portable(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, dq, active, report,
+                       proof);
 }
 
 int sns_inside(const double *A, const double *dq, const double *b_min, const double *b_max, const double *tol,

@@ -12,6 +12,9 @@
 #define SNS_ROUNDING (16 * SNS_EPS)
 #define SNS_FEW_SQUARES 1e-280
 #define SNS_TASK_TOL 1e-9
+/* exact.CERTIFIED and exact.CERTIFIED_RANK: the proof of a greedy answer (sns_proof), by the kernel's own factors. */
+#define SNS_CERTIFIED 1e-10
+#define SNS_CERTIFIED_RANK 1e-9
 
 /* Status codes, in the order of SNSStatus's members; SNS_NO_MEMORY: the work arrays could not be allocated. */
 enum { SNS_OK, SNS_SCALED, SNS_INFEASIBLE, SNS_SINGULAR, SNS_NO_MEMORY = -1 };
@@ -36,12 +39,24 @@ typedef struct {
     int64_t limiting; /* the row whose exact bound gives the returned scale (SCALED only), -1: none */
 } sns_report;
 
+/* The multipliers that prove the kernel's answer optimal (exact._Exact._certified), asked for by
+ * SNSOptions(optimal=True): arrays of the caller, y (m), v (c), lam (m), mu (c) and limiting (c), as
+ * Multipliers orders them, with t; certified 0 when the kernel could not prove it (the exact solve decides). */
+typedef struct {
+    double *y, *v, *lam, *mu;
+    int64_t *limiting;
+    double t;
+    int64_t limits; /* the rows in limiting[]: those whose scale multiplier v is not 0 */
+    int certified;
+} sns_proof;
+
 /* The kernel's two functions, declared for the entry points (no suffix) and for each build (_portable,
  * _x86_64_v3), so that every definition is checked against one declaration.
  *
  * sns_solve: SNS solve of J dq = s xdot, b_min <= A dq <= b_max, 0 <= s <= 1 (see sns_pin.solve).
  * J: m x n, xdot: m, A: c x n, b_min, b_max: c. Writes dq (n), active (c: the saturated rows, in the
- * order they entered; the first report->count are meaningful) and the report. Thread-safe, no state.
+ * order they entered; the first report->count are meaningful) and the report; proof (NULL: not asked) the
+ * multipliers that prove an OK or SCALED answer optimal where the loop's factors show it. Thread-safe, no state.
  *
  * sns_inside: the solve's final check of a velocity dq (n) against rows A (c x n) with boxes
  * [b_min - tol, b_max + tol] (tol: c, in the rows' units), widened by the rounding of A_h dq. Returns
@@ -51,7 +66,7 @@ typedef struct {
     void sns_solve##suffix(const double *J, const double *xdot, const double *A, const double *b_min,      \
                            const double *b_max, int64_t m, int64_t n, int64_t c, double bound_tol,          \
                            double rank_tol, double dependence_tol, double *dq, int64_t *active,             \
-                           sns_report *report);                                                            \
+                           sns_report *report, sns_proof *proof);                                          \
     int sns_inside##suffix(const double *A, const double *dq, const double *b_min, const double *b_max,    \
                            const double *tol, int64_t n, int64_t c, double *violation);
 SNS_DECLARE()

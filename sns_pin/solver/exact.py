@@ -180,7 +180,8 @@ class _Exact:
         leans on its row's own bound (``>= 0`` at an upper bound, ``<= 0`` at a lower one). Anything else
         (ranks lost, ``A_k`` off the rows' span, a wrong sign) goes to the active-set method. The rows are
         taken at unit length (``K_hat``); ``J``'s rows too. An answer that breaks the direction promise is
-        not certified.
+        not certified. The C kernel finds the same multipliers from the factors of the pass that gave its
+        answer (``prove`` in ``_kernel.c``; docs/solver.md), where this takes an SVD of ``K_hat``.
         """
         if greedy is None or greedy.status not in (SNSStatus.OK, SNSStatus.SCALED):
             return None
@@ -202,8 +203,8 @@ class _Exact:
         K = np.vstack([self.J, self.A[rows[:saturated]]])
         lengths = np.linalg.norm(K, axis=1)
         u, sigma, vt = np.linalg.svd((K / lengths[:, None]).T, full_matrices=False)  # K_hat^T = U S V^T
-        if not (sigma.size and sigma[-1] > CERTIFIED_RANK * sigma[0]):
-            return None  # dependent rows: the multipliers would not be unique
+        if not (sigma.size == K.shape[0] and sigma[-1] > CERTIFIED_RANK * sigma[0]):
+            return None  # dependent rows (or more rows than coordinates): the multipliers would not be unique
 
         def solved(x):  # K_hat^T w = x in the least-squares sense, and its residual
             w = vt.T @ ((u.T @ x) / sigma)
