@@ -22,7 +22,7 @@
  *
  * The functions are named after the specification's: svd_of_j (svd_by_qr) and setup (_Exact.__init__), scale_rows,
  * elastic and phase_zero, run, start_of (_start), inside (_inside), at_bounds, least_norm, multipliers,
- * relaxed_or_infeasible, infeasible and result (_result); minimise is active_set.minimise. Work arrays:
+ * relaxed, infeasible and result (_result); minimise is active_set.minimise. Work arrays:
  * one block of doubles and one of int64s, on the stack up to STACK_DOUBLES and STACK_INTS, else from
  * malloc, carved once per call.
  */
@@ -226,11 +226,13 @@ static void min_norm(algebra *a, const double *M, idx p, idx d, idx ld, const do
     }
 }
 
-/* Rows l <= G z <= u of a problem: G (r x k, stride ld). */
+/* Rows l <= G z <= u of a problem: G (r x k, stride ld). Rows pairs + h (h < pairs) repeat rows h but for
+ * their last column (phase 0's elastic rows), so that minimise takes the rest of their products once. */
 typedef struct {
     const double *G;
     idx ld, r, k;
     const double *lower, *upper;
+    idx pairs;
 } rows_t;
 
 /* End point of minimise (active_set.Optimum): z (k), the working rows with their sides (+1 upper, -1
@@ -246,7 +248,8 @@ typedef struct {
 typedef struct {
     algebra a;
     double *step, *gradient, *rhs; /* K */
-    double *rates, *values, *norms; /* R */
+    double *rates, *norms;          /* R */
+    double *heads;                  /* 2 R: the paired rows' products but for the last column, rates then values */
     idx *free_rows;                 /* R */
     idx *sides;                     /* R: at_bounds's */
 } scratch;
@@ -379,10 +382,18 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
         }
         idx blocking = -1;
         double nearest = INFINITY, tiny = 1e-13 * size;
+        idx pairs = p->pairs, last = k - 1;
         for (idx h = 0; h < r; h++) {
             const double *g = G + h * ld;
             double rate, value, reach = INFINITY;
-            dot2(g, step, z, k, &rate, &value);
+            if (h < 2 * pairs) { /* a pair's shared columns once, then each row's last one */
+                double *heads = s->heads + (h < pairs ? h : h - pairs);
+                if (h < pairs)
+                    dot2(g, step, z, last, heads, heads + r);
+                rate = heads[0] + g[last] * step[last];
+                value = heads[r] + g[last] * z[last];
+            } else
+                dot2(g, step, z, k, &rate, &value);
             s->rates[h] = rate;
             if (s->free_rows[h] && fabs(rate) > tiny * pmax(s->norms[h], 1.0)) {
                 reach = rate > 0.0 ? (p->upper[h] - value) / rate : (p->lower[h] - value) / rate;
@@ -523,7 +534,7 @@ static void sizes_of(idx m, idx n, idx c, idx R, idx K, idx big, double *doubles
     double M = (double)m, N = (double)n, C = (double)c, Rd = (double)R, Kd = (double)K;
     *doubles = 2 * M * M + 3 * M + 2 * M * N + N * N + N + 2 * C + C * N + 5 * (C + 1) + (C + 1) * (N + 1) +
                Rd * Kd + 2 * Rd + C * N + 3 * C + 2 * Kd + (double)big + 3 * (Kd + Rd) + Rd * Kd + 2 * Kd +
-               Kd * Rd + 2 * Kd * Kd + Rd + 2 * Rd + Kd + Rd + 2 * Kd + Kd * Rd + 3 * Rd + N * (N + 1) + M * M +
+               Kd * Rd + 2 * Kd * Kd + Rd + 2 * Rd + Kd + Rd + 2 * Kd + Kd * Rd + 4 * Rd + N * (N + 1) + M * M +
                M * N + M;
     *ints = 6 * Rd + 3 * Rd + C + 3 * Rd + M + (Kd + 8) / 8 + 1;
 }
@@ -883,7 +894,7 @@ static double phase_zero(exact_t *e, const rows_t *p, optimum *out) {
         e->penalised[j] = j == k;
         e->vec[j] = 0.0;
     }
-    rows_t elastic = {e->Ge, K, 2 * r + 1, K, e->elo, e->ehi};
+    rows_t elastic = {e->Ge, K, 2 * r + 1, K, e->elo, e->ehi, r};
     minimise(&e->s, &elastic, e->penalised, e->vec, e->zs, NULL, NULL, 0, out);
     return pmax(out->z[k], 0.0);
 }
@@ -1081,16 +1092,10 @@ static void infeasible(exact_t *e, const optimum *zero, double distance, double 
     result(e, dq, 0.0, SNS_INFEASIBLE, &e->first, &e->first, NULL, 0, report);
 }
 
-/* exact._Exact._relaxed_or_infeasible: no (s, w) keeps the direction; RELAXED when the boxes hold some dq
- * (dq minimises |J dq - xdot|, then |dq|), else INFEASIBLE. */
-static void relaxed_or_infeasible(exact_t *e, double *dq, int64_t *active, sns_exact_report *report) {
+/* exact._Exact._relaxed: the boxes hold some dq (kappa e->zero.z, phase 0's) but no (s, w) keeps the direction:
+ * dq minimises |J dq - xdot|, then |dq|. */
+static void relaxed(exact_t *e, double *dq, int64_t *active, sns_exact_report *report) {
     idx n = e->n, r = e->r, rank = e->rank, d = e->d;
-    rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
-    double distance = phase_zero(e, &hat, &e->zero);
-    if (distance > FEASIBLE) {
-        infeasible(e, &e->zero, distance, dq, report);
-        return;
-    }
     /* dq / kappa = V M^{-1} err + d0 / kappa + N w; J dq - task = kappa U err */
     double *scaled = e->vec2;
     for (idx j = 0; j < n; j++)
@@ -1205,13 +1210,18 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     scale_rows(e);
     rows_t scale = {e->Gs, k, r + 1, k, e->lo, e->hi};
     idx working = start_of(e, greedy);
-    if (working < 0) {
-        double distance = phase_zero(e, &scale, &e->zero);
+    if (working < 0) { /* the boxes first: where they hold no dq at all, no (s, w) needs looking for */
+        rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
+        double distance = phase_zero(e, &hat, &e->zero);
         if (distance > FEASIBLE) {
-            relaxed_or_infeasible(e, dq, active, report);
+            infeasible(e, &e->zero, distance, dq, report);
             return;
         }
-        memcpy(e->zs, e->zero.z, sizeof(double) * k);
+        if (phase_zero(e, &scale, &e->first) > FEASIBLE) {
+            relaxed(e, dq, active, report);
+            return;
+        }
+        memcpy(e->zs, e->first.z, sizeof(double) * k);
         e->zs[0] = pmin(pmax(e->zs[0], 0.0), 1.0);
         working = 0;
     }
@@ -1336,7 +1346,7 @@ int sns_exact(const double *J, const double *xdot, const double *A, const double
     s->gradient = carve(&next, K);
     s->rhs = carve(&next, K * R);
     s->rates = carve(&next, R);
-    s->values = carve(&next, R);
+    s->heads = carve(&next, 2 * R);
     s->norms = carve(&next, R);
     s->a.perm = carve_ints(&next_int, R);
     s->free_rows = carve_ints(&next_int, R);

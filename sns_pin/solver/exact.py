@@ -15,12 +15,12 @@ works in ``(s, w)``:
    s*^2 |d_0|^2 + |w|^2``, so this is the minimum-norm velocity reaching ``s*``.
 3. **Boxes without 0.** Where no start is known, a phase 0 minimises the
    largest violation ``t`` of the rows (in their own units, as
-   ``max_violation`` reports it): ``t* = 0`` gives the start. Where no
-   ``(s, w)`` has ``t = 0`` the task's direction cannot be kept, and phase 0
-   is run again over all of ``dq``. If that ``t* = 0`` the status is RELAXED
-   and ``dq`` minimises ``|J dq - xdot|`` inside the boxes, then ``|dq|``;
-   otherwise the boxes are empty, the status is INFEASIBLE and ``dq``
-   minimises ``t``, then ``|dq|``.
+   ``max_violation`` reports it) over all of ``dq``: where ``t* > 0`` the
+   boxes are empty, the status is INFEASIBLE and ``dq`` minimises ``t``, then
+   ``|dq|``. Otherwise phase 0 is run again over ``(s, w)``: ``t* = 0`` gives
+   the start; where no ``(s, w)`` has ``t = 0`` the task's direction cannot be
+   kept, the status is RELAXED and ``dq`` minimises ``|J dq - xdot|`` inside
+   the boxes, then ``|dq|``.
 
 The multipliers of steps 1 and 2 are the result's :class:`Multipliers`;
 :func:`sns_pin.certificate` checks them.
@@ -140,10 +140,13 @@ class _Exact:
             return certified
         G, lower, upper = self._scale_rows()
         start, working = self._start(greedy, G, lower, upper)
-        if start is None:
+        if start is None:  # the boxes first: where they hold no dq at all, no (s, w) needs looking for
+            z, distance = self._phase_zero(self.hat, self.lower, self.upper)
+            if distance > FEASIBLE:
+                return self._infeasible(z, distance)
             start, distance = self._phase_zero(G, lower, upper)
             if distance > FEASIBLE:
-                return self._relaxed_or_infeasible()
+                return self._relaxed(z)
             start[0] = min(max(start[0], 0.0), 1.0)
         penalised = np.zeros(G.shape[1], dtype=bool)
         penalised[0] = True
@@ -314,10 +317,8 @@ class _Exact:
         return self.U @ ((self.V.T @ vector) / self.sigma)
 
     # -- boxes that exclude every direction-keeping velocity -------------------------------------------------------
-    def _relaxed_or_infeasible(self) -> SNSResult:
-        z, distance = self._phase_zero(self.hat, self.lower, self.upper)
-        if distance > FEASIBLE:
-            return self._infeasible(z, distance)
+    def _relaxed(self, z) -> SNSResult:
+        """RELAXED: the boxes hold ``dq = kappa z`` but no ``(s, w)``."""
         # min |J dq - xdot|: dq / kappa = V diag(1/sigma) e + d0 / kappa + N w, J dq - task = kappa U e
         d = self.d0 / self.kappa
         columns = self.V / self.sigma
