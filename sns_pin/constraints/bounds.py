@@ -1,4 +1,7 @@
-r"""Velocity boxes from position and velocity limits: equations (5)-(7) of the paper.
+r"""Boxes of a row for the next control period: velocity boxes at the velocity level (equations (5)-(7) of
+the paper, :func:`velocity_bounds`), acceleration boxes at the acceleration level (:func:`acceleration_bounds`).
+
+**Velocity boxes.**
 
 For a row with position ``p`` (rad or m), position box ``[P_min, P_max]``,
 velocity box ``[V_min, V_max]`` (containing 0), sampling time ``T`` (s), an
@@ -20,6 +23,40 @@ limit: the box is ``[b_min, max((P_max - p) / T, V_min)]``, which excludes 0,
 so a first-order prediction error is undone at the next step instead of held
 (and summed). The same holds below ``P_min``. Every box is non-empty; the
 solver keeps the bounds of boxes that exclude 0 too.
+
+**Acceleration boxes.** A row with position ``p``, velocity ``v``, limits
+``[P_min, P_max]``, ``[V_min, V_max]`` and acceleration box ``[A_min, A_max]``
+(``A_min < 0 < A_max``) holds a command ``u`` for one period ``T``:
+``v⁺ = v + T u``, ``p⁺ = p + T v + T²/2 u`` (the double integrator, exact for
+a joint). ``u``'s upper bound is the tightest of
+
+* the acceleration limit, ``A_max``;
+* the velocity limit in one period, ``(V_max − v) / T``;
+* the position limit in one period, ``2 (P_max − p − T v) / T²``;
+* **viability**: from ``(p⁺, v⁺)`` the row can still stop before ``P_max``
+  braking at ``a = −A_min`` in whole periods. Braking at ``a`` each period
+  (the last one partial, at ``v / T``) from ``v > 0`` stops within
+  ``D(v) = k T v − a T² k² / 2 + (v − k a T) T / 2``, ``k = ⌊v / (a T)⌋``.
+  With ``y = v⁺ / (a T) = k + f``, ``p⁺ + D(v⁺) ≤ P_max`` reads
+  ``(k + 1)(k / 2 + f) ≤ ρ = (P_max − p − T v / 2) / (a T²)``: increasing in
+  ``y``, linear in ``f``, so the largest viable ``v⁺`` is exact in closed form
+  (the largest ``k`` with ``k (k + 1) / 2 ≤ ρ``, then ``f``), and
+  ``u ≤ (v⁺_max − v) / T``. Where ``ρ < 0`` no ``v⁺ ≥ 0`` is viable and the
+  position term makes the row turn back.
+
+and the lower bound mirrors it (braking at ``A_max`` towards ``P_min``). The
+set of states inside their position and velocity limits with
+``p + D(v) ≤ P_max`` (for ``v > 0``) and the mirror for ``v < 0`` is
+invariant: from any of them the box is non-empty (braking at ``a``, or
+stopping within the period, lies in it), and every command in the box leads
+to another. Positions hold at the samples; between them a row that stops
+inside a period may pass its sample position by at most ``a T² / 2``.
+
+Recovery: a row outside that set (beyond a limit, too fast to stop before
+it, or faster than its velocity limit) brakes: its upper bound is at least
+``A_min`` and its lower bound at most ``A_max``, and where the two still
+cross, the bound of the side it moves towards wins. It never accelerates
+further out; with bounded acceleration it cannot stop at once.
 """
 
 from __future__ import annotations
@@ -79,3 +116,70 @@ def velocity_bounds(
     lower = np.where(position > p_max, np.minimum(lower, upper), lower)
     upper = np.where(position < p_min, np.maximum(upper, lower), upper)
     return lower, upper
+
+
+def acceleration_bounds(
+    position: np.ndarray,
+    velocity: np.ndarray,
+    position_min: np.ndarray,
+    position_max: np.ndarray,
+    velocity_min: np.ndarray,
+    velocity_max: np.ndarray,
+    acceleration_min: np.ndarray,
+    acceleration_max: np.ndarray,
+    sampling_time: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Acceleration box of every row for the next control period (module docstring).
+
+    Args:
+        position: Current row positions, shape (c,), rad or m.
+        velocity: Current row velocities, shape (c,), rad/s or m/s.
+        position_min, position_max: Position limits, shape (c,); ``-inf`` / ``+inf`` = none.
+        velocity_min, velocity_max: Velocity limits (``<= 0``, ``>= 0``), shape (c,); infinite = none.
+        acceleration_min, acceleration_max: Acceleration limits (``< 0``, ``> 0``, finite), shape (c,),
+            rad/s^2 or m/s^2; they are also the rows' braking accelerations.
+        sampling_time: Control period ``T`` in s.
+
+    Returns:
+        ``(u_min, u_max)``, each of shape (c,), with ``u_min <= u_max``, inside
+        ``[acceleration_min, acceleration_max]``.
+    """
+    T = float(sampling_time)
+    p, v, p_min, p_max, v_min, v_max, a_min, a_max = np.broadcast_arrays(
+        *(
+            np.asarray(x, dtype=float)
+            for x in (
+                position, velocity, position_min, position_max, velocity_min, velocity_max,
+                acceleration_min, acceleration_max,
+            )
+        )
+    )  # fmt: skip
+    with np.errstate(invalid="ignore", over="ignore"):  # inf - inf where a limit is absent: no bound
+        upper = np.minimum.reduce(
+            [a_max, (v_max - v) / T, 2.0 * (p_max - p - T * v) / T**2, _viable(p_max - p, v, -a_min, T)]
+        )
+        lower = np.maximum.reduce(
+            [a_min, (v_min - v) / T, 2.0 * (p_min - p - T * v) / T**2, -_viable(p - p_min, -v, a_max, T)]
+        )
+    upper = np.where(np.isnan(upper), a_max, upper)
+    lower = np.where(np.isnan(lower), a_min, lower)
+    # Recovery: brake (never accelerate further out); where the sides still cross, the one moved towards wins.
+    upper = np.maximum(upper, a_min)
+    lower = np.minimum(lower, a_max)
+    towards_max = v > 0.0
+    lower = np.where(towards_max, np.minimum(lower, upper), lower)
+    upper = np.where(towards_max, upper, np.maximum(upper, lower))
+    return lower, upper
+
+
+def _viable(room: np.ndarray, v: np.ndarray, a: np.ndarray, T: float) -> np.ndarray:
+    """The largest command after which a row ``room`` before its limit, moving towards it at ``v``, can still
+    stop there braking at ``a`` (> 0) in whole periods (module docstring): ``(v⁺_max - v) / T``; ``-v / T``
+    where even ``v⁺ = 0`` is too much (then the position term is tighter), ``+inf`` without a limit."""
+    rho = (room - T * v / 2.0) / (a * T * T)
+    k = np.floor((np.sqrt(1.0 + 8.0 * np.maximum(rho, 0.0)) - 1.0) / 2.0)
+    k = np.where((k + 1.0) * (k + 2.0) / 2.0 <= rho, k + 1.0, k)  # the root's rounding, either way
+    k = np.where(k * (k + 1.0) / 2.0 > rho, np.maximum(k - 1.0, 0.0), k)
+    f = np.clip((rho - k * (k + 1.0) / 2.0) / (k + 1.0), 0.0, 1.0)
+    top = np.where(rho >= 0.0, a * T * (k + f), 0.0)
+    return np.where(np.isinf(room), np.inf, (top - v) / T)
