@@ -18,6 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import sns_pin
+from sns_pin import InputError
 from sns_pin.constraints.bounds import acceleration_bounds
 from tests.conftest import FULL
 
@@ -167,3 +168,18 @@ def test_an_acceleration_loop_through_solve_keeps_the_joints_inside_and_their_ve
         previous = dq.copy()
     assert q.sum() == pytest.approx(target, abs=1e-3)  # reached past joint 0's share, at rest
     assert np.abs(dq).max() < 1e-3
+
+
+@pytest.mark.parametrize(
+    ("argument", "value"),
+    [("velocity", np.nan), ("position", np.inf), ("acceleration_min", 0.0), ("acceleration_max", np.inf),
+     ("velocity_max", -1.0), ("position_min", 2.0)],
+)  # fmt: skip
+def test_bad_input_is_an_input_error_that_names_the_argument(argument, value):
+    arguments = {"position": 0.0, "velocity": 0.0, "position_min": -1.0, "position_max": 1.0, "velocity_min": -1.0,
+                 "velocity_max": 1.0, "acceleration_min": -10.0, "acceleration_max": 10.0}  # fmt: skip
+    arguments[argument] = value
+    with pytest.raises(InputError, match=f"^{argument}: "):
+        acceleration_bounds(**arguments, sampling_time=1e-3)
+    with pytest.raises(InputError, match="^sampling_time: "):
+        acceleration_bounds(**{**arguments, argument: 0.0 if argument == "position" else -1.0}, sampling_time=0.0)

@@ -5,7 +5,7 @@ from the factors of the pass that gave it; where it has them, the result is that
 the kernel (``tests/kernel_copy.py``) is asked directly, since a result looks the same whichever way it was
 proven (the active-set method, where the kernel has no proof, reaches the same answer). On every family:
 
-- what the kernel proves passes ``sns_pin.certificate`` and, where the numpy specification
+- what the kernel proves passes ``sns_pin.certificate`` (to 1e-9) and, where the numpy specification
   (``exact._Exact._certified``, from an SVD) proves it too, has the specification's multipliers;
 - the kernel proves nearly every answer the specification proves: a proof that never came would make the
   optimal mode slow, not wrong;
@@ -36,22 +36,26 @@ def kernel(tmp_path_factory):
 
 
 def _result(dq, active, report, proof=None) -> SNSResult:
+    """The kernel's answer as an SNSResult: its limiting row, or the proof's limiting rows and multipliers."""
     multipliers = None
     if proof is not None:
         multipliers = Multipliers.of(proof["y"], proof["v"], proof["t"], proof["lam"], proof["mu"])
     status = tuple(SNSStatus)[report.status]
-    limiting = tuple(int(h) for h in proof["limiting"]) if proof is not None and status is SNSStatus.SCALED else ()
+    limiting = (report.limiting,) if status is SNSStatus.SCALED and report.limiting >= 0 else ()
+    if proof is not None and status is SNSStatus.SCALED:
+        limiting = tuple(int(h) for h in proof["limiting"])
     return SNSResult(
         dq, report.scale, status, tuple(int(h) for h in active), report.iterations, report.task_rank,
         report.max_violation, report.task_residual, limiting, multipliers,
     )  # fmt: skip
 
 
-@pytest.mark.parametrize("family", FAMILIES + USER_FAMILIES)
-def test_the_kernel_proves_what_the_specification_proves(kernel, family):
-    wanted = given = 0
+def _compared(kernel, family: str, joints: int | None = None) -> tuple[int, int, int]:
+    """Asks the kernel for a proof on the family's problems and checks each (module docstring); returns how
+    many the specification proves, how many of those the kernel proves too, and how many of them are SCALED."""
+    wanted = given = scaled = 0
     for seed in SEEDS:
-        p = make_problem(seed, family)
+        p = make_problem(seed, family, joints)
         args = (p.J, p.xdot, p.A, p.b_min, p.b_max)
         proof: dict = {}
         dq, active, report = solved(kernel.sns_solve, *args, proof=proof)
@@ -66,14 +70,31 @@ def test_the_kernel_proves_what_the_specification_proves(kernel, family):
         if not proof["certified"]:
             continue
         given += expected is not None
+        scaled += expected is not None and greedy.status is SNSStatus.SCALED
         proven = _result(dq, active, report, proof)
         check = certificate(proven, *args)
-        assert check.holds(1e-7), (family, seed, check)
+        assert check.holds(1e-9), (family, seed, check)
         if expected is not None:
             scale = np.abs(expected.multipliers.flat).max(initial=1.0)
             np.testing.assert_allclose(proven.multipliers.flat, expected.multipliers.flat, atol=1e-8 * scale)
             assert proven.limiting == expected.limiting, (family, seed)
+    return wanted, given, scaled
+
+
+@pytest.mark.parametrize("family", FAMILIES + USER_FAMILIES)
+def test_the_kernel_proves_what_the_specification_proves(kernel, family):
+    wanted, given, _ = _compared(kernel, family)
     assert given >= AGREEMENT * wanted, (family, given, wanted)
+
+
+@pytest.mark.parametrize("joints", [8, 16])
+def test_wider_arms_too_and_scaled_answers_are_compared(kernel, joints):
+    """The product form of the kernel's basis (8 joints on), and SCALED proofs, whose scale multipliers
+    the specification must give too."""
+    compared = [_compared(kernel, family, joints) for family in ("plain", "tight", "task_aligned")]
+    for wanted, given, _ in compared:
+        assert given >= AGREEMENT * wanted, compared
+    assert sum(scaled for _, _, scaled in compared) >= 20, compared
 
 
 def test_both_builds_prove_with_the_same_bits(kernel):

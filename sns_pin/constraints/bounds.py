@@ -63,6 +63,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sns_pin.exceptions import InputError
+
 
 def velocity_bounds(
     position: np.ndarray,
@@ -143,26 +145,27 @@ def acceleration_bounds(
     Returns:
         ``(u_min, u_max)``, each of shape (c,), with ``u_min <= u_max``, inside
         ``[acceleration_min, acceleration_max]``.
+
+    Raises:
+        InputError: A value is NaN, a state is infinite, a limit is on the wrong side of 0 (or the acceleration
+            limits are not finite), ``position_min > position_max``, or ``sampling_time`` is not positive.
     """
     T = float(sampling_time)
-    p, v, p_min, p_max, v_min, v_max, a_min, a_max = np.broadcast_arrays(
-        *(
-            np.asarray(x, dtype=float)
-            for x in (
-                position, velocity, position_min, position_max, velocity_min, velocity_max,
-                acceleration_min, acceleration_max,
-            )
-        )
+    names = (
+        "position", "velocity", "position_min", "position_max", "velocity_min", "velocity_max",
+        "acceleration_min", "acceleration_max",
     )  # fmt: skip
-    with np.errstate(invalid="ignore", over="ignore"):  # inf - inf where a limit is absent: no bound
+    values = (position, velocity, position_min, position_max, velocity_min, velocity_max)
+    values += (acceleration_min, acceleration_max)
+    p, v, p_min, p_max, v_min, v_max, a_min, a_max = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in values))
+    _check_acceleration_inputs(dict(zip(names, (p, v, p_min, p_max, v_min, v_max, a_min, a_max), strict=True)), T)
+    with np.errstate(invalid="ignore", over="ignore"):  # inside _viable, the branch of an absent limit is unused
         upper = np.minimum.reduce(
             [a_max, (v_max - v) / T, 2.0 * (p_max - p - T * v) / T**2, _viable(p_max - p, v, -a_min, T)]
         )
         lower = np.maximum.reduce(
             [a_min, (v_min - v) / T, 2.0 * (p_min - p - T * v) / T**2, -_viable(p - p_min, -v, a_max, T)]
         )
-    upper = np.where(np.isnan(upper), a_max, upper)
-    lower = np.where(np.isnan(lower), a_min, lower)
     # Recovery: brake (never accelerate further out); where the sides still cross, the one moved towards wins.
     upper = np.maximum(upper, a_min)
     lower = np.minimum(lower, a_max)
@@ -170,6 +173,29 @@ def acceleration_bounds(
     lower = np.where(towards_max, np.minimum(lower, upper), lower)
     upper = np.where(towards_max, upper, np.maximum(upper, lower))
     return lower, upper
+
+
+def _check_acceleration_inputs(arrays: dict[str, np.ndarray], T: float) -> None:
+    """The InputError of :func:`acceleration_bounds` for the first value out of its domain."""
+    if not (np.isfinite(T) and T > 0.0):
+        raise InputError("sampling_time", f"must be a positive number of seconds, got {T!r}")
+    wanted = {
+        "position": (np.isfinite, "finite"),
+        "velocity": (np.isfinite, "finite"),
+        "position_min": (lambda x: x < np.inf, "below +inf"),
+        "position_max": (lambda x: x > -np.inf, "above -inf"),
+        "velocity_min": (lambda x: x <= 0.0, "<= 0"),
+        "velocity_max": (lambda x: x >= 0.0, ">= 0"),
+        "acceleration_min": (lambda x: np.isfinite(x) & (x < 0.0), "finite and < 0"),
+        "acceleration_max": (lambda x: np.isfinite(x) & (x > 0.0), "finite and > 0"),
+    }
+    for name, (holds, what) in wanted.items():
+        bad = np.flatnonzero(~holds(arrays[name]).ravel())  # NaN fails every test
+        if bad.size:
+            raise InputError(name, f"must be {what}, got {arrays[name].ravel()[bad[0]]!r} at row {bad[0]}")
+    crossed = np.flatnonzero((arrays["position_min"] > arrays["position_max"]).ravel())
+    if crossed.size:
+        raise InputError("position_min", f"row {crossed[0]} is above position_max")
 
 
 def _viable(room: np.ndarray, v: np.ndarray, a: np.ndarray, T: float) -> np.ndarray:

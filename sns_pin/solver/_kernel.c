@@ -99,7 +99,7 @@ typedef struct {
     int64_t *held, *counts; /* whether each holds (-1: not checked yet); its saturated rows, active[:counts[i]] */
     int64_t *limits;        /* the row whose exact bound gives each candidate's scale (-1: none) */
     /* the proof of each candidate, and of the pass that reaches scale 1 (keep_proof, prove), when asked */
-    int64_t *provable;         /* n + 1: its factors were a QR (not the SVD) */
+    int64_t *provable;         /* n + 1: its M = J Z had rank m (by the QR or the SVD) */
     double *proof_factor;      /* (n + 1) x m x m: F with F F^T = (M M^T)^{-1} at the pass (keep_proof) */
     double *proof_rhs, *proof_row; /* (n + 1) x m: J dq_N, and M Z^T A_k */
     double *T;                            /* n x n: the saturated rows in the basis of their directions */
@@ -845,10 +845,20 @@ static ALWAYS_INLINE pinv_t pinv(const sns_work *w, const double *J, idx m, idx 
         factors.threshold = rank_tol * *sigma_max;
         columns_into(w->M, m, n, first, w->G);
         jacobi_svd(w->G, m, n, k, w->V, w->sigma);
+        for (idx extra = k; extra < m; extra++) { /* m > k rows: the m - k smallest are rounding, not singular values */
+            idx smallest = -1;
+            for (idx j = 0; j < m; j++)
+                if (w->sigma[j] >= 0.0 && (smallest < 0 || w->sigma[j] < w->sigma[smallest]))
+                    smallest = j;
+            if (smallest >= 0)
+                w->sigma[smallest] = -1.0; /* marked; 0 below */
+        }
         factors.rank = 0;
-        for (idx j = 0; j < m; j++)
+        for (idx j = 0; j < m; j++) {
+            w->sigma[j] = pmax(w->sigma[j], 0.0);
             if (w->sigma[j] > factors.threshold)
                 factors.rank++;
+        }
     }
     return factors;
 }
@@ -1074,8 +1084,8 @@ static void normal_solve(const double *restrict F, idx m, const double *restrict
  * rank proves nothing. Overwrites w->y. */
 static ALWAYS_INLINE void keep_proof(const sns_work *w, int product, const double *A, idx m, idx n, idx first,
                                      pinv_t factors, idx index, idx k) {
-    w->provable[index] = factors.rank == m;
-    if (factors.rank < m)
+    w->provable[index] = factors.rank == m && m <= n - first;
+    if (!w->provable[index])
         return;
     double *F = w->proof_factor + index * m * m;
     if (factors.by == BY_SVD)
@@ -1119,24 +1129,32 @@ static void saturated_solve(const sns_work *w, idx n, idx S, double *x) {
     }
 }
 
-/* The residual of u on [J; A_S] given its task part z (m): x (S) solves A_S^T x = u - J^T z along the saturated
- * rows (T^T x = Q_S^T (u - J^T z)); returns |u - J^T z - A_S^T x|. g (n) is scratch. */
-static double rows_part(const sns_work *w, int product, const double *J, const double *A, const int64_t *active,
-                        idx m, idx n, idx S, const double *u, const double *z, double *g, double *x) {
+/* |u - J^T z - sum_i x_i A_{h_i}| over the rows h_0..h_{count-1}: the saturated rows active[:S], then k; u NULL: 0.
+ * g (n) is left holding the residual. */
+static double residual(const double *J, const double *A, const int64_t *active, idx S, idx k, idx m, idx n, idx count,
+                       const double *u, const double *z, const double *x, double *g) {
     for (idx j = 0; j < n; j++) {
-        double value = u[j];
+        double value = u != NULL ? u[j] : 0.0;
         for (idx a = 0; a < m; a++)
             value -= J[a * n + j] * z[a];
         g[j] = value;
     }
-    along_saturated(w, product, n, S, g, x);
-    saturated_solve(w, n, S, x);
-    for (idx i = 0; i < S; i++) {
-        const double *a = A + active[i] * n;
+    for (idx i = 0; i < count; i++) {
+        const double *row = A + (i < S ? active[i] : k) * n;
         for (idx j = 0; j < n; j++)
-            g[j] -= x[i] * a[j];
+            g[j] -= x[i] * row[j];
     }
     return length(g, n);
+}
+
+/* The residual of u on [J; A_S] given its task part z (m): x (S) solves A_S^T x = u - J^T z along the saturated
+ * rows (T^T x = Q_S^T (u - J^T z)); returns |u - J^T z - A_S^T x|. g (n) is scratch. */
+static double rows_part(const sns_work *w, int product, const double *J, const double *A, const int64_t *active,
+                        idx m, idx n, idx S, const double *u, const double *z, double *g, double *x) {
+    residual(J, A, active, S, -1, m, n, 0, u, z, x, g); /* g = u - J^T z */
+    along_saturated(w, product, n, S, g, x);
+    saturated_solve(w, n, S, x);
+    return residual(J, A, active, S, -1, m, n, S, u, z, x, g);
 }
 
 /* The proof of the answer (exact._Exact._certified; the multipliers of sns_pin.certificate), from the factors
@@ -1190,10 +1208,14 @@ static void prove(const sns_work *w, int product, const double *J, const double 
     for (idx i = 0; i < S; i++)
         if (x[i] * sides[i] > SNS_CERTIFIED * largest)
             return;
+    for (idx i = 0; i < S; i++) /* a multiplier of the wrong sign within the tolerance is 0, and still a proof */
+        x[i] = x[i] * sides[i] > 0.0 ? 0.0 : x[i];
+    if (!(residual(J, A, active, S, k, m, n, S, dq, lam, x, g) <= SNS_CERTIFIED * size))
+        return;
     for (idx h = 0; h < c; h++)
         proof->v[h] = mu[h] = 0.0;
     for (idx i = 0; i < S; i++)
-        mu[active[i]] = x[i] * sides[i] > 0.0 ? 0.0 : x[i];
+        mu[active[i]] = x[i];
     for (idx a = 0; a < m; a++)
         proof->y[a] = 0.0;
     proof->t = 1.0;
@@ -1218,16 +1240,19 @@ static void prove(const sns_work *w, int product, const double *J, const double 
             return;
     for (idx a = 0; a < m; a++)
         z[a] /= along;
+    for (idx i = 0; i < rows; i++) { /* of the wrong sign, or rounding: 0 */
+        double v = x[i] / along;
+        x[i] = v * sides[i] < 0.0 || fabs(v) <= SNS_CERTIFIED * most ? 0.0 : v;
+    }
+    if (!(residual(J, A, active, S, k, m, n, rows, NULL, z, x, g) * size <= SNS_CERTIFIED_RANK))
+        return; /* J^T y + A^T v = 0 is not held well enough: the dependency leaned on the zeroed rows */
     idx limits = 0;
     for (idx i = 0; i < rows; i++) {
         idx h = i < S ? active[i] : k;
-        double v = x[i] / along;
-        proof->v[h] = v * sides[i] < 0.0 ? 0.0 : v;
-        sides[i] = proof->v[h] != 0.0; /* sides[i] is read no more: whether row i limits */
+        proof->v[h] = x[i];
+        if (x[i] != 0.0)
+            proof->limiting[limits++] = h; /* sides[i] was read for the last time above */
     }
-    for (idx i = 0; i < rows; i++)
-        if (sides[i])
-            proof->limiting[limits++] = i < S ? active[i] : k;
     proof->t = 0.0;
     proof->limits = limits;
     proof->certified = 1;

@@ -223,6 +223,9 @@ class _Exact:
             return None
         mu = np.zeros(c)
         mu[rows[:saturated]] = np.where(mu_s * sides[:saturated] > 0.0, 0.0, mu_s)
+        size = length(dq)
+        if not np.linalg.norm(dq - self.J.T @ lam - self.A.T @ mu) <= CERTIFIED * size:
+            return None  # a multiplier zeroed for its sign was needed
         v, y, t = np.zeros(c), np.zeros(m), 1.0
         if scaled:  # the scale: A_k in the span of K's rows, the dependency leaning on the rows' bounds
             k = rows[-1]
@@ -236,7 +239,10 @@ class _Exact:
             y, v_w = z[:m] / along, z[m:] / along
             if np.any(v_w * sides < -CERTIFIED * np.abs(v_w).max(initial=0.0)):
                 return None
-            v[rows] = np.where(v_w * sides < 0.0, 0.0, v_w)
+            most = np.abs(v_w).max(initial=0.0)
+            v[rows] = np.where((v_w * sides < 0.0) | (np.abs(v_w) <= CERTIFIED * most), 0.0, v_w)  # rounding: 0
+            if not np.linalg.norm(self.J.T @ y + self.A.T @ v) * size <= CERTIFIED_RANK:
+                return None  # J^T y + A^T v = 0 is not held well enough once those are 0
             t = 0.0
         limiting = tuple(int(h) for h in rows if v[h] != 0.0) if scaled else ()
         return greedy._replace(multipliers=Multipliers.of(y, v, t, lam, mu), limiting=limiting)
