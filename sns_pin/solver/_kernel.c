@@ -1129,16 +1129,19 @@ static void saturated_solve(const sns_work *w, idx n, idx S, double *x) {
     }
 }
 
-/* |u - J^T z - sum_i x_i A_{h_i}| over the rows h_0..h_{count-1}: the saturated rows active[:S], then k; u NULL: 0.
- * g (n) is left holding the residual. */
-static double residual(const double *J, const double *A, const int64_t *active, idx S, idx k, idx m, idx n, idx count,
-                       const double *u, const double *z, const double *x, double *g) {
+/* g <- u - J^T z (n; u NULL: 0). */
+static void less_task(const double *J, idx m, idx n, const double *u, const double *z, double *g) {
     for (idx j = 0; j < n; j++) {
         double value = u != NULL ? u[j] : 0.0;
         for (idx a = 0; a < m; a++)
             value -= J[a * n + j] * z[a];
         g[j] = value;
     }
+}
+
+/* g <- g - sum_i x_i A_{h_i} over the rows h_0..h_{count-1} (the saturated rows active[:S], then k); returns |g|. */
+static double less_rows(const double *A, const int64_t *active, idx S, idx k, idx n, idx count, const double *x,
+                        double *g) {
     for (idx i = 0; i < count; i++) {
         const double *row = A + (i < S ? active[i] : k) * n;
         for (idx j = 0; j < n; j++)
@@ -1151,10 +1154,10 @@ static double residual(const double *J, const double *A, const int64_t *active, 
  * rows (T^T x = Q_S^T (u - J^T z)); returns |u - J^T z - A_S^T x|. g (n) is scratch. */
 static double rows_part(const sns_work *w, int product, const double *J, const double *A, const int64_t *active,
                         idx m, idx n, idx S, const double *u, const double *z, double *g, double *x) {
-    residual(J, A, active, S, -1, m, n, 0, u, z, x, g); /* g = u - J^T z */
+    less_task(J, m, n, u, z, g);
     along_saturated(w, product, n, S, g, x);
     saturated_solve(w, n, S, x);
-    return residual(J, A, active, S, -1, m, n, S, u, z, x, g);
+    return less_rows(A, active, S, -1, n, S, x, g);
 }
 
 /* The proof of the answer (exact._Exact._certified; the multipliers of sns_pin.certificate), from the factors
@@ -1208,10 +1211,17 @@ static void prove(const sns_work *w, int product, const double *J, const double 
     for (idx i = 0; i < S; i++)
         if (x[i] * sides[i] > SNS_CERTIFIED * largest)
             return;
-    for (idx i = 0; i < S; i++) /* a multiplier of the wrong sign within the tolerance is 0, and still a proof */
-        x[i] = x[i] * sides[i] > 0.0 ? 0.0 : x[i];
-    if (!(residual(J, A, active, S, k, m, n, S, dq, lam, x, g) <= SNS_CERTIFIED * size))
-        return;
+    int zeroed = 0; /* a multiplier of the wrong sign within the tolerance is 0, if still a proof */
+    for (idx i = 0; i < S; i++)
+        if (x[i] * sides[i] > 0.0) {
+            x[i] = 0.0;
+            zeroed = 1;
+        }
+    if (zeroed) { /* the residual again, without them */
+        less_task(J, m, n, dq, lam, g);
+        if (!(less_rows(A, active, S, k, n, S, x, g) <= SNS_CERTIFIED * size))
+            return;
+    }
     for (idx h = 0; h < c; h++)
         proof->v[h] = mu[h] = 0.0;
     for (idx i = 0; i < S; i++)
@@ -1226,7 +1236,8 @@ static void prove(const sns_work *w, int product, const double *J, const double 
     }
     double *z = proof->y; /* z_J = (M M^T)^{-1} M Z^T A_k, scaled into y below */
     normal_solve(F, m, w->proof_row + index * m, z, w->scratch);
-    if (!(rows_part(w, product, J, A, active, m, n, S, A + k * n, z, g, x) <= SNS_CERTIFIED_RANK * w->norm[k]))
+    double dependency = rows_part(w, product, J, A, active, m, n, S, A + k * n, z, g, x);
+    if (!(dependency <= SNS_CERTIFIED_RANK * w->norm[k]))
         return; /* A_k is not in the span of J and the saturated rows */
     double along = -dot(xdot, z, m);
     if (!(fabs(along) > 0.0))
@@ -1240,12 +1251,19 @@ static void prove(const sns_work *w, int product, const double *J, const double 
             return;
     for (idx a = 0; a < m; a++)
         z[a] /= along;
+    zeroed = 0;
     for (idx i = 0; i < rows; i++) { /* of the wrong sign, or rounding: 0 */
         double v = x[i] / along;
+        zeroed |= v * sides[i] < 0.0 || fabs(v) <= SNS_CERTIFIED * most;
         x[i] = v * sides[i] < 0.0 || fabs(v) <= SNS_CERTIFIED * most ? 0.0 : v;
     }
-    if (!(residual(J, A, active, S, k, m, n, rows, NULL, z, x, g) * size <= SNS_CERTIFIED_RANK))
-        return; /* J^T y + A^T v = 0 is not held well enough: the dependency leaned on the zeroed rows */
+    double stationarity = dependency / fabs(along); /* |J^T y + A^T v|, unless some were zeroed: */
+    if (zeroed) {
+        less_task(J, m, n, NULL, z, g);
+        stationarity = less_rows(A, active, S, k, n, rows, x, g);
+    }
+    if (!(stationarity * size <= SNS_CERTIFIED_RANK))
+        return; /* J^T y + A^T v = 0 is not held well enough (the dependency leaned on the zeroed rows) */
     idx limits = 0;
     for (idx i = 0; i < rows; i++) {
         idx h = i < S ? active[i] : k;
