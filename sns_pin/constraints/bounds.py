@@ -151,14 +151,10 @@ def acceleration_bounds(
             limits are not finite), ``position_min > position_max``, or ``sampling_time`` is not positive.
     """
     T = float(sampling_time)
-    names = (
-        "position", "velocity", "position_min", "position_max", "velocity_min", "velocity_max",
-        "acceleration_min", "acceleration_max",
-    )  # fmt: skip
-    values = (position, velocity, position_min, position_max, velocity_min, velocity_max)
-    values += (acceleration_min, acceleration_max)
-    p, v, p_min, p_max, v_min, v_max, a_min, a_max = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in values))
-    _check_acceleration_inputs(dict(zip(names, (p, v, p_min, p_max, v_min, v_max, a_min, a_max), strict=True)), T)
+    given = (position, velocity, position_min, position_max, velocity_min, velocity_max)
+    arrays = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (*given, acceleration_min, acceleration_max)))
+    _check_acceleration_inputs(dict(zip(_ACCELERATION_DOMAINS, arrays, strict=True)), T)
+    p, v, p_min, p_max, v_min, v_max, a_min, a_max = arrays
     with np.errstate(invalid="ignore", over="ignore"):  # inside _viable, the branch of an absent limit is unused
         upper = np.minimum.reduce(
             [a_max, (v_max - v) / T, 2.0 * (p_max - p - T * v) / T**2, _viable(p_max - p, v, -a_min, T)]
@@ -175,22 +171,25 @@ def acceleration_bounds(
     return lower, upper
 
 
+#: The arguments of :func:`acceleration_bounds` in their order, each with the test of its domain (NaN fails them all).
+_ACCELERATION_DOMAINS = {
+    "position": (np.isfinite, "finite"),
+    "velocity": (np.isfinite, "finite"),
+    "position_min": (lambda x: x < np.inf, "below +inf"),
+    "position_max": (lambda x: x > -np.inf, "above -inf"),
+    "velocity_min": (lambda x: x <= 0.0, "<= 0"),
+    "velocity_max": (lambda x: x >= 0.0, ">= 0"),
+    "acceleration_min": (lambda x: np.isfinite(x) & (x < 0.0), "finite and < 0"),
+    "acceleration_max": (lambda x: np.isfinite(x) & (x > 0.0), "finite and > 0"),
+}
+
+
 def _check_acceleration_inputs(arrays: dict[str, np.ndarray], T: float) -> None:
     """The InputError of :func:`acceleration_bounds` for the first value out of its domain."""
     if not (np.isfinite(T) and T > 0.0):
         raise InputError("sampling_time", f"must be a positive number of seconds, got {T!r}")
-    wanted = {
-        "position": (np.isfinite, "finite"),
-        "velocity": (np.isfinite, "finite"),
-        "position_min": (lambda x: x < np.inf, "below +inf"),
-        "position_max": (lambda x: x > -np.inf, "above -inf"),
-        "velocity_min": (lambda x: x <= 0.0, "<= 0"),
-        "velocity_max": (lambda x: x >= 0.0, ">= 0"),
-        "acceleration_min": (lambda x: np.isfinite(x) & (x < 0.0), "finite and < 0"),
-        "acceleration_max": (lambda x: np.isfinite(x) & (x > 0.0), "finite and > 0"),
-    }
-    for name, (holds, what) in wanted.items():
-        bad = np.flatnonzero(~holds(arrays[name]).ravel())  # NaN fails every test
+    for name, (holds, what) in _ACCELERATION_DOMAINS.items():
+        bad = np.flatnonzero(~holds(arrays[name]).ravel())
         if bad.size:
             raise InputError(name, f"must be {what}, got {arrays[name].ravel()[bad[0]]!r} at row {bad[0]}")
     crossed = np.flatnonzero((arrays["position_min"] > arrays["position_max"]).ravel())

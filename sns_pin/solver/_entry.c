@@ -41,12 +41,12 @@ static PyTypeObject *options_type = NULL; /* SNSOptions */
 static PyObject *default_options = NULL;  /* DEFAULT_OPTIONS, whose tolerances are kept in defaults */
 static double defaults[3];
 static PyObject *refused_handler = NULL; /* sns.py's handler of arguments the kernel refuses */
-static int default_optimal = 0;
+static int default_optimal = 0;          /* DEFAULT_OPTIONS.optimal */
 /* The last non-default SNSOptions a call gave, with its values: a control loop passes the same one every
  * step, and reading four attributes costs more than a third of a greedy solve. */
 static PyObject *last_options = NULL;
 static double last_tolerances[3];
-static int last_optimal = 0;          /* DEFAULT_OPTIONS.optimal */
+static int last_optimal = 0;
 
 static const char *const TOLERANCES[3] = {"bound_tol", "rank_tol", "dependence_tol"};
 /* The names of TOLERANCES and "optimal", interned once by bind(): a lookup by C string makes a new string
@@ -167,8 +167,9 @@ static PyObject *bind(PyObject *self, PyObject *args) {
 static PyObject *build(PyObject *self, PyObject *unused) { return PyUnicode_FromString(sns_build()); }
 
 static PyObject *constants(PyObject *self, PyObject *unused) {
-    return Py_BuildValue("{sdsdsdsdsdsd}", "LARGEST", SNS_LARGEST, "TIE", SNS_TIE, "NOISE", SNS_NOISE, "ROUNDING",
-                         SNS_ROUNDING, "FEW_SQUARES", SNS_FEW_SQUARES, "TASK_TOL", SNS_TASK_TOL);
+    return Py_BuildValue("{sdsdsdsdsdsdsdsd}", "LARGEST", SNS_LARGEST, "TIE", SNS_TIE, "NOISE", SNS_NOISE, "ROUNDING",
+                         SNS_ROUNDING, "FEW_SQUARES", SNS_FEW_SQUARES, "TASK_TOL", SNS_TASK_TOL, "CERTIFIED",
+                         SNS_CERTIFIED, "CERTIFIED_RANK", SNS_CERTIFIED_RANK);
 }
 
 /* The array when it is an aligned, C-contiguous, native float64 array of ndim dimensions, else NULL. */
@@ -231,6 +232,14 @@ static PyObject *tuple_of(PyTypeObject *type, PyObject **fields, int count) {
     return tuple;
 }
 
+/* The Multipliers of flat (stolen; y (m), v (c), t, lam (m), mu (c), t written here), or NULL with the error. */
+static PyObject *multipliers_of_flat(PyObject *flat, npy_intp m, npy_intp c, double t) {
+    ((double *)PyArray_DATA((PyArrayObject *)flat))[m + c] = t;
+    PyArray_CLEARFLAGS((PyArrayObject *)flat, NPY_ARRAY_WRITEABLE);
+    PyObject *fields[MULTIPLIER_FIELDS] = {flat, PyLong_FromLongLong(m)};
+    return tuple_of(multipliers_type, fields, MULTIPLIER_FIELDS);
+}
+
 /* An SNSResult of these fields, or NULL with the error; dq and multipliers are stolen. */
 static PyObject *result_of(PyObject *dq, double scale, int64_t status, const int64_t *active, int64_t count,
                            int64_t iterations, int64_t task_rank, double max_violation, double task_residual,
@@ -284,11 +293,8 @@ static PyObject *exact_result(PyArrayObject *J, PyArrayObject *xdot, PyArrayObje
     Py_INCREF(Py_None);
     if (report.multiplied) {
         Py_DECREF(Py_None);
-        multipliers_of[m + c] = report.scale_bound;
-        PyArray_CLEARFLAGS((PyArrayObject *)flat, NPY_ARRAY_WRITEABLE);
-        PyObject *fields[MULTIPLIER_FIELDS] = {flat, PyLong_FromLongLong(m)};
-        flat = NULL; /* owned by fields now */
-        multipliers = tuple_of(multipliers_type, fields, MULTIPLIER_FIELDS);
+        multipliers = multipliers_of_flat(flat, m, c, report.scale_bound);
+        flat = NULL; /* stolen */
     }
     result = result_of(dq, report.scale, report.status, rows, report.count, report.iterations, report.task_rank,
                        report.max_violation, report.task_residual, rows + c, report.limits, multipliers);
@@ -366,12 +372,9 @@ static PyObject *solved(PyObject *const *args, const double *tolerances, int fin
         if (proof.certified && !misses_direction(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA((PyArrayObject *)dq),
                                                  m, n, report.scale, report.task_residual)) {
             /* the kernel's answer, proven optimal by its own factors */
-            proof.y[m + c] = proof.t; /* Multipliers.flat[m + c]: t, after v */
             PyArray_CLEARFLAGS((PyArrayObject *)dq, NPY_ARRAY_WRITEABLE);
-            PyArray_CLEARFLAGS((PyArrayObject *)flat, NPY_ARRAY_WRITEABLE);
-            PyObject *fields[MULTIPLIER_FIELDS] = {flat, PyLong_FromLongLong(m)};
-            flat = NULL; /* owned by fields now */
-            PyObject *multipliers = tuple_of(multipliers_type, fields, MULTIPLIER_FIELDS);
+            PyObject *multipliers = multipliers_of_flat(flat, m, c, proof.t);
+            flat = NULL; /* stolen */
             result = result_of(dq, report.scale, report.status, rows, report.count, report.iterations,
                                report.task_rank, report.max_violation, report.task_residual, proof.limiting,
                                proof.limits, multipliers);

@@ -503,7 +503,6 @@ static idx at_bounds(scratch *s, const rows_t *p, const double *z, const idx *ca
 typedef struct {
     const double *J, *xdot, *A, *b_min, *b_max;
     idx m, n, c;
-    idx R, K;       /* the scratch's rows and coordinates */
     idx rank, d, r; /* rank(J), d = n - rank columns of N, r rows of nonzero length */
     int singular;
     double kappa, weight; /* weight: the median |A_h| of the rows (exact._weights) */
@@ -1376,8 +1375,6 @@ int sns_exact(const double *J, const double *xdot, const double *A, const double
         xdot = xs;
     }
 
-    e.R = R;
-    e.K = K;
     svd_of_j(&e, rank_tol, Jw, Um, sig);
     e.kappa = 0.0;
     int constant_out = setup(&e, bound_tol, reach);

@@ -1163,13 +1163,14 @@ static double rows_part(const sns_work *w, int product, const double *J, const d
 /* The proof of the answer (exact._Exact._certified; the multipliers of sns_pin.certificate), from the factors
  * of the pass that gave it (keep_proof; `index`: its candidate, or the pass that reached scale 1): the
  * saturated rows S and J are independent (the loop took each row's part outside the others, E11, and M = J Z
- * has rank m by a certified QR), so
- *  - the norm: dq = J^T lam + A_S^T mu with lam = s lam_task - lam_rhs and T^T mu = Q_S^T (dq - J^T lam), where
- *    mu_h <= 0 at an upper bound and >= 0 at a lower one (within CERTIFIED of the largest), the residual below
- *    CERTIFIED |dq|;
- *  - the scale (SCALED, k the row that gives it): A_k = J^T z_J + A_S^T z_S (z_J = lam_row, z_S by T, the
- *    residual below CERTIFIED_RANK |A_k|), scaled to -xdot^T z_J = 1: y = z_J, v_S = z_S, v_k = -1, each
+ * had rank m at that pass), so
+ *  - the norm: dq = J^T lam + A_S^T mu with lam = F F^T (s task - J dq_N) and T^T mu = Q_S^T (dq - J^T lam),
+ *    where mu_h <= 0 at an upper bound and >= 0 at a lower one (within CERTIFIED of the largest), the residual
+ *    below CERTIFIED |dq|;
+ *  - the scale (SCALED, k the row that gives it): A_k = J^T z_J + A_S^T z_S (z_J = F F^T M Z^T A_k, z_S by T,
+ *    the residual below CERTIFIED_RANK |A_k|), scaled to -xdot^T z_J = 1: y = z_J, v_S = z_S, v_k = -1, each
  *    v_h leaning on its row's own bound (>= 0 at an upper bound, <= 0 at a lower one), t = 0; OK: y = v = 0, t = 1.
+ * Multipliers zeroed for their sign (or, for v, as rounding) must leave the residuals within those tolerances.
  * Leaves proof->certified 0 where a test fails (the exact solve takes over). */
 static void prove(const sns_work *w, int product, const double *J, const double *xdot, const double *A,
                   const double *b_min, const double *b_max, idx m, idx n, idx c, idx index, const int64_t *active,
@@ -1254,8 +1255,9 @@ static void prove(const sns_work *w, int product, const double *J, const double 
     zeroed = 0;
     for (idx i = 0; i < rows; i++) { /* of the wrong sign, or rounding: 0 */
         double v = x[i] / along;
-        zeroed |= v * sides[i] < 0.0 || fabs(v) <= SNS_CERTIFIED * most;
-        x[i] = v * sides[i] < 0.0 || fabs(v) <= SNS_CERTIFIED * most ? 0.0 : v;
+        int zero = v * sides[i] < 0.0 || fabs(v) <= SNS_CERTIFIED * most;
+        zeroed |= zero;
+        x[i] = zero ? 0.0 : v;
     }
     double stationarity = dependency / fabs(along); /* |J^T y + A^T v|, unless some were zeroed: */
     if (zeroed) {

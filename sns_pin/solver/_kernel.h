@@ -12,7 +12,7 @@
 #define SNS_ROUNDING (16 * SNS_EPS)
 #define SNS_FEW_SQUARES 1e-280
 #define SNS_TASK_TOL 1e-9
-/* exact.CERTIFIED and exact.CERTIFIED_RANK: the proof of a greedy answer (sns_proof), by the kernel's own factors. */
+/* numerics.CERTIFIED and CERTIFIED_RANK: the proof of a greedy answer (sns_proof), by the kernel's own factors. */
 #define SNS_CERTIFIED 1e-10
 #define SNS_CERTIFIED_RANK 1e-9
 

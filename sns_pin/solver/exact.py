@@ -31,16 +31,18 @@ from __future__ import annotations
 import numpy as np
 
 from sns_pin.solver.active_set import Optimum, least_squares, minimise
-from sns_pin.solver.numerics import length, misses_direction, row_lengths, row_tolerances
+from sns_pin.solver.numerics import (
+    CERTIFIED,
+    CERTIFIED_RANK,
+    length,
+    misses_direction,
+    row_lengths,
+    row_tolerances,
+)
 from sns_pin.solver.result import Multipliers, SNSOptions, SNSResult, SNSStatus
 
 #: A bound this far from 0 (in units of the problem's size ``kappa``) is beyond reach: |dq| would exceed it.
 UNREACHABLE = 1e100
-#: The certified greedy answer (:meth:`_Exact._certified`): a row within this (relative) of a bound is at it,
-#: a multiplier of the other sign within it is 0, a residual within it is none.
-CERTIFIED = 1e-10
-#: ... and a singular value of the (unit) rows below this, relative to the largest, is a dependency.
-CERTIFIED_RANK = 1e-9
 #: A scale within this of 1 is 1: the rest is the rounding of the steps (the direction holds to 1e-9).
 FULL = 1e-12
 #: A phase-0 distance below this (in units of the problem's size) is no distance: a start is found.

@@ -28,6 +28,12 @@ FEW_SQUARES = 1e-280
 #: (the Frobenius norm over ``sqrt(min(m, n))`` is at most ``|J|_2``). A greedy answer beyond it is solved exactly.
 TASK_TOL = 1e-9
 
+#: The certified greedy answer (``exact._Exact._certified``, the kernel's ``prove``): a row within this
+#: (relative) of a bound is at it, a multiplier of the other sign within it is 0, a residual within it is none.
+CERTIFIED = 1e-10
+#: ... and a dependency residual, or a singular value of the (unit) rows, below this (relative) is one.
+CERTIFIED_RANK = 1e-9
+
 
 def length(v: np.ndarray) -> float:
     """``|v|``, rescaled when the sum of squares over- or underflows (numpy's norm squares first)."""
