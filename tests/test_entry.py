@@ -393,7 +393,8 @@ def test_options_that_hold_a_tolerance_outside_0_1_are_refused_on_every_path(val
 @needs_kernel
 def test_the_kernels_constants_are_numerics():
     assert sns._entry.constants() == {
-        name: getattr(numerics, name) for name in ("LARGEST", "TIE", "NOISE", "ROUNDING", "FEW_SQUARES", "TASK_TOL")
+        name: getattr(numerics, name)
+        for name in ("LARGEST", "TIE", "NOISE", "ROUNDING", "FEW_SQUARES", "TASK_TOL", "CERTIFIED", "CERTIFIED_RANK")
     }
 
 
