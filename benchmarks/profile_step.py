@@ -84,7 +84,7 @@ def phases(controller: Controller, q: np.ndarray, xdot: np.ndarray, clock, cost:
 def _assembly_bounds(values, limits, T):
     if assembly._assembly is not None:
         return assembly._assembly.bounds(values, limits, T)
-    return assembly.velocity_bounds(values, *limits[:4], T, limits[4], limits[5])
+    return assembly.velocity_bounds(values, *limits[:4], T, *limits[4:])
 
 
 def profile(controller: Controller, steps, rounds: int, rng, clock, cost: float) -> dict[str, list[float]]:

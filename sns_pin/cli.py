@@ -23,10 +23,6 @@ def _interval(low: float, high: float) -> str:
     return f"[{low:.4g}, {high:.4g}]"
 
 
-def _acceleration(value: float) -> str:
-    return f"{value:.4g}" if np.isfinite(value) else "-"
-
-
 def check(path: str, console: Console) -> None:
     """Validate a configuration, run what ``simulate`` checks first, and print what it resolves to."""
     from sns_pin.simulation.preflight import preflight
@@ -43,6 +39,11 @@ def check(path: str, console: Console) -> None:
             f" (m = {len(task.components)})"
         )
     console.print(f"T          {controller.sampling_time:g} s")
+    if controller.level == "acceleration":
+        console.print(
+            f"level      acceleration: ddq with J ddq = s (xddot - Jdot dq); null-space damping"
+            f" {controller.null_space_damping:g} 1/s"
+        )
     if config.simulation.q0 is not None:
         where = config.simulation.where
         line = f", line {where.line}" if where and where.line else ""
@@ -66,7 +67,8 @@ def check(path: str, console: Console) -> None:
         cartesian = block.rows.cartesian.any()
         table = Table(title=block.title)
         columns = ("row", "frame", "direction (world)") if cartesian else ("row",)
-        for column in (*columns, "position", "velocity", "braking acc.", "margin"):
+        acceleration = "acceleration" if controller.config.control_level == "acceleration" else "braking acc."
+        for column in (*columns, "position", "velocity", acceleration, "margin"):
             table.add_column(column)
         for i, r in enumerate(rows):
             where = (block.rows.frames[i], _direction(block.rows.directions[i])) if cartesian else ()
@@ -75,7 +77,7 @@ def check(path: str, console: Console) -> None:
                 *where,
                 _interval(limits.position_min[r], limits.position_max[r]),
                 _interval(limits.velocity_min[r], limits.velocity_max[r]),
-                _acceleration(limits.acceleration[r]),
+                _interval(limits.acceleration_min[r], limits.acceleration_max[r]),
                 f"{limits.margin[r]:g}",
             )
         console.print(table)
@@ -154,7 +156,18 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
             f"  orientation error: {angle[0]:.3f} deg at start, max {angle[trajectory.t > 0.1].max(initial=0):.3f} deg"
             f" after 0.1 s, {angle[-1]:.4f} deg at the end"
         )
-    console.print(f"  largest bound violation of A dq: {_worst_violation(trajectory):.2e}")
+    if trajectory.control_level == "acceleration":
+        excess = _excess(trajectory.a_ddot, trajectory.acceleration_min, trajectory.acceleration_max)
+        console.print(f"  largest bound violation of the rows' accelerations: {excess:.2e}")
+        joints = trajectory.joint_rows
+        position = _excess(
+            trajectory.a[:, joints], trajectory.position_min[:, joints], trajectory.position_max[:, joints]
+        )
+        console.print(f"  largest joint position violation: {position:.2e}")
+    else:
+        console.print(
+            f"  largest bound violation of A dq: {_excess(trajectory.a_dot, trajectory.b_min, trajectory.b_max):.2e}"
+        )
     if error[-1] > 1e-3:
         console.print(
             f"  [yellow]warning:[/yellow] the task ends {error[-1] * 1e3:.1f} mm from the path: the limits"
@@ -169,8 +182,9 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
     return 0
 
 
-def _worst_violation(trajectory) -> float:
-    excess = np.maximum(trajectory.b_min - trajectory.a_dot, trajectory.a_dot - trajectory.b_max)
+def _excess(values: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
+    """The largest excess of ``values`` over their bounds, 0 when every one holds."""
+    excess = np.maximum(low - values, values - high)
     return float(max(excess.max(initial=0.0), 0.0))
 
 

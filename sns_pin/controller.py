@@ -1,10 +1,28 @@
-"""The controller: one YAML file in, one SNS velocity per configuration out.
+r"""The controller: one YAML file in, one SNS command per state out.
 
-For a configuration ``q`` it evaluates, with one Pinocchio kinematics pass,
-the task levels' Jacobians and poses, the rows of every constraint block
-(:data:`sns_pin.constraints.BLOCKS`: joint limits, point boxes, half-spaces)
-stacked into ``A``, and the velocity bounds of equations (5)-(7), in one C
-call; then it solves with :func:`sns_pin.solve`.
+At the velocity level (the paper's), for a configuration ``q`` it evaluates,
+with one Pinocchio kinematics pass, the task levels' Jacobians and poses, the
+rows of every constraint block (:data:`sns_pin.constraints.BLOCKS`: joint
+limits, point boxes, half-spaces) stacked into ``A``, and the velocity bounds
+of equations (5)-(7), in one C call; then it solves with :func:`sns_pin.solve`
+for ``dq``.
+
+At the acceleration level (``control_level: acceleration``), for a state
+``(q, dq)`` the same pass runs to second order: it adds the drift ``J̇ dq`` of
+the task and of every Cartesian row (Pinocchio's classical frame acceleration
+at zero ``ddq``), and the boxes are those of
+:func:`~sns_pin.constraints.bounds.acceleration_bounds` minus the drifts, so
+that they bound ``A ddq``. For a commanded task acceleration ``ẍ_c`` the
+solver finds ``ddq`` with
+
+.. math::
+
+    J \ddot q = s\, (\ddot x_c - \dot J \dot q), \qquad
+    b_{min} \le A \ddot q \le b_{max}, \qquad 0 \le s \le 1,
+
+so that the scale keeps the direction of the joint-driven part of the task
+acceleration, and ``s = 0`` asks for none of it (docs/solver.md, "The
+acceleration level").
 """
 
 from __future__ import annotations
@@ -40,6 +58,8 @@ class TaskLevel:
             m/s (or rad/s) per joint velocity unit.
         position: World position of the frame, (3,), m.
         rotation: World orientation of the frame, (3, 3).
+        velocity: Acceleration level: the task velocity ``J dq``, (m_k,), m/s or rad/s; else ``None``.
+        drift: Acceleration level: the task's drift ``J̇ dq``, (m_k,), m/s^2 or rad/s^2; else ``None``.
     """
 
     frame: str
@@ -47,10 +67,13 @@ class TaskLevel:
     J: np.ndarray
     position: np.ndarray
     rotation: np.ndarray
+    velocity: np.ndarray | None = None
+    drift: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        for value in (self.J, self.position, self.rotation):
-            value.flags.writeable = False
+        for value in (self.J, self.position, self.rotation, self.velocity, self.drift):
+            if value is not None:
+                value.flags.writeable = False
 
 
 @dataclass(frozen=True)
@@ -62,7 +85,12 @@ class ControlProblem:
         tasks: The task levels, highest priority first.
         A: Constraint rows, shape (c, nv), in the order of ``Controller.rows``.
         row_position: Current value ``a`` of every row (joint rad or m, Cartesian m), shape (c,).
-        b_min, b_max: Velocity bounds of ``A dq``, shape (c,), rad/s or m/s.
+        b_min, b_max: Velocity level: the bounds of ``A dq``, rad/s or m/s. Acceleration level: the bounds
+            of ``A ddq``, rad/s^2 or m/s^2 (the rows' acceleration boxes minus their drifts). Shape (c,).
+        dq: Acceleration level: the joint velocity, (nv,); velocity level: ``None``.
+        row_velocity: Acceleration level: ``A dq`` of every row, (c,); else ``None``.
+        row_drift: Acceleration level: the drift ``J̇_r dq`` of every row (0 for joint rows), (c,),
+            so that a row's acceleration is ``A_r ddq + row_drift_r``; else ``None``.
     """
 
     q: np.ndarray
@@ -71,10 +99,15 @@ class ControlProblem:
     row_position: np.ndarray
     b_min: np.ndarray
     b_max: np.ndarray
+    dq: np.ndarray | None = None
+    row_velocity: np.ndarray | None = None
+    row_drift: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        for value in (self.q, self.A, self.row_position, self.b_min, self.b_max):
-            value.flags.writeable = False
+        fields = (self.q, self.A, self.row_position, self.b_min, self.b_max, self.dq, self.row_velocity, self.row_drift)
+        for value in fields:
+            if value is not None:
+                value.flags.writeable = False
 
     @property
     def J(self) -> np.ndarray:
@@ -91,9 +124,14 @@ class ControlProblem:
         """World orientation of the first task level's frame, (3, 3)."""
         return self.tasks[0].rotation
 
+    @property
+    def task_drift(self) -> np.ndarray | None:
+        """The first task level's drift ``J̇ dq``, (m,) (acceleration level; else ``None``)."""
+        return self.tasks[0].drift
+
 
 class Controller:
-    """SNS velocity controller of a configured robot.
+    """SNS controller of a configured robot, at the velocity or the acceleration level (``config.control_level``).
 
     Args:
         config: A validated configuration (see :func:`sns_pin.config.load_config`).
@@ -112,8 +150,9 @@ class Controller:
 
     Raises:
         ConfigError: A frame or joint of the configuration is not in the model
-            (the closest names are listed), a limit is inconsistent, or the
-            configuration has more than one task level.
+            (the closest names are listed), a limit is inconsistent, the
+            configuration has more than one task level, or (acceleration
+            level) a bounded row has no acceleration box.
     """
 
     def __init__(self, config: Config, robot: Robot | None = None, options: SNSOptions = DEFAULT_OPTIONS) -> None:
@@ -141,6 +180,10 @@ class Controller:
         self.rows: RowInfo = RowInfo.stack(*(block.rows for block in self.blocks))
         self._live = LiveLimits(self.rows, RowLimits.stack(*(block.limits for block in self.blocks)))
         self._limits = self.limits.as_array()
+        self.level = config.control_level
+        self.null_space_damping = config.null_space_damping
+        if self.level == "acceleration":
+            _check_acceleration_boxes(config, self.rows, self.limits)
         task_rows = [
             (frame, _TASK_ROWS[c])
             for frame, task in zip(self._task_frames, config.tasks, strict=True)
@@ -149,11 +192,13 @@ class Controller:
         self._task_rows = task_rows
         self._plan = Plan.build(task_rows, self.blocks)
         self._data = model.createData()
+        self._zero_v = np.zeros(model.nv)
         # Warm-up: nothing compiles here, but the first few steps still pay one-time costs
         # that belong here, not in a control loop.
+        rest = (np.zeros(model.nv),) if self.level == "acceleration" else ()
         for _ in range(3):
             try:
-                self.step(self.robot.q_reference, np.zeros(len(config.task.components)))
+                self.step(self.robot.q_reference, *rest, np.zeros(len(config.task.components)))
             except InputError as error:  # a model or config the solver cannot take: say which file
                 raise ConfigError(
                     f"at the reference posture the controller's matrices are unusable ({error})",
@@ -261,53 +306,161 @@ class Controller:
         return self.rows.names
 
     # --- evaluation -------------------------------------------------------
-    def problem(self, q) -> ControlProblem:
-        """Task levels, constraint rows and velocity bounds at configuration ``q`` (nq,)."""
+    def problem(self, q, dq=None) -> ControlProblem:
+        """Task levels, constraint rows and boxes at configuration ``q`` (nq,), and joint velocity ``dq`` (nv,)
+        at the acceleration level (where it is required; the velocity level takes none)."""
         q = _checked("q", q, self.model.nq)
-        J, A, position, b_min, b_max = self._evaluate(q)
+        dq = self._velocity(dq)
+        evaluated = self._evaluate(q, dq)
+        J, A, position = evaluated[:3]
+        motion = {}
+        if dq is not None:
+            motion = {"dq": dq, "row_velocity": evaluated[3], "row_drift": evaluated[4]}
+            task_velocity, task_drift = J @ dq, self._task_drift()
         levels, row = [], 0
         for frame, task in zip(self._task_frames, self.config.tasks, strict=True):
             pose = self._data.oMf[frame]
-            m = len(task.components)
+            rows = slice(row, row + len(task.components))
+            second = {"velocity": task_velocity[rows], "drift": task_drift[rows]} if dq is not None else {}
             levels.append(
-                TaskLevel(task.frame, task.components, J[row : row + m], pose.translation.copy(), pose.rotation.copy())
+                TaskLevel(task.frame, task.components, J[rows], pose.translation.copy(), pose.rotation.copy(), **second)
             )
-            row += m
-        return ControlProblem(q=q, tasks=tuple(levels), A=A, row_position=position, b_min=b_min, b_max=b_max)
+            row = rows.stop
+        return ControlProblem(
+            q=q, tasks=tuple(levels), A=A, row_position=position, b_min=evaluated[-2], b_max=evaluated[-1], **motion
+        )
 
-    def solve(self, problem: ControlProblem, xdot) -> SNSResult:
-        """SNS velocity for an evaluated problem and a task velocity ``xdot`` (m,).
+    def solve(self, problem: ControlProblem, command) -> SNSResult:
+        """The SNS answer for an evaluated problem: ``dq`` for a task velocity ``command`` (m,) at the velocity
+        level; ``ddq`` (``result.ddq``) for a commanded task acceleration ``ẍ_c`` at the acceleration level,
+        with ``J ddq = s (ẍ_c - J̇ dq)``.
 
-        ``solve`` checks ``xdot`` (shape, NaN/inf) and names it in its error.
+        ``solve`` checks ``command`` (shape, NaN/inf) and names it in its error.
         """
-        return solve(problem.J, xdot, problem.A, problem.b_min, problem.b_max, options=self.options)
+        if problem.dq is None:
+            return solve(problem.J, command, problem.A, problem.b_min, problem.b_max, options=self.options)
+        xddot = _checked("xddot", command, len(problem.task_drift))
+        return self._accelerate(
+            problem.J, problem.dq, xddot - problem.task_drift, problem.A, problem.b_min, problem.b_max
+        )
 
-    def step(self, q, xdot) -> SNSResult:
-        """Joint velocity ``dq`` (nv,) for task velocity ``xdot`` (m,) at ``q`` (nq,).
+    def step(self, q, *command) -> SNSResult:
+        """One control step without building the problem: the same as ``solve(problem(...), ...)``.
 
-        The same as ``solve(problem(q), xdot)``, without building the problem.
+        Velocity level: ``step(q, xdot)``, joint velocity ``dq`` (nv,) for task velocity ``xdot`` (m,) at
+        ``q`` (nq,). Acceleration level: ``step(q, dq, xddot)``, joint acceleration ``result.ddq`` (nv,) for
+        the commanded task acceleration ``xddot`` (m,) at the state ``(q, dq)``.
         """
-        J, A, _, b_min, b_max = self._evaluate(q)
-        return solve(J, xdot, A, b_min, b_max, options=self.options)
+        if len(command) != (2 if self.level == "acceleration" else 1):
+            expected = "step(q, dq, xddot)" if self.level == "acceleration" else "step(q, xdot)"
+            raise TypeError(f"at the {self.level} level a step is {expected}")
+        if self.level == "velocity":
+            J, A, _, b_min, b_max = self._evaluate(q)
+            return solve(J, command[0], A, b_min, b_max, options=self.options)
+        dq = self._velocity(command[0])
+        J, A, _, _, _, b_min, b_max = self._evaluate(q, dq)
+        xddot = _checked("xddot", command[1], J.shape[0])
+        return self._accelerate(J, dq, xddot - self._task_drift(), A, b_min, b_max)
 
-    def _evaluate(self, q):
-        """``(J, A, row_position, b_min, b_max)`` at ``q``: one kinematics pass, fresh arrays.
+    def _accelerate(self, J, dq, target, A, b_min, b_max) -> SNSResult:
+        """``ddq`` with ``J ddq = s target`` in the boxes, nearest to the null-space damping ``P (-K_N dq)``.
 
-        Only the frames a step needs are placed (``getFrameJacobian`` and
-        ``updateFramePlacement`` update ``data.oMf`` for theirs). ``q`` that is not a finite float64 array of shape
-        (nq,) raises the :class:`InputError` that names it.
+        With ``P`` the projector onto ``null(J)`` and ``ddq = y + P ddq_N``, ``J ddq = J y``: the solver finds
+        the least ``y`` in the boxes moved by ``A P ddq_N``, so the self-motion decays at ``K_N`` (1/s) where the
+        boxes let it, and the task, its scale and every bound are those of ``ddq``.
+        """
+        if self.null_space_damping == 0.0:
+            return solve(J, target, A, b_min, b_max, options=self.options)
+        preferred = -self.null_space_damping * dq
+        shift = preferred - np.linalg.pinv(J, rcond=self.options.rank_tol) @ (J @ preferred)
+        moved = A @ shift
+        result = solve(J, target, A, b_min - moved, b_max - moved, options=self.options)
+        ddq = result.dq + shift
+        ddq.flags.writeable = False
+        return result._replace(dq=ddq)
+
+    def _velocity(self, dq) -> np.ndarray | None:
+        """``dq`` checked for this level: required (nv,) at the acceleration level, refused at the velocity one."""
+        if self.level == "velocity":
+            if dq is not None:
+                raise InputError("dq", "the velocity level takes no joint velocity (control_level: velocity)")
+            return None
+        if dq is None:
+            raise InputError("dq", "the acceleration level needs the joint velocity (nv,)")
+        nv = self.model.nv
+        return dq if type(dq) is np.ndarray and dq.dtype == np.float64 and dq.shape == (nv,) else _checked("dq", dq, nv)
+
+    def _task_drift(self) -> np.ndarray:
+        """``J̇ dq`` of every task row (m,), from the last second-order pass: classical frame accelerations."""
+        plan, model, data = self._plan, self.model, self._data
+        accelerations = [
+            pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED).vector
+            for frame in plan.jacobian_frames[: len(plan.jacobian_frames) - len(plan.position_frames)]
+        ]
+        return np.array([accelerations[slot][row] for slot, row in zip(plan.task_slot, plan.task_row, strict=True)])
+
+    def _evaluate(self, q, dq=None):
+        """The assembled step at ``q`` (and ``dq`` at the acceleration level): one kinematics pass, fresh arrays.
+
+        Velocity level: ``(J, A, row_position, b_min, b_max)``; acceleration level:
+        ``(J, A, row_position, row_velocity, row_drift, b_min, b_max)`` (:meth:`Plan.assemble`). Only the frames a
+        step needs are placed (``getFrameJacobian`` and ``updateFramePlacement`` update ``data.oMf`` for theirs).
+        ``q`` that is not a finite float64 array of shape (nq,) raises the :class:`InputError` that names it.
         """
         model, data, plan = self.model, self._data, self._plan
         if not (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (model.nq,)):
             q = _checked("q", q, model.nq)
-        pin.computeJointJacobians(model, data, q)
-        jacobian, place, local_world = pin.getFrameJacobian, pin.updateFramePlacement, pin.LOCAL_WORLD_ALIGNED
+        local_world = pin.LOCAL_WORLD_ALIGNED
+        motion = None
+        if dq is None:
+            pin.computeJointJacobians(model, data, q)
+        else:
+            if not np.isfinite(q).all():
+                _checked("q", q, model.nq)  # raises: q holds NaN or inf
+            pin.forwardKinematics(model, data, q, dq, self._zero_v)  # data.a: the drifts (ddq = 0)
+            pin.computeJointJacobians(model, data)
+            velocity, acceleration = pin.getFrameVelocity, pin.getFrameClassicalAcceleration
+            motion = (
+                dq,
+                [velocity(model, data, frame, local_world).linear for frame in plan.position_frames],
+                [acceleration(model, data, frame, local_world).linear for frame in plan.position_frames],
+            )
+        jacobian, place = pin.getFrameJacobian, pin.updateFramePlacement
         jacobians = [jacobian(model, data, frame, local_world) for frame in plan.jacobian_frames]
         translations = [place(model, data, frame).translation for frame in plan.position_frames]
-        evaluated = plan.assemble(jacobians, translations, q, self.config.sampling_time, self._limits)
+        evaluated = plan.assemble(jacobians, translations, q, self.config.sampling_time, self._limits, motion)
         if evaluated is None:
             _checked("q", q, model.nq)  # raises: q holds NaN or inf
+            _checked("dq", dq, model.nv)
         return evaluated
+
+
+def _check_acceleration_boxes(config: Config, rows: RowInfo, limits: RowLimits) -> None:
+    """At the acceleration level every bounded row needs an acceleration box (its braking and its hard bound).
+
+    Raises:
+        ConfigError: The first row without one, with the key that gives it.
+    """
+    bounded = np.isfinite(
+        np.array([limits.position_min, limits.position_max, limits.velocity_min, limits.velocity_max])
+    )
+    braked = np.isfinite(limits.acceleration_min) & np.isfinite(limits.acceleration_max)
+    missing = np.flatnonzero(bounded.any(axis=0) & ~braked)
+    if not missing.size:
+        return
+    r = int(missing[0])
+    if rows.kinds[r] == "joint":
+        key_path = "joint_limits.all.acceleration"
+    else:
+        index = next(i for i, point in enumerate(config.control_points) if point.name == rows.points[r])
+        key_path = f"control_points[{index}].acceleration"
+    raise ConfigError(
+        f"row {rows.names[r]!r} is bounded but has no acceleration box ({len(missing)} such rows)",
+        expected="an acceleration bound for every bounded row at 'control_level: acceleration': a positive "
+        "number a (the box [-a, a]) or {min, max}, rad/s^2 or m/s^2",
+        file=config.file,
+        key_path=key_path,
+    )
 
 
 def _checked(name: str, value, size: int) -> np.ndarray:

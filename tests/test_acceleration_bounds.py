@@ -172,7 +172,7 @@ def test_an_acceleration_loop_through_solve_keeps_the_joints_inside_and_their_ve
 
 @pytest.mark.parametrize(
     ("argument", "value"),
-    [("velocity", np.nan), ("position", np.inf), ("acceleration_min", 0.0), ("acceleration_max", np.inf),
+    [("velocity", np.nan), ("position", np.inf), ("acceleration_min", 0.0), ("acceleration_max", -1.0),
      ("velocity_max", -1.0), ("position_min", 2.0)],
 )  # fmt: skip
 def test_bad_input_is_an_input_error_that_names_the_argument(argument, value):

@@ -40,7 +40,7 @@ class Ceiling(ConstraintBlock):
         inf, ones = np.full(count, np.inf), np.ones(count)
         return cls(
             FrameForm(np.array([p.frame_id for p in points], dtype=np.int64), up),
-            RowLimits(-inf, 1.05 * ones, -ones, ones, inf, np.zeros(count)),
+            RowLimits(-inf, 1.05 * ones, -ones, ones, -inf, inf, np.zeros(count)),
             RowInfo(
                 tuple(f"{p.name}.ceiling" for p in points),
                 (cls.kind,) * count,
@@ -138,9 +138,9 @@ def test_the_c_bounds_are_numpys_to_the_bit(rows, T):
 
     columns = (np.array(column, dtype=float) for column in zip(*rows, strict=True))
     position, p_min, p_max, v_down, v_max, acceleration, margin = columns
-    limits = np.array([p_min, p_max, -v_down, v_max, acceleration, margin])
+    limits = np.array([p_min, p_max, -v_down, v_max, -acceleration, acceleration, margin])
     b_min, b_max = _assembly.bounds(position, limits, T)
-    expected = velocity_bounds(position, p_min, p_max, -v_down, v_max, T, acceleration, margin)
+    expected = velocity_bounds(position, p_min, p_max, -v_down, v_max, T, -acceleration, acceleration, margin)
     np.testing.assert_array_equal(b_min, expected[0])
     np.testing.assert_array_equal(b_max, expected[1])
     assert np.all(b_min <= b_max) and not np.isnan(b_min).any() and not np.isnan(b_max).any()

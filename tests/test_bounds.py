@@ -20,6 +20,7 @@ def box(p, p_min=-1.0, p_max=1.0, v=0.5, acceleration=None, margin=0.0):
         np.array([-v]),
         np.array([v]),
         T,
+        None if acceleration is None else np.array([-acceleration]),
         None if acceleration is None else np.array([acceleration]),
         margin,
     )

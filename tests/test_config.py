@@ -73,7 +73,8 @@ def test_valid_config_builds_a_controller_with_named_rows(tmp_path):
         "mid.y",
     )
     row = controller.row_names.index("joint3")
-    assert controller.limits.velocity_max[row] == 2.0 and controller.limits.acceleration[row] == 5.0
+    assert controller.limits.velocity_max[row] == 2.0 and controller.limits.acceleration_max[row] == 5.0
+    assert controller.limits.acceleration_min[row] == -5.0
     assert controller.limits.position_max[0] == 1.5
 
 

@@ -150,7 +150,8 @@ def test_problem_rows_are_pinocchios_jacobian_rows_and_the_papers_bounds():
             limits.velocity_min,
             limits.velocity_max,
             controller.sampling_time,
-            limits.acceleration,
+            limits.acceleration_min,
+            limits.acceleration_max,
             limits.margin,
         )
         np.testing.assert_array_equal(problem.b_min, b_min)

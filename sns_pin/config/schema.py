@@ -18,7 +18,23 @@ LINEAR = ("x", "y", "z")
 ANGULAR = ("wx", "wy", "wz")
 #: Largest offset of a control point from its parent frame, m (beyond it, a typo or a unit error).
 MAX_OFFSET = 100.0
-TOP_LEVEL = ("robot", "sampling_time", "task", "tasks", "joint_limits", "control_points", "simulation")
+TOP_LEVEL = (
+    "robot",
+    "sampling_time",
+    "control_level",
+    "null_space_damping",
+    "task",
+    "tasks",
+    "joint_limits",
+    "control_points",
+    "simulation",
+)
+#: What the controller commands: joint velocities (the paper's SNS) or joint accelerations.
+CONTROL_LEVELS = ("velocity", "acceleration")
+#: The task gain ``K_p`` when none is given: 1/s at the velocity level, 1/s^2 (the same 50 rad/s) at the other.
+DEFAULT_GAIN = {"velocity": 50.0, "acceleration": 2500.0}
+#: ``K_N`` (1/s) when none is given: the self-motion of the acceleration level decays in about 0.5 s.
+DEFAULT_NULL_SPACE_DAMPING = 2.0
 
 
 @dataclass(frozen=True)
@@ -86,12 +102,13 @@ class JointLimitSpec:
     Attributes:
         position: ``[min, max]`` in rad (or m); an end that is ``None`` keeps the URDF's.
         velocity: ``[min, max]`` in rad/s (or m/s); contains 0; ``None`` ends keep the URDF's.
-        acceleration: Braking acceleration in rad/s^2 (or m/s^2), ``None`` = no braking term.
+        acceleration: ``[min, max]`` in rad/s^2 (or m/s^2), ``min < 0 < max``; ``None`` = none. The braking
+            terms at the velocity level, the hard bounds of the joint's acceleration at the acceleration level.
     """
 
     position: Box | None = None
     velocity: Box | None = None
-    acceleration: float | None = None
+    acceleration: Box | None = None
     where: Located | None = field(default=None, compare=False)
 
 
@@ -114,7 +131,7 @@ class HalfSpaceSpec:
         normal: Unit normal ``n`` in the world frame (normalised by the reader).
         min, max: Bounds of ``n . p`` in m; ``-inf`` / ``+inf`` where not given.
         velocity: Velocity box of ``n . dp/dt`` in m/s (one component); contains 0.
-        acceleration: Braking acceleration in m/s^2, or ``None``.
+        acceleration: Acceleration box of ``n . d²p/dt²`` in m/s^2 (one component), or ``None``.
         margin: Distance in m kept from the bounds.
     """
 
@@ -123,7 +140,7 @@ class HalfSpaceSpec:
     min: float
     max: float
     velocity: Box
-    acceleration: float | None = None
+    acceleration: Box | None = None
     margin: float = 0.0
     where: Located | None = field(default=None, compare=False)
 
@@ -139,7 +156,7 @@ class ControlPointSpec:
         components: Selected world axes among ``x y z`` (d_i = 0 to 3; 0 when only half-spaces are given).
         position: Position box in m, world frame.
         velocity: Velocity box in m/s, world frame; contains 0.
-        acceleration: Braking acceleration per component in m/s^2, or ``None``.
+        acceleration: Acceleration box per component in m/s^2, world frame, ``min < 0 < max``; or ``None``.
         margin: Distance in m kept from the position box (linearisation margin).
         half_spaces: Planes the point is kept on one side of.
     """
@@ -152,7 +169,7 @@ class ControlPointSpec:
     components: tuple[str, ...]
     position: Box
     velocity: Box
-    acceleration: tuple[float, ...] | None = None
+    acceleration: Box | None = None
     margin: float = 0.0
     half_spaces: tuple[HalfSpaceSpec, ...] = ()
     where: Located | None = field(default=None, compare=False)
@@ -178,7 +195,11 @@ class SimulationSpec:
 
     Attributes:
         q0: Initial configuration (nq,), rad or m; ``None`` = the robot's reference posture.
-        gain: ``K_p`` per task component, 1/s (diagonal); one value = the same for all.
+        gain: ``K_p`` per task component (diagonal), 1/s at the velocity level, 1/s^2 at the acceleration
+            level; one value = the same for all.
+        damping: ``K_d`` per task component, 1/s (acceleration level only); ``None`` = critical damping,
+            ``2 sqrt(K_p)``.
+        dq0: Initial joint velocity (nv,), rad/s or m/s (acceleration level only); ``None`` = at rest.
         waypoints: Path points; none = hold the task position at ``q0``.
         durations: Duration of each path segment, s.
         hold: Time the final point is held, s.
@@ -189,6 +210,8 @@ class SimulationSpec:
 
     q0: tuple[float, ...] | None = None
     gain: tuple[float, ...] = (50.0,)
+    damping: tuple[float, ...] | None = None
+    dq0: tuple[float, ...] | None = None
     waypoints: tuple[PathPoint, ...] = ()
     durations: tuple[float, ...] = ()
     hold: float = 1.0
@@ -204,6 +227,10 @@ class Config:
         file: The YAML file it came from, or ``None``.
         robot: Which robot.
         sampling_time: Control period ``T`` in s.
+        control_level: ``velocity`` (the controller commands ``dq``) or ``acceleration`` (``ddq``; every
+            bounded row then needs an acceleration box).
+        null_space_damping: ``K_N`` in 1/s (acceleration level; 0 at the velocity level): ``ddq`` is the one
+            nearest ``-K_N dq`` in the null space of the task, so that self-motion does not build up.
         tasks: The task levels, highest priority first (``task:`` is a one-level ``tasks:``).
         joint_limits: Joint limits (default: the URDF's).
         control_points: The Cartesian control points.
@@ -217,6 +244,8 @@ class Config:
     joint_limits: JointLimitsSpec
     control_points: tuple[ControlPointSpec, ...]
     simulation: SimulationSpec = SimulationSpec()
+    control_level: str = "velocity"
+    null_space_damping: float = 0.0
     where_tasks: Located | None = field(default=None, compare=False)
 
     @property
@@ -260,6 +289,14 @@ def parse_config(root: Node) -> Config:
         if not tasks:
             raise tasks_node.error("got no task level", expected="at least one task level")
     task = tasks[0]
+    level = keys["control_level"].string(choices=CONTROL_LEVELS) if "control_level" in keys else "velocity"
+    null_space_damping = DEFAULT_NULL_SPACE_DAMPING if level == "acceleration" else 0.0
+    if "null_space_damping" in keys:
+        if level != "acceleration":
+            raise keys["null_space_damping"].error(
+                "'null_space_damping' applies at the acceleration level", expected="'control_level: acceleration'"
+            )
+        null_space_damping = keys["null_space_damping"].number(nonnegative=True, unit="1/s")
     return Config(
         file=root.file,
         robot=_robot(keys["robot"]),
@@ -267,7 +304,11 @@ def parse_config(root: Node) -> Config:
         tasks=tasks,
         joint_limits=_joint_limits(keys["joint_limits"]) if "joint_limits" in keys else JointLimitsSpec(),
         control_points=control_points,
-        simulation=_simulation(keys["simulation"], task) if "simulation" in keys else SimulationSpec(),
+        simulation=_simulation(keys["simulation"], task, level)
+        if "simulation" in keys
+        else SimulationSpec(gain=(DEFAULT_GAIN[level],)),
+        control_level=level,
+        null_space_damping=null_space_damping,
         where_tasks=Located.of(tasks_node),
     )
 
@@ -353,6 +394,17 @@ def _velocity_box(node: Node, size: int, unit: str, what: str, keep: bool = Fals
     return box
 
 
+def _acceleration_box(node: Node, size: int, unit: str, what: str) -> Box:
+    """An acceleration box: a positive number ``a`` (``[-a, a]``), a list of them, or ``{min, max}`` around 0."""
+    box = _box(node, size, unit, what, symmetric_number=True)
+    if any(not (low < 0.0 < high) for low, high in zip(box.min, box.max, strict=True)):
+        raise node.error(
+            f"the box [{', '.join(map(str, box.min))}] .. [{', '.join(map(str, box.max))}] does not hold 0 inside",
+            expected=f"min < 0 < max in {unit}, so that the row can brake either way",
+        )
+    return box
+
+
 def _joint_limit(node: Node) -> JointLimitSpec:
     keys = node.mapping(("position", "velocity", "acceleration"))
     return JointLimitSpec(
@@ -360,7 +412,7 @@ def _joint_limit(node: Node) -> JointLimitSpec:
         velocity=_velocity_box(keys["velocity"], 1, "rad/s or m/s", "one joint", keep=True)
         if "velocity" in keys
         else None,
-        acceleration=keys["acceleration"].number(positive=True, unit="rad/s^2 or m/s^2")
+        acceleration=_acceleration_box(keys["acceleration"], 1, "rad/s^2 or m/s^2", "one joint")
         if "acceleration" in keys
         else None,
         where=Located.of(node),
@@ -433,11 +485,7 @@ def _control_point(node: Node) -> ControlPointSpec:
                 f"a margin of {margin:g} m empties the position box [{low:g}, {high:g}]",
                 expected="a margin below half the box width",
             )
-    acceleration = None
-    if "acceleration" in keys:
-        acceleration = keys["acceleration"].numbers(size, unit="m/s^2", what=what)
-        if any(a <= 0 for a in acceleration):
-            raise keys["acceleration"].error(f"got {list(acceleration)}", expected="positive numbers in m/s^2")
+    acceleration = _acceleration_box(keys["acceleration"], size, "m/s^2", what) if "acceleration" in keys else None
     velocity = _velocity_box(keys["velocity"], size, "m/s", what) if "velocity" in keys else Box.unbounded(size)
     planes = keys["half_spaces"].sequence("half-spaces") if "half_spaces" in keys else []
     half_spaces = tuple(_half_space(plane, index, velocity, acceleration, margin) for index, plane in enumerate(planes))
@@ -497,9 +545,12 @@ def _half_space(node: Node, index: int, velocity: Box, acceleration, margin: flo
         high_v = _uniform(velocity.max, "velocity", node)
         own_velocity = Box((low_v,), (high_v,))
     if "acceleration" in keys:
-        own_acceleration = keys["acceleration"].number(positive=True, unit="m/s^2")
+        own_acceleration = _acceleration_box(keys["acceleration"], 1, "m/s^2", "one value")
+    elif acceleration is None:
+        own_acceleration = None
     else:
-        own_acceleration = None if acceleration is None else _uniform(acceleration, "acceleration", node)
+        low_a = _uniform(acceleration.min, "acceleration", node)
+        own_acceleration = Box((low_a,), (_uniform(acceleration.max, "acceleration", node),))
     return HalfSpaceSpec(
         name=keys["name"].string() if "name" in keys else f"plane{index}",
         normal=tuple(n / length for n in normal),
@@ -526,8 +577,13 @@ def _path_point(node: Node, size: int) -> PathPoint:
     return PathPoint(_exact_list(node, size, "m"))
 
 
-def _simulation(node: Node, task: TaskSpec) -> SimulationSpec:
-    keys = node.mapping(("q0", "gain", "path", "hold"))
+def _simulation(node: Node, task: TaskSpec, level: str) -> SimulationSpec:
+    keys = node.mapping(("q0", "dq0", "gain", "damping", "path", "hold"))
+    for key in ("dq0", "damping"):
+        if key in keys and level != "acceleration":
+            raise keys[key].error(
+                f"{key!r} applies at the acceleration level", expected="'control_level: acceleration'"
+            )
     size = sum(c in LINEAR for c in task.components)
     waypoints, durations = (), ()
     if "path" in keys:
@@ -559,14 +615,20 @@ def _simulation(node: Node, task: TaskSpec) -> SimulationSpec:
             orientations = _orientations(path["orientations"], len(waypoints), task)
     if "path" not in keys or "orientations" not in path:
         orientations = ()
-    gain = (50.0,)
-    if "gain" in keys:
-        gain = keys["gain"].numbers(len(task.components), unit="1/s", what="one per task component")
-        if any(g <= 0 for g in gain):
-            raise keys["gain"].error(f"got {list(gain)}", expected="positive gains in 1/s")
+    unit = "1/s^2" if level == "acceleration" else "1/s"
+    gains = {"gain": (DEFAULT_GAIN[level],), "damping": None}
+    for key, key_unit in (("gain", unit), ("damping", "1/s")):
+        if key in keys:
+            gains[key] = keys[key].numbers(len(task.components), unit=key_unit, what="one per task component")
+            if any(g <= 0 for g in gains[key]):
+                raise keys[key].error(f"got {list(gains[key])}", expected=f"positive gains in {key_unit}")
     return SimulationSpec(
         q0=tuple(item.number(unit="rad or m") for item in keys["q0"].sequence("numbers")) if "q0" in keys else None,
-        gain=gain,
+        gain=gains["gain"],
+        damping=gains["damping"],
+        dq0=tuple(item.number(unit="rad/s or m/s") for item in keys["dq0"].sequence("numbers"))
+        if "dq0" in keys
+        else None,
         waypoints=waypoints,
         durations=durations,
         hold=keys["hold"].number(nonnegative=True, unit="s") if "hold" in keys else 1.0,

@@ -2,9 +2,10 @@
  *
  * The Python side (assembly.py) gives Pinocchio's LOCAL_WORLD_ALIGNED frame Jacobians and world positions
  * of the frames a step needs, and the controller's plan: where each task row and constraint row comes from
- * (block.py's JointForm and FrameForm rows, in block order) and the (6, c) limits. bounds_into is
+ * (block.py's JointForm and FrameForm rows, in block order) and the (7, c) limits. bounds_into is
  * equations (5)-(7) with the braking term and the recovery policy (docs/errata.md E16), the same operations
- * in the same order as bounds.py's numpy velocity_bounds, so both give the same bits.
+ * in the same order as bounds.py's numpy velocity_bounds, so both give the same bits; at the acceleration level,
+ * acceleration_bounds_into is bounds.py's acceleration_bounds in the same way.
  */
 #define PY_SSIZE_T_CLEAN
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
@@ -32,16 +33,16 @@ static inline double greater(double a, double b) { return b > a ? b : a; }
 static void bounds_into(const double *position, const double *limits, int64_t c, double T, double *b_min,
                         double *b_max) {
     const double *p_min = limits, *p_max = limits + c, *v_min = limits + 2 * c, *v_max = limits + 3 * c;
-    const double *acceleration = limits + 4 * c, *margin = limits + 5 * c;
+    const double *a_min = limits + 4 * c, *a_max = limits + 5 * c, *margin = limits + 6 * c;
     for (int64_t h = 0; h < c; h++) {
         double room_up = p_max[h] - margin[h] - position[h];
         double room_down = position[h] - p_min[h] - margin[h];
         double upper = lesser(room_up / T, v_max[h]);
         double lower = greater(-room_down / T, v_min[h]);
-        if (isfinite(acceleration[h])) { /* E16: brake so as to stop at the limit */
-            upper = lesser(upper, sqrt(2.0 * acceleration[h] * greater(room_up, 0.0)));
-            lower = greater(lower, -sqrt(2.0 * acceleration[h] * greater(room_down, 0.0)));
-        }
+        if (isfinite(a_min[h])) /* E16: brake so as to stop at the limit */
+            upper = lesser(upper, sqrt(2.0 * -a_min[h] * greater(room_up, 0.0)));
+        if (isfinite(a_max[h]))
+            lower = greater(lower, -sqrt(2.0 * a_max[h] * greater(room_down, 0.0)));
         /* Recovery: in the margin, stand still or move back; beyond the limit itself, move back at the speed
          * that returns the row to it in one period, at most the velocity limit (bounds.py). */
         upper = greater(upper, lesser(0.0, greater((p_max[h] - position[h]) / T, v_min[h])));
@@ -52,6 +53,48 @@ static void bounds_into(const double *position, const double *limits, int64_t c,
             upper = greater(upper, lower);
         b_min[h] = lower;
         b_max[h] = upper;
+    }
+}
+
+/* The largest command after which a row `room` before its limit, moving towards it at v, can still stop there
+ * braking at a > 0 in whole periods: bounds.py's _viable, the same operations in the same order. */
+static double viable(double room, double v, double a, double T) {
+    if (isinf(room) || isinf(a))
+        return INFINITY;
+    double rho = (room - T * v / 2.0) / (a * T * T);
+    double k = floor((sqrt(1.0 + 8.0 * greater(rho, 0.0)) - 1.0) / 2.0);
+    if ((k + 1.0) * (k + 2.0) / 2.0 <= rho) /* the root's rounding, either way */
+        k = k + 1.0;
+    if (k * (k + 1.0) / 2.0 > rho)
+        k = greater(k - 1.0, 0.0);
+    double f = (rho - k * (k + 1.0) / 2.0) / (k + 1.0);
+    f = f < 0.0 ? 0.0 : (f > 1.0 ? 1.0 : f);
+    double top = rho >= 0.0 ? a * T * (k + f) : 0.0;
+    return (top - v) / T;
+}
+
+/* Acceleration box of row h for the next period T (s): bounds.py's acceleration_bounds (its docstring), the same
+ * operations in the same order, so both give the same bits. */
+static void acceleration_bounds_into(const double *position, const double *velocity, const double *limits,
+                                     int64_t c, double T, double *u_min, double *u_max) {
+    const double *p_min = limits, *p_max = limits + c, *v_min = limits + 2 * c, *v_max = limits + 3 * c;
+    const double *a_min = limits + 4 * c, *a_max = limits + 5 * c;
+    for (int64_t h = 0; h < c; h++) {
+        double p = position[h], v = velocity[h];
+        double upper = lesser(lesser(a_max[h], (v_max[h] - v) / T),
+                              lesser(2.0 * (p_max[h] - p - T * v) / (T * T), viable(p_max[h] - p, v, -a_min[h], T)));
+        double lower =
+            greater(greater(a_min[h], (v_min[h] - v) / T),
+                    greater(2.0 * (p_min[h] - p - T * v) / (T * T), -viable(p - p_min[h], -v, a_max[h], T)));
+        /* Recovery: brake (never accelerate further out); where the sides still cross, the one moved towards wins. */
+        upper = greater(upper, a_min[h]);
+        lower = lesser(lower, a_max[h]);
+        if (v > 0.0)
+            lower = lesser(lower, upper);
+        else
+            upper = greater(upper, lower);
+        u_min[h] = lower;
+        u_max[h] = upper;
     }
 }
 
@@ -68,19 +111,41 @@ static inline double combination(const double *n, const double *v, npy_intp stri
     return total;
 }
 
-enum { ARGUMENTS = 13 };
+enum { ARGUMENTS = 13, ACCELERATION_ARGUMENTS = 16 };
 
 static PyObject *fail(const char *message) {
     PyErr_SetString(PyExc_ValueError, message);
     return NULL;
 }
 
+/* Reads list `vectors` of `count` float64 (3,) arrays into `out`; -1 (an error set) when it is not one. */
+static int vectors_into(PyObject *vectors, Py_ssize_t count, const double **out, const char *what) {
+    if (!PyList_Check(vectors) || PyList_GET_SIZE(vectors) != count) {
+        PyErr_Format(PyExc_ValueError, "assemble: %s must be a list of one (3,) array per position frame", what);
+        return -1;
+    }
+    for (Py_ssize_t f = 0; f < count; f++) {
+        PyArrayObject *vector = plain(PyList_GET_ITEM(vectors, f), NPY_DOUBLE, 1, 3);
+        if (vector == NULL) {
+            PyErr_Format(PyExc_ValueError, "assemble: every entry of %s must be a float64 array of shape (3,)", what);
+            return -1;
+        }
+        out[f] = PyArray_DATA(vector);
+    }
+    return 0;
+}
+
 /* assemble(jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, q_index, gain, offset,
- *          direction, limits) -> (J, A, values, b_min, b_max), or None when q is not finite. */
+ *          direction, limits) -> (J, A, values, b_min, b_max): the velocity level; or None when q is not finite.
+ * assemble(..., limits, dq, velocities, drifts) -> (J, A, values, row_velocity, row_drift, b_min, b_max): the
+ *          acceleration level, with the frames' world linear velocities and classical accelerations at zero
+ *          joint acceleration; b_min, b_max bound A ddq (the acceleration box minus the row's drift). None when
+ *          q or dq is not finite. */
 static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != ARGUMENTS)
+    if (nargs != ARGUMENTS && nargs != ACCELERATION_ARGUMENTS)
         return fail("assemble takes (jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, "
-                    "q_index, gain, offset, direction, limits)");
+                    "q_index, gain, offset, direction, limits[, dq, velocities, drifts])");
+    int second_order = nargs == ACCELERATION_ARGUMENTS;
     PyObject *jacobians = args[0], *translations = args[1];
     if (!PyList_Check(jacobians) || !PyList_Check(translations))
         return fail("assemble: jacobians and translations must be lists of arrays");
@@ -102,20 +167,27 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
     npy_intp c = frame_slot ? PyArray_SIZE(frame_slot) : 0;
     PyArrayObject *v_index = plain(args[7], NPY_INT64, 1, c), *q_index = plain(args[8], NPY_INT64, 1, c);
     PyArrayObject *gain = plain(args[9], NPY_DOUBLE, 1, c), *offset = plain(args[10], NPY_DOUBLE, 1, c);
-    PyArrayObject *direction = plain(args[11], NPY_DOUBLE, 2, 3 * c), *limits = plain(args[12], NPY_DOUBLE, 2, 6 * c);
+    PyArrayObject *direction = plain(args[11], NPY_DOUBLE, 2, 3 * c), *limits = plain(args[12], NPY_DOUBLE, 2, 7 * c);
+    PyArrayObject *dq = second_order ? plain(args[13], NPY_DOUBLE, 1, nv) : NULL;
     if (!q || !task_slot || !task_row || !frame_slot || !v_index || !q_index || !gain || !offset || !direction ||
-        !limits || !(T > 0.0))
-        return fail("assemble: the plan's arrays (int64 and float64, C-contiguous, of matching sizes) and T > 0");
+        !limits || !(T > 0.0) || (second_order && !dq))
+        return fail("assemble: the plan's arrays (int64 and float64, C-contiguous, of matching sizes), T > 0 "
+                    "and dq (nv,)");
 
     const double *J_of[64];
     const double **J_frame = frames <= 64 ? J_of : PyMem_Malloc(sizeof(double *) * frames);
-    const double *p_of[64];
-    const double **p_frame = positions <= 64 ? p_of : PyMem_Malloc(sizeof(double *) * (positions ? positions : 1));
+    const double *p_of[3 * 64]; /* the positions, then (acceleration level) the velocities and the drifts */
+    const double **p_frame =
+        positions <= 64 ? p_of : PyMem_Malloc(sizeof(double *) * 3 * (positions ? positions : 1));
     PyObject *result = NULL;
     if (J_frame == NULL || p_frame == NULL) {
         PyErr_NoMemory();
         goto done;
     }
+    const double **v_frame = p_frame + positions, **d_frame = p_frame + 2 * positions;
+    if (second_order && (vectors_into(args[14], positions, v_frame, "velocities") < 0 ||
+                         vectors_into(args[15], positions, d_frame, "drifts") < 0))
+        goto done;
     for (Py_ssize_t f = 0; f < frames; f++) {
         PyArrayObject *jacobian = plain(PyList_GET_ITEM(jacobians, f), NPY_DOUBLE, 2, 6 * nv);
         if (jacobian == NULL) /* a one-joint model's 6 x 1 Jacobian comes from eigenpy as a (6,) vector */
@@ -137,8 +209,16 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
     const double *qs = PyArray_DATA(q);
     npy_intp nq = PyArray_SIZE(q);
     for (npy_intp i = 0; i < nq; i++)
-        if (!isfinite(qs[i]))
-            Py_RETURN_NONE; /* the caller names q in its error */
+        if (!isfinite(qs[i])) {
+            result = Py_NewRef(Py_None); /* the caller names q in its error */
+            goto done;
+        }
+    const double *dqs = second_order ? PyArray_DATA(dq) : NULL;
+    for (npy_intp j = 0; second_order && j < nv; j++)
+        if (!isfinite(dqs[j])) {
+            result = Py_NewRef(Py_None); /* the caller names dq in its error */
+            goto done;
+        }
 
     const int64_t *ts = PyArray_DATA(task_slot), *tr = PyArray_DATA(task_row), *fs = PyArray_DATA(frame_slot);
     const int64_t *vi = PyArray_DATA(v_index), *qi = PyArray_DATA(q_index);
@@ -158,7 +238,9 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
     PyObject *J = PyArray_SimpleNew(2, J_shape, NPY_DOUBLE), *A = PyArray_ZEROS(2, A_shape, NPY_DOUBLE, 0);
     PyObject *values = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
     PyObject *b_min = PyArray_SimpleNew(1, &c, NPY_DOUBLE), *b_max = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
-    if (J && A && values && b_min && b_max) {
+    PyObject *row_velocity = second_order ? PyArray_SimpleNew(1, &c, NPY_DOUBLE) : NULL;
+    PyObject *row_drift = second_order ? PyArray_SimpleNew(1, &c, NPY_DOUBLE) : NULL;
+    if (J && A && values && b_min && b_max && (!second_order || (row_velocity && row_drift))) {
         double *Jd = PyArray_DATA((PyArrayObject *)J), *Ad = PyArray_DATA((PyArrayObject *)A);
         double *a = PyArray_DATA((PyArrayObject *)values);
         for (npy_intp i = 0; i < m; i++)
@@ -176,10 +258,26 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
                 a[r] = combination(n + 3 * r, p_frame[fs[r]], 1);
             }
         }
-        bounds_into(a, PyArray_DATA(limits), c, T, PyArray_DATA((PyArrayObject *)b_min),
-                    PyArray_DATA((PyArrayObject *)b_max));
-        result = PyTuple_Pack(5, J, A, values, b_min, b_max);
+        double *lower = PyArray_DATA((PyArrayObject *)b_min), *upper = PyArray_DATA((PyArrayObject *)b_max);
+        if (second_order) {
+            double *v = PyArray_DATA((PyArrayObject *)row_velocity), *d = PyArray_DATA((PyArrayObject *)row_drift);
+            for (npy_intp r = 0; r < c; r++) {
+                v[r] = fs[r] < 0 ? g[r] * dqs[vi[r]] : combination(n + 3 * r, v_frame[fs[r]], 1);
+                d[r] = fs[r] < 0 ? 0.0 : combination(n + 3 * r, d_frame[fs[r]], 1);
+            }
+            acceleration_bounds_into(a, v, PyArray_DATA(limits), c, T, lower, upper);
+            for (npy_intp r = 0; r < c; r++) { /* the row's acceleration is A_r ddq + its drift */
+                lower[r] = lower[r] - d[r];
+                upper[r] = upper[r] - d[r];
+            }
+            result = PyTuple_Pack(7, J, A, values, row_velocity, row_drift, b_min, b_max);
+        } else {
+            bounds_into(a, PyArray_DATA(limits), c, T, lower, upper);
+            result = PyTuple_Pack(5, J, A, values, b_min, b_max);
+        }
     }
+    Py_XDECREF(row_velocity);
+    Py_XDECREF(row_drift);
     Py_XDECREF(J);
     Py_XDECREF(A);
     Py_XDECREF(values);
@@ -199,12 +297,12 @@ static PyObject *bounds(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         return fail("bounds takes (position, limits, T)");
     PyArrayObject *position = plain(args[0], NPY_DOUBLE, 1, -1);
     npy_intp c = position ? PyArray_SIZE(position) : 0;
-    PyArrayObject *limits = plain(args[1], NPY_DOUBLE, 2, 6 * c);
+    PyArrayObject *limits = plain(args[1], NPY_DOUBLE, 2, 7 * c);
     double T = PyFloat_AsDouble(args[2]);
     if (T == -1.0 && PyErr_Occurred())
         return NULL;
     if (!position || !limits || !(T > 0.0))
-        return fail("bounds: position (c,), limits (6, c), float64 C-contiguous, and T > 0");
+        return fail("bounds: position (c,), limits (7, c), float64 C-contiguous, and T > 0");
     PyObject *b_min = PyArray_SimpleNew(1, &c, NPY_DOUBLE), *b_max = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
     PyObject *result = NULL;
     if (b_min && b_max) {
@@ -217,12 +315,39 @@ static PyObject *bounds(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return result;
 }
 
+/* acceleration_bounds(position, velocity, limits, T) -> (u_min, u_max): acceleration_bounds_into, for the tests. */
+static PyObject *acceleration_bounds(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 4)
+        return fail("acceleration_bounds takes (position, velocity, limits, T)");
+    PyArrayObject *position = plain(args[0], NPY_DOUBLE, 1, -1);
+    npy_intp c = position ? PyArray_SIZE(position) : 0;
+    PyArrayObject *velocity = plain(args[1], NPY_DOUBLE, 1, c), *limits = plain(args[2], NPY_DOUBLE, 2, 7 * c);
+    double T = PyFloat_AsDouble(args[3]);
+    if (T == -1.0 && PyErr_Occurred())
+        return NULL;
+    if (!position || !velocity || !limits || !(T > 0.0))
+        return fail("acceleration_bounds: position, velocity (c,), limits (7, c), float64 C-contiguous, and T > 0");
+    PyObject *u_min = PyArray_SimpleNew(1, &c, NPY_DOUBLE), *u_max = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
+    PyObject *result = NULL;
+    if (u_min && u_max) {
+        acceleration_bounds_into(PyArray_DATA(position), PyArray_DATA(velocity), PyArray_DATA(limits), c, T,
+                                 PyArray_DATA((PyArrayObject *)u_min), PyArray_DATA((PyArrayObject *)u_max));
+        result = PyTuple_Pack(2, u_min, u_max);
+    }
+    Py_XDECREF(u_min);
+    Py_XDECREF(u_max);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"assemble", (PyCFunction)(void (*)(void))assemble, METH_FASTCALL,
      "assemble(jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, q_index, gain, offset, "
-     "direction, limits) -> (J, A, values, b_min, b_max), or None when q is not finite."},
+     "direction, limits[, dq, velocities, drifts]) -> (J, A, values[, row_velocity, row_drift], b_min, b_max), "
+     "or None when q (or dq) is not finite."},
     {"bounds", (PyCFunction)(void (*)(void))bounds, METH_FASTCALL,
      "bounds(position, limits, T) -> (b_min, b_max): equations (5)-(7)."},
+    {"acceleration_bounds", (PyCFunction)(void (*)(void))acceleration_bounds, METH_FASTCALL,
+     "acceleration_bounds(position, velocity, limits, T) -> (u_min, u_max): the acceleration boxes."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -1,4 +1,4 @@
-r"""One control step's ``J``, ``A``, row values and velocity boxes, from Pinocchio's frame quantities.
+r"""One control step's ``J``, ``A``, row values and boxes (velocity or acceleration), from Pinocchio's frames.
 
 A :class:`Plan` (constant for a controller) says where every row comes from:
 task rows are rows (0-5: linear x y z, angular x y z) of a task frame's
@@ -8,7 +8,8 @@ block order, each a :class:`~sns_pin.constraints.block.JointForm` or
 evaluates them and the bounds of equations (5)-(7) in one C call
 (``sns_pin/constraints/_assembly.c``); where that extension was not built,
 the blocks' numpy :meth:`~sns_pin.constraints.block.ConstraintBlock.evaluate`
-and :func:`~sns_pin.constraints.bounds.velocity_bounds` give the same bits.
+and :func:`~sns_pin.constraints.bounds.velocity_bounds` (or
+:func:`~sns_pin.constraints.bounds.acceleration_bounds`) give the same bits.
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sns_pin.constraints.block import ConstraintBlock, FrameForm, JointForm, Kinematics
-from sns_pin.constraints.bounds import velocity_bounds
+from sns_pin.constraints.block import ConstraintBlock, FrameForm, JointForm, Kinematics, combination
+from sns_pin.constraints.bounds import acceleration_bounds, velocity_bounds
 
 try:
     from sns_pin.constraints import _assembly
@@ -93,20 +94,34 @@ class Plan:
                 value.flags.writeable = False
         return plan
 
-    def assemble(self, jacobians: list, translations: list, q: np.ndarray, T: float, limits: np.ndarray):
-        """``(J, A, values, b_min, b_max)`` of one step, as new arrays; ``None`` when ``q`` is not finite.
+    def assemble(
+        self,
+        jacobians: list,
+        translations: list,
+        q: np.ndarray,
+        T: float,
+        limits: np.ndarray,
+        motion: tuple[np.ndarray, list, list] | None = None,
+    ):
+        """One step's matrices and boxes, as new arrays; ``None`` when ``q`` (or ``dq``) is not finite.
 
         Args:
             jacobians: ``LOCAL_WORLD_ALIGNED`` Jacobian (6, nv) of each of :attr:`jacobian_frames`.
             translations: World position (3,) of each of :attr:`position_frames`, m.
             q: Configuration (nq,), float64.
             T: Control period, s.
-            limits: The rows' limits, (6, c) (:meth:`RowLimits.as_array`).
+            limits: The rows' limits, (7, c) (:meth:`RowLimits.as_array`).
+            motion: At the acceleration level, ``(dq, velocities, drifts)``: the joint velocity (nv,) and, for
+                each of :attr:`position_frames`, its world linear velocity (3,), m/s, and its classical
+                acceleration at zero joint acceleration (3,), m/s^2 (``J̇ dq``).
 
         Returns:
-            ``J`` (m, nv); ``A`` (c, nv); the rows' values ``a`` (c,) (rad or
-            m; 0 for a joint row without scalar position); the velocity boxes
-            ``b_min``, ``b_max`` (c,) of equations (5)-(7).
+            Velocity level: ``(J, A, values, b_min, b_max)``: ``J`` (m, nv); ``A`` (c, nv); the rows' values
+            ``a`` (c,) (rad or m; 0 for a joint row without scalar position); the velocity boxes (c,) of
+            equations (5)-(7). Acceleration level: ``(J, A, values, row_velocity, row_drift, b_min, b_max)``,
+            with the rows' velocities ``A dq`` and drifts ``J̇_r dq`` (0 for joint rows), and ``b_min``,
+            ``b_max`` the boxes of ``A ddq``: the rows' acceleration boxes (:func:`acceleration_bounds`) minus
+            their drifts.
         """
         if _assembly is not None:
             return _assembly.assemble(
@@ -123,12 +138,21 @@ class Plan:
                 self.offset,
                 self.direction,
                 limits,
+                *(motion or ()),
             )
-        return self.assemble_numpy(jacobians, translations, q, T, limits)
+        return self.assemble_numpy(jacobians, translations, q, T, limits, motion)
 
-    def assemble_numpy(self, jacobians: list, translations: list, q: np.ndarray, T: float, limits: np.ndarray):
+    def assemble_numpy(
+        self,
+        jacobians: list,
+        translations: list,
+        q: np.ndarray,
+        T: float,
+        limits: np.ndarray,
+        motion: tuple[np.ndarray, list, list] | None = None,
+    ):
         """:meth:`assemble` in numpy, through the blocks' own :meth:`~ConstraintBlock.evaluate`."""
-        if not np.isfinite(q).all():
+        if not np.isfinite(q).all() or (motion is not None and not np.isfinite(motion[0]).all()):
             return None
         nv = np.size(jacobians[0]) // 6
         by_frame = {f: np.reshape(J, (6, nv)) for f, J in zip(self.jacobian_frames, jacobians, strict=True)}
@@ -137,5 +161,16 @@ class Plan:
         parts = [block.evaluate(kinematics, nv) for block in self.blocks]
         A = np.concatenate([p[0] for p in parts]) if parts else np.zeros((0, nv))
         values = np.concatenate([p[1] for p in parts]) if parts else np.zeros(0)
-        b_min, b_max = velocity_bounds(values, *limits[:4], T, limits[4], limits[5])
-        return J.reshape(-1, nv), A, values, b_min, b_max
+        J = J.reshape(-1, nv)
+        if motion is None:
+            return J, A, values, *velocity_bounds(values, *limits[:4], T, *limits[4:])
+        dq, velocities, drifts = motion
+        row_velocity, row_drift = np.zeros(len(values)), np.zeros(len(values))
+        for r, (slot, n) in enumerate(zip(self.frame_slot, self.direction, strict=True)):
+            if slot < 0:
+                row_velocity[r] = self.gain[r] * dq[self.v_index[r]]
+            else:
+                row_velocity[r] = combination(n, velocities[slot])
+                row_drift[r] = combination(n, drifts[slot])
+        u_min, u_max = acceleration_bounds(values, row_velocity, *limits[:6], T)
+        return J, A, values, row_velocity, row_drift, u_min - row_drift, u_max - row_drift

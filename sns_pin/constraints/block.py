@@ -58,7 +58,10 @@ class RowLimits:
     Attributes:
         position_min, position_max: Position box of the row's value ``a``, rad / m.
         velocity_min, velocity_max: Velocity box of ``A dq``, rad/s / m/s, contains 0.
-        acceleration: Braking acceleration, rad/s^2 / m/s^2; inf = none.
+        acceleration_min, acceleration_max: Acceleration box of the row, rad/s^2 / m/s^2 (``< 0``, ``> 0``;
+            ``-inf`` / ``inf`` = none). At the velocity level the braking terms: ``-acceleration_min``
+            towards ``position_max``, ``acceleration_max`` towards ``position_min``. At the acceleration level
+            the hard bounds of the row's acceleration.
         margin: Distance kept from the position box, rad / m.
     """
 
@@ -66,7 +69,8 @@ class RowLimits:
     position_max: np.ndarray
     velocity_min: np.ndarray
     velocity_max: np.ndarray
-    acceleration: np.ndarray
+    acceleration_min: np.ndarray
+    acceleration_max: np.ndarray
     margin: np.ndarray
 
     def __post_init__(self) -> None:
@@ -77,8 +81,8 @@ class RowLimits:
         return _stacked(cls, blocks)
 
     def as_array(self) -> np.ndarray:
-        """The limits as one (6, rows) array, rows in the order of the fields."""
-        return np.array([getattr(self, field.name) for field in fields(self)], dtype=float).reshape(6, -1)
+        """The limits as one (7, rows) array, rows in the order of the fields."""
+        return np.array([getattr(self, field.name) for field in fields(self)], dtype=float).reshape(7, -1)
 
 
 @dataclass(frozen=True)
@@ -134,7 +138,7 @@ class Kinematics(NamedTuple):
     translations: dict[int, np.ndarray]
 
 
-def _combination(direction: np.ndarray, vectors) -> np.ndarray:
+def combination(direction: np.ndarray, vectors) -> np.ndarray:
     """``sum_k n_k v_k`` over the nonzero ``n_k`` only, from the first of them (so ``e_z . v`` is ``v_z`` exactly)."""
     terms = [n * v for n, v in zip(direction, vectors, strict=True) if n != 0.0]
     total = terms[0]
@@ -190,8 +194,8 @@ class FrameForm:
         A = np.zeros((len(self), nv))
         values = np.zeros(len(self))
         for r, (frame, n) in enumerate(zip(self.frame_id, self.direction, strict=True)):
-            A[r] = _combination(n, kinematics.jacobians[int(frame)][:3])
-            values[r] = _combination(n, kinematics.translations[int(frame)])
+            A[r] = combination(n, kinematics.jacobians[int(frame)][:3])
+            values[r] = combination(n, kinematics.translations[int(frame)])
         return A, values
 
 

@@ -5,15 +5,16 @@ the paper, :func:`velocity_bounds`), acceleration boxes at the acceleration leve
 
 For a row with position ``p`` (rad or m), position box ``[P_min, P_max]``,
 velocity box ``[V_min, V_max]`` (containing 0), sampling time ``T`` (s), an
-optional braking acceleration ``a`` and a margin ``d``:
+optional acceleration box ``[A_min, A_max]`` (the braking terms) and a margin ``d``:
 
 .. math::
 
-    b_{max} = \min\Big\{\frac{P_{max} - d - p}{T},\; V_{max},\; \sqrt{2 a (P_{max} - d - p)}\Big\}, \qquad
-    b_{min} = \max\Big\{\frac{P_{min} + d - p}{T},\; V_{min},\; -\sqrt{2 a (p - P_{min} - d)}\Big\}.
+    b_{max} = \min\Big\{\frac{P_{max} - d - p}{T},\; V_{max},\; \sqrt{-2 A_{min} (P_{max} - d - p)}\Big\}, \qquad
+    b_{min} = \max\Big\{\frac{P_{min} + d - p}{T},\; V_{min},\; -\sqrt{2 A_{max} (p - P_{min} - d)}\Big\}.
 
 The braking term (E16) lets the row stop at its limit with deceleration
-``a`` instead of having to drop its speed by ``V_max`` in one period.
+``-A_min`` (towards ``P_max``; ``A_max`` towards ``P_min``) instead of having
+to drop its speed by ``V_max`` in one period.
 
 Recovery policy (E16, issue 18): inside the margin band (between ``P_max - d``
 and ``P_max``) the row may stand still or move back, never further out: the box
@@ -73,7 +74,8 @@ def velocity_bounds(
     velocity_min: np.ndarray,
     velocity_max: np.ndarray,
     sampling_time: float,
-    acceleration: np.ndarray | None = None,
+    acceleration_min: np.ndarray | None = None,
+    acceleration_max: np.ndarray | None = None,
     margin: np.ndarray | float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Velocity box of every row for the next control period.
@@ -85,8 +87,8 @@ def velocity_bounds(
         velocity_min: Lower velocity limits (<= 0), shape (c,), rad/s or m/s.
         velocity_max: Upper velocity limits (>= 0), shape (c,), rad/s or m/s.
         sampling_time: Control period ``T`` in s.
-        acceleration: Braking accelerations (> 0), shape (c,), rad/s^2 or
-            m/s^2; ``inf`` or ``None`` = no braking term.
+        acceleration_min, acceleration_max: The rows' accelerations (< 0, > 0), shape (c,), rad/s^2 or
+            m/s^2, that brake towards ``position_max`` and ``position_min``; infinite or ``None`` = no braking term.
         margin: Distance kept from the position limits, rad or m.
 
     Returns:
@@ -94,24 +96,28 @@ def velocity_bounds(
         unless the row is beyond a position limit.
     """
     position = np.asarray(position, dtype=float)
-    if acceleration is None:
-        acceleration = np.inf
-    p_min, p_max, v_min, v_max, a, d = np.broadcast_arrays(
-        *(
-            np.asarray(x, dtype=float)
-            for x in (position_min, position_max, velocity_min, velocity_max, acceleration, margin)
-        ),
-        position,
-    )[:6]
+    given = (
+        position_min,
+        position_max,
+        velocity_min,
+        velocity_max,
+        -np.inf if acceleration_min is None else acceleration_min,
+        np.inf if acceleration_max is None else acceleration_max,
+        margin,
+    )
+    p_min, p_max, v_min, v_max, a_min, a_max, d = np.broadcast_arrays(
+        *(np.asarray(x, dtype=float) for x in given), position
+    )[:7]
     # The same operations in the same order as _assembly.c's bounds_into: the same bits.
     room_up = p_max - d - position
     room_down = position - p_min - d
     upper = np.minimum(room_up / sampling_time, v_max)
     lower = np.maximum(-room_down / sampling_time, v_min)
-    braking = np.isfinite(a)  # E16: brake so as to stop at the limit
-    with np.errstate(invalid="ignore"):  # inf * 0 where there is no braking term: not used
-        upper = np.where(braking, np.minimum(upper, np.sqrt(2.0 * a * np.maximum(room_up, 0.0))), upper)
-        lower = np.where(braking, np.maximum(lower, -np.sqrt(2.0 * a * np.maximum(room_down, 0.0))), lower)
+    with np.errstate(invalid="ignore"):  # E16: brake so as to stop at the limit (inf * 0 where there is none)
+        up = np.sqrt(2.0 * -a_min * np.maximum(room_up, 0.0))
+        down = -np.sqrt(2.0 * a_max * np.maximum(room_down, 0.0))
+        upper = np.where(np.isfinite(a_min), np.minimum(upper, up), upper)
+        lower = np.where(np.isfinite(a_max), np.maximum(lower, down), lower)
     # Recovery: in the margin, stand still or move back; beyond the limit, move back (in one period at most).
     upper = np.maximum(upper, np.minimum(0.0, np.maximum((p_max - position) / sampling_time, v_min)))
     lower = np.minimum(lower, np.maximum(0.0, np.minimum((p_min - position) / sampling_time, v_max)))
@@ -138,8 +144,9 @@ def acceleration_bounds(
         velocity: Current row velocities, shape (c,), rad/s or m/s.
         position_min, position_max: Position limits, shape (c,); ``-inf`` / ``+inf`` = none.
         velocity_min, velocity_max: Velocity limits (``<= 0``, ``>= 0``), shape (c,); infinite = none.
-        acceleration_min, acceleration_max: Acceleration limits (``< 0``, ``> 0``, finite), shape (c,),
-            rad/s^2 or m/s^2; they are also the rows' braking accelerations.
+        acceleration_min, acceleration_max: Acceleration limits (``< 0``, ``> 0``), shape (c,),
+            rad/s^2 or m/s^2; they are also the rows' braking accelerations. An infinite one leaves the
+            velocity and position terms of one period (a row switched off has none at all).
         sampling_time: Control period ``T`` in s.
 
     Returns:
@@ -147,20 +154,21 @@ def acceleration_bounds(
         ``[acceleration_min, acceleration_max]``.
 
     Raises:
-        InputError: A value is NaN, a state is infinite, a limit is on the wrong side of 0 (or the acceleration
-            limits are not finite), ``position_min > position_max``, or ``sampling_time`` is not positive.
+        InputError: A value is NaN, a state is infinite, a limit is on the wrong side of 0,
+            ``position_min > position_max``, or ``sampling_time`` is not positive.
     """
     T = float(sampling_time)
     given = (position, velocity, position_min, position_max, velocity_min, velocity_max)
     arrays = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (*given, acceleration_min, acceleration_max)))
     _check_acceleration_inputs(dict(zip(_ACCELERATION_DOMAINS, arrays, strict=True)), T)
     p, v, p_min, p_max, v_min, v_max, a_min, a_max = arrays
+    # The same operations in the same order as _assembly.c's acceleration_bounds_into: the same bits.
     with np.errstate(invalid="ignore", over="ignore"):  # inside _viable, the branch of an absent limit is unused
         upper = np.minimum.reduce(
-            [a_max, (v_max - v) / T, 2.0 * (p_max - p - T * v) / T**2, _viable(p_max - p, v, -a_min, T)]
+            [a_max, (v_max - v) / T, 2.0 * (p_max - p - T * v) / (T * T), _viable(p_max - p, v, -a_min, T)]
         )
         lower = np.maximum.reduce(
-            [a_min, (v_min - v) / T, 2.0 * (p_min - p - T * v) / T**2, -_viable(p - p_min, -v, a_max, T)]
+            [a_min, (v_min - v) / T, 2.0 * (p_min - p - T * v) / (T * T), -_viable(p - p_min, -v, a_max, T)]
         )
     # Recovery: brake (never accelerate further out); where the sides still cross, the one moved towards wins.
     upper = np.maximum(upper, a_min)
@@ -179,8 +187,8 @@ _ACCELERATION_DOMAINS = {
     "position_max": (lambda x: x > -np.inf, "above -inf"),
     "velocity_min": (lambda x: x <= 0.0, "<= 0"),
     "velocity_max": (lambda x: x >= 0.0, ">= 0"),
-    "acceleration_min": (lambda x: np.isfinite(x) & (x < 0.0), "finite and < 0"),
-    "acceleration_max": (lambda x: np.isfinite(x) & (x > 0.0), "finite and > 0"),
+    "acceleration_min": (lambda x: x < 0.0, "< 0"),
+    "acceleration_max": (lambda x: x > 0.0, "> 0"),
 }
 
 
@@ -200,11 +208,12 @@ def _check_acceleration_inputs(arrays: dict[str, np.ndarray], T: float) -> None:
 def _viable(room: np.ndarray, v: np.ndarray, a: np.ndarray, T: float) -> np.ndarray:
     """The largest command after which a row ``room`` before its limit, moving towards it at ``v``, can still
     stop there braking at ``a`` (> 0) in whole periods (module docstring): ``(v⁺_max - v) / T``; ``-v / T``
-    where even ``v⁺ = 0`` is too much (then the position term is tighter), ``+inf`` without a limit."""
+    where even ``v⁺ = 0`` is too much (then the position term is tighter); ``+inf`` without a limit or with
+    ``a = inf`` (a row that stops at once needs no more than the position term)."""
     rho = (room - T * v / 2.0) / (a * T * T)
     k = np.floor((np.sqrt(1.0 + 8.0 * np.maximum(rho, 0.0)) - 1.0) / 2.0)
     k = np.where((k + 1.0) * (k + 2.0) / 2.0 <= rho, k + 1.0, k)  # the root's rounding, either way
     k = np.where(k * (k + 1.0) / 2.0 > rho, np.maximum(k - 1.0, 0.0), k)
     f = np.clip((rho - k * (k + 1.0) / 2.0) / (k + 1.0), 0.0, 1.0)
     top = np.where(rho >= 0.0, a * T * (k + f), 0.0)
-    return np.where(np.isinf(room), np.inf, (top - v) / T)
+    return np.where(np.isinf(room) | np.isinf(a), np.inf, (top - v) / T)

@@ -4,7 +4,7 @@ Each entry of a control point's ``half_spaces`` is a row ``a = n . p`` with
 ``n`` the entry's unit normal (world frame) and ``p`` the point's world
 position (m), bounded by the entry's ``min`` and/or ``max`` (the planes
 ``n . x = min``, ``n . x = max``). Its row of ``A`` is ``n^T J^{lin}``, a
-:class:`FrameForm` row; velocity, braking and margin work as for any row.
+:class:`FrameForm` row; velocity, acceleration and margin work as for any row.
 """
 
 from __future__ import annotations
@@ -48,7 +48,8 @@ class HalfSpaces(ConstraintBlock):
                 position_max=column(lambda h: h.max),
                 velocity_min=column(lambda h: h.velocity.min[0]),
                 velocity_max=column(lambda h: h.velocity.max[0]),
-                acceleration=column(lambda h: np.inf if h.acceleration is None else h.acceleration),
+                acceleration_min=column(lambda h: -np.inf if h.acceleration is None else h.acceleration.min[0]),
+                acceleration_max=column(lambda h: np.inf if h.acceleration is None else h.acceleration.max[0]),
                 margin=column(lambda h: h.margin),
             ),
             RowInfo(

@@ -27,7 +27,7 @@ _PIN_UNLIMITED = 1e300
 
 @dataclass(frozen=True, eq=False)
 class JointLimits(ConstraintBlock):
-    """Position, velocity and braking limits of the joints (rad, rad/s, rad/s^2; m for prismatic joints)."""
+    """Position, velocity and acceleration limits of the joints (rad, rad/s, rad/s^2; m for prismatic joints)."""
 
     kind = "joint"
     title = "joint rows (rad, rad/s, rad/s^2; m for prismatic joints)"
@@ -69,7 +69,7 @@ class _JointRowBuilder:
         self.limits = {key: [] for key in RowLimits.__dataclass_fields__}
 
     def add(self, name, v, q, gain, offset, position, velocity, overrides, where: Located | None):
-        (p_min, p_max), (v_min, v_max), acceleration = position, velocity, np.inf
+        (p_min, p_max), (v_min, v_max), (a_min, a_max) = position, velocity, (-np.inf, np.inf)
         for override in overrides:
             if override.position is not None:
                 if q < 0:
@@ -84,7 +84,7 @@ class _JointRowBuilder:
                 v_min = _keep(override.velocity.min[0], v_min)
                 v_max = _keep(override.velocity.max[0], v_max)
             if override.acceleration is not None:
-                acceleration = override.acceleration
+                a_min, a_max = override.acceleration.min[0], override.acceleration.max[0]
         if p_min > p_max:
             raise ConfigError(
                 f"joint {name!r}: the position box [{p_min:g}, {p_max:g}] is empty once the URDF's other end is kept",
@@ -103,14 +103,14 @@ class _JointRowBuilder:
                 expected="a margin below half the box width",
                 **(self.spec.where.kwargs() if self.spec.where else {"key_path": "joint_limits.margin"}),
             )
-        if not np.isfinite([p_min, p_max, v_min, v_max, acceleration]).any():
+        if not np.isfinite([p_min, p_max, v_min, v_max, a_min, a_max]).any():
             return
         self.names.append(name)
         self.v_index.append(v)
         self.q_index.append(q)
         self.gain.append(gain)
         self.offset.append(offset)
-        for key, value in zip(self.limits, (p_min, p_max, v_min, v_max, acceleration, margin), strict=True):
+        for key, value in zip(self.limits, (p_min, p_max, v_min, v_max, a_min, a_max, margin), strict=True):
             self.limits[key].append(value)
 
     def build(self) -> JointLimits | None:

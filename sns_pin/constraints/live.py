@@ -18,7 +18,7 @@ import numpy as np
 from sns_pin.constraints.block import RowInfo, RowLimits
 from sns_pin.exceptions import InputError, RowNotFound
 
-#: The limits a program may set, by their names in :class:`RowLimits`.
+#: The limits a program may set, by their names in :class:`RowLimits`; ``acceleration=a`` sets both ends to ``∓a``.
 SETTABLE = tuple(field.name for field in fields(RowLimits))
 
 
@@ -55,7 +55,8 @@ class LiveLimits:
 
         ``position_min``/``position_max``: rad or m (``-inf``/``inf`` = none);
         ``velocity_min`` <= 0 <= ``velocity_max``: rad/s or m/s;
-        ``acceleration`` > 0: braking, rad/s^2 or m/s^2 (``inf`` = none);
+        ``acceleration_min`` < 0 < ``acceleration_max``: rad/s^2 or m/s^2 (``-inf``/``inf`` = none), or
+        ``acceleration=a`` (> 0) for both, ``[-a, a]``;
         ``margin`` >= 0: rad or m, below half the position box.
 
         Raises:
@@ -65,6 +66,9 @@ class LiveLimits:
                 changed then.
         """
         rows = self.indices(name)
+        if "acceleration" in limits:
+            a = float(limits.pop("acceleration"))
+            limits = {"acceleration_min": -a, "acceleration_max": a, **limits}
         unknown = sorted(set(limits) - set(SETTABLE))
         if unknown:
             raise InputError(unknown[0], f"is not a limit; expected one of {', '.join(SETTABLE)}")
@@ -80,8 +84,8 @@ class LiveLimits:
             if not new["velocity_min"][r] <= 0.0 <= new["velocity_max"][r]:
                 box = f"[{new['velocity_min'][r]}, {new['velocity_max'][r]}]"
                 raise InputError(what, f"the velocity box {box} excludes 0")
-            if not new["acceleration"][r] > 0.0 or not new["margin"][r] >= 0.0:
-                raise InputError(what, "acceleration must be > 0 (inf: none) and margin >= 0")
+            if not new["acceleration_min"][r] < 0.0 < new["acceleration_max"][r] or not new["margin"][r] >= 0.0:
+                raise InputError(what, "the acceleration box must hold 0 inside (inf: none) and margin be >= 0")
             if high - low < 2 * new["margin"][r]:
                 raise InputError(what, f"the position box [{low}, {high}] is empty once the margin is kept")
         self._set = new
@@ -111,7 +115,8 @@ class LiveLimits:
             ("position_max", np.inf),
             ("velocity_min", -np.inf),
             ("velocity_max", np.inf),
-            ("acceleration", np.inf),
+            ("acceleration_min", -np.inf),
+            ("acceleration_max", np.inf),
             ("margin", 0.0),
         ):
             values[key][off] = fill

@@ -50,7 +50,12 @@ class PointBox(ConstraintBlock):
                 position_max=column(lambda s: s.position.max),
                 velocity_min=column(lambda s: s.velocity.min),
                 velocity_max=column(lambda s: s.velocity.max),
-                acceleration=column(lambda s: s.acceleration or (np.inf,) * len(s.components)),
+                acceleration_min=column(
+                    lambda s: s.acceleration.min if s.acceleration else (-np.inf,) * len(s.components)
+                ),
+                acceleration_max=column(
+                    lambda s: s.acceleration.max if s.acceleration else (np.inf,) * len(s.components)
+                ),
                 margin=column(lambda s: (s.margin,) * len(s.components)),
             ),
             RowInfo(

@@ -164,25 +164,26 @@ def _rows_figure(
     velocity_unit: str,
     position_label: str,
 ):
-    fig = Figure(figsize=(7, 6.5))
-    ax_p, ax_v = fig.subplots(2, 1, sharex=True)
-    for i, r in enumerate(rows):
-        color = f"C{i % 10}"
-        ax_p.plot(trajectory.t, values[:, i], color=color, label=trajectory.row_names[r])
-        ax_v.plot(trajectory.t, trajectory.a_dot[:, r], color=color, label=trajectory.row_names[r])
-    for ax, low, high in (
-        (ax_p, trajectory.position_min, trajectory.position_max),
-        (ax_v, trajectory.velocity_min, trajectory.velocity_max),
-    ):
-        for r in rows:
+    """Positions and velocities of ``rows`` with their bounds; at the acceleration level their accelerations too."""
+    second_order = trajectory.control_level == "acceleration"
+    fig = Figure(figsize=(7, 9.0 if second_order else 6.5))
+    axes = fig.subplots(3 if second_order else 2, 1, sharex=True)
+    panels = [
+        (values, trajectory.position_min, trajectory.position_max, f"{position_label} [{position_unit}]"),
+        (trajectory.a_dot[:, rows], trajectory.velocity_min, trajectory.velocity_max, f"velocity [{velocity_unit}]"),
+    ]
+    if second_order:
+        label = f"acceleration [{velocity_unit}²]"
+        panels.append((trajectory.a_ddot[:, rows], trajectory.acceleration_min, trajectory.acceleration_max, label))
+    for ax, (shown, low, high, label) in zip(axes, panels, strict=True):
+        for i, r in enumerate(rows):
+            ax.plot(trajectory.t, shown[:, i], color=f"C{i % 10}", label=trajectory.row_names[r])
             _bound_lines(ax, trajectory.t, low[:, r], high[:, r])
-    ax_p.set_ylabel(f"{position_label} [{position_unit}]")
-    ax_v.set_ylabel(f"velocity [{velocity_unit}]")
-    ax_v.set_xlabel("time [s]")
-    for ax in (ax_p, ax_v):
+        ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    ax_p.legend(fontsize=7, ncol=min(len(rows), 4), loc="best")
-    ax_p.set_title(title)
+    axes[-1].set_xlabel("time [s]")
+    axes[0].legend(fontsize=7, ncol=min(len(rows), 4), loc="best")
+    axes[0].set_title(title)
     fig.tight_layout()
     return fig
 

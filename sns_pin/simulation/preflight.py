@@ -39,6 +39,26 @@ class Finding(NamedTuple):
         return f"{self.where}: {self.message}"
 
 
+def initial_velocity(controller: Controller, spec: SimulationSpec) -> np.ndarray:
+    """``dq0`` of the scenario (acceleration level), or rest, checked against the model.
+
+    Raises:
+        ConfigError: ``dq0`` has the wrong length.
+    """
+    nv = controller.model.nv
+    if spec.dq0 is None:
+        return np.zeros(nv)
+    if len(spec.dq0) != nv:
+        config = controller.config
+        raise ConfigError(
+            f"got {len(spec.dq0)} values for a model with nv = {nv}",
+            expected=f"a list of {nv} joint velocities (rad/s or m/s), one per entry of dq",
+            file=config.file,
+            key_path="simulation.dq0",
+        )
+    return np.array(spec.dq0, dtype=float)
+
+
 def initial_configuration(controller: Controller, spec: SimulationSpec) -> np.ndarray:
     """``q0`` of the scenario, or the robot's reference posture, checked against the model.
 
@@ -102,7 +122,8 @@ def preflight(controller: Controller, spec: SimulationSpec | None = None, *, mes
 
     spec = controller.config.simulation if spec is None else spec
     q0 = initial_configuration(controller, spec)
-    problem = controller.problem(q0)
+    dq0 = initial_velocity(controller, spec) if controller.level == "acceleration" else None
+    problem = controller.problem(q0, dq0)
     linear = [i for i, c in enumerate("xyz") if c in controller.task_components]
     TaskPath.from_spec(spec, problem.task_position[linear])
     if meshes:

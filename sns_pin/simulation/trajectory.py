@@ -16,6 +16,7 @@ RECORDED = (
     "t",
     "q",
     "dq",
+    "ddq",
     "scale",
     "x",
     "x_des",
@@ -23,6 +24,7 @@ RECORDED = (
     "rotation_des",
     "a",
     "a_dot",
+    "a_ddot",
     "b_min",
     "b_max",
     "active",
@@ -33,6 +35,8 @@ RECORDED = (
     "position_max",
     "velocity_min",
     "velocity_max",
+    "acceleration_min",
+    "acceleration_max",
     "row_directions",
 )
 
@@ -41,13 +45,15 @@ RECORDED = (
 class Trajectory:
     """What a simulation computed, step by step (N steps of period T).
 
-    Sample ``k`` is taken at ``t[k] = k T``: ``q[k]`` is the configuration then,
-    ``dq[k]`` the velocity applied from ``t[k]`` to ``t[k + 1]``.
+    Sample ``k`` is taken at ``t[k] = k T``: ``q[k]`` is the configuration then. At the velocity level
+    ``dq[k]`` is the velocity applied from ``t[k]`` to ``t[k + 1]``; at the acceleration level ``dq[k]`` is
+    the joint velocity at ``t[k]`` and ``ddq[k]`` the acceleration applied until ``t[k + 1]``.
 
     Attributes:
         t: Time, (N,), s.
         q: Configuration, (N, nq), rad or m.
-        dq: Commanded joint velocity, (N, nv), rad/s or m/s.
+        dq: Joint velocity, (N, nv), rad/s or m/s: commanded (velocity level) or the state's (acceleration level).
+        ddq: Commanded joint acceleration, (N, nv), rad/s^2 or m/s^2; (N, 0) at the velocity level.
         scale: Task scaling factor, (N,).
         x: Task position (linear components), (N, d), m.
         x_des: Desired task position, (N, d), m.
@@ -55,13 +61,17 @@ class Trajectory:
         rotation_des: Desired orientation of the task frame, (N, 3, 3), world frame.
         a: Value of every constraint row (joint position, Cartesian ``n . p``), (N, c).
         a_dot: ``A dq``, (N, c), rad/s or m/s.
-        b_min, b_max: Velocity bounds of ``A dq``, (N, c).
+        a_ddot: The rows' accelerations ``A ddq + J̇_r dq``, (N, c), rad/s^2 or m/s^2; (N, 0) at the velocity level.
+        b_min, b_max: Bounds of ``A dq`` (velocity level) or of ``A ddq`` (acceleration level: the rows'
+            acceleration boxes minus their drifts), (N, c).
         active: Whether each row is saturated, (N, c).
         limiting: Whether each row bounds the step's scale (``SNSResult.limiting``), (N, c).
         status: Solver status of each step, (N,) strings.
         iterations: SNS iterations of each step, (N,).
         position_min, position_max: Position box of every row in force at each step, (N, c).
         velocity_min, velocity_max: Velocity box of every row in force at each step, (N, c).
+        acceleration_min, acceleration_max: Acceleration box of every row in force at each step (the
+            braking terms at the velocity level), (N, c); infinite where none.
         joint_names: Name of each velocity coordinate (nv,).
         row_names: Name of each row of ``A`` (c,).
         row_kinds: The kind of block of each row (``joint``, ``point``, ``half_space``...) (c,).
@@ -72,6 +82,7 @@ class Trajectory:
         task_components: Names of the columns of ``x`` (d,).
         angular_components: Names of the columns of ``orientation_error`` (a,).
         sampling_time: T, s.
+        control_level: ``velocity`` or ``acceleration``.
         config: Path of the configuration file that was run.
         interrupted: True when the run was stopped (Ctrl-C) before its end.
     """
@@ -79,6 +90,7 @@ class Trajectory:
     t: np.ndarray
     q: np.ndarray
     dq: np.ndarray
+    ddq: np.ndarray
     scale: np.ndarray
     x: np.ndarray
     x_des: np.ndarray
@@ -86,6 +98,7 @@ class Trajectory:
     rotation_des: np.ndarray
     a: np.ndarray
     a_dot: np.ndarray
+    a_ddot: np.ndarray
     b_min: np.ndarray
     b_max: np.ndarray
     active: np.ndarray
@@ -96,6 +109,8 @@ class Trajectory:
     position_max: np.ndarray
     velocity_min: np.ndarray
     velocity_max: np.ndarray
+    acceleration_min: np.ndarray
+    acceleration_max: np.ndarray
     joint_names: tuple[str, ...]
     row_names: tuple[str, ...]
     row_kinds: tuple[str, ...]
@@ -105,6 +120,7 @@ class Trajectory:
     task_components: tuple[str, ...]
     angular_components: tuple[str, ...]
     sampling_time: float
+    control_level: str
     config: str
     interrupted: bool = False
 

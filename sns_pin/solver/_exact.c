@@ -866,9 +866,9 @@ static void scale_rows(exact_t *e) {
 static inline double weight_of(const exact_t *e, idx h) { return h < e->r ? e->weight / e->norms[e->rows[h]] : 1.0; }
 
 /* exact._Exact._phase_zero: the point z of p whose largest violation t (in the rows' own units) is smallest,
- * from z = 0 (into out.z, with t at z[k]), by the elastic rows G z - w t <= upper, G z + w t >= lower, t >= 0.
- * Returns t* >= 0. */
-static double phase_zero(exact_t *e, const rows_t *p, optimum *out) {
+ * from z = 0 (into out.z, with t at z[k]), by the elastic rows G z - w t <= upper, G z + w t >= lower, t >= 0;
+ * widened: of the boxes each widened by its slack (half its tolerance), as a start may lie. Returns t* >= 0. */
+static double phase_zero(exact_t *e, const rows_t *p, int widened, optimum *out) {
     idx r = p->r, k = p->k, K = k + 1;
     for (idx h = 0; h < r; h++) {
         double *minus = e->Ge + h * K, *plus = e->Ge + (r + h) * K;
@@ -876,9 +876,10 @@ static double phase_zero(exact_t *e, const rows_t *p, optimum *out) {
             minus[j] = plus[j] = p->G[h * p->ld + j];
         minus[k] = -weight_of(e, h);
         plus[k] = weight_of(e, h);
+        double slack = widened ? e->slack[h] : 0.0;
         e->elo[h] = -INFINITY;
-        e->ehi[h] = p->upper[h];
-        e->elo[r + h] = p->lower[h];
+        e->ehi[h] = p->upper[h] + slack;
+        e->elo[r + h] = p->lower[h] - slack;
         e->ehi[r + h] = INFINITY;
     }
     for (idx j = 0; j < K; j++)
@@ -887,7 +888,7 @@ static double phase_zero(exact_t *e, const rows_t *p, optimum *out) {
     e->ehi[2 * r] = INFINITY;
     double farthest = 0.0;
     for (idx h = 0; h < r; h++)
-        farthest = pmax(farthest, pmax(p->lower[h], -p->upper[h]) / weight_of(e, h));
+        farthest = pmax(farthest, pmax(e->elo[r + h], -e->ehi[h]) / weight_of(e, h));
     for (idx j = 0; j < K; j++) {
         e->zs[j] = j == k ? pmax(farthest, 0.0) : 0.0;
         e->penalised[j] = j == k;
@@ -1068,15 +1069,12 @@ static void result(exact_t *e, double *dq, double scale, idx status, const optim
         report->multiplied = 0;
 }
 
-/* exact._Exact._infeasible: dq minimises the largest violation t (in the rows' units), then |dq|; zero,
- * distance: a phase 0 end over the unit rows already taken (zero NULL: take it). */
-static void infeasible(exact_t *e, const optimum *zero, double distance, double *dq, sns_exact_report *report) {
+/* exact._Exact._infeasible: dq minimises the largest violation t (in the rows' units), then |dq|. */
+static void infeasible(exact_t *e, double *dq, sns_exact_report *report) {
     idx n = e->n, r = e->r;
     rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
-    if (zero == NULL) {
-        distance = phase_zero(e, &hat, &e->zero);
-        zero = &e->zero;
-    }
+    double distance = phase_zero(e, &hat, 0, &e->zero);
+    const optimum *zero = &e->zero;
     for (idx h = 0; h < r; h++) {
         e->shifted_lo[h] = e->lower[h] - distance * weight_of(e, h);
         e->shifted_hi[h] = e->upper[h] + distance * weight_of(e, h);
@@ -1203,7 +1201,7 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     report->count = report->limits = report->multiplied = 0;
     report->scale_bound = 0.0;
     if (constant_out) {
-        infeasible(e, NULL, 0.0, dq, report);
+        infeasible(e, dq, report);
         return;
     }
     scale_rows(e);
@@ -1211,12 +1209,11 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     idx working = start_of(e, greedy);
     if (working < 0) { /* the boxes first: where they hold no dq at all, no (s, w) needs looking for */
         rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
-        double distance = phase_zero(e, &hat, &e->zero);
-        if (distance > FEASIBLE) {
-            infeasible(e, &e->zero, distance, dq, report);
+        if (phase_zero(e, &hat, 1, &e->zero) > FEASIBLE) {
+            infeasible(e, dq, report);
             return;
         }
-        if (phase_zero(e, &scale, &e->first) > FEASIBLE) {
+        if (phase_zero(e, &scale, 1, &e->first) > FEASIBLE) {
             relaxed(e, dq, active, report);
             return;
         }

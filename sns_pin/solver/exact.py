@@ -121,9 +121,17 @@ class _Exact:
         weights = np.median(norms) / norms if norms.size else norms
         return np.concatenate([weights, np.ones(count - weights.size)])
 
-    def _phase_zero(self, G, lower, upper) -> tuple[np.ndarray, float]:
-        """Point of ``G z`` whose largest violation ``t`` is smallest, from ``z = 0``: ``(z, t*)``."""
+    def _phase_zero(self, G, lower, upper, widened: bool = False) -> tuple[np.ndarray, float]:
+        """Point of ``G z`` whose largest violation ``t`` is smallest, from ``z = 0``: ``(z, t*)``.
+
+        ``widened``: of the boxes each widened by half its tolerance (as a start may lie), so that ``t* = 0``
+        wherever some point is inside them to the promised tolerance (a box that excludes 0 by less than its
+        tolerance is no empty box).
+        """
         k = G.shape[1]
+        if widened:
+            slack = np.concatenate([self.slack, np.zeros(G.shape[0] - self.slack.size)])
+            lower, upper = lower - slack, upper + slack
         rows, lo, hi = self._elastic(G, lower, upper)
         weights = self._weights(G.shape[0])
         start = np.zeros(k + 1)
@@ -143,10 +151,10 @@ class _Exact:
         G, lower, upper = self._scale_rows()
         start, working = self._start(greedy, G, lower, upper)
         if start is None:  # the boxes first: where they hold no dq at all, no (s, w) needs looking for
-            z, distance = self._phase_zero(self.hat, self.lower, self.upper)
+            z, distance = self._phase_zero(self.hat, self.lower, self.upper, widened=True)
             if distance > FEASIBLE:
-                return self._infeasible(z, distance)
-            start, distance = self._phase_zero(G, lower, upper)
+                return self._infeasible()
+            start, distance = self._phase_zero(G, lower, upper, widened=True)
             if distance > FEASIBLE:
                 return self._relaxed(z)
             start[0] = min(max(start[0], 0.0), 1.0)
@@ -345,10 +353,9 @@ class _Exact:
         active = tuple(int(self.rows[h]) for h, _ in w.working)
         return self._result(dq, 0.0, SNSStatus.RELAXED, active, (), None, error, w)
 
-    def _infeasible(self, z=None, distance=None) -> SNSResult:
+    def _infeasible(self) -> SNSResult:
         """INFEASIBLE: ``dq`` minimises the largest violation (in the rows' units), then ``|dq|``."""
-        if z is None:
-            z, distance = self._phase_zero(self.hat, self.lower, self.upper)
+        z, distance = self._phase_zero(self.hat, self.lower, self.upper)
         rows = self.hat
         widening = distance * self._weights(rows.shape[0])
         lower, upper = self.lower - widening, self.upper + widening

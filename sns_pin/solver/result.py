@@ -183,6 +183,12 @@ class SNSResult(NamedTuple):
     multipliers: Multipliers | None = None
 
     @property
+    def ddq(self) -> np.ndarray:
+        """``dq`` read as a joint acceleration, rad/s^2 or m/s^2: the answer of a controller at the acceleration
+        level, which solves ``J ddq = s (ẍ_c - J̇ dq)`` (``sns_pin.Controller``). The same array."""
+        return self.dq
+
+    @property
     def feasible(self) -> bool:
         """True when every bound holds (status is not INFEASIBLE)."""
         return self.status is not SNSStatus.INFEASIBLE

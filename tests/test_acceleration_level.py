@@ -1,0 +1,291 @@
+"""The acceleration level (``control_level: acceleration``), from YAML to the logs of the shipped scenarios.
+
+- Config: the level, per-row acceleration boxes (``a`` or ``{min, max}``), ``damping`` and ``dq0``, with
+  errors that name the key; every bounded row needs an acceleration box.
+- The problem: Pinocchio's drifts (``J̇ dq``) match finite differences; the C assembly is numpy's to the bit.
+- The runs (``robots/planar_6r_acceleration.yaml``, ``robots/panda_acceleration.yaml``): joint positions
+  inside their limits to rounding, joint and Cartesian velocities and accelerations inside their boxes
+  (Cartesian velocities and positions up to the measured one-period prediction error), a continuous joint
+  velocity, the planar tracking error below 1 mm from 0.5 s while the path is reachable, fewer
+  saturation-set changes on the Panda than at the velocity level, and a hard start that brakes in time.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sns_pin import ConfigError, Controller, InputError
+from sns_pin.config.reader import Node
+from sns_pin.config.schema import parse_config
+from sns_pin.constraints import assembly
+from sns_pin.simulation.run import simulate
+from sns_pin.simulation.trajectory import Trajectory
+
+ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+
+#: Rounding allowed on a joint position, rad: the double integrator is exact for a joint.
+JOINT_ROUNDING = 1e-12
+
+
+def _run(name: str) -> tuple[Controller, Trajectory]:
+    controller = Controller.from_yaml(ROBOTS / name)
+    return controller, simulate(controller, progress=False)
+
+
+@pytest.fixture(scope="module")
+def planar():
+    return _run("planar_6r_acceleration.yaml")
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return _run("panda_acceleration.yaml")
+
+
+def _config(text: str, **changes) -> dict:
+    data = yaml.safe_load((ROBOTS / text).read_text())
+    for path, value in changes.items():
+        node = data
+        *parents, key = path.split(".")
+        for parent in parents:
+            node = node[int(parent)] if parent.isdigit() else node[parent]
+        if value is None:
+            del node[key]
+        else:
+            node[key] = value
+    return data
+
+
+def _parsed(data: dict):
+    return parse_config(Node.from_data(data, file=ROBOTS / "inline.yaml"))
+
+
+def _violations(trajectory: Trajectory) -> dict[str, np.ndarray]:
+    """The largest excess of every row over each of its boxes, (c,) per kind (negative: inside)."""
+
+    def excess(value, low, high):
+        return np.maximum(value - high, low - value).max(axis=0)
+
+    return {
+        "position": excess(trajectory.a, trajectory.position_min, trajectory.position_max),
+        "velocity": excess(trajectory.a_dot, trajectory.velocity_min, trajectory.velocity_max),
+        "acceleration": excess(trajectory.a_ddot, trajectory.acceleration_min, trajectory.acceleration_max),
+    }
+
+
+def _prediction_errors(trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """The largest one-period prediction error of every row's position and velocity under its acceleration."""
+    T, a, v, u = trajectory.sampling_time, trajectory.a, trajectory.a_dot, trajectory.a_ddot
+    position = a[1:] - (a[:-1] + T * v[:-1] + T * T / 2 * u[:-1])
+    velocity = v[1:] - (v[:-1] + T * u[:-1])
+    return np.abs(position).max(axis=0), np.abs(velocity).max(axis=0)
+
+
+# --- config --------------------------------------------------------------------------------------------------
+def test_the_level_and_the_acceleration_boxes_are_read():
+    config = _parsed(_config("planar_6r_acceleration.yaml", **{"control_points.0.acceleration": {"min": -4, "max": 6}}))
+    assert config.control_level == "acceleration"
+    assert config.simulation.gain == (2500.0, 2500.0) and config.simulation.damping == (100.0, 100.0)
+    controller = Controller(config)
+    row = controller.row_names.index("cp2.y")
+    assert (controller.limits.acceleration_min[row], controller.limits.acceleration_max[row]) == (-4.0, 6.0)
+    joint = controller.row_names.index("joint1")
+    assert (controller.limits.acceleration_min[joint], controller.limits.acceleration_max[joint]) == (-10.0, 10.0)
+
+
+@pytest.mark.parametrize(
+    ("changes", "key_path", "fragment"),
+    [
+        ({"control_level": "jerk"}, "control_level", "velocity"),
+        ({"joint_limits.all.acceleration": {"min": 1.0, "max": 2.0}}, "joint_limits.all.acceleration", "min < 0 < max"),
+        ({"simulation.damping": [100, -1]}, "simulation.damping", "positive"),
+        ({"control_level": "velocity"}, "simulation.damping", "acceleration level"),
+    ],
+)  # fmt: skip
+def test_bad_acceleration_settings_name_their_key(changes, key_path, fragment):
+    with pytest.raises(ConfigError) as caught:
+        _parsed(_config("planar_6r_acceleration.yaml", **changes))
+    assert caught.value.key_path == key_path and fragment in str(caught.value)
+
+
+@pytest.mark.parametrize(
+    ("missing", "key_path"),
+    [("joint_limits.all.acceleration", "joint_limits.all.acceleration"),
+     ("control_points.2.acceleration", "control_points[2].acceleration")],
+)  # fmt: skip
+def test_a_bounded_row_without_an_acceleration_box_is_refused(missing, key_path):
+    config = _parsed(_config("planar_6r_acceleration.yaml", **{missing: None}))
+    with pytest.raises(ConfigError) as caught:
+        Controller(config)
+    assert caught.value.key_path == key_path and "no acceleration box" in str(caught.value)
+
+
+def test_dq0_of_the_wrong_length_names_its_key():
+    config = _parsed(_config("planar_6r_acceleration.yaml", **{"simulation.dq0": [0.0, 1.0]}))
+    with pytest.raises(ConfigError, match="nv = 6") as caught:
+        simulate(Controller(config), progress=False)
+    assert caught.value.key_path == "simulation.dq0"
+
+
+def test_each_level_takes_its_own_arguments(planar):
+    controller, _ = planar
+    q = controller.robot.q_reference
+    with pytest.raises(InputError, match="^dq: "):
+        controller.problem(q)
+    with pytest.raises(TypeError, match="step\\(q, dq, xddot\\)"):
+        controller.step(q, np.zeros(2))
+    with pytest.raises(InputError, match="^dq: "):
+        controller.step(q, np.full(6, np.nan), np.zeros(2))
+    velocity_level = Controller.from_yaml(ROBOTS / "planar_6r.yaml")
+    with pytest.raises(InputError, match="^dq: "):
+        velocity_level.problem(q, np.zeros(6))
+
+
+# --- the problem ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["planar_6r_acceleration.yaml", "panda_acceleration.yaml"])
+def test_the_drifts_are_the_derivative_of_the_row_and_task_velocities(name):
+    """With ``ddq = 0``, ``d/dt (A(q) dq)`` is the rows' drift and ``d/dt (J(q) dq)`` the task's."""
+    import pinocchio as pin
+
+    controller = Controller.from_yaml(ROBOTS / name)
+    rng = np.random.default_rng(3)
+    q = pin.randomConfiguration(controller.model) * 0.5
+    dq = rng.uniform(-1.0, 1.0, controller.model.nv)
+    problem = controller.problem(q, dq)
+    h = 1e-6
+    ahead, behind = (controller.problem(pin.integrate(controller.model, q, s * h * dq), dq) for s in (1, -1))
+    row_rate = (ahead.A @ dq - behind.A @ dq) / (2 * h)
+    task_rate = (ahead.J @ dq - behind.J @ dq) / (2 * h)
+    np.testing.assert_allclose(problem.row_drift, row_rate, atol=1e-6)
+    np.testing.assert_allclose(problem.task_drift, task_rate, atol=1e-6)
+    np.testing.assert_allclose(problem.row_velocity, problem.A @ dq, atol=1e-12)
+    assert np.all(problem.row_drift[~controller.rows.cartesian] == 0.0)
+
+
+@pytest.mark.skipif(not assembly.C_ASSEMBLY, reason="the C assembly was not built")
+@pytest.mark.parametrize("name", ["planar_6r_acceleration.yaml", "panda_acceleration.yaml"])
+def test_the_c_assembly_is_numpys_to_the_bit_at_the_acceleration_level(name, monkeypatch):
+    import pinocchio as pin
+
+    controller = Controller.from_yaml(ROBOTS / name)
+    rng = np.random.default_rng(5)
+    states = [
+        (pin.randomConfiguration(controller.model), rng.uniform(-3.0, 3.0, controller.model.nv)) for _ in range(50)
+    ]
+    compiled = [controller.problem(q, dq) for q, dq in states]
+    monkeypatch.setattr(assembly, "_assembly", None)
+    for (q, dq), fast in zip(states, compiled, strict=True):
+        slow = controller.problem(q, dq)
+        for field in ("A", "row_position", "row_velocity", "row_drift", "b_min", "b_max"):
+            np.testing.assert_array_equal(getattr(fast, field), getattr(slow, field), err_msg=field)
+
+
+def test_the_c_acceleration_boxes_are_numpys_to_the_bit():
+    from sns_pin.constraints.bounds import acceleration_bounds
+
+    if not assembly.C_ASSEMBLY:
+        pytest.skip("the C assembly was not built")
+    rng = np.random.default_rng(11)
+    c = 4000
+    p_min, p_max = -rng.uniform(0.01, 2, c), rng.uniform(0.01, 2, c)
+    p_min[::7], p_max[::11] = -np.inf, np.inf
+    limits = np.array(
+        [p_min, p_max, -rng.uniform(0.1, 3, c), rng.uniform(0.1, 3, c), -rng.uniform(0.5, 50, c),
+         rng.uniform(0.5, 50, c), np.zeros(c)]
+    )  # fmt: skip
+    limits[4, ::13] = -np.inf  # no acceleration limit: the one-period terms
+    position, velocity = rng.uniform(-2.5, 2.5, c), rng.uniform(-4, 4, c)
+    for T in (1e-4, 1e-3, 1e-2):
+        got = assembly._assembly.acceleration_bounds(position, velocity, limits, T)
+        expected = acceleration_bounds(position, velocity, *limits[:6], T)
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_array_equal(got[1], expected[1])
+
+
+# --- the runs ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("run", ["planar", "panda"])
+def test_every_bound_holds_at_every_step(run, request):
+    controller, trajectory = request.getfixturevalue(run)
+    assert trajectory.control_level == "acceleration" and not trajectory.interrupted
+    assert set(trajectory.status) <= {"ok", "scaled", "relaxed"}  # never infeasible: the boxes always meet
+    excess = _violations(trajectory)
+    joints, cartesian = trajectory.joint_rows, trajectory.cartesian_rows
+    assert excess["position"][joints].max() <= JOINT_ROUNDING
+    size = np.maximum(np.abs(trajectory.acceleration_max), np.abs(trajectory.acceleration_min)).max(axis=0)
+    assert np.all(excess["acceleration"] <= 1e-9 * size)  # rows' accelerations: the solver's tolerance
+    assert excess["velocity"][joints].max() <= 1e-9
+    position_error, velocity_error = _prediction_errors(trajectory)
+    # Cartesian rows: their own kinematics are second-order accurate; a bound holds to one period's error.
+    assert np.all(excess["position"][cartesian] <= position_error[cartesian])
+    assert np.all(excess["velocity"][cartesian] <= velocity_error[cartesian])
+
+
+@pytest.mark.parametrize("run", ["planar", "panda"])
+def test_the_joint_velocity_is_continuous(run, request):
+    controller, trajectory = request.getfixturevalue(run)
+    joints = trajectory.joint_rows
+    steps = np.abs(np.diff(trajectory.dq, axis=0))
+    largest = np.maximum(-trajectory.acceleration_min, trajectory.acceleration_max)[:, joints].max(axis=0)
+    assert np.all(steps.max(axis=0) <= largest * trajectory.sampling_time * (1 + 1e-9))
+    np.testing.assert_allclose(steps, np.abs(trajectory.ddq[:-1]) * trajectory.sampling_time, atol=1e-15)
+
+
+def test_planar_tracking_error_falls_below_a_millimetre_within_half_a_second(planar):
+    controller, trajectory = planar
+    error = np.linalg.norm(trajectory.x_des - trajectory.x, axis=1)
+    T = trajectory.sampling_time
+    first_not_ok = int(np.argmax(trajectory.status[int(0.5 / T) :] != "ok")) + int(0.5 / T)
+    assert first_not_ok > int(1.0 / T)  # the path stays reachable for a while
+    assert error[int(0.5 / T) : first_not_ok].max() < 1e-3
+
+
+def test_planar_rows_reach_the_position_limits_of_the_velocity_level(planar):
+    _, acceleration = planar
+    velocity = simulate(Controller.from_yaml(ROBOTS / "planar_6r.yaml"), progress=False)
+
+    def at_limits(trajectory):
+        room = np.minimum(trajectory.position_max - trajectory.a, trajectory.a - trajectory.position_min)
+        return {trajectory.row_names[r] for r in np.flatnonzero((room < 1e-6).any(axis=0))}
+
+    assert at_limits(velocity) and at_limits(velocity) <= at_limits(acceleration)
+
+
+def _switches(trajectory: Trajectory) -> int:
+    return int(np.any(trajectory.active[1:] != trajectory.active[:-1], axis=1).sum())
+
+
+def test_panda_switches_its_saturation_set_less_often_than_at_the_velocity_level(panda):
+    _, acceleration = panda
+    velocity = simulate(Controller.from_yaml(ROBOTS / "panda.yaml"), progress=False)
+    assert _switches(acceleration) < _switches(velocity)
+    table = [acceleration.row_names.index(name) for name in ("elbow.z", "wrist.z")]
+    position_error, _ = _prediction_errors(acceleration)
+    assert np.all(acceleration.a[:, table].min(axis=0) >= 0.25 - position_error[table])
+
+
+def test_a_hard_start_at_full_speed_towards_a_limit_brakes_and_never_crosses_it():
+    """Joint 6 starts 0.06 rad above its lower limit at its full 1 rad/s towards it: braking at 10 rad/s^2
+    takes 0.05 rad. The tip holds its start meanwhile, so the other joints move to compensate."""
+    limit = -np.pi / 2
+    paper = (np.pi / 6, -np.pi / 6, -np.pi / 6, np.pi / 3, -np.pi / 6)
+    changes = {"simulation.q0": [*paper, limit + 0.06], "simulation.dq0": [0.0] * 5 + [-1.0], "simulation.hold": 0.3}
+    data = _config("planar_6r_acceleration.yaml", **changes)
+    data["simulation"]["path"] = {"start": {"relative": [0.0, 0.0]}, "end": {"relative": [0.0, 0.0]}, "duration": 0.2}
+    trajectory = simulate(Controller(_parsed(data)), progress=False)
+    joint6 = trajectory.a[:, trajectory.row_names.index("joint6")]
+    assert trajectory.dq[0, 5] == -1.0 and joint6.min() >= limit - JOINT_ROUNDING
+    assert trajectory.dq[-1, 5] >= 0.0 and joint6.min() < limit + 0.015  # it braked, close to the limit
+    assert set(trajectory.status) <= {"ok", "scaled", "relaxed"}
+    assert _violations(trajectory)["velocity"][trajectory.joint_rows].max() <= 1e-9
+
+
+def test_the_log_keeps_the_accelerations(planar, tmp_path):
+    _, trajectory = planar
+    loaded = Trajectory.load(trajectory.save(tmp_path / "trajectory.npz"))
+    assert loaded.control_level == "acceleration"
+    assert loaded.ddq.shape == loaded.dq.shape and loaded.a_ddot.shape == loaded.a.shape
+    np.testing.assert_array_equal(loaded.acceleration_max, trajectory.acceleration_max)
