@@ -21,6 +21,13 @@ two (phases and whole step) alternate on every step in a shuffled order.
 Times are medians over the steps, in microseconds, less the timer's own
 cost. The target: everything beyond Pinocchio's calls (assembly, bounds,
 solve, glue) costs less than those calls on the Panda step.
+
+Then the two control levels on the Panda's table scenario (``robots/panda.yaml``
+and ``robots/panda_acceleration.yaml``): the whole ``Controller.step`` of
+each, step ``k`` of one run against step ``k`` of the other, alternating in
+a shuffled order. The acceleration level adds a second-order Pinocchio pass
+(the drifts) and the null-space damping; the target is at most 1.5x the
+velocity level's median.
 """
 
 from __future__ import annotations
@@ -106,6 +113,28 @@ def profile(controller: Controller, steps, rounds: int, rng, clock, cost: float)
     return samples
 
 
+def levels(rounds: int, step: int, rng, clock, cost: float) -> dict[str, float]:
+    """Median whole-step times (us) of the Panda's table scenario at both control levels, paired by step."""
+    runs = {}
+    for level, name in (("velocity", "panda.yaml"), ("acceleration", "panda_acceleration.yaml")):
+        controller = Controller.from_yaml(ROOT / "robots" / name)
+        runs[level] = (controller, replay(controller)[::step])
+    count = min(len(steps) for _, steps in runs.values())
+    samples = {level: [] for level in runs}
+    for _ in range(rounds):
+        for k in rng.permutation(count):
+            for level in rng.permutation(list(runs)):
+                controller, steps = runs[level]
+                start = clock()
+                controller.step(*steps[k])
+                samples[level].append(clock() - start - cost)
+    medians = {level: float(np.median(values)) / 1e3 for level, values in samples.items()}
+    ratio = medians["acceleration"] / medians["velocity"]
+    print(f"\npanda, both levels: {count} paired steps x {rounds}; whole Controller.step, median us")
+    print(f"  velocity {medians['velocity']:8.2f}   acceleration {medians['acceleration']:8.2f}   ratio {ratio:.2f}")
+    return {**medians, "ratio": ratio}
+
+
 def report(name: str, samples: dict[str, list[float]]) -> dict[str, float]:
     medians = {key: float(np.median(values)) / 1e3 for key, values in samples.items()}
     pinocchio = sum(medians[p] for p in PINOCCHIO)
@@ -138,6 +167,7 @@ def main() -> None:
         steps = replay(controller)[:: 10 if args.quick else 1]
         samples = profile(controller, steps, 1 if args.quick else args.rounds, rng, clock, cost)
         results[name] = report(name, samples)
+    results["levels"] = levels(1 if args.quick else args.rounds, 10 if args.quick else 1, rng, clock, cost)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"machine": machine(), "scenes": results}, indent=2))

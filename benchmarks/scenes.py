@@ -47,14 +47,16 @@ def _recorded(controller: Controller, name: str, quick: bool) -> list[Problem]:
     return problems[::step]
 
 
-def replay(controller: Controller) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``(q, xdot)`` of every step of the controller's closed-loop scenario: rad, m/s."""
+def replay(controller: Controller) -> list[tuple[np.ndarray, ...]]:
+    """The arguments of ``controller.step`` at every step of its closed-loop scenario: ``(q, xdot)`` (rad,
+    m/s) at the velocity level, ``(q, dq, xddot)`` (rad, rad/s, m/s^2) at the acceleration level."""
     steps = []
     solve = controller.solve
 
-    def record(problem, xdot):
-        steps.append((problem.q.copy(), np.array(xdot, dtype=float)))
-        return solve(problem, xdot)
+    def record(problem, command):
+        state = (problem.q.copy(),) if problem.dq is None else (problem.q.copy(), problem.dq.copy())
+        steps.append((*state, np.array(command, dtype=float)))
+        return solve(problem, command)
 
     controller.solve = record
     simulate(controller, progress=False)

@@ -35,7 +35,7 @@ import pinocchio as pin
 
 from sns_pin.config.schema import ANGULAR, LINEAR, Config, TaskSpec, load_config
 from sns_pin.constraints import BLOCKS, ConstraintBlock, ControlPoint, RowInfo, RowLimits, control_points
-from sns_pin.constraints.assembly import Plan
+from sns_pin.constraints.assembly import Plan, null_shift
 from sns_pin.constraints.joint_limits import dof_names
 from sns_pin.constraints.live import LiveLimits
 from sns_pin.exceptions import ConfigError, InputError
@@ -316,7 +316,7 @@ class Controller:
         motion = {}
         if dq is not None:
             motion = {"dq": dq, "row_velocity": evaluated[3], "row_drift": evaluated[4]}
-            task_velocity, task_drift = J @ dq, self._task_drift()
+            task_velocity, task_drift = J @ dq, evaluated[5]
         levels, row = [], 0
         for frame, task in zip(self._task_frames, self.config.tasks, strict=True):
             pose = self._data.oMf[frame]
@@ -339,9 +339,8 @@ class Controller:
         """
         if problem.dq is None:
             return solve(problem.J, command, problem.A, problem.b_min, problem.b_max, options=self.options)
-        xddot = _checked("xddot", command, len(problem.task_drift))
         return self._accelerate(
-            problem.J, problem.dq, xddot - problem.task_drift, problem.A, problem.b_min, problem.b_max
+            problem.J, problem.dq, command, problem.task_drift, problem.A, problem.b_min, problem.b_max
         )
 
     def step(self, q, *command) -> SNSResult:
@@ -358,23 +357,31 @@ class Controller:
             J, A, _, b_min, b_max = self._evaluate(q)
             return solve(J, command[0], A, b_min, b_max, options=self.options)
         dq = self._velocity(command[0])
-        J, A, _, _, _, b_min, b_max = self._evaluate(q, dq)
-        xddot = _checked("xddot", command[1], J.shape[0])
-        return self._accelerate(J, dq, xddot - self._task_drift(), A, b_min, b_max)
+        J, A, _, _, _, task_drift, b_min, b_max = self._evaluate(q, dq)
+        return self._accelerate(J, dq, command[1], task_drift, A, b_min, b_max)
 
-    def _accelerate(self, J, dq, target, A, b_min, b_max) -> SNSResult:
-        """``ddq`` with ``J ddq = s target`` in the boxes, nearest to the null-space damping ``P (-K_N dq)``.
+    def _accelerate(self, J, dq, xddot, task_drift, A, b_min, b_max) -> SNSResult:
+        """``ddq`` with ``J ddq = s (xddot - task_drift)`` in the boxes, nearest to the null-space damping
+        ``P (-K_N dq)``.
 
         With ``P`` the projector onto ``null(J)`` and ``ddq = y + P ddq_N``, ``J ddq = J y``: the solver finds
         the least ``y`` in the boxes moved by ``A P ddq_N``, so the self-motion decays at ``K_N`` (1/s) where the
         boxes let it, and the task, its scale and every bound are those of ``ddq``.
         """
-        if self.null_space_damping == 0.0:
-            return solve(J, target, A, b_min, b_max, options=self.options)
-        preferred = -self.null_space_damping * dq
-        shift = preferred - np.linalg.pinv(J, rcond=self.options.rank_tol) @ (J @ preferred)
-        moved = A @ shift
-        result = solve(J, target, A, b_min - moved, b_max - moved, options=self.options)
+        if not (type(xddot) is np.ndarray and xddot.dtype == np.float64 and xddot.shape == task_drift.shape):
+            xddot = _checked("xddot", xddot, task_drift.size)
+        target = xddot - task_drift
+        damped = self.null_space_damping != 0.0
+        if damped:
+            shift, b_min, b_max = null_shift(J, A, b_min, b_max, -self.null_space_damping * dq, self.options.rank_tol)
+        try:
+            result = solve(J, target, A, b_min, b_max, options=self.options)
+        except InputError as error:  # the drift is finite (dq is): a target with NaN or inf is xddot's
+            if error.argument == "xdot":
+                raise InputError("xddot", "holds NaN or inf") from None
+            raise
+        if not damped:
+            return result
         ddq = result.dq + shift
         ddq.flags.writeable = False
         return result._replace(dq=ddq)
@@ -390,21 +397,12 @@ class Controller:
         nv = self.model.nv
         return dq if type(dq) is np.ndarray and dq.dtype == np.float64 and dq.shape == (nv,) else _checked("dq", dq, nv)
 
-    def _task_drift(self) -> np.ndarray:
-        """``J̇ dq`` of every task row (m,), from the last second-order pass: classical frame accelerations."""
-        plan, model, data = self._plan, self.model, self._data
-        accelerations = [
-            pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED).vector
-            for frame in plan.jacobian_frames[: len(plan.jacobian_frames) - len(plan.position_frames)]
-        ]
-        return np.array([accelerations[slot][row] for slot, row in zip(plan.task_slot, plan.task_row, strict=True)])
-
     def _evaluate(self, q, dq=None):
         """The assembled step at ``q`` (and ``dq`` at the acceleration level): one kinematics pass, fresh arrays.
 
-        Velocity level: ``(J, A, row_position, b_min, b_max)``; acceleration level:
-        ``(J, A, row_position, row_velocity, row_drift, b_min, b_max)`` (:meth:`Plan.assemble`). Only the frames a
-        step needs are placed (``getFrameJacobian`` and ``updateFramePlacement`` update ``data.oMf`` for theirs).
+        Velocity level: ``(J, A, row_position, b_min, b_max)``; acceleration level: ``(J, A, row_position,
+        row_velocity, row_drift, task_drift, b_min, b_max)`` (:meth:`Plan.assemble`). Only the frames a step
+        needs are placed (``getFrameJacobian`` and ``updateFramePlacement`` update ``data.oMf`` for theirs).
         ``q`` that is not a finite float64 array of shape (nq,) raises the :class:`InputError` that names it.
         """
         model, data, plan = self.model, self._data, self._plan
@@ -414,17 +412,11 @@ class Controller:
         motion = None
         if dq is None:
             pin.computeJointJacobians(model, data, q)
-        else:
-            if not np.isfinite(q).all():
-                _checked("q", q, model.nq)  # raises: q holds NaN or inf
+        else:  # a q or dq with NaN or inf makes the assembly return None, below
             pin.forwardKinematics(model, data, q, dq, self._zero_v)  # data.a: the drifts (ddq = 0)
             pin.computeJointJacobians(model, data)
-            velocity, acceleration = pin.getFrameVelocity, pin.getFrameClassicalAcceleration
-            motion = (
-                dq,
-                [velocity(model, data, frame, local_world).linear for frame in plan.position_frames],
-                [acceleration(model, data, frame, local_world).linear for frame in plan.position_frames],
-            )
+            acceleration = pin.getFrameClassicalAcceleration
+            motion = (dq, [acceleration(model, data, frame, local_world).vector for frame in plan.jacobian_frames])
         jacobian, place = pin.getFrameJacobian, pin.updateFramePlacement
         jacobians = [jacobian(model, data, frame, local_world) for frame in plan.jacobian_frames]
         translations = [place(model, data, frame).translation for frame in plan.position_frames]

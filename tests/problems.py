@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -48,6 +50,7 @@ BOX_FAMILIES = (
     "shifted",  # 0 lies outside 0-30% of the boxes, by up to the box's width
     "near_empty",  # boxes of width 1e-12 to 1e-6 of the problem's size, some beside 0
     "face",  # pairs of opposite rows whose boxes meet on a face only (the pair pins A_h dq)
+    "acceleration",  # the acceleration level's problems: random states of the shipped planar and Panda files
 )
 
 
@@ -124,9 +127,32 @@ def _user_problem(rng, family: str) -> Problem:
     return Problem(family, J, xdot, A, b_min, b_max)
 
 
+@functools.cache
+def _acceleration_controller(name: str):
+    from sns_pin import Controller
+
+    return Controller.from_yaml(Path(__file__).resolve().parent.parent / "robots" / name)
+
+
+def _acceleration_problem(rng) -> Problem:
+    """``J ddq = s (xddot - J̇ dq)`` in the boxes of ``A ddq`` (drifts, braking, recovery) at a random state of
+    ``robots/planar_6r_acceleration.yaml`` or ``robots/panda_acceleration.yaml``: positions anywhere in the
+    limits (a tenth beyond), velocities up to 1.2x their limits, task accelerations up to 50 m/s^2."""
+    controller = _acceleration_controller(str(rng.choice(["planar_6r_acceleration.yaml", "panda_acceleration.yaml"])))
+    model = controller.model
+    low, high = model.lowerPositionLimit, model.upperPositionLimit
+    q = rng.uniform(low - 0.1 * (high - low), high + 0.1 * (high - low))
+    dq = rng.uniform(-1.2, 1.2, model.nv) * np.minimum(model.velocityLimit, 1.0)
+    problem = controller.problem(q, dq)
+    xddot = rng.uniform(-50.0, 50.0, problem.J.shape[0])
+    return Problem("acceleration", problem.J, xddot - problem.task_drift, problem.A, problem.b_min, problem.b_max)
+
+
 def make_problem(seed: int, family: str, joints: int | None = None) -> Problem:
     """A reproducible random problem of the given family, of 2 to 9 joints (or ``joints``)."""
     rng = np.random.default_rng(seed)
+    if family == "acceleration":
+        return _acceleration_problem(rng)
     if family in USER_FAMILIES + BOX_FAMILIES:
         return _user_problem(rng, family)
     n = int(rng.integers(2, 10))  # drawn also when joints is given, so that the rest of the draws stay the same
@@ -294,16 +320,21 @@ def box_violation(problem: Problem) -> float:
 
 
 def _quadprog(hessian, linear, equalities, targets, problem: Problem):
-    """``min 1/2 x^T H x - linear^T x`` s.t. ``equalities x = targets`` and the boxes (quadprog); None: it failed."""
+    """``min 1/2 x^T H x - linear^T x`` s.t. ``equalities x = targets`` and the boxes (quadprog); None: it failed.
+
+    A box of zero width (a row braking at its limit pins ``A_h dq``) is an equality: as a pair of opposite
+    inequalities quadprog finds it inconsistent by rounding."""
     import quadprog  # the QP oracle: tests only
 
     A = problem.A
-    upper, lower = np.isfinite(problem.b_max), np.isfinite(problem.b_min)
+    pinned = (problem.b_min == problem.b_max) & np.isfinite(problem.b_min)
+    upper, lower = np.isfinite(problem.b_max) & ~pinned, np.isfinite(problem.b_min) & ~pinned
     k = hessian.shape[0]
     pad = np.zeros((A.shape[0], k - A.shape[1]))
     rows = np.hstack([A, pad])
+    equalities = np.vstack([equalities, rows[pinned]])
     constraint = np.vstack([equalities, -rows[upper], rows[lower]]).T
-    bound = np.concatenate([targets, -problem.b_max[upper], problem.b_min[lower]])
+    bound = np.concatenate([targets, problem.b_min[pinned], -problem.b_max[upper], problem.b_min[lower]])
     try:
         return quadprog.solve_qp(hessian, linear, constraint, bound, equalities.shape[0])[0]
     except ValueError:  # "constraints are inconsistent": a face thinner than quadprog's tolerance

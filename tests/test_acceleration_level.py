@@ -140,6 +140,10 @@ def test_each_level_takes_its_own_arguments(planar):
         controller.step(q, np.zeros(2))
     with pytest.raises(InputError, match="^dq: "):
         controller.step(q, np.full(6, np.nan), np.zeros(2))
+    with pytest.raises(InputError, match="^xddot: holds NaN"):
+        controller.step(q, np.zeros(6), np.array([0.0, np.inf]))
+    with pytest.raises(InputError, match="^xddot: expected shape"):
+        controller.solve(controller.problem(q, np.zeros(6)), np.zeros(3))
     velocity_level = Controller.from_yaml(ROBOTS / "planar_6r.yaml")
     with pytest.raises(InputError, match="^dq: "):
         velocity_level.problem(q, np.zeros(6))
@@ -180,8 +184,48 @@ def test_the_c_assembly_is_numpys_to_the_bit_at_the_acceleration_level(name, mon
     monkeypatch.setattr(assembly, "_assembly", None)
     for (q, dq), fast in zip(states, compiled, strict=True):
         slow = controller.problem(q, dq)
-        for field in ("A", "row_position", "row_velocity", "row_drift", "b_min", "b_max"):
+        for field in ("A", "row_position", "row_velocity", "row_drift", "task_drift", "b_min", "b_max"):
             np.testing.assert_array_equal(getattr(fast, field), getattr(slow, field), err_msg=field)
+
+
+@pytest.mark.parametrize("rank", [3, 2, 0])
+def test_the_null_space_shift_is_the_projection_and_moves_the_boxes(rank, monkeypatch):
+    """C's Gram-Schmidt shift against numpy's pseudo-inverse, on full-rank, rank-deficient and zero ``J``."""
+    rng = np.random.default_rng(rank)
+    J = rng.normal(size=(3, rank)) @ rng.normal(size=(rank, 7)) if rank else np.zeros((3, 7))
+    A, preferred = rng.normal(size=(9, 7)), rng.normal(size=7)
+    b_min, b_max = -rng.uniform(1, 2, 9), rng.uniform(1, 2, 9)
+    b_max[0] = np.inf
+    shift, lower, upper = assembly.null_shift(J, A, b_min, b_max, preferred, 1e-10)
+    monkeypatch.setattr(assembly, "_assembly", None)
+    expected = assembly.null_shift(J, A, b_min, b_max, preferred, 1e-10)
+    np.testing.assert_allclose(shift, expected[0], atol=1e-12)
+    np.testing.assert_allclose(lower, expected[1], atol=1e-12)
+    np.testing.assert_allclose(upper[1:], expected[2][1:], atol=1e-12)
+    assert upper[0] == np.inf and np.abs(J @ shift).max() <= 1e-12 * max(np.abs(J).max(), 1.0)
+    if rank == 0:
+        np.testing.assert_array_equal(shift, preferred)
+
+
+def test_null_space_damping_stops_the_self_motion_and_leaves_the_task_alone():
+    """A pure self-motion velocity decays under K_N; without it, it stays. The task is the same either way."""
+    import pinocchio as pin
+
+    start = np.array([np.pi / 6, -np.pi / 6, -np.pi / 6, np.pi / 3, -np.pi / 6, -np.pi / 6])
+    residual = {}
+    for damping in (0.0, 20.0):
+        q = start
+        data = _config("planar_6r_acceleration.yaml", null_space_damping=damping)
+        controller = Controller(_parsed(data))
+        J = controller.problem(q, np.zeros(6)).J
+        dq = np.linalg.svd(J)[2][-1] * 0.3  # rad/s, in null(J)
+        for _ in range(300):  # 0.3 s
+            result = controller.step(q, dq, np.zeros(2))
+            assert result.status.value == "ok" and result.task_residual <= 1e-9
+            q = pin.integrate(controller.model, q, 1e-3 * dq + 0.5e-6 * result.ddq)
+            dq = dq + 1e-3 * result.ddq
+        residual[damping] = np.linalg.norm(dq)
+    assert residual[20.0] < 0.01 * 0.3 and residual[0.0] > 0.2
 
 
 def test_the_c_acceleration_boxes_are_numpys_to_the_bit():
@@ -289,3 +333,18 @@ def test_the_log_keeps_the_accelerations(planar, tmp_path):
     assert loaded.control_level == "acceleration"
     assert loaded.ddq.shape == loaded.dq.shape and loaded.a_ddot.shape == loaded.a.shape
     np.testing.assert_array_equal(loaded.acceleration_max, trajectory.acceleration_max)
+
+
+@pytest.mark.parametrize("name", ["planar_6r_acceleration.yaml", "panda_acceleration.yaml"])
+def test_sns_pin_simulate_runs_the_shipped_scenario(name, tmp_path, capsys):
+    """The whole command: the log, the four figures (with accelerations) and the offline animation."""
+    from sns_pin.cli import main
+
+    assert main(["simulate", str(ROBOTS / name), "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    joint = float(out.split("largest joint position violation: ")[1].split()[0])
+    assert joint <= JOINT_ROUNDING
+    assert "largest bound violation of the rows' accelerations" in out
+    assert len(list((tmp_path / "figures").glob("fig*.png"))) == 4
+    assert (tmp_path / "animation.html").stat().st_size > 500_000
+    assert Trajectory.load(tmp_path / "trajectory.npz").control_level == "acceleration"

@@ -111,23 +111,24 @@ static inline double combination(const double *n, const double *v, npy_intp stri
     return total;
 }
 
-enum { ARGUMENTS = 13, ACCELERATION_ARGUMENTS = 16 };
+enum { ARGUMENTS = 13, ACCELERATION_ARGUMENTS = 15 };
 
 static PyObject *fail(const char *message) {
     PyErr_SetString(PyExc_ValueError, message);
     return NULL;
 }
 
-/* Reads list `vectors` of `count` float64 (3,) arrays into `out`; -1 (an error set) when it is not one. */
-static int vectors_into(PyObject *vectors, Py_ssize_t count, const double **out, const char *what) {
+/* Reads list `vectors` of `count` float64 (size,) arrays into `out`; -1 (an error set) when it is not one. */
+static int vectors_into(PyObject *vectors, Py_ssize_t count, npy_intp size, const double **out, const char *what) {
     if (!PyList_Check(vectors) || PyList_GET_SIZE(vectors) != count) {
-        PyErr_Format(PyExc_ValueError, "assemble: %s must be a list of one (3,) array per position frame", what);
+        PyErr_Format(PyExc_ValueError, "assemble: %s must be a list of %zd arrays", what, count);
         return -1;
     }
     for (Py_ssize_t f = 0; f < count; f++) {
-        PyArrayObject *vector = plain(PyList_GET_ITEM(vectors, f), NPY_DOUBLE, 1, 3);
+        PyArrayObject *vector = plain(PyList_GET_ITEM(vectors, f), NPY_DOUBLE, 1, size);
         if (vector == NULL) {
-            PyErr_Format(PyExc_ValueError, "assemble: every entry of %s must be a float64 array of shape (3,)", what);
+            PyErr_Format(PyExc_ValueError, "assemble: every entry of %s must be a float64 array of shape (%zd,)",
+                         what, (Py_ssize_t)size);
             return -1;
         }
         out[f] = PyArray_DATA(vector);
@@ -137,14 +138,14 @@ static int vectors_into(PyObject *vectors, Py_ssize_t count, const double **out,
 
 /* assemble(jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, q_index, gain, offset,
  *          direction, limits) -> (J, A, values, b_min, b_max): the velocity level; or None when q is not finite.
- * assemble(..., limits, dq, velocities, drifts) -> (J, A, values, row_velocity, row_drift, b_min, b_max): the
- *          acceleration level, with the frames' world linear velocities and classical accelerations at zero
- *          joint acceleration; b_min, b_max bound A ddq (the acceleration box minus the row's drift). None when
- *          q or dq is not finite. */
+ * assemble(..., limits, dq, drifts) -> (J, A, values, row_velocity, row_drift, task_drift, b_min, b_max): the
+ *          acceleration level, with the classical acceleration at zero joint acceleration (6,: linear, angular)
+ *          of every Jacobian frame; row_velocity is A dq (summed in column order), and b_min, b_max bound
+ *          A ddq (the acceleration box minus the row's drift). None when q or dq is not finite. */
 static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != ARGUMENTS && nargs != ACCELERATION_ARGUMENTS)
         return fail("assemble takes (jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, "
-                    "q_index, gain, offset, direction, limits[, dq, velocities, drifts])");
+                    "q_index, gain, offset, direction, limits[, dq, drifts])");
     int second_order = nargs == ACCELERATION_ARGUMENTS;
     PyObject *jacobians = args[0], *translations = args[1];
     if (!PyList_Check(jacobians) || !PyList_Check(translations))
@@ -176,17 +177,15 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
 
     const double *J_of[64];
     const double **J_frame = frames <= 64 ? J_of : PyMem_Malloc(sizeof(double *) * frames);
-    const double *p_of[3 * 64]; /* the positions, then (acceleration level) the velocities and the drifts */
-    const double **p_frame =
-        positions <= 64 ? p_of : PyMem_Malloc(sizeof(double *) * 3 * (positions ? positions : 1));
+    const double *p_of[2 * 64]; /* the positions, then (acceleration level) the drifts */
+    const double **p_frame = frames <= 64 ? p_of : PyMem_Malloc(sizeof(double *) * 2 * frames);
     PyObject *result = NULL;
     if (J_frame == NULL || p_frame == NULL) {
         PyErr_NoMemory();
         goto done;
     }
-    const double **v_frame = p_frame + positions, **d_frame = p_frame + 2 * positions;
-    if (second_order && (vectors_into(args[14], positions, v_frame, "velocities") < 0 ||
-                         vectors_into(args[15], positions, d_frame, "drifts") < 0))
+    const double **d_frame = p_frame + positions;
+    if (second_order && vectors_into(args[14], frames, 6, d_frame, "drifts") < 0)
         goto done;
     for (Py_ssize_t f = 0; f < frames; f++) {
         PyArrayObject *jacobian = plain(PyList_GET_ITEM(jacobians, f), NPY_DOUBLE, 2, 6 * nv);
@@ -240,7 +239,8 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
     PyObject *b_min = PyArray_SimpleNew(1, &c, NPY_DOUBLE), *b_max = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
     PyObject *row_velocity = second_order ? PyArray_SimpleNew(1, &c, NPY_DOUBLE) : NULL;
     PyObject *row_drift = second_order ? PyArray_SimpleNew(1, &c, NPY_DOUBLE) : NULL;
-    if (J && A && values && b_min && b_max && (!second_order || (row_velocity && row_drift))) {
+    PyObject *task_drift = second_order ? PyArray_SimpleNew(1, &m, NPY_DOUBLE) : NULL;
+    if (J && A && values && b_min && b_max && (!second_order || (row_velocity && row_drift && task_drift))) {
         double *Jd = PyArray_DATA((PyArrayObject *)J), *Ad = PyArray_DATA((PyArrayObject *)A);
         double *a = PyArray_DATA((PyArrayObject *)values);
         for (npy_intp i = 0; i < m; i++)
@@ -261,16 +261,22 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
         double *lower = PyArray_DATA((PyArrayObject *)b_min), *upper = PyArray_DATA((PyArrayObject *)b_max);
         if (second_order) {
             double *v = PyArray_DATA((PyArrayObject *)row_velocity), *d = PyArray_DATA((PyArrayObject *)row_drift);
-            for (npy_intp r = 0; r < c; r++) {
-                v[r] = fs[r] < 0 ? g[r] * dqs[vi[r]] : combination(n + 3 * r, v_frame[fs[r]], 1);
-                d[r] = fs[r] < 0 ? 0.0 : combination(n + 3 * r, d_frame[fs[r]], 1);
+            double *task = PyArray_DATA((PyArrayObject *)task_drift);
+            for (npy_intp i = 0; i < m; i++)
+                task[i] = d_frame[ts[i]][tr[i]];
+            for (npy_intp r = 0; r < c; r++) { /* the position frames' drifts: the last ones, linear part first */
+                double velocity = 0.0;
+                for (npy_intp j = 0; j < nv; j++)
+                    velocity += Ad[r * nv + j] * dqs[j];
+                v[r] = velocity;
+                d[r] = fs[r] < 0 ? 0.0 : combination(n + 3 * r, d_frame[frames - positions + fs[r]], 1);
             }
             acceleration_bounds_into(a, v, PyArray_DATA(limits), c, T, lower, upper);
             for (npy_intp r = 0; r < c; r++) { /* the row's acceleration is A_r ddq + its drift */
                 lower[r] = lower[r] - d[r];
                 upper[r] = upper[r] - d[r];
             }
-            result = PyTuple_Pack(7, J, A, values, row_velocity, row_drift, b_min, b_max);
+            result = PyTuple_Pack(8, J, A, values, row_velocity, row_drift, task_drift, b_min, b_max);
         } else {
             bounds_into(a, PyArray_DATA(limits), c, T, lower, upper);
             result = PyTuple_Pack(5, J, A, values, b_min, b_max);
@@ -278,6 +284,7 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
     }
     Py_XDECREF(row_velocity);
     Py_XDECREF(row_drift);
+    Py_XDECREF(task_drift);
     Py_XDECREF(J);
     Py_XDECREF(A);
     Py_XDECREF(values);
@@ -339,15 +346,104 @@ static PyObject *acceleration_bounds(PyObject *self, PyObject *const *args, Py_s
     return result;
 }
 
+/* null_shift(J, A, b_min, b_max, preferred, tol) -> (shift, lower, upper): shift = P preferred with P the projector
+ * onto null(J) (J's rows orthonormalised by Gram-Schmidt, twice; a row within tol of the span of the rows before
+ * it, relative to the longest row, adds nothing), and the boxes of A y for ddq = y + shift: b - A shift. */
+static PyObject *null_shift(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 6)
+        return fail("null_shift takes (J, A, b_min, b_max, preferred, tol)");
+    PyArrayObject *J = plain(args[0], NPY_DOUBLE, 2, -1), *A = plain(args[1], NPY_DOUBLE, 2, -1);
+    PyArrayObject *preferred = plain(args[4], NPY_DOUBLE, 1, -1);
+    npy_intp n = preferred ? PyArray_SIZE(preferred) : 0;
+    npy_intp m = J && n ? PyArray_SIZE(J) / n : 0, c = A && n ? PyArray_SIZE(A) / n : 0;
+    PyArrayObject *b_min = plain(args[2], NPY_DOUBLE, 1, c), *b_max = plain(args[3], NPY_DOUBLE, 1, c);
+    double tol = PyFloat_AsDouble(args[5]);
+    if (tol == -1.0 && PyErr_Occurred())
+        return NULL;
+    if (!J || !A || !preferred || !b_min || !b_max || n == 0 || PyArray_DIM(J, 1) != n || PyArray_DIM(A, 1) != n ||
+        m > 6 || !(tol > 0.0))
+        return fail("null_shift: J (m <= 6, n), A (c, n), b_min, b_max (c,), preferred (n,), float64, and tol > 0");
+    const double *Jd = PyArray_DATA(J), *Ad = PyArray_DATA(A), *pref = PyArray_DATA(preferred);
+    double *basis = PyMem_Malloc(sizeof(double) * (6 * n + 1));
+    PyObject *shift = PyArray_SimpleNew(1, &n, NPY_DOUBLE), *lower = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
+    PyObject *upper = PyArray_SimpleNew(1, &c, NPY_DOUBLE), *result = NULL;
+    if (basis == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    if (!shift || !lower || !upper)
+        goto done;
+    double longest = 0.0;
+    for (npy_intp i = 0; i < m; i++) {
+        double squares = 0.0;
+        for (npy_intp j = 0; j < n; j++)
+            squares += Jd[i * n + j] * Jd[i * n + j];
+        longest = greater(longest, sqrt(squares));
+    }
+    npy_intp rank = 0;
+    for (npy_intp i = 0; i < m; i++) {
+        double *row = basis + rank * n;
+        for (npy_intp j = 0; j < n; j++)
+            row[j] = Jd[i * n + j];
+        for (int pass = 0; pass < 2; pass++)
+            for (npy_intp k = 0; k < rank; k++) {
+                double dot = 0.0;
+                for (npy_intp j = 0; j < n; j++)
+                    dot += basis[k * n + j] * row[j];
+                for (npy_intp j = 0; j < n; j++)
+                    row[j] -= dot * basis[k * n + j];
+            }
+        double squares = 0.0;
+        for (npy_intp j = 0; j < n; j++)
+            squares += row[j] * row[j];
+        double norm = sqrt(squares);
+        if (norm > tol * longest) {
+            for (npy_intp j = 0; j < n; j++)
+                row[j] /= norm;
+            rank++;
+        }
+    }
+    double *x = PyArray_DATA((PyArrayObject *)shift);
+    for (npy_intp j = 0; j < n; j++)
+        x[j] = pref[j];
+    for (int pass = 0; pass < 2; pass++)
+        for (npy_intp k = 0; k < rank; k++) {
+            double dot = 0.0;
+            for (npy_intp j = 0; j < n; j++)
+                dot += basis[k * n + j] * x[j];
+            for (npy_intp j = 0; j < n; j++)
+                x[j] -= dot * basis[k * n + j];
+        }
+    const double *lo = PyArray_DATA(b_min), *hi = PyArray_DATA(b_max);
+    double *low = PyArray_DATA((PyArrayObject *)lower), *high = PyArray_DATA((PyArrayObject *)upper);
+    for (npy_intp r = 0; r < c; r++) {
+        double moved = 0.0;
+        for (npy_intp j = 0; j < n; j++)
+            moved += Ad[r * n + j] * x[j];
+        low[r] = lo[r] - moved;
+        high[r] = hi[r] - moved;
+    }
+    result = PyTuple_Pack(3, shift, lower, upper);
+done:
+    PyMem_Free(basis);
+    Py_XDECREF(shift);
+    Py_XDECREF(lower);
+    Py_XDECREF(upper);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"assemble", (PyCFunction)(void (*)(void))assemble, METH_FASTCALL,
      "assemble(jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, q_index, gain, offset, "
-     "direction, limits[, dq, velocities, drifts]) -> (J, A, values[, row_velocity, row_drift], b_min, b_max), "
+     "direction, limits[, dq, drifts]) -> (J, A, values[, row_velocity, row_drift, task_drift], b_min, "
+     "b_max), "
      "or None when q (or dq) is not finite."},
     {"bounds", (PyCFunction)(void (*)(void))bounds, METH_FASTCALL,
      "bounds(position, limits, T) -> (b_min, b_max): equations (5)-(7)."},
     {"acceleration_bounds", (PyCFunction)(void (*)(void))acceleration_bounds, METH_FASTCALL,
      "acceleration_bounds(position, velocity, limits, T) -> (u_min, u_max): the acceleration boxes."},
+    {"null_shift", (PyCFunction)(void (*)(void))null_shift, METH_FASTCALL,
+     "null_shift(J, A, b_min, b_max, preferred, tol) -> (shift, lower, upper): the null-space damping's shift."},
     {NULL, NULL, 0, NULL},
 };
 

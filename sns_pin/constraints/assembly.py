@@ -101,7 +101,7 @@ class Plan:
         q: np.ndarray,
         T: float,
         limits: np.ndarray,
-        motion: tuple[np.ndarray, list, list] | None = None,
+        motion: tuple[np.ndarray, list] | None = None,
     ):
         """One step's matrices and boxes, as new arrays; ``None`` when ``q`` (or ``dq``) is not finite.
 
@@ -111,17 +111,17 @@ class Plan:
             q: Configuration (nq,), float64.
             T: Control period, s.
             limits: The rows' limits, (7, c) (:meth:`RowLimits.as_array`).
-            motion: At the acceleration level, ``(dq, velocities, drifts)``: the joint velocity (nv,) and, for
-                each of :attr:`position_frames`, its world linear velocity (3,), m/s, and its classical
-                acceleration at zero joint acceleration (3,), m/s^2 (``J̇ dq``).
+            motion: At the acceleration level, ``(dq, drifts)``: the joint velocity (nv,) and the classical
+                acceleration at zero joint acceleration (6,: linear m/s^2, angular rad/s^2; ``J̇ dq``) of each
+                of :attr:`jacobian_frames`.
 
         Returns:
             Velocity level: ``(J, A, values, b_min, b_max)``: ``J`` (m, nv); ``A`` (c, nv); the rows' values
             ``a`` (c,) (rad or m; 0 for a joint row without scalar position); the velocity boxes (c,) of
-            equations (5)-(7). Acceleration level: ``(J, A, values, row_velocity, row_drift, b_min, b_max)``,
-            with the rows' velocities ``A dq`` and drifts ``J̇_r dq`` (0 for joint rows), and ``b_min``,
-            ``b_max`` the boxes of ``A ddq``: the rows' acceleration boxes (:func:`acceleration_bounds`) minus
-            their drifts.
+            equations (5)-(7). Acceleration level: ``(J, A, values, row_velocity, row_drift, task_drift, b_min,
+            b_max)``, with the rows' velocities ``A dq`` (summed in column order), their drifts ``J̇_r dq`` (0
+            for joint rows), the task rows' drifts (m,), and ``b_min``, ``b_max`` the boxes of ``A ddq``: the
+            rows' acceleration boxes (:func:`acceleration_bounds`) minus their drifts.
         """
         if _assembly is not None:
             return _assembly.assemble(
@@ -149,7 +149,7 @@ class Plan:
         q: np.ndarray,
         T: float,
         limits: np.ndarray,
-        motion: tuple[np.ndarray, list, list] | None = None,
+        motion: tuple[np.ndarray, list] | None = None,
     ):
         """:meth:`assemble` in numpy, through the blocks' own :meth:`~ConstraintBlock.evaluate`."""
         if not np.isfinite(q).all() or (motion is not None and not np.isfinite(motion[0]).all()):
@@ -164,13 +164,25 @@ class Plan:
         J = J.reshape(-1, nv)
         if motion is None:
             return J, A, values, *velocity_bounds(values, *limits[:4], T, *limits[4:])
-        dq, velocities, drifts = motion
+        dq, drifts = motion
+        first_position = len(self.jacobian_frames) - len(self.position_frames)
         row_velocity, row_drift = np.zeros(len(values)), np.zeros(len(values))
         for r, (slot, n) in enumerate(zip(self.frame_slot, self.direction, strict=True)):
-            if slot < 0:
-                row_velocity[r] = self.gain[r] * dq[self.v_index[r]]
-            else:
-                row_velocity[r] = combination(n, velocities[slot])
-                row_drift[r] = combination(n, drifts[slot])
+            for j in range(nv):  # in column order, as _assembly.c sums (A @ dq may not)
+                row_velocity[r] += A[r, j] * dq[j]
+            if slot >= 0:
+                row_drift[r] = combination(n, drifts[first_position + slot][:3])
+        task_drift = np.array([drifts[s][r] for s, r in zip(self.task_slot, self.task_row, strict=True)], dtype=float)
         u_min, u_max = acceleration_bounds(values, row_velocity, *limits[:6], T)
-        return J, A, values, row_velocity, row_drift, u_min - row_drift, u_max - row_drift
+        return J, A, values, row_velocity, row_drift, task_drift, u_min - row_drift, u_max - row_drift
+
+
+def null_shift(J, A, b_min, b_max, preferred, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(shift, lower, upper)``: ``shift = P preferred`` with ``P`` the projector onto ``null(J)`` (``J``'s rows
+    within ``tol`` of the span of the others, relative to the longest, add nothing), and ``b - A shift``: the
+    boxes of ``A y`` for ``ddq = y + shift`` (the null-space damping of the acceleration level). In C where built."""
+    if _assembly is not None and J.shape[0] <= 6:
+        return _assembly.null_shift(J, A, b_min, b_max, preferred, tol)
+    shift = preferred - np.linalg.pinv(J, rcond=tol) @ (J @ preferred)
+    moved = A @ shift
+    return shift, b_min - moved, b_max - moved
