@@ -346,6 +346,18 @@ static PyObject *acceleration_bounds(PyObject *self, PyObject *const *args, Py_s
     return result;
 }
 
+/* v minus its projection on the first `rank` orthonormal rows of `basis` (n columns), twice (Gram-Schmidt). */
+static void orthogonalise(double *v, const double *basis, npy_intp rank, npy_intp n) {
+    for (int pass = 0; pass < 2; pass++)
+        for (npy_intp k = 0; k < rank; k++) {
+            double dot = 0.0;
+            for (npy_intp j = 0; j < n; j++)
+                dot += basis[k * n + j] * v[j];
+            for (npy_intp j = 0; j < n; j++)
+                v[j] -= dot * basis[k * n + j];
+        }
+}
+
 /* null_shift(J, A, b_min, b_max, preferred, tol) -> (shift, lower, upper): shift = P preferred with P the projector
  * onto null(J) (J's rows orthonormalised by Gram-Schmidt, twice; a row within tol of the span of the rows before
  * it, relative to the longest row, adds nothing), and the boxes of A y for ddq = y + shift: b - A shift. */
@@ -385,14 +397,7 @@ static PyObject *null_shift(PyObject *self, PyObject *const *args, Py_ssize_t na
         double *row = basis + rank * n;
         for (npy_intp j = 0; j < n; j++)
             row[j] = Jd[i * n + j];
-        for (int pass = 0; pass < 2; pass++)
-            for (npy_intp k = 0; k < rank; k++) {
-                double dot = 0.0;
-                for (npy_intp j = 0; j < n; j++)
-                    dot += basis[k * n + j] * row[j];
-                for (npy_intp j = 0; j < n; j++)
-                    row[j] -= dot * basis[k * n + j];
-            }
+        orthogonalise(row, basis, rank, n);
         double squares = 0.0;
         for (npy_intp j = 0; j < n; j++)
             squares += row[j] * row[j];
@@ -406,14 +411,7 @@ static PyObject *null_shift(PyObject *self, PyObject *const *args, Py_ssize_t na
     double *x = PyArray_DATA((PyArrayObject *)shift);
     for (npy_intp j = 0; j < n; j++)
         x[j] = pref[j];
-    for (int pass = 0; pass < 2; pass++)
-        for (npy_intp k = 0; k < rank; k++) {
-            double dot = 0.0;
-            for (npy_intp j = 0; j < n; j++)
-                dot += basis[k * n + j] * x[j];
-            for (npy_intp j = 0; j < n; j++)
-                x[j] -= dot * basis[k * n + j];
-        }
+    orthogonalise(x, basis, rank, n);
     const double *lo = PyArray_DATA(b_min), *hi = PyArray_DATA(b_max);
     double *low = PyArray_DATA((PyArrayObject *)lower), *high = PyArray_DATA((PyArrayObject *)upper);
     for (npy_intp r = 0; r < c; r++) {

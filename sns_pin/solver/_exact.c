@@ -1213,7 +1213,7 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
             infeasible(e, dq, report);
             return;
         }
-        if (phase_zero(e, &scale, 1, &e->first) > FEASIBLE) {
+        if (phase_zero(e, &scale, 0, &e->first) > FEASIBLE) { /* exact boxes: the scale phase's start */
             relaxed(e, dq, active, report);
             return;
         }

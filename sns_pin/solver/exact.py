@@ -125,8 +125,9 @@ class _Exact:
         """Point of ``G z`` whose largest violation ``t`` is smallest, from ``z = 0``: ``(z, t*)``.
 
         ``widened``: of the boxes each widened by half its tolerance (as a start may lie), so that ``t* = 0``
-        wherever some point is inside them to the promised tolerance (a box that excludes 0 by less than its
-        tolerance is no empty box).
+        wherever some point is inside them to the promised tolerance: a box that excludes 0 by less than its
+        tolerance is no empty box. Only the test of the boxes is widened; a start of the scale phase is found
+        on the exact boxes, so that the scale does not rise beyond the LP's by the tolerance.
         """
         k = G.shape[1]
         if widened:
@@ -154,7 +155,7 @@ class _Exact:
             z, distance = self._phase_zero(self.hat, self.lower, self.upper, widened=True)
             if distance > FEASIBLE:
                 return self._infeasible()
-            start, distance = self._phase_zero(G, lower, upper, widened=True)
+            start, distance = self._phase_zero(G, lower, upper)  # exact boxes: a start the scale may rise from
             if distance > FEASIBLE:
                 return self._relaxed(z)
             start[0] = min(max(start[0], 0.0), 1.0)
