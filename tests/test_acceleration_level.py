@@ -348,3 +348,19 @@ def test_sns_pin_simulate_runs_the_shipped_scenario(name, tmp_path, capsys):
     assert len(list((tmp_path / "figures").glob("fig*.png"))) == 4
     assert (tmp_path / "animation.html").stat().st_size > 500_000
     assert Trajectory.load(tmp_path / "trajectory.npz").control_level == "acceleration"
+
+
+@pytest.mark.parametrize("level", ["velocity", "acceleration"])
+def test_the_infeasible_elbow_holds_its_bound_at_both_levels(level):
+    """xArm7: the path asks for an elbow below 0.45 m. Both levels hold the bound; only the acceleration level
+    keeps the joint velocity continuous (benchmarks/thrashing.py counts the velocity level's sign flips)."""
+    trajectory = simulate(Controller(_parsed(_config("xarm7_elbow.yaml", control_level=level))), progress=False)
+    elbow = trajectory.row_names.index("elbow.z")
+    assert set(trajectory.status) <= {"ok", "scaled", "relaxed"} and trajectory.scale.min() < 0.01
+    if level == "velocity":
+        assert trajectory.a[:, elbow].min() >= 0.45 - 2e-5  # the first-order prediction error of a Cartesian row
+        return
+    position_error, _ = _prediction_errors(trajectory)
+    assert trajectory.a[:, elbow].min() >= 0.45 - position_error[elbow]
+    largest = trajectory.acceleration_max[0, trajectory.joint_rows] * trajectory.sampling_time
+    assert np.all(np.abs(np.diff(trajectory.dq, axis=0)) <= largest * (1 + 1e-9))

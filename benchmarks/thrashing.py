@@ -1,0 +1,96 @@
+r"""How much a run thrashes, at both control levels: joint velocity sign flips and saturation-set switches.
+
+    python benchmarks/thrashing.py               # the shipped scenarios below
+    python benchmarks/thrashing.py --json run.json
+
+Each scenario runs at both levels: the planar arm and the Panda table from
+their two shipped files, the xArm7 elbow from one file with ``control_level``
+switched (the acceleration level then takes its default gains and
+null-space damping). Per second of the run:
+
+* ``flips``: joint velocity sign changes from one step to the next by more
+  than 0.1 rad/s (a joint reversing at speed within one period);
+* ``switches``: steps whose saturated rows (``SNSResult.active``) differ from
+  the previous step's;
+
+and the smallest scale, the largest joint speed (rad/s), the task error at
+the end (m), and the statuses. These are figures of behaviour, not of speed;
+docs/benchmarks.md keeps them with the commit they were measured at.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import Counter
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from scenes import ROOT
+
+from sns_pin import Controller
+from sns_pin.config import load_config
+from sns_pin.config.schema import DEFAULT_GAIN, DEFAULT_NULL_SPACE_DAMPING
+from sns_pin.simulation import simulate
+from sns_pin.simulation.trajectory import Trajectory
+
+#: Each scenario's file at the velocity level and at the acceleration level.
+SCENARIOS = {
+    "xarm7 elbow": ("xarm7_elbow.yaml", "xarm7_elbow.yaml"),
+    "panda table": ("panda.yaml", "panda_acceleration.yaml"),
+    "planar 6R": ("planar_6r.yaml", "planar_6r_acceleration.yaml"),
+}
+#: A joint velocity change of more than this (rad/s) across a sign change within one period is a flip.
+FLIP = 0.1
+
+
+def measures(trajectory: Trajectory) -> dict:
+    dq, duration = trajectory.dq, float(trajectory.t[-1])
+    flips = (np.sign(dq[1:]) * np.sign(dq[:-1]) < 0) & (np.abs(np.diff(dq, axis=0)) > FLIP)
+    switches = np.any(trajectory.active[1:] != trajectory.active[:-1], axis=1)
+    error = np.linalg.norm(trajectory.x_des - trajectory.x, axis=1)
+    return {
+        "flips_per_s": float(flips.sum() / duration),
+        "switches_per_s": float(switches.sum() / duration),
+        "min_scale": float(trajectory.scale.min()),
+        "max_joint_speed": float(np.abs(dq).max()),
+        "final_error": float(error[-1]),
+        "statuses": dict(Counter(str(s) for s in trajectory.status)),
+    }
+
+
+def run(name: str, level: str) -> dict:
+    """The measures of the closed loop of ``robots/name`` at ``level`` (switched there if the file's is the other)."""
+    config = load_config(ROOT / "robots" / name)
+    if config.control_level != level:
+        simulation = replace(config.simulation, gain=(DEFAULT_GAIN[level],), damping=None, dq0=None)
+        damping = DEFAULT_NULL_SPACE_DAMPING if level == "acceleration" else 0.0
+        config = replace(config, control_level=level, simulation=simulation, null_space_damping=damping)
+    return measures(simulate(Controller(config), progress=False))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    args = parser.parse_args()
+    results = {}
+    print(
+        f"{'scenario':12s} {'level':13s} {'flips/s':>8s} {'switch/s':>8s} {'min s':>8s} {'|dq|max':>8s} {'end err':>8s}"
+    )
+    for scenario, files in SCENARIOS.items():
+        for level, name in zip(("velocity", "acceleration"), files, strict=True):
+            figures = run(name, level)
+            results[f"{scenario}: {level}"] = figures
+            print(
+                f"{scenario:12s} {level:13s} {figures['flips_per_s']:8.1f} {figures['switches_per_s']:8.1f}"
+                f" {figures['min_scale']:8.4f} {figures['max_joint_speed']:8.2f} {figures['final_error']:8.4f}"
+                f"  {figures['statuses']}"
+            )
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()
