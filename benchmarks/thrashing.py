@@ -3,10 +3,11 @@ r"""How much a run thrashes, at both control levels: joint velocity sign flips a
     python benchmarks/thrashing.py               # the shipped scenarios below
     python benchmarks/thrashing.py --json run.json
 
-Each scenario runs at both levels: the planar arm and the Panda table from
-their two shipped files, the xArm7 elbow from one file with ``control_level``
-switched (the acceleration level then takes its default gains and
-null-space damping). Per second of the run:
+Each scenario runs at both levels, before and after the singularity damping
+(``singularity_damping`` 0 and :data:`DAMPED`): the planar arm and the Panda
+table from their two shipped files, the xArm7 elbow from one file with
+``control_level`` switched (the acceleration level then takes its default
+gains and null-space damping). Per second of the run:
 
 * ``flips``: joint velocity sign changes from one step to the next by more
   than 0.1 rad/s (a joint reversing at speed within one period);
@@ -43,6 +44,8 @@ SCENARIOS = {
 }
 #: A joint velocity change of more than this (rad/s) across a sign change within one period is a flip.
 FLIP = 0.1
+#: The singularity damping of the "after" runs (``SNSOptions.damping``, a share of ``sigma_max(J)``).
+DAMPED = 0.05
 
 
 def measures(trajectory: Trajectory) -> dict:
@@ -60,9 +63,10 @@ def measures(trajectory: Trajectory) -> dict:
     }
 
 
-def run(name: str, level: str) -> dict:
-    """The measures of the closed loop of ``robots/name`` at ``level`` (switched there if the file's is the other)."""
-    config = load_config(ROOT / "robots" / name)
+def run(name: str, level: str, damping: float) -> dict:
+    """The measures of the closed loop of ``robots/name`` at ``level`` (switched there if the file's is the
+    other), with the singularity damping ``damping``."""
+    config = replace(load_config(ROOT / "robots" / name), singularity_damping=damping)
     if config.control_level != level:
         simulation = replace(config.simulation, gain=(DEFAULT_GAIN[level],), damping=None, dq0=None)
         damping = DEFAULT_NULL_SPACE_DAMPING if level == "acceleration" else 0.0
@@ -75,18 +79,17 @@ def main() -> None:
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args()
     results = {}
-    print(
-        f"{'scenario':12s} {'level':13s} {'flips/s':>8s} {'switch/s':>8s} {'min s':>8s} {'|dq|max':>8s} {'end err':>8s}"
-    )
+    columns = ("flips/s", "switch/s", "min s", "|dq|max", "end err")
+    print(f"{'scenario':12s} {'level':13s} {'damping':>7s} " + " ".join(f"{c:>8s}" for c in columns))
     for scenario, files in SCENARIOS.items():
         for level, name in zip(("velocity", "acceleration"), files, strict=True):
-            figures = run(name, level)
-            results[f"{scenario}: {level}"] = figures
-            print(
-                f"{scenario:12s} {level:13s} {figures['flips_per_s']:8.1f} {figures['switches_per_s']:8.1f}"
-                f" {figures['min_scale']:8.4f} {figures['max_joint_speed']:8.2f} {figures['final_error']:8.4f}"
-                f"  {figures['statuses']}"
-            )
+            for damping in (0.0, DAMPED):
+                figures = run(name, level, damping)
+                results[f"{scenario}: {level}, damping {damping:g}"] = figures
+                values = ("flips_per_s", "switches_per_s", "min_scale", "max_joint_speed", "final_error")
+                formats = (".1f", ".1f", ".4f", ".2f", ".4f")
+                cells = " ".join(f"{figures[key]:8{f}}" for key, f in zip(values, formats, strict=True))
+                print(f"{scenario:12s} {level:13s} {damping:7g} {cells}  {figures['statuses']}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(results, indent=2))

@@ -138,7 +138,7 @@ class Controller:
         robot: The robot, if already loaded; by default it is loaded from
             ``config.robot``. The controller works on its own copy of the
             model, to which it adds the control points' operational frames.
-        options: Solver tolerances.
+        options: Solver tolerances; None: the defaults, with the config's ``singularity_damping``.
 
     Attributes:
         blocks: The constraint blocks (:data:`sns_pin.constraints.BLOCKS` that have rows), in row order.
@@ -155,7 +155,7 @@ class Controller:
             level) a bounded row has no acceleration box.
     """
 
-    def __init__(self, config: Config, robot: Robot | None = None, options: SNSOptions = DEFAULT_OPTIONS) -> None:
+    def __init__(self, config: Config, robot: Robot | None = None, options: SNSOptions | None = None) -> None:
         if len(config.tasks) > 1:  # the one place a stack of tasks is refused
             raise ConfigError(
                 f"{len(config.tasks)} task levels: a stack of prioritised tasks is not supported yet",
@@ -165,6 +165,9 @@ class Controller:
         self.config = config
         # The controller adds frames to its model: never to one it was given.
         self.robot = load_robot(config.robot) if robot is None else replace(robot, model=pin.Model(robot.model))
+        if options is None:
+            damping = config.singularity_damping
+            options = SNSOptions(damping=damping) if damping > 0.0 else DEFAULT_OPTIONS
         self.options = options
         model = self.robot.model
         if model.nv == 0:
@@ -210,7 +213,7 @@ class Controller:
         return self.robot.frame_id(task.frame, task.where.kwargs() if task.where else None)
 
     @classmethod
-    def from_yaml(cls, path: str | Path, options: SNSOptions = DEFAULT_OPTIONS) -> Controller:
+    def from_yaml(cls, path: str | Path, options: SNSOptions | None = None) -> Controller:
         """Build a controller from a YAML configuration file."""
         return cls(load_config(path), options=options)
 
@@ -428,7 +431,8 @@ class Controller:
 
 
 def _check_acceleration_boxes(config: Config, rows: RowInfo, limits: RowLimits) -> None:
-    """At the acceleration level every bounded row needs an acceleration box (its braking and its hard bound).
+    """At the acceleration level every bounded row needs a finite acceleration box (its braking and its hard
+    bound), both ends.
 
     Raises:
         ConfigError: The first row without one, with the key that gives it.
@@ -441,15 +445,22 @@ def _check_acceleration_boxes(config: Config, rows: RowInfo, limits: RowLimits) 
     if not missing.size:
         return
     r = int(missing[0])
+    name = rows.names[r]
     if rows.kinds[r] == "joint":
-        key_path = "joint_limits.all.acceleration"
+        overridden = any(joint == name for joint, _ in config.joint_limits.joints)
+        key_path = f"joint_limits.joints.{name}.acceleration" if overridden else "joint_limits.all.acceleration"
     else:
         index = next(i for i, point in enumerate(config.control_points) if point.name == rows.points[r])
-        key_path = f"control_points[{index}].acceleration"
+        planes = [plane.name for plane in config.control_points[index].half_spaces]
+        local = name.split(".", 1)[1]
+        key_path = f"control_points[{index}]." + (
+            f"half_spaces[{planes.index(local)}].acceleration" if local in planes else "acceleration"
+        )
+    box = f"[{limits.acceleration_min[r]:g}, {limits.acceleration_max[r]:g}]"
     raise ConfigError(
-        f"row {rows.names[r]!r} is bounded but has no acceleration box ({len(missing)} such rows)",
+        f"row {name!r} is bounded but its acceleration box {box} is not finite ({len(missing)} such rows)",
         expected="an acceleration bound for every bounded row at 'control_level: acceleration': a positive "
-        "number a (the box [-a, a]) or {min, max}, rad/s^2 or m/s^2",
+        "number a (the box [-a, a]) or {min, max} with both ends, rad/s^2 or m/s^2",
         file=config.file,
         key_path=key_path,
     )

@@ -111,7 +111,12 @@ def solved(sns_solve, J, xdot, A, b_min, b_max, proof: dict | None = None) -> tu
         *(ctypes.c_int64(size) for size in (m, n, c)),
         *(
             ctypes.c_double(tol)
-            for tol in (DEFAULT_OPTIONS.bound_tol, DEFAULT_OPTIONS.rank_tol, DEFAULT_OPTIONS.dependence_tol)
+            for tol in (
+                DEFAULT_OPTIONS.bound_tol,
+                DEFAULT_OPTIONS.rank_tol,
+                DEFAULT_OPTIONS.dependence_tol,
+                DEFAULT_OPTIONS.damping,
+            )
         ),
         pointer(dq),
         pointer(active),

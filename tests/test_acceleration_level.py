@@ -121,7 +121,19 @@ def test_a_bounded_row_without_an_acceleration_box_is_refused(missing, key_path)
     config = _parsed(_config("planar_6r_acceleration.yaml", **{missing: None}))
     with pytest.raises(ConfigError) as caught:
         Controller(config)
-    assert caught.value.key_path == key_path and "no acceleration box" in str(caught.value)
+    assert caught.value.key_path == key_path and "acceleration box [-inf, inf] is not finite" in str(caught.value)
+
+
+def test_a_one_sided_override_keeps_the_other_end_and_an_open_box_names_its_key():
+    data = _config("planar_6r_acceleration.yaml")
+    data["joint_limits"]["joints"] = {"joint1": {"acceleration": {"min": -5.0}}}
+    controller = Controller(_parsed(data))
+    row = controller.row_names.index("joint1")
+    assert (controller.limits.acceleration_min[row], controller.limits.acceleration_max[row]) == (-5.0, 10.0)
+    data = _config("planar_6r_acceleration.yaml", **{"control_points.1.acceleration": {"min": -5.0}})
+    with pytest.raises(ConfigError, match=r"\[-5, inf\] is not finite") as caught:
+        Controller(_parsed(data))
+    assert caught.value.key_path == "control_points[1].acceleration"
 
 
 def test_dq0_of_the_wrong_length_names_its_key():
@@ -364,3 +376,12 @@ def test_the_infeasible_elbow_holds_its_bound_at_both_levels(level):
     assert trajectory.a[:, elbow].min() >= 0.45 - position_error[elbow]
     largest = trajectory.acceleration_max[0, trajectory.joint_rows] * trajectory.sampling_time
     assert np.all(np.abs(np.diff(trajectory.dq, axis=0)) <= largest * (1 + 1e-9))
+
+
+def test_a_dq0_beyond_the_velocity_limits_is_a_warning_of_check():
+    from sns_pin.simulation.preflight import preflight
+
+    data = _config("planar_6r_acceleration.yaml", **{"simulation.dq0": [3.0, 0.0, 0.0, 0.0, 0.0, 0.0]})
+    findings = preflight(Controller(_parsed(data)))
+    assert any(f.where == "row joint1" and "beyond its velocity box" in f.message for f in findings)
+    assert not preflight(Controller.from_yaml(ROBOTS / "planar_6r_acceleration.yaml"))

@@ -16,7 +16,13 @@ from sns_pin.solver import numerics, reference, sns
 from sns_pin.solver.result import DEFAULT_OPTIONS, Multipliers
 from tests.problems import FAMILIES, make_problem, needs_kernel
 
-TOLERANCES = (DEFAULT_OPTIONS.bound_tol, DEFAULT_OPTIONS.rank_tol, DEFAULT_OPTIONS.dependence_tol)
+#: The settings solve_arrays takes: the three tolerances and the damping.
+TOLERANCES = (
+    DEFAULT_OPTIONS.bound_tol,
+    DEFAULT_OPTIONS.rank_tol,
+    DEFAULT_OPTIONS.dependence_tol,
+    DEFAULT_OPTIONS.damping,
+)
 
 
 def test_the_c_kernel_was_built_where_it_is_required():
@@ -349,7 +355,7 @@ def test_solve_takes_its_arguments_as_a_def_of_its_signature_would():
         solve(*args, options=DEFAULT_OPTIONS),
     ):
         assert_identical(result, expected)
-    assert_identical(solve(*args, options=options), sns._c_solve(*args, 1e-9, 1e-10, 1e-7))
+    assert_identical(solve(*args, options=options), sns._c_solve(*args, 1e-9, 1e-10, 1e-7, 0.0))
 
     def python_solve(J, xdot, A, b_min, b_max, *, options=None):
         return None

@@ -16,7 +16,13 @@ from tests.problems import FAMILIES, WIDE, make_problem, needs_kernel, problems
 pytestmark = needs_kernel  # without the C kernel, solve is the reference
 
 IDENTICAL = 1e-9  # the bar for "identical", on dq and scale
-TOLERANCES = (DEFAULT_OPTIONS.bound_tol, DEFAULT_OPTIONS.rank_tol, DEFAULT_OPTIONS.dependence_tol)
+#: The settings solve_arrays takes: the three tolerances and the damping.
+TOLERANCES = (
+    DEFAULT_OPTIONS.bound_tol,
+    DEFAULT_OPTIONS.rank_tol,
+    DEFAULT_OPTIONS.dependence_tol,
+    DEFAULT_OPTIONS.damping,
+)
 
 
 def assert_same(problem):

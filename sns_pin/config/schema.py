@@ -23,6 +23,7 @@ TOP_LEVEL = (
     "sampling_time",
     "control_level",
     "null_space_damping",
+    "singularity_damping",
     "task",
     "tasks",
     "joint_limits",
@@ -231,6 +232,9 @@ class Config:
             bounded row then needs an acceleration box).
         null_space_damping: ``K_N`` in 1/s (acceleration level; 0 at the velocity level): ``ddq`` is the one
             nearest ``-K_N dq`` in the null space of the task, so that self-motion does not build up.
+        singularity_damping: ``SNSOptions.damping`` of the controller (0: none): near an algorithmic
+            singularity the task's direction gives way to a bounded damping instead of joints reversing at
+            full speed.
         tasks: The task levels, highest priority first (``task:`` is a one-level ``tasks:``).
         joint_limits: Joint limits (default: the URDF's).
         control_points: The Cartesian control points.
@@ -246,6 +250,7 @@ class Config:
     simulation: SimulationSpec = SimulationSpec()
     control_level: str = "velocity"
     null_space_damping: float = 0.0
+    singularity_damping: float = 0.0
     where_tasks: Located | None = field(default=None, compare=False)
 
     @property
@@ -297,6 +302,13 @@ def parse_config(root: Node) -> Config:
                 "'null_space_damping' applies at the acceleration level", expected="'control_level: acceleration'"
             )
         null_space_damping = keys["null_space_damping"].number(nonnegative=True, unit="1/s")
+    singularity_damping = 0.0
+    if "singularity_damping" in keys:
+        singularity_damping = keys["singularity_damping"].number(nonnegative=True)
+        if not singularity_damping < 1.0:
+            raise keys["singularity_damping"].error(
+                f"got {singularity_damping}", expected="a number in [0, 1), a share of J's largest singular value"
+            )
     return Config(
         file=root.file,
         robot=_robot(keys["robot"]),
@@ -309,6 +321,7 @@ def parse_config(root: Node) -> Config:
         else SimulationSpec(gain=(DEFAULT_GAIN[level],)),
         control_level=level,
         null_space_damping=null_space_damping,
+        singularity_damping=singularity_damping,
         where_tasks=Located.of(tasks_node),
     )
 
@@ -394,10 +407,14 @@ def _velocity_box(node: Node, size: int, unit: str, what: str, keep: bool = Fals
     return box
 
 
-def _acceleration_box(node: Node, size: int, unit: str, what: str) -> Box:
-    """An acceleration box: a positive number ``a`` (``[-a, a]``), a list of them, or ``{min, max}`` around 0."""
-    box = _box(node, size, unit, what, symmetric_number=True)
-    if any(not (low < 0.0 < high) for low, high in zip(box.min, box.max, strict=True)):
+def _acceleration_box(node: Node, size: int, unit: str, what: str, keep: bool = False) -> Box:
+    """An acceleration box: a positive number ``a`` (``[-a, a]``), a list of them, or ``{min, max}`` around 0.
+
+    An end left out of ``{min, max}`` is unbounded, or ``None`` with ``keep`` (a joint's override: the end
+    of ``all:`` applies)."""
+    box = _box(node, size, unit, what, symmetric_number=True, keep=keep)
+    ends = zip(box.min, box.max, strict=True)
+    if any(not ((low is None or low < 0.0) and (high is None or high > 0.0)) for low, high in ends):
         raise node.error(
             f"the box [{', '.join(map(str, box.min))}] .. [{', '.join(map(str, box.max))}] does not hold 0 inside",
             expected=f"min < 0 < max in {unit}, so that the row can brake either way",
@@ -412,7 +429,7 @@ def _joint_limit(node: Node) -> JointLimitSpec:
         velocity=_velocity_box(keys["velocity"], 1, "rad/s or m/s", "one joint", keep=True)
         if "velocity" in keys
         else None,
-        acceleration=_acceleration_box(keys["acceleration"], 1, "rad/s^2 or m/s^2", "one joint")
+        acceleration=_acceleration_box(keys["acceleration"], 1, "rad/s^2 or m/s^2", "one joint", keep=True)
         if "acceleration" in keys
         else None,
         where=Located.of(node),

@@ -83,8 +83,9 @@ class _JointRowBuilder:
             if override.velocity is not None:
                 v_min = _keep(override.velocity.min[0], v_min)
                 v_max = _keep(override.velocity.max[0], v_max)
-            if override.acceleration is not None:
-                a_min, a_max = override.acceleration.min[0], override.acceleration.max[0]
+            if override.acceleration is not None:  # an end left out keeps the one before (all:, or none)
+                a_min = _keep(override.acceleration.min[0], a_min)
+                a_max = _keep(override.acceleration.max[0], a_max)
         if p_min > p_max:
             raise ConfigError(
                 f"joint {name!r}: the position box [{p_min:g}, {p_max:g}] is empty once the URDF's other end is kept",

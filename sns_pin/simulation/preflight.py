@@ -181,6 +181,18 @@ def _start_outside(controller: Controller, problem) -> list[Finding]:
                         f" policy moves it back at up to {speed:.4g} {speed_unit} and never further out",
                     )
                 )
+        if problem.row_velocity is not None:  # the acceleration level: dq0 beyond a velocity box brakes first
+            v = problem.row_velocity[r]
+            excess = max(v - limits.velocity_max[r], limits.velocity_min[r] - v)
+            if excess > 0:
+                findings.append(
+                    Finding(
+                        f"row {name}",
+                        f"starts at {v:.4g} {speed_unit} (simulation.dq0), {excess:.4g} beyond its velocity box:"
+                        " it brakes at full first, and bounds that need more braking than the joints can give"
+                        " make steps infeasible",
+                    )
+                )
     return findings
 
 

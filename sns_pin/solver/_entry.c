@@ -39,19 +39,21 @@ static PyTypeObject *multipliers_type = NULL; /* Multipliers */
 static PyObject *statuses = NULL;         /* tuple(SNSStatus), indexed by the kernel's status codes */
 static PyTypeObject *options_type = NULL; /* SNSOptions */
 static PyObject *default_options = NULL;  /* DEFAULT_OPTIONS, whose tolerances are kept in defaults */
-static double defaults[3];
+/* SETTINGS doubles of an SNSOptions: bound_tol, rank_tol, dependence_tol, then damping. */
+enum { SETTINGS = 4, DAMPING = 3 };
+static double defaults[SETTINGS];
 static PyObject *refused_handler = NULL; /* sns.py's handler of arguments the kernel refuses */
 static int default_optimal = 0;          /* DEFAULT_OPTIONS.optimal */
 /* The last non-default SNSOptions a call gave, with its values: a control loop passes the same one every
  * step, and reading four attributes costs more than a third of a greedy solve. */
 static PyObject *last_options = NULL;
-static double last_tolerances[3];
+static double last_tolerances[SETTINGS];
 static int last_optimal = 0;
 
-static const char *const TOLERANCES[3] = {"bound_tol", "rank_tol", "dependence_tol"};
-/* The names of TOLERANCES and "optimal", interned once by bind(): a lookup by C string makes a new string
- * per call, which costs more than the rest of reading an SNSOptions. */
-static PyObject *attribute_names[4] = {NULL};
+/* The names of the settings, "optimal" and "damping", interned once by bind(): a lookup by C string makes a new
+ * string per call, which costs more than the rest of reading an SNSOptions. */
+static const char *const ATTRIBUTES[5] = {"bound_tol", "rank_tol", "dependence_tol", "optimal", "damping"};
+static PyObject *attribute_names[5] = {NULL};
 /* How an error names them: from options, or given by sns.py's handler (from options too). */
 static const char *const NAMED[3] = {"solve(): options.bound_tol", "solve(): options.rank_tol",
                                      "solve(): options.dependence_tol"};
@@ -68,19 +70,38 @@ static int tolerance_of(PyObject *value, const char *what, double *tolerance) {
     return 0;
 }
 
-/* The tolerances of an SNSOptions, checked again (a subclass, or an attribute set past the frozen dataclass,
- * could hold anything). */
+/* *damping = value, a number in [0, 1) (SNSOptions' rule); else -1 with the error. */
+static int damping_of(PyObject *value, double *damping) {
+    *damping = PyFloat_AsDouble(value);
+    if (*damping == -1.0 && PyErr_Occurred())
+        return -1;
+    if (!(*damping >= 0.0 && *damping < 1.0)) {
+        PyErr_Format(PyExc_ValueError, "solve(): options.damping must be a number in [0, 1), got %R", value);
+        return -1;
+    }
+    return 0;
+}
+
+/* The tolerances and the damping of an SNSOptions, checked again (a subclass, or an attribute set past the
+ * frozen dataclass, could hold anything). */
 static int tolerances_from(PyObject *options, double *tolerances) {
-    for (int i = 0; i < 3; i++) {
-        PyObject *value = PyObject_GetAttr(options, attribute_names[i]);
+    for (int i = 0; i < SETTINGS; i++) {
+        PyObject *value = PyObject_GetAttr(options, attribute_names[i < 3 ? i : 4]);
         if (value == NULL)
             return -1;
-        int refused = tolerance_of(value, NAMED[i], tolerances + i);
+        int refused = i < 3 ? tolerance_of(value, NAMED[i], tolerances + i) : damping_of(value, tolerances + i);
         Py_DECREF(value);
         if (refused < 0)
             return -1;
     }
     return 0;
+}
+
+/* The error of options that ask for both the optimal scale and damping (SNSOptions refuses them too). */
+static PyObject *refuse_damped_optimal(void) {
+    PyErr_SetString(PyExc_ValueError, "solve(): options.damping departs from the optimal scale's direction; "
+                                      "not with optimal=True");
+    return NULL;
 }
 
 /* options.optimal as 0 or 1, or -1 with the error. */
@@ -118,10 +139,10 @@ static PyObject *bind(PyObject *self, PyObject *args) {
         PyErr_SetString(PyExc_TypeError, "bind: expected the default options and a callable handler");
         return NULL;
     }
-    for (int i = 0; i < 4 && attribute_names[i] == NULL; i++)
-        if ((attribute_names[i] = PyUnicode_InternFromString(i < 3 ? TOLERANCES[i] : "optimal")) == NULL)
+    for (int i = 0; i < 5 && attribute_names[i] == NULL; i++)
+        if ((attribute_names[i] = PyUnicode_InternFromString(ATTRIBUTES[i])) == NULL)
             return NULL;
-    double tolerances[3];
+    double tolerances[SETTINGS];
     int optimal;
     if (tolerances_from(defaults_object, tolerances) < 0 || (optimal = optimal_of(defaults_object)) < 0)
         return NULL;
@@ -145,7 +166,7 @@ static PyObject *bind(PyObject *self, PyObject *args) {
         PyMem_Free(text);
         return NULL;
     }
-    for (int i = 0; i < 3; i++)
+    for (int i = 0; i < SETTINGS; i++)
         defaults[i] = tolerances[i];
     default_optimal = optimal;
     Py_CLEAR(last_options);
@@ -182,12 +203,12 @@ static PyArrayObject *plain(PyObject *object, int ndim) {
     return array;
 }
 
-/* bound_tol, rank_tol, dependence_tol: numbers in (0, 1), as SNSOptions requires. */
+/* bound_tol, rank_tol, dependence_tol: numbers in (0, 1); damping in [0, 1), as SNSOptions requires. */
 static int tolerances_of(PyObject *const *args, double *tolerances) {
     for (int i = 0; i < 3; i++)
         if (tolerance_of(args[i], NAMED[i], tolerances + i) < 0)
             return -1;
-    return 0;
+    return damping_of(args[DAMPING], tolerances + DAMPING);
 }
 
 /* Whether the answer breaks the task-direction promise of numerics.TASK_TOL (numerics.misses_direction). */
@@ -310,10 +331,10 @@ done:
 /* How solved() finishes the kernel's answer. */
 enum { GREEDY_ONLY = -1, EXACT_WHEN_NEEDED = 0, EXACT = 1 };
 
-/* The solve of the five arguments (J, xdot, A, b_min, b_max) with these tolerances: a new SNSResult, None
- * (arguments to convert), the kernel's fault tuple, or NULL with an exception set. Unless finish is
- * GREEDY_ONLY, the exact solve takes over from the kernel's answer when finish is EXACT or the answer is
- * INFEASIBLE or breaks the direction promise. */
+/* The solve of the five arguments (J, xdot, A, b_min, b_max) with these tolerances (and damping, SETTINGS): a
+ * new SNSResult, None (arguments to convert), the kernel's fault tuple, or NULL with an exception set. Unless
+ * finish is GREEDY_ONLY, the exact solve takes over from the kernel's answer when finish is EXACT or the answer
+ * is INFEASIBLE or, undamped, breaks the direction promise (a damped answer departs from it by design). */
 static PyObject *solved(PyObject *const *args, const double *tolerances, int finish) {
     if (result_type == NULL) {
         PyErr_SetString(PyExc_RuntimeError, "sns_pin.solver._entry: bind() was not called");
@@ -350,7 +371,8 @@ static PyObject *solved(PyObject *const *args, const double *tolerances, int fin
     sns_report report;
     PyThreadState *released = ((double)c + m) * n > GIL_FROM ? PyEval_SaveThread() : NULL;
     sns_solve(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), m, n,
-              c, tolerances[0], tolerances[1], tolerances[2], PyArray_DATA((PyArrayObject *)dq), rows, &report, asked);
+              c, tolerances[0], tolerances[1], tolerances[2], tolerances[DAMPING], PyArray_DATA((PyArrayObject *)dq), rows,
+              &report, asked);
     if (released != NULL)
         PyEval_RestoreThread(released);
 
@@ -366,7 +388,7 @@ static PyObject *solved(PyObject *const *args, const double *tolerances, int fin
     if (finish == EXACT ||
         (finish == EXACT_WHEN_NEEDED &&
          (report.status == SNS_INFEASIBLE ||
-          ((report.status == SNS_OK || report.status == SNS_SCALED) &&
+          (tolerances[DAMPING] == 0.0 && (report.status == SNS_OK || report.status == SNS_SCALED) &&
            misses_direction(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA((PyArrayObject *)dq), m, n,
                             report.scale, report.task_residual))))) {
         if (proof.certified && !misses_direction(PyArray_DATA(J), PyArray_DATA(xdot), PyArray_DATA((PyArrayObject *)dq),
@@ -401,21 +423,23 @@ done:
     return result;
 }
 
-/* solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol[, optimal]): the SNSResult, None
- * for arguments to convert, or the kernel's fault (code, argument index, flat index). Without optimal: the
- * kernel's answer alone; with it: finished as sns_pin.solve finishes it. */
+/* solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol, damping[, optimal]): the
+ * SNSResult, None for arguments to convert, or the kernel's fault (code, argument index, flat index). Without
+ * optimal: the kernel's answer alone; with it: finished as sns_pin.solve finishes it. */
 static PyObject *solve_arrays(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 8 && nargs != 9) {
+    if (nargs != 9 && nargs != 10) {
         PyErr_SetString(PyExc_TypeError, "solve_arrays takes (J, xdot, A, b_min, b_max, bound_tol, rank_tol, "
-                                         "dependence_tol[, optimal])");
+                                         "dependence_tol, damping[, optimal])");
         return NULL;
     }
-    double tolerances[3];
+    double tolerances[SETTINGS];
     if (tolerances_of(args + 5, tolerances) < 0)
         return NULL;
     int finish = GREEDY_ONLY;
-    if (nargs == 9 && (finish = PyObject_IsTrue(args[8])) < 0)
+    if (nargs == 10 && (finish = PyObject_IsTrue(args[9])) < 0)
         return NULL;
+    if (finish == EXACT && tolerances[DAMPING] > 0.0)
+        return refuse_damped_optimal();
     return solved(args, tolerances, finish);
 }
 
@@ -461,10 +485,12 @@ static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t 
     if (arguments_of(args, nargs, kwnames, slots) < 0)
         return NULL;
     PyObject *options = slots[5] != NULL && slots[5] != Py_None ? slots[5] : default_options;
-    double tolerances[3] = {defaults[0], defaults[1], defaults[2]}; /* a copy: the kernel reads them without the GIL */
+    double tolerances[SETTINGS]; /* a copy: the kernel reads them without the GIL */
+    for (int i = 0; i < SETTINGS; i++)
+        tolerances[i] = defaults[i];
     int optimal = default_optimal;
     if (options == last_options) { /* the options of the last call (an SNSOptions itself, frozen): read then */
-        for (int i = 0; i < 3; i++)
+        for (int i = 0; i < SETTINGS; i++)
             tolerances[i] = last_tolerances[i];
         optimal = last_optimal;
     } else if (options != default_options) {
@@ -474,10 +500,12 @@ static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t 
         }
         if (tolerances_from(options, tolerances) < 0 || (optimal = optimal_of(options)) < 0)
             return NULL;
+        if (optimal && tolerances[DAMPING] > 0.0)
+            return refuse_damped_optimal();
         if (Py_IS_TYPE(options, options_type)) { /* not a subclass, whose attributes could be computed */
             Py_INCREF(options);
             Py_XSETREF(last_options, options);
-            for (int i = 0; i < 3; i++)
+            for (int i = 0; i < SETTINGS; i++)
                 last_tolerances[i] = tolerances[i];
             last_optimal = optimal;
         }
@@ -522,7 +550,8 @@ static PyMethodDef methods[] = {
     {"build", build, METH_NOARGS, "The kernel build that runs on this CPU: 'x86-64-v3' or 'portable'."},
     {"constants", constants, METH_NOARGS, "The kernel's tolerances and limits, by their names in numerics.py."},
     {"solve_arrays", (PyCFunction)(void (*)(void))solve_arrays, METH_FASTCALL,
-     "solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol[, optimal]) -> SNSResult; None "
+     "solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol, damping[, optimal]) -> SNSResult; "
+     "None "
      "for arguments to convert; (code, argument, index) for a value fault. With optimal: finished as solve()."},
     {"inside", (PyCFunction)(void (*)(void))inside, METH_FASTCALL,
      "inside(A, dq, b_min, b_max, tol) -> (bool, violation): the solve's final check of dq."},

@@ -1209,11 +1209,11 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     idx working = start_of(e, greedy);
     if (working < 0) { /* the boxes first: where they hold no dq at all, no (s, w) needs looking for */
         rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
-        if (phase_zero(e, &hat, 1, &e->zero) > FEASIBLE) {
-            infeasible(e, dq, report);
+        if (phase_zero(e, &hat, 0, &e->zero) > FEASIBLE && phase_zero(e, &hat, 1, &e->first) > FEASIBLE) {
+            infeasible(e, dq, report); /* empty even to the promised tolerance */
             return;
         }
-        if (phase_zero(e, &scale, 0, &e->first) > FEASIBLE) { /* exact boxes: the scale phase's start */
+        if (phase_zero(e, &scale, 0, &e->first) > FEASIBLE) {
             relaxed(e, dq, active, report);
             return;
         }

@@ -405,7 +405,7 @@ static void reflected_two(double *restrict w, double *restrict x, const double *
 static ALWAYS_INLINE void apply_pinv(const double *restrict task_r, const double *restrict rhs_r, idx m,
                                      const double *restrict G, idx ld, idx k, const double *restrict betas,
                                      const double *restrict R_inv, const double *restrict V,
-                                     const double *restrict sigma_r, double threshold, int by,
+                                     const double *restrict sigma_r, double threshold, double damping, int by,
                                      double *restrict normal_task, double *restrict normal_rhs, double *restrict y,
                                      double *restrict u) {
     for (idx row = 0; row < k; row++) {
@@ -454,9 +454,17 @@ static ALWAYS_INLINE void apply_pinv(const double *restrict task_r, const double
                 task += V[i * m + j] * task_r[i];
                 rhs += V[i * m + j] * rhs_r[i];
             }
+            const double *gj = G + j * ld;
+            if (damping > 0.0) { /* the damped inverse sigma / (sigma^2 + lambda^2), the rows gj being sigma v_j */
+                double square = sigma * sigma + damping;
+                for (idx row = 0; row < k; row++) {
+                    y[row] += task * gj[row] / square;
+                    u[row] += rhs * gj[row] / square;
+                }
+                continue;
+            }
             task = task / sigma;
             rhs = rhs / sigma;
-            const double *gj = G + j * ld;
             for (idx row = 0; row < k; row++) {
                 y[row] += task * gj[row] / sigma;
                 u[row] += rhs * gj[row] / sigma;
@@ -817,6 +825,7 @@ typedef struct {
     int by;
     idx rank;
     double threshold;
+    double damping; /* lambda^2 of SNSOptions.damping (0: none), by the SVD only */
 } pinv_t;
 
 /* Factors M^T for the pass (first saturated rows, k = n - first free directions): R downdated from the last
@@ -826,12 +835,13 @@ typedef struct {
  * as the reference decides it, with rank_tol sigma_max(J) (sigma_max < 0: not computed yet). *downdate: R and
  * R_inv hold the last pass's certified factors, on entry and on return. */
 static ALWAYS_INLINE pinv_t pinv(const sns_work *w, const double *J, idx m, idx n, idx first, double rank_tol,
-                                 double frobenius, int *downdate, double *sigma_max) {
+                                 double damping, double frobenius, int *downdate, double *sigma_max) {
     idx k = n - first;
-    pinv_t factors = {BY_NORMAL_EQUATIONS, m, 0.0};
-    int certified = *downdate && k >= m && downdated(w->R, w->R_inv, m, w->M + first - 1, n, w->rotations) &&
+    pinv_t factors = {BY_NORMAL_EQUATIONS, m, 0.0, 0.0};
+    int certified = damping == 0.0 && *downdate && k >= m &&
+                    downdated(w->R, w->R_inv, m, w->M + first - 1, n, w->rotations) &&
                     certified_inverse(w->R, m, w->R_inv, pmax(2.0 * rank_tol, 1.0 / DOWNDATE_CONDITION) * frobenius);
-    if (!certified) {
+    if (!certified && damping == 0.0) { /* damping asks for the singular values: the SVD below */
         factors.by = BY_REFLECTORS;
         columns_into(w->M, m, n, first, w->G);
         certified = k >= m && householder(w->G, m, n, k, w->R, w->betas) &&
@@ -854,13 +864,34 @@ static ALWAYS_INLINE pinv_t pinv(const sns_work *w, const double *J, idx m, idx 
                 w->sigma[smallest] = -1.0; /* marked; 0 below */
         }
         factors.rank = 0;
+        double smallest = INFINITY;
         for (idx j = 0; j < m; j++) {
             w->sigma[j] = pmax(w->sigma[j], 0.0);
-            if (w->sigma[j] > factors.threshold)
+            if (w->sigma[j] > factors.threshold) {
                 factors.rank++;
+                smallest = pmin(smallest, w->sigma[j]);
+            }
+        }
+        double lambda_max = damping * *sigma_max; /* the reference's _damping */
+        if (smallest < lambda_max) {
+            double ratio = smallest / lambda_max;
+            factors.damping = (1.0 - ratio * ratio) * lambda_max * lambda_max;
         }
     }
     return factors;
+}
+
+/* |M^# task| without the damping: the speed |J^# xdot| of the first pass (V, sigma: its SVD). */
+static double undamped_speed(const sns_work *w, idx m, double threshold) {
+    double squares = 0.0;
+    for (idx j = 0; j < m; j++)
+        if (w->sigma[j] > threshold) {
+            double task = 0.0;
+            for (idx i = 0; i < m; i++)
+                task += w->V[i * m + j] * w->task[i];
+            squares += (task / w->sigma[j]) * (task / w->sigma[j]);
+        }
+    return sqrt(squares);
 }
 
 /* task = xdot, or its projection on range(J) = span of the singular vectors V[:, j] above threshold when the
@@ -900,8 +931,8 @@ static ALWAYS_INLINE void velocities(const sns_work *w, const double *J, const d
     for (idx i = 0; i < m; i++)
         w->rhs[i] = dot(J + i * n, w->dq_null, n);
     const double *G = factors.by == BY_NORMAL_EQUATIONS ? w->M + first : w->G;
-    apply_pinv(w->task, w->rhs, m, G, n, n - first, w->betas, w->R_inv, w->V, w->sigma, factors.threshold, factors.by,
-               w->t_task, w->t_rhs, w->y, w->u);
+    apply_pinv(w->task, w->rhs, m, G, n, n - first, w->betas, w->R_inv, w->V, w->sigma, factors.threshold,
+               factors.damping, factors.by, w->t_task, w->t_rhs, w->y, w->u);
     in_basis(w->B, product, n, first, w->y, w->u, w->dq_null, w->reflect, w->d_task, w->d_null);
     row_values(A, c, n, w->unit, w->d_task, w->d_null, w->alpha, w->beta, first == 0);
     if (SNS_TEST_ALPHA_FACTOR != 1.0)
@@ -1329,8 +1360,8 @@ static ALWAYS_INLINE int result(const sns_work *w, const double *J, const double
  * unrolls them: the same operations in the same order, so the same bits. */
 static ALWAYS_INLINE void solve(const double *J, const double *xdot, const double *A, const double *b_min,
                                 const double *b_max, idx m, idx n, idx c, double bound_tol, double rank_tol,
-                                double dependence_tol, double *dq, int64_t *active, sns_report *report,
-                                sns_proof *proof) {
+                                double dependence_tol, double damping, double *dq, int64_t *active,
+                                sns_report *report, sns_proof *proof) {
     fault_t fault = value_fault(J, xdot, A, b_min, b_max, m, n, c);
     report->fault = fault.code;
     report->fault_argument = fault.argument;
@@ -1373,15 +1404,17 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         idx k = n - first; /* free directions */
         if (iterations > 1 && k < task_rank)
             break; /* E12: rank(J Z) <= k, fewer free directions than task rows */
-        pinv_t factors = pinv(&w, J, m, n, first, rank_tol, frobenius, &downdate, &sigma_max);
+        pinv_t factors = pinv(&w, J, m, n, first, rank_tol, damping, frobenius, &downdate, &sigma_max);
         if (iterations == 1) {
             task_rank = factors.rank;
             singular = achievable_task(&w, xdot, m, factors.rank, factors.threshold, rank_tol);
         } else if (factors.rank < task_rank)
             break; /* E12: the saturated rows took a task direction */
         velocities(&w, J, A, m, n, c, first, product, factors);
-        if (iterations == 1)
-            row_tolerances(&w, b_min, b_max, c, length(w.y, k), bound_tol); /* |y| = |J^# xdot| */
+        if (iterations == 1) { /* |y| = |J^# xdot|, or its undamped value where the first pass is damped */
+            double speed = factors.damping > 0.0 ? undamped_speed(&w, m, factors.threshold) : length(w.y, k);
+            row_tolerances(&w, b_min, b_max, c, speed, bound_tol);
+        }
         intervals_t intervals = scale_intervals(&w, b_min, b_max, n, c);
         idx h = most_critical(&w, intervals);
         if (h < 0) {
@@ -1434,13 +1467,16 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
 
 void SNS_NAME(sns_solve)(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
                          int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol,
-                         double *dq, int64_t *active, sns_report *report, sns_proof *proof) {
+                         double damping, double *dq, int64_t *active, sns_report *report, sns_proof *proof) {
     if (n == 7)
-        solve(J, xdot, A, b_min, b_max, m, 7, c, bound_tol, rank_tol, dependence_tol, dq, active, report, proof);
+        solve(J, xdot, A, b_min, b_max, m, 7, c, bound_tol, rank_tol, dependence_tol, damping, dq, active, report,
+              proof);
     else if (n == 6)
-        solve(J, xdot, A, b_min, b_max, m, 6, c, bound_tol, rank_tol, dependence_tol, dq, active, report, proof);
+        solve(J, xdot, A, b_min, b_max, m, 6, c, bound_tol, rank_tol, dependence_tol, damping, dq, active, report,
+              proof);
     else
-        solve(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, dq, active, report, proof);
+        solve(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, damping, dq, active, report,
+              proof);
 }
 
 #ifndef SNS_VARIANT /* once, in the portable build: the entry points, which pick a build for the CPU */
@@ -1462,17 +1498,17 @@ const char *sns_build(void) {
 }
 
 void sns_solve(const double *J, const double *xdot, const double *A, const double *b_min, const double *b_max,
-               int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol, double *dq,
-               int64_t *active, sns_report *report, sns_proof *proof) {
+               int64_t m, int64_t n, int64_t c, double bound_tol, double rank_tol, double dependence_tol,
+               double damping, double *dq, int64_t *active, sns_report *report, sns_proof *proof) {
 #if SNS_X86_64_V3
     if (has_x86_64_v3()) {
-        sns_solve_x86_64_v3(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, dq, active,
-                            report, proof);
+        sns_solve_x86_64_v3(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, damping, dq,
+                            active, report, proof);
         return;
     }
 #endif
-    sns_solve_portable(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, dq, active, report,
-                       proof);
+    sns_solve_portable(J, xdot, A, b_min, b_max, m, n, c, bound_tol, rank_tol, dependence_tol, damping, dq, active,
+                       report, proof);
 }
 
 int sns_inside(const double *A, const double *dq, const double *b_min, const double *b_max, const double *tol,

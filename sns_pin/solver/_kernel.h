@@ -54,7 +54,8 @@ typedef struct {
  * _x86_64_v3), so that every definition is checked against one declaration.
  *
  * sns_solve: SNS solve of J dq = s xdot, b_min <= A dq <= b_max, 0 <= s <= 1 (see sns_pin.solve).
- * J: m x n, xdot: m, A: c x n, b_min, b_max: c. Writes dq (n), active (c: the saturated rows, in the
+ * J: m x n, xdot: m, A: c x n, b_min, b_max: c; damping: SNSOptions.damping (0: none). Writes dq (n), active
+ * (c: the saturated rows, in the
  * order they entered; the first report->count are meaningful) and the report; proof (NULL: not asked) the
  * multipliers that prove an OK or SCALED answer optimal where the loop's factors show it. Thread-safe, no state.
  *
@@ -65,8 +66,8 @@ typedef struct {
 #define SNS_DECLARE(suffix)                                                                                  \
     void sns_solve##suffix(const double *J, const double *xdot, const double *A, const double *b_min,      \
                            const double *b_max, int64_t m, int64_t n, int64_t c, double bound_tol,          \
-                           double rank_tol, double dependence_tol, double *dq, int64_t *active,             \
-                           sns_report *report, sns_proof *proof);                                          \
+                           double rank_tol, double dependence_tol, double damping, double *dq,              \
+                           int64_t *active, sns_report *report, sns_proof *proof);                         \
     int sns_inside##suffix(const double *A, const double *dq, const double *b_min, const double *b_max,    \
                            const double *tol, int64_t n, int64_t c, double *violation);
 SNS_DECLARE()

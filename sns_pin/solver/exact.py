@@ -126,8 +126,9 @@ class _Exact:
 
         ``widened``: of the boxes each widened by half its tolerance (as a start may lie), so that ``t* = 0``
         wherever some point is inside them to the promised tolerance: a box that excludes 0 by less than its
-        tolerance is no empty box. Only the test of the boxes is widened; a start of the scale phase is found
-        on the exact boxes, so that the scale does not rise beyond the LP's by the tolerance.
+        tolerance is no empty box. Only that test is widened, where the exact boxes seem empty; the starts
+        of the later phases come from the exact boxes (a scale must not rise beyond the LP's by the
+        tolerance).
         """
         k = G.shape[1]
         if widened:
@@ -152,10 +153,10 @@ class _Exact:
         G, lower, upper = self._scale_rows()
         start, working = self._start(greedy, G, lower, upper)
         if start is None:  # the boxes first: where they hold no dq at all, no (s, w) needs looking for
-            z, distance = self._phase_zero(self.hat, self.lower, self.upper, widened=True)
-            if distance > FEASIBLE:
-                return self._infeasible()
-            start, distance = self._phase_zero(G, lower, upper)  # exact boxes: a start the scale may rise from
+            z, distance = self._phase_zero(self.hat, self.lower, self.upper)
+            if distance > FEASIBLE and self._phase_zero(self.hat, self.lower, self.upper, widened=True)[1] > FEASIBLE:
+                return self._infeasible()  # empty even to the promised tolerance
+            start, distance = self._phase_zero(G, lower, upper)
             if distance > FEASIBLE:
                 return self._relaxed(z)
             start[0] = min(max(start[0], 0.0), 1.0)
@@ -437,15 +438,17 @@ def finished(greedy: SNSResult, arrays, options: SNSOptions) -> SNSResult:
 
     The exact solve runs when ``options.optimal``, when the greedy answer is INFEASIBLE (0 outside some box:
     the exact solve tells an empty box set from a non-empty one), or when its task residual breaks the
-    promise of ``numerics.TASK_TOL`` (OK and SCALED answers). The C entry makes the same test
-    (``misses_direction`` in ``_entry.c``).
+    promise of ``numerics.TASK_TOL`` (OK and SCALED answers) and no ``damping`` was asked for (a damped answer
+    departs from the direction by design). The C entry makes the same test (``misses_direction`` in
+    ``_entry.c``).
     """
     J, xdot = arrays[0], arrays[1]
     if (
         options.optimal
         or greedy.status is SNSStatus.INFEASIBLE
         or (
-            greedy.status in (SNSStatus.OK, SNSStatus.SCALED)
+            options.damping == 0.0
+            and greedy.status in (SNSStatus.OK, SNSStatus.SCALED)
             and misses_direction(J, xdot, greedy.dq, greedy.scale, greedy.task_residual)
         )
     ):

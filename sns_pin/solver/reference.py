@@ -121,6 +121,7 @@ class _Solve:
         n = J.shape[1]
         u, sigma, vt = np.linalg.svd(J, full_matrices=False)
         self.rank_threshold = self.options.rank_tol * sigma[0]
+        self.lambda_max = self.options.damping * sigma[0]
         task_rank = int(np.count_nonzero(sigma > self.rank_threshold))
         task, singular = self._achievable_task(u[:, :task_rank])
         speed = length((u[:, :task_rank].T @ task) / sigma[:task_rank])  # |J^# xdot|
@@ -142,8 +143,14 @@ class _Solve:
             if rank < task_rank:  # E12: the saturated rows took a task direction
                 break
             right = basis @ v  # (J P)^# = Z V diag(1/sigma) U^T
-            d_task = right @ ((u_jz.T @ task) / sigma_jz)
-            d_null = dq_null - right @ ((u_jz.T @ (J @ dq_null)) / sigma_jz)
+            damping = self._damping(sigma_jz)
+            if damping > 0.0:  # an algorithmic singularity: the damped inverse (SNSOptions.damping)
+                inverse = sigma_jz / (sigma_jz * sigma_jz + damping)
+                d_task = right @ ((u_jz.T @ task) * inverse)
+                d_null = dq_null - right @ ((u_jz.T @ (J @ dq_null)) * inverse)
+            else:
+                d_task = right @ ((u_jz.T @ task) / sigma_jz)
+                d_null = dq_null - right @ ((u_jz.T @ (J @ dq_null)) / sigma_jz)
             alpha = A @ d_task
             beta = A @ d_null
             lo, hi = scale_intervals(alpha, beta, self.lower, self.upper)
@@ -174,6 +181,14 @@ class _Solve:
             s, dq, active, limiting = best
             return self._result(dq, s, list(active), iterations, task_rank, task, singular, limiting)
         return self._result(np.zeros(n), 0.0, [], iterations, task_rank, task, singular)
+
+    def _damping(self, sigma: np.ndarray) -> float:
+        """``lambda^2`` of a pass whose ``J Z`` has the singular values ``sigma`` (above the rank threshold):
+        ``(1 - (sigma_min / lambda_max)^2) lambda_max^2`` below ``lambda_max``, else 0 (SNSOptions.damping)."""
+        if not sigma.size or not sigma[-1] < self.lambda_max:
+            return 0.0
+        ratio = sigma[-1] / self.lambda_max
+        return (1.0 - ratio * ratio) * self.lambda_max * self.lambda_max
 
     def _achievable_task(self, range_basis: np.ndarray) -> tuple[np.ndarray, bool]:
         """``xdot``, or its projection on range(J) when it leaves that range (E12).

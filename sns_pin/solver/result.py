@@ -59,17 +59,35 @@ class SNSOptions:
             locally maximal (E15). True: the scale is the optimum ``s*`` of the
             LP and ``dq`` the minimum-norm velocity reaching it, with the KKT
             :class:`Multipliers` that prove both (``docs/solver.md``).
+        damping: ``delta`` in [0, 1) (0, the default: none), greedy mode only.
+            Where a pass's ``J Z`` has a singular value below
+            ``lambda_max = delta sigma_max(J)`` (an algorithmic singularity:
+            the saturated rows took most of a task direction), its inverse is
+            the damped ``V diag(sigma_i / (sigma_i^2 + lambda^2)) U^T`` with
+            ``lambda^2 = (1 - (sigma_min / lambda_max)^2) lambda_max^2``. Every
+            bound still holds (the scale comes from the boxes along the damped
+            direction), but the direction only where it is not damped: the
+            task's component along ``u_i`` is scaled by
+            ``sigma_i^2 / (sigma_i^2 + lambda^2)``, and ``task_residual``
+            reports the departure. It stops the joint reversals at full speed
+            that exact scaling makes there (docs/solver.md, "Damping").
     """
 
     bound_tol: float = 1e-10
     rank_tol: float = 1e-10
     dependence_tol: float = 1e-7
     optimal: bool = False
+    damping: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.optimal, (bool, np.bool_)):
             raise ValueError(f"SNSOptions.optimal must be True or False, got {self.optimal!r}")
         object.__setattr__(self, "optimal", bool(self.optimal))
+        if not (isinstance(self.damping, (int, float)) and 0.0 <= float(self.damping) < 1.0):
+            raise ValueError(f"SNSOptions.damping must be a number in [0, 1), got {self.damping!r}")
+        object.__setattr__(self, "damping", float(self.damping))
+        if self.damping > 0.0 and self.optimal:
+            raise ValueError("SNSOptions: damping departs from the optimal scale's direction; not with optimal=True")
         for name in ("bound_tol", "rank_tol", "dependence_tol"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0.0 < float(value) < 1.0):

@@ -61,7 +61,9 @@ def _refused(refused, J, xdot, A, b_min, b_max, options: SNSOptions) -> SNSResul
     """:func:`solve` for what the C entry refused: ``None`` (arrays to convert) or a value fault."""
     arrays = coerced(J, xdot, A, b_min, b_max)  # or the InputError that names the argument
     if refused is None:
-        refused = _c_solve(*arrays, options.bound_tol, options.rank_tol, options.dependence_tol, options.optimal)
+        refused = _c_solve(
+            *arrays, options.bound_tol, options.rank_tol, options.dependence_tol, options.damping, options.optimal
+        )
         if type(refused) is SNSResult:
             return refused
     raise_fault(refused, arrays)  # a value fault: (code, argument index, flat index)
