@@ -157,13 +157,17 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
             f" after 0.1 s, {angle[-1]:.4f} deg at the end"
         )
     if trajectory.control_level == "acceleration":
-        excess = _excess(trajectory.a_ddot, trajectory.acceleration_min, trajectory.acceleration_max)
-        console.print(f"  largest bound violation of the rows' accelerations: {excess:.2e}")
-        joints = trajectory.joint_rows
-        position = _excess(
-            trajectory.a[:, joints], trajectory.position_min[:, joints], trajectory.position_max[:, joints]
-        )
-        console.print(f"  largest joint position violation: {position:.2e}")
+        excess, (position_error, velocity_error) = trajectory.excess(), trajectory.prediction_errors()
+        for rows, what in ((trajectory.joint_rows, "joint"), (trajectory.cartesian_rows, "Cartesian")):
+            if rows.size:
+                largest = ", ".join(f"{kind} {max(float(e[rows].max()), 0.0):.2e}" for kind, e in excess.items())
+                console.print(f"  largest {what} violation: {largest}")
+        if trajectory.cartesian_rows.size:
+            rows = trajectory.cartesian_rows
+            console.print(
+                f"  Cartesian prediction error in one period: {position_error[rows].max():.2e} m,"
+                f" {velocity_error[rows].max():.2e} m/s (a bound can be passed by that much for a step)"
+            )
     else:
         console.print(
             f"  largest bound violation of A dq: {_excess(trajectory.a_dot, trajectory.b_min, trajectory.b_max):.2e}"

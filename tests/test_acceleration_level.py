@@ -64,27 +64,6 @@ def _parsed(data: dict):
     return parse_config(Node.from_data(data, file=ROBOTS / "inline.yaml"))
 
 
-def _violations(trajectory: Trajectory) -> dict[str, np.ndarray]:
-    """The largest excess of every row over each of its boxes, (c,) per kind (negative: inside)."""
-
-    def excess(value, low, high):
-        return np.maximum(value - high, low - value).max(axis=0)
-
-    return {
-        "position": excess(trajectory.a, trajectory.position_min, trajectory.position_max),
-        "velocity": excess(trajectory.a_dot, trajectory.velocity_min, trajectory.velocity_max),
-        "acceleration": excess(trajectory.a_ddot, trajectory.acceleration_min, trajectory.acceleration_max),
-    }
-
-
-def _prediction_errors(trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
-    """The largest one-period prediction error of every row's position and velocity under its acceleration."""
-    T, a, v, u = trajectory.sampling_time, trajectory.a, trajectory.a_dot, trajectory.a_ddot
-    position = a[1:] - (a[:-1] + T * v[:-1] + T * T / 2 * u[:-1])
-    velocity = v[1:] - (v[:-1] + T * u[:-1])
-    return np.abs(position).max(axis=0), np.abs(velocity).max(axis=0)
-
-
 # --- config --------------------------------------------------------------------------------------------------
 def test_the_level_and_the_acceleration_boxes_are_read():
     config = _parsed(_config("planar_6r_acceleration.yaml", **{"control_points.0.acceleration": {"min": -4, "max": 6}}))
@@ -268,13 +247,13 @@ def test_every_bound_holds_at_every_step(run, request):
     controller, trajectory = request.getfixturevalue(run)
     assert trajectory.control_level == "acceleration" and not trajectory.interrupted
     assert set(trajectory.status) <= {"ok", "scaled", "relaxed"}  # never infeasible: the boxes always meet
-    excess = _violations(trajectory)
+    excess = trajectory.excess()
     joints, cartesian = trajectory.joint_rows, trajectory.cartesian_rows
     assert excess["position"][joints].max() <= JOINT_ROUNDING
     size = np.maximum(np.abs(trajectory.acceleration_max), np.abs(trajectory.acceleration_min)).max(axis=0)
     assert np.all(excess["acceleration"] <= 1e-9 * size)  # rows' accelerations: the solver's tolerance
     assert excess["velocity"][joints].max() <= 1e-9
-    position_error, velocity_error = _prediction_errors(trajectory)
+    position_error, velocity_error = trajectory.prediction_errors()
     # Cartesian rows: their own kinematics are second-order accurate; a bound holds to one period's error.
     assert np.all(excess["position"][cartesian] <= position_error[cartesian])
     assert np.all(excess["velocity"][cartesian] <= velocity_error[cartesian])
@@ -319,7 +298,7 @@ def test_panda_switches_its_saturation_set_less_often_than_at_the_velocity_level
     velocity = simulate(Controller.from_yaml(ROBOTS / "panda.yaml"), progress=False)
     assert _switches(acceleration) < _switches(velocity)
     table = [acceleration.row_names.index(name) for name in ("elbow.z", "wrist.z")]
-    position_error, _ = _prediction_errors(acceleration)
+    position_error, _ = acceleration.prediction_errors()
     assert np.all(acceleration.a[:, table].min(axis=0) >= 0.25 - position_error[table])
 
 
@@ -336,7 +315,7 @@ def test_a_hard_start_at_full_speed_towards_a_limit_brakes_and_never_crosses_it(
     assert trajectory.dq[0, 5] == -1.0 and joint6.min() >= limit - JOINT_ROUNDING
     assert trajectory.dq[-1, 5] >= 0.0 and joint6.min() < limit + 0.015  # it braked, close to the limit
     assert set(trajectory.status) <= {"ok", "scaled", "relaxed"}
-    assert _violations(trajectory)["velocity"][trajectory.joint_rows].max() <= 1e-9
+    assert trajectory.excess()["velocity"][trajectory.joint_rows].max() <= 1e-9
 
 
 def test_the_log_keeps_the_accelerations(planar, tmp_path):
@@ -354,9 +333,8 @@ def test_sns_pin_simulate_runs_the_shipped_scenario(name, tmp_path, capsys):
 
     assert main(["simulate", str(ROBOTS / name), "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    joint = float(out.split("largest joint position violation: ")[1].split()[0])
-    assert joint <= JOINT_ROUNDING
-    assert "largest bound violation of the rows' accelerations" in out
+    joint = float(out.split("largest joint violation: position ")[1].split(",")[0])
+    assert joint <= JOINT_ROUNDING and "Cartesian prediction error in one period" in out
     assert len(list((tmp_path / "figures").glob("fig*.png"))) == 4
     assert (tmp_path / "animation.html").stat().st_size > 500_000
     assert Trajectory.load(tmp_path / "trajectory.npz").control_level == "acceleration"
@@ -372,7 +350,7 @@ def test_the_infeasible_elbow_holds_its_bound_at_both_levels(level):
     if level == "velocity":
         assert trajectory.a[:, elbow].min() >= 0.45 - 2e-5  # the first-order prediction error of a Cartesian row
         return
-    position_error, _ = _prediction_errors(trajectory)
+    position_error, _ = trajectory.prediction_errors()
     assert trajectory.a[:, elbow].min() >= 0.45 - position_error[elbow]
     largest = trajectory.acceleration_max[0, trajectory.joint_rows] * trajectory.sampling_time
     assert np.all(np.abs(np.diff(trajectory.dq, axis=0)) <= largest * (1 + 1e-9))
@@ -385,3 +363,19 @@ def test_a_dq0_beyond_the_velocity_limits_is_a_warning_of_check():
     findings = preflight(Controller(_parsed(data)))
     assert any(f.where == "row joint1" and "beyond its velocity box" in f.message for f in findings)
     assert not preflight(Controller.from_yaml(ROBOTS / "planar_6r_acceleration.yaml"))
+
+
+def test_the_logs_excess_and_prediction_errors_see_a_broken_bound(planar):
+    """``Trajectory.excess`` and ``prediction_errors``, which the run tests rely on, report what is there."""
+    from dataclasses import replace
+
+    _, trajectory = planar
+    row, step = trajectory.row_names.index("cp3.y"), 1000
+    a, a_ddot = trajectory.a.copy(), trajectory.a_ddot.copy()
+    a[step, row] = trajectory.position_max[step, row] + 0.01
+    a_ddot[step, row] = trajectory.acceleration_min[step, row] - 0.5
+    broken = replace(trajectory, a=a, a_ddot=a_ddot)
+    excess = broken.excess()
+    assert excess["position"][row] == pytest.approx(0.01) and excess["acceleration"][row] == pytest.approx(0.5)
+    position_error, velocity_error = broken.prediction_errors()
+    assert position_error[row] >= 0.005 and velocity_error[row] >= 0.5 * trajectory.sampling_time

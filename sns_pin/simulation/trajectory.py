@@ -137,6 +137,32 @@ class Trajectory:
         """Indices of the Cartesian rows (those with a world direction)."""
         return np.flatnonzero(self.row_cartesian)
 
+    def excess(self) -> dict[str, np.ndarray]:
+        """The largest excess of every row over its box of each kind over the run, (c,) per kind (negative:
+        inside by that much): ``position`` (``a``), ``velocity`` (``a_dot``) and, at the acceleration level,
+        ``acceleration`` (``a_ddot``), in the rows' units."""
+
+        def largest(value, low, high):
+            return np.maximum(value - high, low - value).max(axis=0, initial=-np.inf)
+
+        kinds = {
+            "position": largest(self.a, self.position_min, self.position_max),
+            "velocity": largest(self.a_dot, self.velocity_min, self.velocity_max),
+        }
+        if self.control_level == "acceleration":
+            kinds["acceleration"] = largest(self.a_ddot, self.acceleration_min, self.acceleration_max)
+        return kinds
+
+    def prediction_errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Acceleration level: the largest one-period prediction error of every row, ``(position, velocity)``
+        each (c,): ``|a⁺ - (a + T a_dot + T²/2 a_ddot)|`` and ``|a_dot⁺ - (a_dot + T a_ddot)|`` (0 for a joint
+        row, whose double integrator is exact, up to rounding; a Cartesian row's own kinematics are
+        second-order accurate)."""
+        T, a, v, u = self.sampling_time, self.a, self.a_dot, self.a_ddot
+        position = np.abs(a[1:] - (a[:-1] + T * v[:-1] + T * T / 2 * u[:-1])).max(axis=0, initial=0.0)
+        velocity = np.abs(v[1:] - (v[:-1] + T * u[:-1])).max(axis=0, initial=0.0)
+        return position, velocity
+
     def save(self, path: str | Path) -> Path:
         """Write the log as a compressed ``.npz`` (names as string arrays).
 
