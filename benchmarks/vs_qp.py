@@ -53,7 +53,7 @@ from timing import figures, machine, schedule
 
 from sns_pin import SNSOptions, solve
 from sns_pin.solver import reference
-from sns_pin.solver.sns import _c_solve as greedy_kernel  # the C loop alone (8 arguments)
+from sns_pin.solver.sns import _c_solve as greedy_kernel  # the C loop alone (9 arguments)
 
 IDENTICAL = 1e-9
 OPTIMAL = SNSOptions(optimal=True)
@@ -81,7 +81,7 @@ def difference(problem) -> tuple[float, bool]:
     numpy finish it each their own way (``tests/test_exact_kernel.py`` holds those together).
     """
     args = (problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
-    fast, slow = greedy_kernel(*args, 1e-10, 1e-10, 1e-7), reference.greedy(*args)
+    fast, slow = greedy_kernel(*args, 1e-10, 1e-10, 1e-7, 0.0), reference.greedy(*args)
     gap = max(float(np.abs(fast.dq - slow.dq).max()), abs(fast.scale - slow.scale))
     decided = (fast.status, fast.active, fast.iterations) == (slow.status, slow.active, slow.iterations)
     return gap, not decided
