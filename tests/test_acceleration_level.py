@@ -235,7 +235,7 @@ def test_the_c_acceleration_boxes_are_numpys_to_the_bit():
     limits[4, ::13] = -np.inf  # no acceleration limit: the one-period terms
     position, velocity = rng.uniform(-2.5, 2.5, c), rng.uniform(-4, 4, c)
     for T in (1e-4, 1e-3, 1e-2):
-        got = assembly._assembly.acceleration_bounds(position, velocity, limits, T)
+        got = assembly._assembly.bounds(position, limits, T, velocity)
         expected = acceleration_bounds(position, velocity, *limits[:6], T)
         np.testing.assert_array_equal(got[0], expected[0])
         np.testing.assert_array_equal(got[1], expected[1])

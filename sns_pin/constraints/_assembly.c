@@ -298,51 +298,33 @@ done:
     return result;
 }
 
-/* bounds(position, limits, T) -> (b_min, b_max): bounds_into on its own, for the tests. */
+/* bounds(position, limits, T) -> (b_min, b_max): bounds_into on its own, for the tests;
+ * bounds(position, limits, T, velocity) -> (u_min, u_max): acceleration_bounds_into, the same way. */
 static PyObject *bounds(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 3)
-        return fail("bounds takes (position, limits, T)");
+    if (nargs != 3 && nargs != 4)
+        return fail("bounds takes (position, limits, T[, velocity])");
     PyArrayObject *position = plain(args[0], NPY_DOUBLE, 1, -1);
     npy_intp c = position ? PyArray_SIZE(position) : 0;
     PyArrayObject *limits = plain(args[1], NPY_DOUBLE, 2, 7 * c);
+    PyArrayObject *velocity = nargs == 4 ? plain(args[3], NPY_DOUBLE, 1, c) : NULL;
     double T = PyFloat_AsDouble(args[2]);
     if (T == -1.0 && PyErr_Occurred())
         return NULL;
-    if (!position || !limits || !(T > 0.0))
-        return fail("bounds: position (c,), limits (7, c), float64 C-contiguous, and T > 0");
-    PyObject *b_min = PyArray_SimpleNew(1, &c, NPY_DOUBLE), *b_max = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
+    if (!position || !limits || !(T > 0.0) || (nargs == 4 && !velocity))
+        return fail("bounds: position (c,), limits (7, c), velocity (c,), float64 C-contiguous, and T > 0");
+    PyObject *low = PyArray_SimpleNew(1, &c, NPY_DOUBLE), *high = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
     PyObject *result = NULL;
-    if (b_min && b_max) {
-        bounds_into(PyArray_DATA(position), PyArray_DATA(limits), c, T, PyArray_DATA((PyArrayObject *)b_min),
-                    PyArray_DATA((PyArrayObject *)b_max));
-        result = PyTuple_Pack(2, b_min, b_max);
+    if (low && high) {
+        double *lower = PyArray_DATA((PyArrayObject *)low), *upper = PyArray_DATA((PyArrayObject *)high);
+        if (velocity)
+            acceleration_bounds_into(PyArray_DATA(position), PyArray_DATA(velocity), PyArray_DATA(limits), c, T,
+                                     lower, upper);
+        else
+            bounds_into(PyArray_DATA(position), PyArray_DATA(limits), c, T, lower, upper);
+        result = PyTuple_Pack(2, low, high);
     }
-    Py_XDECREF(b_min);
-    Py_XDECREF(b_max);
-    return result;
-}
-
-/* acceleration_bounds(position, velocity, limits, T) -> (u_min, u_max): acceleration_bounds_into, for the tests. */
-static PyObject *acceleration_bounds(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 4)
-        return fail("acceleration_bounds takes (position, velocity, limits, T)");
-    PyArrayObject *position = plain(args[0], NPY_DOUBLE, 1, -1);
-    npy_intp c = position ? PyArray_SIZE(position) : 0;
-    PyArrayObject *velocity = plain(args[1], NPY_DOUBLE, 1, c), *limits = plain(args[2], NPY_DOUBLE, 2, 7 * c);
-    double T = PyFloat_AsDouble(args[3]);
-    if (T == -1.0 && PyErr_Occurred())
-        return NULL;
-    if (!position || !velocity || !limits || !(T > 0.0))
-        return fail("acceleration_bounds: position, velocity (c,), limits (7, c), float64 C-contiguous, and T > 0");
-    PyObject *u_min = PyArray_SimpleNew(1, &c, NPY_DOUBLE), *u_max = PyArray_SimpleNew(1, &c, NPY_DOUBLE);
-    PyObject *result = NULL;
-    if (u_min && u_max) {
-        acceleration_bounds_into(PyArray_DATA(position), PyArray_DATA(velocity), PyArray_DATA(limits), c, T,
-                                 PyArray_DATA((PyArrayObject *)u_min), PyArray_DATA((PyArrayObject *)u_max));
-        result = PyTuple_Pack(2, u_min, u_max);
-    }
-    Py_XDECREF(u_min);
-    Py_XDECREF(u_max);
+    Py_XDECREF(low);
+    Py_XDECREF(high);
     return result;
 }
 
@@ -437,9 +419,8 @@ static PyMethodDef methods[] = {
      "b_max), "
      "or None when q (or dq) is not finite."},
     {"bounds", (PyCFunction)(void (*)(void))bounds, METH_FASTCALL,
-     "bounds(position, limits, T) -> (b_min, b_max): equations (5)-(7)."},
-    {"acceleration_bounds", (PyCFunction)(void (*)(void))acceleration_bounds, METH_FASTCALL,
-     "acceleration_bounds(position, velocity, limits, T) -> (u_min, u_max): the acceleration boxes."},
+     "bounds(position, limits, T[, velocity]) -> the velocity boxes of equations (5)-(7), or with velocity the "
+     "acceleration boxes."},
     {"null_shift", (PyCFunction)(void (*)(void))null_shift, METH_FASTCALL,
      "null_shift(J, A, b_min, b_max, preferred, tol) -> (shift, lower, upper): the null-space damping's shift."},
     {NULL, NULL, 0, NULL},
