@@ -67,7 +67,7 @@ def check(path: str, console: Console) -> None:
         cartesian = block.rows.cartesian.any()
         table = Table(title=block.title)
         columns = ("row", "frame", "direction (world)") if cartesian else ("row",)
-        acceleration = "acceleration" if controller.config.control_level == "acceleration" else "braking acc."
+        acceleration = "acceleration" if controller.level == "acceleration" else "braking acc."
         for column in (*columns, "position", "velocity", acceleration, "margin"):
             table.add_column(column)
         for i, r in enumerate(rows):

@@ -371,9 +371,7 @@ class Controller:
         the least ``y`` in the boxes moved by ``A P ddq_N``, so the self-motion decays at ``K_N`` (1/s) where the
         boxes let it, and the task, its scale and every bound are those of ``ddq``.
         """
-        if not (type(xddot) is np.ndarray and xddot.dtype == np.float64 and xddot.shape == task_drift.shape):
-            xddot = _checked("xddot", xddot, task_drift.size)
-        target = xddot - task_drift
+        target = _vector("xddot", xddot, task_drift.size) - task_drift
         damped = self.null_space_damping != 0.0
         if damped:
             shift, b_min, b_max = null_shift(J, A, b_min, b_max, -self.null_space_damping * dq, self.options.rank_tol)
@@ -397,8 +395,7 @@ class Controller:
             return None
         if dq is None:
             raise InputError("dq", "the acceleration level needs the joint velocity (nv,)")
-        nv = self.model.nv
-        return dq if type(dq) is np.ndarray and dq.dtype == np.float64 and dq.shape == (nv,) else _checked("dq", dq, nv)
+        return _vector("dq", dq, self.model.nv)
 
     def _evaluate(self, q, dq=None):
         """The assembled step at ``q`` (and ``dq`` at the acceleration level): one kinematics pass, fresh arrays.
@@ -409,8 +406,7 @@ class Controller:
         ``q`` that is not a finite float64 array of shape (nq,) raises the :class:`InputError` that names it.
         """
         model, data, plan = self.model, self._data, self._plan
-        if not (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (model.nq,)):
-            q = _checked("q", q, model.nq)
+        q = _vector("q", q, model.nq)
         local_world = pin.LOCAL_WORLD_ALIGNED
         motion = None
         if dq is None:
@@ -464,6 +460,14 @@ def _check_acceleration_boxes(config: Config, rows: RowInfo, limits: RowLimits) 
         file=config.file,
         key_path=key_path,
     )
+
+
+def _vector(name: str, value, size: int) -> np.ndarray:
+    """``value`` itself when it is a float64 array of shape (size,), whose NaN/inf the C code refuses next
+    (the step's fast path), else :func:`_checked`'s copy of it."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,):
+        return value
+    return _checked(name, value, size)
 
 
 def _checked(name: str, value, size: int) -> np.ndarray:
