@@ -49,15 +49,13 @@ DAMPED = 0.05
 
 
 def measures(trajectory: Trajectory) -> dict:
-    dq, duration = trajectory.dq, float(trajectory.t[-1])
-    flips = (np.sign(dq[1:]) * np.sign(dq[:-1]) < 0) & (np.abs(np.diff(dq, axis=0)) > FLIP)
-    switches = np.any(trajectory.active[1:] != trajectory.active[:-1], axis=1)
+    duration = float(trajectory.t[-1])
     error = np.linalg.norm(trajectory.x_des - trajectory.x, axis=1)
     return {
-        "flips_per_s": float(flips.sum() / duration),
-        "switches_per_s": float(switches.sum() / duration),
+        "flips_per_s": trajectory.reversals(FLIP) / duration,
+        "switches_per_s": trajectory.saturation_changes() / duration,
         "min_scale": float(trajectory.scale.min()),
-        "max_joint_speed": float(np.abs(dq).max()),
+        "max_joint_speed": float(np.abs(trajectory.dq).max()),
         "final_error": float(error[-1]),
         "statuses": dict(Counter(str(s) for s in trajectory.status)),
     }

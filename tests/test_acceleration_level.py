@@ -289,14 +289,10 @@ def test_planar_rows_reach_the_position_limits_of_the_velocity_level(planar):
     assert at_limits(velocity) and at_limits(velocity) <= at_limits(acceleration)
 
 
-def _switches(trajectory: Trajectory) -> int:
-    return int(np.any(trajectory.active[1:] != trajectory.active[:-1], axis=1).sum())
-
-
 def test_panda_switches_its_saturation_set_less_often_than_at_the_velocity_level(panda):
     _, acceleration = panda
     velocity = simulate(Controller.from_yaml(ROBOTS / "panda.yaml"), progress=False)
-    assert _switches(acceleration) < _switches(velocity)
+    assert acceleration.saturation_changes() < velocity.saturation_changes()
     table = [acceleration.row_names.index(name) for name in ("elbow.z", "wrist.z")]
     position_error, _ = acceleration.prediction_errors()
     assert np.all(acceleration.a[:, table].min(axis=0) >= 0.25 - position_error[table])

@@ -88,20 +88,14 @@ def test_the_kernel_takes_the_references_decisions_with_damping(family):
         np.testing.assert_allclose(fast.dq, slow.dq, rtol=0.0, atol=1e-9)
 
 
-def _reversals_per_second(trajectory) -> float:
-    dq = trajectory.dq
-    flips = (np.sign(dq[1:]) * np.sign(dq[:-1]) < 0) & (np.abs(np.diff(dq, axis=0)) > 0.1)
-    return flips.sum() / trajectory.t[-1]
-
-
 def test_damping_stops_the_reversals_at_the_infeasible_elbow():
     """xArm7: without damping the joints reverse at full speed every step while the task is infeasible."""
     runs = {}
     for damping in (0.0, 0.05):
         controller = Controller.from_yaml(ROBOTS / "xarm7_elbow.yaml", options=SNSOptions(damping=damping))
         runs[damping] = simulate(controller, progress=False)
-    assert _reversals_per_second(runs[0.0]) > 1000.0
-    assert _reversals_per_second(runs[0.05]) < 5.0
+    assert runs[0.0].reversals() / runs[0.0].t[-1] > 1000.0
+    assert runs[0.05].reversals() / runs[0.05].t[-1] < 5.0
     elbow = runs[0.05].row_names.index("elbow.z")
     assert runs[0.05].a[:, elbow].min() >= 0.45 - 2e-5 and set(runs[0.05].status) <= {"ok", "scaled"}
 

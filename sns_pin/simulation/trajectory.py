@@ -153,6 +153,16 @@ class Trajectory:
             kinds["acceleration"] = largest(self.a_ddot, self.acceleration_min, self.acceleration_max)
         return kinds
 
+    def reversals(self, speed: float = 0.1) -> int:
+        """How many times a joint's velocity changed sign from one step to the next by more than ``speed``
+        (rad/s or m/s): a joint reversing at speed within one period (thrashing)."""
+        dq = self.dq
+        return int(np.count_nonzero((np.sign(dq[1:]) * np.sign(dq[:-1]) < 0) & (np.abs(np.diff(dq, axis=0)) > speed)))
+
+    def saturation_changes(self) -> int:
+        """How many steps saturated other rows (``active``) than the step before."""
+        return int(np.count_nonzero(np.any(self.active[1:] != self.active[:-1], axis=1)))
+
     def prediction_errors(self) -> tuple[np.ndarray, np.ndarray]:
         """Acceleration level: the largest one-period prediction error of every row, ``(position, velocity)``
         each (c,): ``|a⁺ - (a + T a_dot + T²/2 a_ddot)|`` and ``|a_dot⁺ - (a_dot + T a_ddot)|`` (0 for a joint
