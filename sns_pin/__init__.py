@@ -18,7 +18,17 @@ from sns_pin.exceptions import (
     ViewerError,
 )
 from sns_pin.robot import Robot, load_robot
-from sns_pin.solver import Certificate, Multipliers, SNSOptions, SNSResult, SNSStatus, certificate, solve
+from sns_pin.solver import (
+    Certificate,
+    Multipliers,
+    SNSOptions,
+    SNSResult,
+    SNSStatus,
+    StackResult,
+    certificate,
+    solve,
+    solve_stack,
+)
 
 __version__ = "0.1.0"
 
@@ -40,9 +50,11 @@ __all__ = [
     "SNSPinError",
     "SNSResult",
     "SNSStatus",
+    "StackResult",
     "ViewerError",
     "certificate",
     "load_config",
     "load_robot",
     "solve",
+    "solve_stack",
 ]

@@ -1,0 +1,197 @@
+"""``solve_stack``: every bound, no lower level disturbing a higher one, each scale against a lexicographic LP."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+
+import sns_pin
+from sns_pin import InputError, SNSOptions, SNSStatus, solve_stack
+from tests.conftest import FULL
+from tests.problems import BOX_FAMILIES, FAMILIES, USER_FAMILIES, bound_tolerance, make_problem
+
+STACK_FAMILIES = ("plain", "near_limit", "rank_deficient", "zero_outside", "locked", "crowded", "tight") + BOX_FAMILIES
+#: How a level below the first is made.
+LEVEL_KINDS = ("random", "dependent", "repeat", "rank_deficient", "posture")
+EXAMPLES = 400 if FULL else 80
+MET = (SNSStatus.OK, SNSStatus.SCALED)
+
+
+def make_stack(seed: int, family: str):
+    """A problem of ``family`` whose task is level 1, and 0-3 more levels of :data:`LEVEL_KINDS`."""
+    problem = make_problem(seed, family)
+    rng = np.random.default_rng(seed + 1)
+    n = problem.J.shape[1]
+    levels = [(problem.J, problem.xdot)]
+    speed = max(np.linalg.norm(problem.xdot), 1e-3)
+    for _ in range(int(rng.integers(0, 4))):
+        kind = LEVEL_KINDS[int(rng.integers(len(LEVEL_KINDS)))]
+        m = int(rng.integers(1, min(n, 4) + 1))
+        if kind == "posture":
+            J = np.eye(n)[np.sort(rng.choice(n, size=m, replace=False))]
+        elif kind == "dependent":  # rows that mix the levels above, and a little of their own
+            above = np.vstack([J for J, _ in levels])
+            J = rng.normal(size=(m, above.shape[0])) @ above + rng.integers(0, 2) * rng.normal(size=(m, n))
+        elif kind == "repeat":  # a level above again, its task rescaled (or another task on its rows)
+            J, xdot = levels[int(rng.integers(len(levels)))]
+            factor = rng.uniform(0.5, 2.0)
+            levels.append((factor * J, factor * xdot if rng.integers(2) else rng.normal(size=xdot.size)))
+            continue
+        elif kind == "rank_deficient":
+            m = max(m, 2)
+            J = rng.normal(size=(m, 1)) @ rng.normal(size=(1, n))
+        else:
+            J = rng.normal(size=(m, n))
+        levels.append((J, speed * rng.normal(size=J.shape[0])))
+    return problem, levels
+
+
+def lexicographic_scale(levels, k, dq, problem) -> float | None:
+    """``max s_k : J_i dq' = J_i dq (i < k), J_k dq' = s_k xdot_k, the boxes, 0 <= s_k <= 1`` (HiGHS), or None
+    when no ``s_k`` is feasible: the level's scale given what the returned ``dq`` keeps of the levels above."""
+    A, n = problem.A, problem.A.shape[1]
+    J_k, xdot_k = levels[k]
+    norms = np.maximum(np.linalg.norm(A, axis=1), 1e-300)
+    size = max(np.linalg.norm(xdot_k), np.linalg.norm(dq), 1e-300)
+    rows = [np.hstack([J_k, -xdot_k[:, None] / size])] + [
+        np.hstack([J, np.zeros((J.shape[0], 1))]) for J, _ in levels[:k]
+    ]
+    targets = [np.zeros(J_k.shape[0])] + [J @ dq / size for J, _ in levels[:k]]
+    a_ub = np.vstack([np.hstack([A / norms[:, None], np.zeros((A.shape[0], 1))])] * 2)
+    a_ub[A.shape[0] :, :n] *= -1
+    b_ub = np.concatenate([problem.b_max / norms / size, -problem.b_min / norms / size])
+    finite = np.isfinite(b_ub)
+    result = linprog(
+        np.r_[np.zeros(n), -1.0],
+        A_ub=a_ub[finite] if finite.any() else None,
+        b_ub=b_ub[finite] if finite.any() else None,
+        A_eq=np.vstack(rows),
+        b_eq=np.concatenate(targets),
+        bounds=[(None, None)] * n + [(0.0, 1.0)],
+        method="highs",
+        options={"presolve": False},
+    )
+    return float(result.x[-1]) if result.status == 0 else None
+
+
+def check_stack(problem, levels, result, optimal: bool) -> None:
+    dq = result.dq
+    assert np.isfinite(dq).all()
+    assert len(result.scales) == len(result.statuses) == len(result.residuals) == len(levels)
+    assert all(0.0 <= s <= 1.0 for s in result.scales)
+    first = sns_pin.solve(*levels[0], problem.A, problem.b_min, problem.b_max, options=SNSOptions(optimal=optimal))
+    assert (result.statuses[0], result.scales[0]) == (first.status, first.scale)
+    if result.statuses[0] is SNSStatus.INFEASIBLE:
+        assert set(result.statuses) == {SNSStatus.INFEASIBLE}
+        return
+    row = problem.A @ dq
+    speed = max(np.linalg.norm(np.linalg.pinv(J, rcond=1e-10) @ xdot) for J, xdot in levels)
+    tol = bound_tolerance(problem, dq=dq) + 64 * np.finfo(float).eps * np.linalg.norm(problem.A, axis=1) * speed
+    assert np.all(row <= problem.b_max + tol) and np.all(row >= problem.b_min - tol)
+    for k, ((J, xdot), status, scale) in enumerate(zip(levels, result.statuses, result.scales, strict=True)):
+        size = np.linalg.norm(xdot) + np.linalg.norm(J) * np.linalg.norm(dq)
+        if status in MET:  # the direction of every met level, whatever the levels below asked
+            assert np.linalg.norm(J @ dq - scale * xdot) <= 1e-9 * size, (k, status)
+        if k == 0:
+            continue
+        best = lexicographic_scale(levels, k, dq, problem)
+        if status in MET:
+            assert best is not None, (k, status, scale)
+            assert scale <= best + 1e-6, (k, scale, best)
+            if optimal:
+                assert scale == pytest.approx(best, abs=1e-6), (k, status)
+        elif status is SNSStatus.SINGULAR:  # no scale but 0 keeps the direction: the reachable part instead
+            assert best is None or best <= 1e-6, (k, best)
+        else:  # RELAXED: the LP finds no scale either, or only one that barely differs
+            assert best is None or np.linalg.norm(J @ dq - best * xdot) <= 1e-6 * size, (k, status, best)
+
+
+@pytest.mark.parametrize("optimal", [False, True], ids=["greedy", "optimal"])
+@settings(max_examples=EXAMPLES, deadline=None)
+@given(seed=st.integers(0, 2**62), family=st.sampled_from(STACK_FAMILIES))
+def test_a_stack_holds_its_bounds_and_every_met_level_against_a_lexicographic_lp(seed, family, optimal):
+    problem, levels = make_stack(seed, family)
+    result = solve_stack(levels, problem.A, problem.b_min, problem.b_max, options=SNSOptions(optimal=optimal))
+    check_stack(problem, levels, result, optimal)
+
+
+@settings(max_examples=EXAMPLES, deadline=None)
+@given(seed=st.integers(0, 2**62), family=st.sampled_from(STACK_FAMILIES))
+def test_a_lower_level_never_changes_what_the_levels_above_get(seed, family):
+    problem, levels = make_stack(seed, family)
+    whole = solve_stack(levels, problem.A, problem.b_min, problem.b_max)
+    for k in range(1, len(levels)):
+        prefix = solve_stack(levels[:k], problem.A, problem.b_min, problem.b_max)
+        assert prefix.statuses == whole.statuses[:k] and prefix.scales == whole.scales[:k]
+        for J, xdot in levels[:k]:
+            size = np.linalg.norm(xdot) + np.linalg.norm(J) * np.linalg.norm(whole.dq)
+            assert np.linalg.norm(J @ (whole.dq - prefix.dq)) <= 1e-9 * max(size, 1e-300)
+
+
+@pytest.mark.parametrize("family", FAMILIES + USER_FAMILIES + BOX_FAMILIES)
+def test_one_level_is_solve_bit_for_bit(family):
+    for seed in range(40):
+        problem = make_problem(seed, family)
+        args = (problem.A, problem.b_min, problem.b_max)
+        for options in (SNSOptions(), SNSOptions(optimal=True)):
+            single = sns_pin.solve(problem.J, problem.xdot, *args, options=options)
+            stacked = solve_stack([(problem.J, problem.xdot)], *args, options=options)
+            assert stacked.dq.tobytes() == single.dq.tobytes()
+            assert (stacked.scales, stacked.statuses, stacked.active) == (
+                (single.scale,),
+                (single.status,),
+                (single.active,),
+            )
+            assert stacked.max_violation == pytest.approx(single.max_violation, abs=1e-15)
+
+
+def test_a_level_that_repeats_a_higher_one_gets_its_scale():
+    J = np.array([[1.0, 1.0, 1.0]])
+    A, b = np.eye(3), np.full(3, 0.2)
+    result = solve_stack([(J, np.array([1.0])), (2 * J, np.array([2.0]))], A, -b, b)
+    assert result.scales == (pytest.approx(0.6), pytest.approx(0.6))
+    assert result.statuses == (SNSStatus.SCALED, SNSStatus.SCALED)
+
+
+def test_a_conflicting_level_is_singular_and_the_level_above_keeps_its_task():
+    J = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    A, b = np.eye(3), np.full(3, 1.0)
+    conflict = (np.array([[1.0, 1.0, 0.0]]), np.array([-0.5]))  # wants x + y = -0.5 where level 1 gives 0.5
+    free = (np.array([[0.0, 0.0, 1.0]]), np.array([0.3]))
+    result = solve_stack([(J, np.array([0.2, 0.3])), conflict, free], A, -b, b)
+    assert result.statuses == (SNSStatus.OK, SNSStatus.SINGULAR, SNSStatus.OK)
+    assert result.scales == (1.0, 0.0, 1.0)
+    np.testing.assert_allclose(result.dq, [0.2, 0.3, 0.3], atol=1e-15)
+
+
+def test_a_posture_below_a_task_moves_only_in_its_null_space():
+    J = np.array([[1.0, 1.0, 1.0]])
+    A, b = np.eye(3), np.full(3, 1.0)
+    posture = (np.eye(3), np.array([0.3, -0.3, 0.6]))
+    result = solve_stack([(J, np.array([0.0])), posture], A, -b, b)
+    np.testing.assert_allclose(J @ result.dq, [0.0], atol=1e-15)
+    np.testing.assert_allclose(result.dq, posture[1] - posture[1].sum() / 3, atol=1e-15)  # its projection
+    assert result.statuses[1] is SNSStatus.SINGULAR and result.scales[1] == 0.0
+
+
+def test_the_null_space_rest_is_reached_where_every_level_leaves_freedom():
+    J = np.array([[1.0, 0.0, 0.0]])
+    A, b = np.eye(3), np.full(3, 1.0)
+    rest = np.array([5.0, -0.4, 0.5])  # the first joint is the task's; the last two are free
+    result = solve_stack([(J, np.array([0.2]))], A, -b, b, rest=rest)
+    np.testing.assert_allclose(result.dq, [0.2, -0.4, 0.5], atol=1e-15)
+
+
+def test_bad_levels_are_named():
+    A, b = np.eye(2), np.ones(2)
+    with pytest.raises(InputError, match=r"levels\[1\]\.xdot"):
+        solve_stack([(np.eye(2), np.zeros(2)), (np.eye(2), np.array([np.nan, 0.0]))], A, -b, b)
+    with pytest.raises(InputError, match=r"levels\[1\]\.J"):
+        solve_stack([(np.eye(2), np.zeros(2)), (np.ones((1, 3)), np.zeros(1))], A, -b, b)
+    with pytest.raises(TypeError, match="non-empty sequence"):
+        solve_stack([], A, -b, b)
+    with pytest.raises(TypeError, match=r"levels\[0\] must be a pair"):
+        solve_stack([np.eye(2)], A, -b, b)
