@@ -33,11 +33,18 @@ def check(path: str, console: Console) -> None:
     source = config.robot.example_robot_data and f"example-robot-data '{config.robot.example_robot_data}'"
     console.print(f"[bold]{path}[/bold]: valid" + (f", {len(findings)} warning(s)" if findings else ""))
     console.print(f"robot      {robot.name} ({source or robot.urdf}), nq = {model.nq}, nv = {model.nv}")
-    for level, task in enumerate(config.tasks, start=1):
-        console.print(
-            f"task {level}     frame '{task.frame}', components {' '.join(task.components)}"
-            f" (m = {len(task.components)})"
-        )
+    stack = "highest priority first: a level moves the arm only in what the levels above leave free"
+    for level, (task, size) in enumerate(zip(config.tasks, controller.task_sizes, strict=True), start=1):
+        gain = f", gain {' '.join(f'{g:g}' for g in task.gain)}" if task.gain else ""
+        if task.is_posture:
+            target = "the reference posture" if task.posture is None else "its q"
+            joints = " ".join(task.components) if task.components else "every joint"
+            what = f"posture towards {target}, {joints}"
+        else:
+            what = f"frame '{task.frame}', components {' '.join(task.components)}"
+        console.print(f"task {level}     {what} (m = {size}{gain})")
+    if controller.stacked:
+        console.print(f"           {stack}")
     console.print(f"T          {controller.sampling_time:g} s")
     if controller.level == "acceleration":
         console.print(
@@ -155,6 +162,15 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
         console.print(
             f"  orientation error: {angle[0]:.3f} deg at start, max {angle[trajectory.t > 0.1].max(initial=0):.3f} deg"
             f" after 0.1 s, {angle[-1]:.4f} deg at the end"
+        )
+    for level in range(1, len(trajectory.level_names)):
+        statuses = trajectory.level_status[:, level]
+        met = np.isin(statuses, ("ok", "scaled"))
+        console.print(
+            f"  level {level + 1} ({trajectory.level_names[level]}): exact (ok) on"
+            f" {np.count_nonzero(statuses == 'ok')} steps, met on {np.count_nonzero(met)};"
+            f" error {trajectory.level_error[-1, level]:.2e} at the end,"
+            f" max {trajectory.level_error[:, level].max():.2e} (m or rad)"
         )
     if trajectory.control_level == "acceleration":
         excess, (position_error, velocity_error) = trajectory.excess(), trajectory.prediction_errors()

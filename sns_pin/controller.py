@@ -40,7 +40,7 @@ from sns_pin.constraints.joint_limits import dof_names
 from sns_pin.constraints.live import LiveLimits
 from sns_pin.exceptions import ConfigError, InputError
 from sns_pin.robot.model import Robot, load_robot
-from sns_pin.solver import SNSOptions, SNSResult, solve
+from sns_pin.solver import SNSOptions, SNSResult, StackResult, solve, solve_stack
 from sns_pin.solver.result import DEFAULT_OPTIONS
 
 #: Row of a ``LOCAL_WORLD_ALIGNED`` frame Jacobian for each task component.
@@ -49,29 +49,35 @@ _TASK_ROWS = {name: index for index, name in enumerate(LINEAR + ANGULAR)}
 
 @dataclass(frozen=True)
 class TaskLevel:
-    """One task level of a step: a frame's selected Jacobian rows and its pose; arrays read-only.
+    """One task level of a step: a frame's selected Jacobian rows and its pose, or a posture's joints and their
+    error; arrays read-only.
 
     Attributes:
-        frame: Name of the task frame.
-        components: The level's components among ``x y z wx wy wz`` (world axes), in the order of ``J``'s rows.
-        J: Selected rows of the frame's ``LOCAL_WORLD_ALIGNED`` Jacobian, shape (m_k, nv):
-            m/s (or rad/s) per joint velocity unit.
-        position: World position of the frame, (3,), m.
-        rotation: World orientation of the frame, (3, 3).
+        frame: Name of the task frame; ``None`` for a posture level.
+        components: A frame level's components among ``x y z wx wy wz`` (world axes), in the order of ``J``'s
+            rows; a posture level's velocity coordinates (joint names).
+        J: Selected rows of the frame's ``LOCAL_WORLD_ALIGNED`` Jacobian, shape (m_k, nv): m/s (or rad/s)
+            per joint velocity unit; a posture level's rows of the identity.
+        position: World position of the frame, (3,), m; ``None`` for a posture level.
+        rotation: World orientation of the frame, (3, 3); ``None`` for a posture level.
         velocity: Acceleration level: the task velocity ``J dq``, (m_k,), m/s or rad/s; else ``None``.
-        drift: Acceleration level: the task's drift ``J̇ dq``, (m_k,), m/s^2 or rad/s^2; else ``None``.
+        drift: Acceleration level: the task's drift ``J̇ dq``, (m_k,), m/s^2 or rad/s^2 (0 for a posture);
+            else ``None``.
+        error: A posture level's ``pin.difference(q, q_target)`` on its coordinates, (m_k,), rad or m; else
+            ``None``.
     """
 
-    frame: str
+    frame: str | None
     components: tuple[str, ...]
     J: np.ndarray
-    position: np.ndarray
-    rotation: np.ndarray
+    position: np.ndarray | None
+    rotation: np.ndarray | None
     velocity: np.ndarray | None = None
     drift: np.ndarray | None = None
+    error: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        for value in (self.J, self.position, self.rotation, self.velocity, self.drift):
+        for value in (self.J, self.position, self.rotation, self.velocity, self.drift, self.error):
             if value is not None:
                 value.flags.writeable = False
 
@@ -156,12 +162,6 @@ class Controller:
     """
 
     def __init__(self, config: Config, robot: Robot | None = None, options: SNSOptions | None = None) -> None:
-        if len(config.tasks) > 1:  # the one place a stack of tasks is refused
-            raise ConfigError(
-                f"{len(config.tasks)} task levels: a stack of prioritised tasks is not supported yet",
-                expected="one task level ('task:', or 'tasks:' with one entry)",
-                **(config.where_tasks.kwargs() if config.where_tasks else {}),
-            )
         self.config = config
         # The controller adds frames to its model: never to one it was given.
         self.robot = load_robot(config.robot) if robot is None else replace(robot, model=pin.Model(robot.model))
@@ -176,7 +176,8 @@ class Controller:
                 expected="at least one joint that is not locked",
                 **(config.robot.where.kwargs() if config.robot.where else {}),
             )
-        self._task_frames = tuple(self._task_frame(task) for task in config.tasks)
+        self._levels = tuple(self._level(task) for task in config.tasks)
+        self._task_frames = tuple(frame for frame in self._levels if isinstance(frame, int))
         self.control_points: tuple[ControlPoint, ...] = control_points(self.robot, config.control_points)
         blocks = (kind.from_config(self.robot, config, self.control_points) for kind in BLOCKS)
         self.blocks: tuple[ConstraintBlock, ...] = tuple(block for block in blocks if block is not None)
@@ -189,7 +190,8 @@ class Controller:
             _check_acceleration_boxes(config, self.rows, self.limits)
         task_rows = [
             (frame, _TASK_ROWS[c])
-            for frame, task in zip(self._task_frames, config.tasks, strict=True)
+            for frame, task in zip(self._levels, config.tasks, strict=True)
+            if not task.is_posture
             for c in task.components
         ]
         self._task_rows = task_rows
@@ -201,7 +203,7 @@ class Controller:
         rest = (np.zeros(model.nv),) if self.level == "acceleration" else ()
         for _ in range(3):
             try:
-                self.step(self.robot.q_reference, *rest, np.zeros(len(config.task.components)))
+                self.step(self.robot.q_reference, *rest, np.zeros(sum(self.task_sizes)))
             except InputError as error:  # a model or config the solver cannot take: say which file
                 raise ConfigError(
                     f"at the reference posture the controller's matrices are unusable ({error})",
@@ -209,8 +211,34 @@ class Controller:
                     **({"file": config.file} if config.file else {}),
                 ) from None
 
-    def _task_frame(self, task: TaskSpec) -> int:
-        return self.robot.frame_id(task.frame, task.where.kwargs() if task.where else None)
+    def _level(self, task: TaskSpec):
+        """A frame level's frame id, or a posture level's ``_Posture``."""
+        where = task.where.kwargs() if task.where else None
+        if not task.is_posture:
+            return self.robot.frame_id(task.frame, where)
+        model = self.robot.model
+        target = self.robot.q_reference if task.posture is None else np.array(task.posture, dtype=float)
+        if target.shape != (model.nq,):
+            raise ConfigError(
+                f"the posture has {target.size} values for the model's {model.nq}",
+                expected=f"'q: reference' or {model.nq} values, rad or m",
+                **(where or {}),
+            )
+        if task.components:
+            columns = []
+            for name in task.components:
+                joint = self.robot.joint_id(name, where)
+                if model.joints[joint].nv != 1:
+                    raise ConfigError(
+                        f"joint {name!r} has {model.joints[joint].nv} velocity coordinates",
+                        expected="joints of one coordinate (revolute or prismatic) in 'joints'",
+                        **(where or {}),
+                    )
+                columns.append(model.joints[joint].idx_v)
+        else:
+            columns = list(range(model.nv))
+        names = tuple(self.velocity_names[c] for c in columns)
+        return _Posture(target, np.array(columns), np.eye(model.nv)[columns], names)
 
     @classmethod
     def from_yaml(cls, path: str | Path, options: SNSOptions | None = None) -> Controller:
@@ -229,7 +257,21 @@ class Controller:
 
     @property
     def task_components(self) -> tuple[str, ...]:
+        """The first task level's components."""
         return self.config.task.components
+
+    @property
+    def stacked(self) -> bool:
+        """Whether the configuration has more than one task level (a step then gives a :class:`StackResult`)."""
+        return len(self._levels) > 1
+
+    @property
+    def task_sizes(self) -> tuple[int, ...]:
+        """Each task level's dimension ``m_k``; a step's command is their concatenation."""
+        return tuple(
+            len(level.names) if isinstance(level, _Posture) else len(task.components)
+            for level, task in zip(self._levels, self.config.tasks, strict=True)
+        )
 
     @property
     def velocity_names(self) -> tuple[str, ...]:
@@ -321,8 +363,14 @@ class Controller:
             motion = {"dq": dq, "row_velocity": evaluated[3], "row_drift": evaluated[4]}
             task_velocity, task_drift = J @ dq, evaluated[5]
         levels, row = [], 0
-        for frame, task in zip(self._task_frames, self.config.tasks, strict=True):
-            pose = self._data.oMf[frame]
+        for level, task in zip(self._levels, self.config.tasks, strict=True):
+            if isinstance(level, _Posture):
+                J_k = level.J.copy()
+                second = {"velocity": dq[level.columns], "drift": np.zeros(len(level.names))} if dq is not None else {}
+                error = pin.difference(self.model, q, level.target)[level.columns]
+                levels.append(TaskLevel(None, level.names, J_k, None, None, error=error, **second))
+                continue
+            pose = self._data.oMf[level]
             rows = slice(row, row + len(task.components))
             second = {"velocity": task_velocity[rows], "drift": task_drift[rows]} if dq is not None else {}
             levels.append(
@@ -340,6 +388,16 @@ class Controller:
 
         ``solve`` checks ``command`` (shape, NaN/inf) and names it in its error.
         """
+        if self.stacked:
+            J = np.vstack(
+                [level.J for level in problem.tasks if level.frame is not None] or [np.zeros((0, self.model.nv))]
+            )
+            drift = (
+                None
+                if problem.dq is None
+                else np.concatenate([level.drift for level in problem.tasks if level.frame is not None])
+            )
+            return self._stack(J, problem.dq, command, drift, problem.A, problem.b_min, problem.b_max)
         if problem.dq is None:
             return solve(problem.J, command, problem.A, problem.b_min, problem.b_max, options=self.options)
         return self._accelerate(
@@ -358,10 +416,34 @@ class Controller:
             raise TypeError(f"at the {self.level} level a step is {expected}")
         if self.level == "velocity":
             J, A, _, b_min, b_max = self._evaluate(q)
+            if self.stacked:
+                return self._stack(J, None, command[0], None, A, b_min, b_max)
             return solve(J, command[0], A, b_min, b_max, options=self.options)
         dq = self._velocity(command[0])
         J, A, _, _, _, task_drift, b_min, b_max = self._evaluate(q, dq)
+        if self.stacked:
+            return self._stack(J, dq, command[1], task_drift, A, b_min, b_max)
         return self._accelerate(J, dq, command[1], task_drift, A, b_min, b_max)
+
+    def _stack(self, J, dq, command, drift, A, b_min, b_max) -> StackResult:
+        """The stack's answer for the concatenated command of every level (``J``, ``drift``: the frame
+        levels' rows, in order): :func:`sns_pin.solve_stack`, with the null-space damping ``-K_N dq`` as its
+        rest at the acceleration level."""
+        sizes = self.task_sizes
+        name = "xdot" if dq is None else "xddot"
+        command = _checked(name, command, sum(sizes))
+        levels, row, start = [], 0, 0
+        for level, size in zip(self._levels, sizes, strict=True):
+            wanted = command[start : start + size]
+            start += size
+            if isinstance(level, _Posture):
+                levels.append((level.J, wanted))
+                continue
+            rows = slice(row, row + size)
+            row += size
+            levels.append((J[rows], wanted if drift is None else wanted - drift[rows]))
+        rest = None if dq is None or self.null_space_damping == 0.0 else -self.null_space_damping * dq
+        return solve_stack(levels, A, b_min, b_max, options=self.options, rest=rest)
 
     def _accelerate(self, J, dq, xddot, task_drift, A, b_min, b_max) -> SNSResult:
         """``ddq`` with ``J ddq = s (xddot - task_drift)`` in the boxes, nearest to the null-space damping
@@ -424,6 +506,16 @@ class Controller:
             _checked("q", q, model.nq)  # raises: q holds NaN or inf
             _checked("dq", dq, model.nv)
         return evaluated
+
+
+@dataclass(frozen=True)
+class _Posture:
+    """A posture level: its target configuration (nq,), velocity coordinates, rows of the identity, names."""
+
+    target: np.ndarray
+    columns: np.ndarray
+    J: np.ndarray
+    names: tuple[str, ...]
 
 
 def _check_acceleration_boxes(config: Config, rows: RowInfo, limits: RowLimits) -> None:

@@ -158,7 +158,7 @@ def test_half_space_yaml_defaults_and_errors(parse):
         assert caught.value.key_path == key_path, caught.value
 
 
-def test_tasks_is_a_list_of_levels_and_more_than_one_is_refused_in_the_controller(parse):
+def test_tasks_is_a_list_of_levels_and_the_controller_stacks_them(parse):
     boxed = YAML + "    components: [y]\n"
     one = parse(boxed.replace("task: {frame: tip, components: [x, y]}", "tasks: [{frame: tip, components: [x, y]}]"))
     shorthand = parse(boxed)
@@ -172,9 +172,9 @@ def test_tasks_is_a_list_of_levels_and_more_than_one_is_refused_in_the_controlle
         )
     )
     assert len(two.tasks) == 2
-    with pytest.raises(ConfigError, match="2 task levels: a stack of prioritised tasks is not supported yet") as caught:
-        Controller(two)
-    assert caught.value.key_path == "tasks" and caught.value.line == 3
+    stacked = Controller(two)
+    assert stacked.stacked and stacked.task_sizes == (2, 1)
+    assert [level.frame for level in stacked.problem(np.zeros(6)).tasks] == ["tip", "link3"]
     problem = Controller(one).problem(np.zeros(6))
     assert len(problem.tasks) == 1 and problem.tasks[0].components == ("x", "y")
     np.testing.assert_array_equal(problem.tasks[0].J, problem.J)

@@ -9,7 +9,7 @@ and joints are checked against the robot model when the controller is built.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from sns_pin.config.reader import Node, load_yaml
@@ -88,12 +88,57 @@ class RobotSpec:
 
 
 @dataclass(frozen=True)
-class TaskSpec:
-    """One task level: a frame and its components (``x y z wx wy wz``, world axes)."""
+class PathPoint:
+    """A point of the task path, in m: world coordinates, or an offset from the task position at ``q0``."""
 
-    frame: str
+    value: tuple[float, ...]
+    relative: bool = False
+
+
+@dataclass(frozen=True)
+class PathSpec:
+    """A frame task's path: a polyline through ``waypoints`` (m) in ``durations`` (s), with ``orientations``.
+
+    Attributes:
+        waypoints: Path points of the task's linear components; none = hold the position at ``q0``.
+        durations: One duration (split by segment length) or one per segment, s.
+        orientations: The task frame's orientation at each waypoint, a unit quaternion ``(x, y, z, w)``
+            (world frame), or ``None`` for its orientation at ``q0``; empty = hold the orientation at ``q0``.
+        hold: Time the final point is held, s.
+    """
+
+    waypoints: tuple[PathPoint, ...] = ()
+    durations: tuple[float, ...] = ()
+    orientations: tuple[tuple[float, float, float, float] | None, ...] = ()
+    hold: float = 0.0
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One task level: a frame task (a frame's components ``x y z wx wy wz``, world axes) or a posture task
+    (joints towards a configuration).
+
+    Attributes:
+        frame: The task frame; ``None`` for a posture task.
+        components: A frame task's components; a posture task's joints (empty: every joint).
+        gain: ``K_p`` per component for ``sns-pin simulate`` (1/s, or 1/s^2 at the acceleration level); ``None``:
+            the default (level 1: ``simulation: gain``).
+        damping: ``K_d`` per component, 1/s (acceleration level); ``None``: critical, ``2 sqrt(K_p)``.
+        posture: A posture task's target configuration (nq,), rad or m; ``None``: the reference posture.
+        path: A frame task's path below level 1 (level 1's is ``simulation: path``); ``None``: held at ``q0``.
+    """
+
+    frame: str | None
     components: tuple[str, ...]
+    gain: tuple[float, ...] | None = None
+    damping: tuple[float, ...] | None = None
+    posture: tuple[float, ...] | None = None
+    path: PathSpec | None = None
     where: Located | None = field(default=None, compare=False)
+
+    @property
+    def is_posture(self) -> bool:
+        return self.frame is None
 
 
 @dataclass(frozen=True)
@@ -174,14 +219,6 @@ class ControlPointSpec:
     margin: float = 0.0
     half_spaces: tuple[HalfSpaceSpec, ...] = ()
     where: Located | None = field(default=None, compare=False)
-
-
-@dataclass(frozen=True)
-class PathPoint:
-    """A point of the task path, in m: world coordinates, or an offset from the task position at ``q0``."""
-
-    value: tuple[float, ...]
-    relative: bool = False
 
 
 @dataclass(frozen=True)
@@ -286,15 +323,16 @@ def parse_config(root: Node) -> Config:
             "exactly one of 'task' and 'tasks' is needed",
             expected="'task: {frame, components}', or 'tasks:' a list of them, highest priority first",
         )
+    level = keys["control_level"].string(choices=CONTROL_LEVELS) if "control_level" in keys else "velocity"
     if "task" in keys:
-        tasks_node, tasks = keys["task"], (_task(keys["task"]),)
+        tasks_node, tasks = keys["task"], (_task(keys["task"], level, first=True),)
     else:
         tasks_node = keys["tasks"]
-        tasks = tuple(_task(item) for item in tasks_node.sequence("task levels"))
+        items = tasks_node.sequence("task levels")
+        tasks = tuple(_task(item, level, first=index == 0) for index, item in enumerate(items))
         if not tasks:
             raise tasks_node.error("got no task level", expected="at least one task level")
     task = tasks[0]
-    level = keys["control_level"].string(choices=CONTROL_LEVELS) if "control_level" in keys else "velocity"
     null_space_damping = DEFAULT_NULL_SPACE_DAMPING if level == "acceleration" else 0.0
     if "null_space_damping" in keys:
         if level != "acceleration":
@@ -309,6 +347,19 @@ def parse_config(root: Node) -> Config:
             raise keys["singularity_damping"].error(
                 f"got {singularity_damping}", expected="a number in [0, 1), a share of J's largest singular value"
             )
+    simulation = (
+        _simulation(keys["simulation"], task, level)
+        if "simulation" in keys
+        else SimulationSpec(gain=(DEFAULT_GAIN[level],))
+    )
+    for key in ("gain", "damping"):  # level 1's feedback: its own, or simulation's (the one-level form)
+        if getattr(task, key) is None:
+            continue
+        if "simulation" in keys and isinstance(keys["simulation"].value, dict) and key in keys["simulation"].value:
+            raise tasks_node.error(
+                f"level 1's {key!r} is given twice", expected=f"'{key}' in the first task or in 'simulation', not both"
+            )
+        simulation = replace(simulation, **{key: getattr(task, key)})
     return Config(
         file=root.file,
         robot=_robot(keys["robot"]),
@@ -316,9 +367,7 @@ def parse_config(root: Node) -> Config:
         tasks=tasks,
         joint_limits=_joint_limits(keys["joint_limits"]) if "joint_limits" in keys else JointLimitsSpec(),
         control_points=control_points,
-        simulation=_simulation(keys["simulation"], task, level)
-        if "simulation" in keys
-        else SimulationSpec(gain=(DEFAULT_GAIN[level],)),
+        simulation=simulation,
         control_level=level,
         null_space_damping=null_space_damping,
         singularity_damping=singularity_damping,
@@ -366,13 +415,70 @@ def _components(node: Node, allowed: tuple[str, ...]) -> tuple[str, ...]:
     return components
 
 
-def _task(node: Node) -> TaskSpec:
-    keys = node.mapping(("frame", "components"), required=("frame", "components"))
+def _task(node: Node, level: str, *, first: bool) -> TaskSpec:
+    """A frame task ``{frame, components, gain, damping, path}`` or a posture task ``{posture: {...}}``."""
+    if isinstance(node.value, dict) and "posture" in node.value:
+        if first:
+            raise node.error("the first task level is a posture task", expected="a frame task at level 1")
+        return _posture_task(node, level)
+    keys = node.mapping(("frame", "components", "gain", "damping", "path"), required=("frame", "components"))
+    components = _components(keys["components"], LINEAR + ANGULAR)
+    if "path" in keys and first:
+        raise keys["path"].error("level 1's path is 'simulation: path'", expected="no 'path' in the first level")
+    path = None
+    if "path" in keys:
+        spec = PathSpec(*_path(keys["path"], components))
+        path = spec if spec.waypoints else None
     return TaskSpec(
         frame=keys["frame"].string(),
-        components=_components(keys["components"], LINEAR + ANGULAR),
+        components=components,
+        **_gains(keys, len(components), level),
+        path=path,
         where=Located.of(keys["frame"]),
     )
+
+
+def _posture_task(node: Node, level: str) -> TaskSpec:
+    """``{posture: {q: [...] | reference, joints: [...], gain, damping}}``: the joints towards ``q``."""
+    outer = node.mapping(("posture",), required=("posture",))
+    keys = outer["posture"].mapping(("q", "joints", "gain", "damping"))
+    posture = None
+    if "q" in keys and keys["q"].value != "reference":
+        posture = tuple(item.number(unit="rad or m") for item in keys["q"].sequence("numbers, or 'reference'"))
+    joints = ()
+    if "joints" in keys:
+        joints = tuple(item.string() for item in keys["joints"].sequence("joint names"))
+        if not joints or len(set(joints)) != len(joints):
+            raise keys["joints"].error(f"got {list(joints)}", expected="a non-empty list of distinct joint names")
+    return TaskSpec(
+        frame=None,
+        components=joints,
+        **_gains(keys, len(joints) or None, level),
+        posture=posture,
+        where=Located.of(keys.get("q", outer["posture"])),
+    )
+
+
+def _gains(keys: dict, size: int | None, level: str) -> dict:
+    """``gain`` (``K_p``) and ``damping`` (``K_d``, acceleration level) of a task, one value or one per
+    component (``size``; ``None``: a posture over every joint, one value)."""
+    unit = "1/s^2" if level == "acceleration" else "1/s"
+    gains = {"gain": None, "damping": None}
+    if "damping" in keys and level != "acceleration":
+        raise keys["damping"].error(
+            "'damping' applies at the acceleration level", expected="'control_level: acceleration'"
+        )
+    for key, key_unit in (("gain", unit), ("damping", "1/s")):
+        if key in keys:
+            node = keys[key]
+            gains[key] = (
+                node.numbers(size, unit=key_unit, what="one per task component")
+                if size
+                else (node.number(unit=key_unit),)
+            )
+            if any(g <= 0 for g in gains[key]):
+                raise node.error(f"got {list(gains[key])}", expected=f"positive gains in {key_unit}")
+    return gains
 
 
 def _box(node: Node, size: int, unit: str, what: str, *, symmetric_number: bool = False, keep: bool = False) -> Box:
@@ -601,37 +707,7 @@ def _simulation(node: Node, task: TaskSpec, level: str) -> SimulationSpec:
             raise keys[key].error(
                 f"{key!r} applies at the acceleration level", expected="'control_level: acceleration'"
             )
-    size = sum(c in LINEAR for c in task.components)
-    waypoints, durations = (), ()
-    if "path" in keys:
-        path = keys["path"].mapping(("start", "end", "waypoints", "duration", "durations", "orientations"))
-        if ("waypoints" in path) == ("start" in path or "end" in path):
-            raise keys["path"].error("a path is either 'start' and 'end' or 'waypoints'", expected="one of the two")
-        if "waypoints" in path:
-            points = path["waypoints"].sequence("points")
-            if len(points) < 2:
-                raise path["waypoints"].error(f"got {len(points)} point(s)", expected="at least 2 waypoints")
-        else:
-            for key in ("start", "end"):
-                if key not in path:
-                    raise keys["path"].error(f"missing key {key!r}", expected="both 'start' and 'end'")
-            points = [path["start"], path["end"]]
-        waypoints = tuple(_path_point(point, size) for point in points)
-        if ("duration" in path) == ("durations" in path):
-            raise keys["path"].error(
-                "the path needs exactly one of 'duration' and 'durations'",
-                expected="'duration' (s, split by length) or 'durations' (s, per segment)",
-            )
-        if "duration" in path:
-            durations = (path["duration"].number(positive=True, unit="s"),)
-        else:
-            durations = _exact_list(path["durations"], len(waypoints) - 1, "s")
-            if any(d <= 0 for d in durations):
-                raise path["durations"].error(f"got {list(durations)}", expected="positive durations in s")
-        if "orientations" in path:
-            orientations = _orientations(path["orientations"], len(waypoints), task)
-    if "path" not in keys or "orientations" not in path:
-        orientations = ()
+    waypoints, durations, orientations = _path(keys["path"], task.components) if "path" in keys else ((), (), ())
     unit = "1/s^2" if level == "acceleration" else "1/s"
     gains = {"gain": (DEFAULT_GAIN[level],), "damping": None}
     for key, key_unit in (("gain", unit), ("damping", "1/s")):
@@ -654,9 +730,40 @@ def _simulation(node: Node, task: TaskSpec, level: str) -> SimulationSpec:
     )
 
 
-def _orientations(node: Node, count: int, task: TaskSpec) -> tuple:
+def _path(node: Node, components: tuple[str, ...]) -> tuple[tuple, tuple, tuple]:
+    """``(waypoints, durations, orientations)`` of a ``path:`` for a task of these components."""
+    size = sum(c in LINEAR for c in components)
+    path = node.mapping(("start", "end", "waypoints", "duration", "durations", "orientations"))
+    if ("waypoints" in path) == ("start" in path or "end" in path):
+        raise node.error("a path is either 'start' and 'end' or 'waypoints'", expected="one of the two")
+    if "waypoints" in path:
+        points = path["waypoints"].sequence("points")
+        if len(points) < 2:
+            raise path["waypoints"].error(f"got {len(points)} point(s)", expected="at least 2 waypoints")
+    else:
+        for key in ("start", "end"):
+            if key not in path:
+                raise node.error(f"missing key {key!r}", expected="both 'start' and 'end'")
+        points = [path["start"], path["end"]]
+    waypoints = tuple(_path_point(point, size) for point in points)
+    if ("duration" in path) == ("durations" in path):
+        raise node.error(
+            "the path needs exactly one of 'duration' and 'durations'",
+            expected="'duration' (s, split by length) or 'durations' (s, per segment)",
+        )
+    if "duration" in path:
+        durations = (path["duration"].number(positive=True, unit="s"),)
+    else:
+        durations = _exact_list(path["durations"], len(waypoints) - 1, "s")
+        if any(d <= 0 for d in durations):
+            raise path["durations"].error(f"got {list(durations)}", expected="positive durations in s")
+    orientations = _orientations(path["orientations"], len(waypoints), components) if "orientations" in path else ()
+    return waypoints, durations, orientations
+
+
+def _orientations(node: Node, count: int, components: tuple[str, ...]) -> tuple:
     """One orientation per waypoint: ``start``, ``{rpy: [r, p, y]}`` (rad) or ``{quaternion: [x, y, z, w]}``."""
-    if not any(c in ANGULAR for c in task.components):
+    if not any(c in ANGULAR for c in components):
         raise node.error(
             "orientations need an angular task", expected="task components among wx wy wz (or no 'orientations')"
         )

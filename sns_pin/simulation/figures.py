@@ -8,6 +8,7 @@ a notebook shows them as the value of a cell.
 2. Task position errors and the scale factor over time.
 3. Joint positions and velocities with their bounds.
 4. Cartesian rows (control-point coordinates, half-spaces ``n . p``) and their velocities, with their bounds.
+5. A stack of tasks: each level's error and scale over time, and its status.
 """
 
 from __future__ import annotations
@@ -208,10 +209,37 @@ def figure_control_points(trajectory: Trajectory):
     )
 
 
+def figure_levels(trajectory: Trajectory):
+    """Fig. 5 (a stack of tasks): each level's tracking error (log scale: m for positions, rad for angles and
+    joints) and scale, with the steps where a level is not met (neither ``ok`` nor ``scaled``) shaded."""
+    levels = len(trajectory.level_names)
+    fig = Figure(figsize=(7, 2.2 * levels + 0.6))
+    axes = fig.subplots(levels, 1, sharex=True, squeeze=False)[:, 0]
+    t = trajectory.t
+    for k, ax in enumerate(axes):
+        ax.semilogy(t, np.maximum(trajectory.level_error[:, k], 1e-12), color="tab:blue")
+        ax.set_ylabel("|error|", color="tab:blue")
+        ax.set_title(f"level {k + 1}: {trajectory.level_names[k]}", fontsize=9)
+        ax.grid(alpha=0.3)
+        missed = ~np.isin(trajectory.level_status[:, k], ("ok", "scaled"))
+        if missed.any():
+            ax.fill_between(t, 0, 1, where=missed, transform=ax.get_xaxis_transform(), color="0.85", label="not met")
+            ax.legend(fontsize=7, loc="upper left")
+        scale = ax.twinx()
+        scale.plot(t, trajectory.level_scale[:, k], color="tab:purple")
+        scale.set_ylim(-0.05, 1.05)
+        scale.set_ylabel("scale", color="tab:purple")
+    axes[0].figure.suptitle("Fig. 5: the stack of tasks, highest priority first")
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    return fig
+
+
 def save_figures(
     trajectory: Trajectory, controller: Controller, folder: str | Path, stop: Callable[[], bool] | None = None
 ) -> list[Path]:
-    """Write the four figures as PNG files into ``folder``; returns their paths.
+    """Write the figures (Fig. 4 with control points, Fig. 5 with a stack) as PNG files into ``folder``; returns
+    their paths.
 
     ``stop`` is polled before each figure; when it returns True, ``KeyboardInterrupt`` is raised
     there (``sns-pin simulate`` turns Ctrl-C into it, so that none lands inside matplotlib).
@@ -225,6 +253,8 @@ def save_figures(
     }
     if len(trajectory.cartesian_rows):
         figures["fig4_control_points.png"] = lambda: figure_control_points(trajectory)
+    if len(trajectory.level_names) > 1:
+        figures["fig5_levels.png"] = lambda: figure_levels(trajectory)
     paths = []
     for name, figure in figures.items():
         if stop is not None and stop():

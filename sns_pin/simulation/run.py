@@ -32,11 +32,12 @@ import numpy as np
 import pinocchio as pin
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-from sns_pin.config.schema import ANGULAR, LINEAR, SimulationSpec
+from sns_pin.config.schema import ANGULAR, DEFAULT_GAIN, LINEAR, PathSpec, SimulationSpec
 from sns_pin.controller import Controller
 from sns_pin.simulation.path import TaskPath
 from sns_pin.simulation.preflight import initial_configuration, initial_velocity
 from sns_pin.simulation.trajectory import RECORDED, Trajectory
+from sns_pin.solver import StackResult
 
 #: Runs with at least this many steps show a progress bar (about a second at 1 ms a step).
 PROGRESS_STEPS = 1000
@@ -71,19 +72,14 @@ def simulate(
     components = controller.task_components
     linear = [LINEAR.index(c) for c in components if c in LINEAR]
     angular = [ANGULAR.index(c) for c in components if c in ANGULAR]
-    is_linear = np.array([c in LINEAR for c in components])
-    gain = np.broadcast_to(np.array(spec.gain, dtype=float), (len(components),))
     second_order = controller.level == "acceleration"
-    damping = np.broadcast_to(
-        2.0 * np.sqrt(gain) if spec.damping is None else np.array(spec.damping, dtype=float), (len(components),)
-    )
 
     q = initial_configuration(controller, spec)
     dq = initial_velocity(controller, spec) if second_order else None
     first = controller.problem(q, dq)
-    path = TaskPath.from_spec(spec, first.task_position[linear], first.task_rotation)
+    trackers = _trackers(controller, spec, first)
+    path = trackers[0].path
     steps = int(round(path.duration / T)) + 1
-
     log = {name: [] for name in RECORDED}
     rows = len(controller.row_names)
     show = steps >= PROGRESS_STEPS if progress is None else progress
@@ -105,19 +101,15 @@ def simulate(
                 t = k * T
                 problem = first if k == 0 else controller.problem(q, dq)
                 limits = controller.limits  # in force at this step (a program may change them between steps)
-                x_des, xdot_des = path.sample(t)
-                rotation_des, omega_des = path.sample_rotation(t)
+                commands = [
+                    tracker.command(t, level, second_order)
+                    for tracker, level in zip(trackers, problem.tasks, strict=True)
+                ]
+                result = controller.solve(problem, np.concatenate([command for command, _ in commands]))
+                x_des, _ = path.sample(t)
+                rotation_des, _ = path.sample_rotation(t)
                 rotation_error = pin.log3(rotation_des @ problem.task_rotation.T)  # rad, world axes
-                error = np.empty(len(components))
-                error[is_linear] = x_des - problem.task_position[linear]
-                error[~is_linear] = rotation_error[angular]
-                feedforward = np.empty(len(components))
-                feedforward[is_linear] = xdot_des
-                feedforward[~is_linear] = omega_des[angular]
-                if second_order:  # the commanded task acceleration (the path's is 0 between its knots)
-                    result = controller.solve(
-                        problem, damping * (feedforward - problem.tasks[0].velocity) + gain * error
-                    )
+                if second_order:
                     motion = {
                         "dq": problem.dq,
                         "ddq": result.ddq,
@@ -125,18 +117,18 @@ def simulate(
                         "a_ddot": problem.A @ result.ddq + problem.row_drift,
                     }
                 else:
-                    result = controller.solve(problem, feedforward + gain * error)
                     motion = {"dq": result.dq, "ddq": (), "a_dot": problem.A @ result.dq, "a_ddot": ()}
+                levels = _levels(result)
                 active = np.zeros(rows, dtype=bool)
-                active[list(result.active)] = True
+                active[list(levels["active"])] = True
                 limiting = np.zeros(rows, dtype=bool)
-                limiting[list(result.limiting)] = True
+                limiting[list(levels["limiting"])] = True
                 for name, value in (
                     ("t", t),
                     ("q", problem.q),
                     ("dq", motion["dq"]),
                     ("ddq", motion["ddq"]),
-                    ("scale", result.scale),
+                    ("scale", levels["scales"][0]),
                     ("x", problem.task_position[linear]),
                     ("x_des", x_des),
                     ("orientation_error", rotation_error[angular]),
@@ -148,7 +140,7 @@ def simulate(
                     ("b_max", problem.b_max),
                     ("active", active),
                     ("limiting", limiting),
-                    ("status", result.status.value),
+                    ("status", levels["statuses"][0]),
                     ("iterations", result.iterations),
                     ("position_min", limits.position_min),
                     ("position_max", limits.position_max),
@@ -157,6 +149,10 @@ def simulate(
                     ("acceleration_min", limits.acceleration_min),
                     ("acceleration_max", limits.acceleration_max),
                     ("row_directions", controller.rows.directions),
+                    ("level_scale", levels["scales"]),
+                    ("level_error", [error for _, error in commands]),
+                    ("level_residual", levels["residuals"]),
+                    ("level_status", levels["statuses"]),
                 ):
                     log[name].append(value)
                 if second_order:
@@ -172,12 +168,90 @@ def simulate(
 
     while True:  # a Ctrl-C while the log is put together: the steps done are complete, build it again
         try:
-            return _trajectory(controller, log, len(linear), components, interrupted)
+            return _trajectory(controller, log, len(linear), components, interrupted, trackers)
         except KeyboardInterrupt:
             interrupted = True
 
 
-def _trajectory(controller: Controller, log: dict, linear: int, components, interrupted: bool) -> Trajectory:
+class _Tracker:
+    """One task level's feedback: its command from its error and its path's feed-forward.
+
+    A frame level tracks its path's position (linear components) and orientation (angular ones, error
+    ``log3(R_d R^T)``, world axes); a posture level its target configuration (``TaskLevel.error``), at rest.
+    Velocity level: ``xdot_d + K_p e``; acceleration level: ``K_d (xdot_d - J dq) + K_p e``.
+    """
+
+    def __init__(self, name: str, components, gain, damping, path: TaskPath | None) -> None:
+        size = len(components)
+        self.name = name
+        self.path = path
+        self.linear = [LINEAR.index(c) for c in components if c in LINEAR] if path is not None else []
+        self.angular = [ANGULAR.index(c) for c in components if c in ANGULAR] if path is not None else []
+        self.is_linear = np.array([c in LINEAR for c in components]) if path is not None else np.zeros(size, bool)
+        self.gain = np.broadcast_to(np.array(gain, dtype=float), (size,))
+        self.damping = np.broadcast_to(
+            2.0 * np.sqrt(self.gain) if damping is None else np.array(damping, dtype=float), (size,)
+        )
+
+    def command(self, t: float, level, second_order: bool) -> tuple[np.ndarray, float]:
+        """``(command, |error|)`` at time ``t`` (s) for the level's evaluated :class:`TaskLevel`."""
+        if self.path is None:  # a posture: its error, held at rest
+            error, feedforward = np.asarray(level.error), np.zeros(len(level.error))
+        else:
+            x_des, xdot_des = self.path.sample(t)
+            rotation_des, omega_des = self.path.sample_rotation(t)
+            error = np.empty(len(self.is_linear))
+            error[self.is_linear] = x_des - level.position[self.linear]
+            error[~self.is_linear] = pin.log3(rotation_des @ level.rotation.T)[self.angular]
+            feedforward = np.empty(len(self.is_linear))
+            feedforward[self.is_linear] = xdot_des
+            feedforward[~self.is_linear] = omega_des[self.angular]
+        if second_order:  # the commanded task acceleration (the path's is 0 between its knots)
+            command = self.damping * (feedforward - level.velocity) + self.gain * error
+        else:
+            command = feedforward + self.gain * error
+        return command, float(np.linalg.norm(error))
+
+
+def _trackers(controller: Controller, spec: SimulationSpec, first) -> list[_Tracker]:
+    """Each level's :class:`_Tracker`: level 1 on ``spec``'s path and gains, the others on their own (a frame
+    level without a path holds its pose at ``q0``)."""
+    level = controller.level
+    trackers = []
+    for k, (task, evaluated) in enumerate(zip(controller.config.tasks, first.tasks, strict=True)):
+        if task.is_posture:
+            gain = task.gain or (DEFAULT_GAIN[level],)
+            trackers.append(_Tracker("posture", evaluated.components, gain, task.damping, None))
+            continue
+        linear = [LINEAR.index(c) for c in task.components if c in LINEAR]
+        path_spec = spec if k == 0 else (task.path or PathSpec())
+        path = TaskPath.from_spec(path_spec, evaluated.position[linear], evaluated.rotation)
+        gain, damping = (spec.gain, spec.damping) if k == 0 else (task.gain or (DEFAULT_GAIN[level],), task.damping)
+        trackers.append(_Tracker(f"{task.frame}: {' '.join(task.components)}", task.components, gain, damping, path))
+    return trackers
+
+
+def _levels(result) -> dict:
+    """What the log keeps of a step's :class:`SNSResult` or :class:`StackResult`, per level."""
+    if isinstance(result, StackResult):
+        active = sorted({row for rows in result.active for row in rows})
+        return {
+            "scales": list(result.scales),
+            "statuses": [status.value for status in result.statuses],
+            "residuals": list(result.residuals),
+            "active": active,
+            "limiting": (),
+        }
+    return {
+        "scales": [result.scale],
+        "statuses": [result.status.value],
+        "residuals": [result.task_residual],
+        "active": result.active,
+        "limiting": result.limiting,
+    }
+
+
+def _trajectory(controller: Controller, log: dict, linear: int, components, interrupted: bool, trackers) -> Trajectory:
     """The :class:`Trajectory` of the recorded lists (a Ctrl-C can land between two appends: whole steps only)."""
     model, rows = controller.model, len(controller.rows)
     steps_done = min(len(values) for values in log.values())
@@ -203,6 +277,10 @@ def _trajectory(controller: Controller, log: dict, linear: int, components, inte
         "acceleration_min": rows,
         "acceleration_max": rows,
         "row_directions": (rows, 3),
+        "level_scale": len(trackers),
+        "level_error": len(trackers),
+        "level_residual": len(trackers),
+        "level_status": len(trackers),
     }
     arrays = {
         name: np.array(values[:steps_done]) if steps_done else np.zeros((0, *np.atleast_1d(widths.get(name, ()))))
@@ -216,6 +294,7 @@ def _trajectory(controller: Controller, log: dict, linear: int, components, inte
         row_kinds=info.kinds,
         row_points=info.points,
         row_cartesian=info.cartesian,
+        level_names=tuple(tracker.name for tracker in trackers),
         task_components=tuple(c for c in components if c in LINEAR),
         angular_components=tuple(c for c in components if c in ANGULAR),
         sampling_time=controller.sampling_time,

@@ -38,6 +38,10 @@ RECORDED = (
     "acceleration_min",
     "acceleration_max",
     "row_directions",
+    "level_scale",
+    "level_error",
+    "level_residual",
+    "level_status",
 )
 
 
@@ -79,6 +83,12 @@ class Trajectory:
         row_cartesian: Whether each row is measured in the world (``n . p``), (c,).
         row_directions: World unit vector ``n`` of each Cartesian row at each step (its value is
             ``n . p``), zeros for joint rows, (N, c, 3).
+        level_scale: Each task level's scale, (N, L) (level 1's is ``scale``).
+        level_error: Each task level's tracking error, the norm of its error vector (m for position
+            components, rad for orientation and revolute joints), (N, L).
+        level_residual: Each level's ``|J_k dq - s_k xdot_k|`` (the command in its units), (N, L).
+        level_status: Each level's solver status, (N, L) strings.
+        level_names: What each level is: ``frame: x y z``, ``posture``..., (L,).
         task_components: Names of the columns of ``x`` (d,).
         angular_components: Names of the columns of ``orientation_error`` (a,).
         sampling_time: T, s.
@@ -117,6 +127,11 @@ class Trajectory:
     row_points: tuple[str, ...]
     row_cartesian: np.ndarray
     row_directions: np.ndarray
+    level_scale: np.ndarray
+    level_error: np.ndarray
+    level_residual: np.ndarray
+    level_status: np.ndarray
+    level_names: tuple[str, ...]
     task_components: tuple[str, ...]
     angular_components: tuple[str, ...]
     sampling_time: float
@@ -230,4 +245,5 @@ class Trajectory:
                 else:
                     values[field.name] = value
         values["status"] = values["status"].astype(str)
+        values["level_status"] = values["level_status"].astype(str)
         return cls(**values)
