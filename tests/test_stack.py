@@ -10,8 +10,9 @@ from scipy.optimize import linprog
 
 import sns_pin
 from sns_pin import InputError, SNSOptions, SNSStatus, solve_stack
+from sns_pin.solver import stack
 from tests.conftest import FULL
-from tests.problems import BOX_FAMILIES, FAMILIES, USER_FAMILIES, bound_tolerance, make_problem
+from tests.problems import BOX_FAMILIES, FAMILIES, USER_FAMILIES, bound_tolerance, make_problem, needs_kernel
 
 STACK_FAMILIES = ("plain", "near_limit", "rank_deficient", "zero_outside", "locked", "crowded", "tight") + BOX_FAMILIES
 #: How a level below the first is made.
@@ -109,12 +110,18 @@ def check_stack(problem, levels, result, optimal: bool) -> None:
             assert best is None or np.linalg.norm(J @ dq - best * xdot) <= 1e-6 * size, (k, status, best)
 
 
+def reference_stack(levels, A, b_min, b_max, *, options):
+    """The numpy reference of the stack (what runs without the C extension)."""
+    return stack.reference(stack._levels(levels, A, b_min, b_max), options, None)
+
+
+@pytest.mark.parametrize("implementation", [solve_stack, reference_stack], ids=["solve_stack", "reference"])
 @pytest.mark.parametrize("optimal", [False, True], ids=["greedy", "optimal"])
 @settings(max_examples=EXAMPLES, deadline=None)
 @given(seed=st.integers(0, 2**62), family=st.sampled_from(STACK_FAMILIES))
-def test_a_stack_holds_its_bounds_and_every_met_level_against_a_lexicographic_lp(seed, family, optimal):
+def test_a_stack_holds_its_bounds_and_every_met_level_against_a_lexicographic_lp(seed, family, optimal, implementation):
     problem, levels = make_stack(seed, family)
-    result = solve_stack(levels, problem.A, problem.b_min, problem.b_max, options=SNSOptions(optimal=optimal))
+    result = implementation(levels, problem.A, problem.b_min, problem.b_max, options=SNSOptions(optimal=optimal))
     check_stack(problem, levels, result, optimal)
 
 
@@ -195,3 +202,23 @@ def test_bad_levels_are_named():
         solve_stack([], A, -b, b)
     with pytest.raises(TypeError, match=r"levels\[0\] must be a pair"):
         solve_stack([np.eye(2)], A, -b, b)
+
+
+@needs_kernel
+def test_the_c_stack_takes_the_references_decisions():
+    """The C stack (``_entry.c``, ``_stack.c``) and the numpy reference (``stack.reference``) work in different
+    bases of the same null spaces (Jacobi against LAPACK's SVD): they agree on each level's status and scale
+    but where rounding tips a greedy decision (ties, ranks at the threshold), and both meet the LP oracle."""
+    total = agreed = 0
+    for seed in range(40 if not FULL else 200):
+        for family in STACK_FAMILIES:
+            problem, levels = make_stack(seed, family)
+            if len(levels) == 1:
+                continue
+            for options in (SNSOptions(), SNSOptions(optimal=True)):
+                fast = solve_stack(levels, problem.A, problem.b_min, problem.b_max, options=options)
+                slow = stack.reference(stack._levels(levels, problem.A, problem.b_min, problem.b_max), options, None)
+                total += 1
+                same = [a == b or {a, b} <= set(MET) for a, b in zip(fast.statuses, slow.statuses, strict=True)]
+                agreed += all(same) and np.allclose(fast.scales, slow.scales, rtol=0.0, atol=1e-6)
+    assert agreed >= 0.97 * total, (agreed, total)

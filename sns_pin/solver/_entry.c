@@ -28,6 +28,7 @@
 
 #include "_dense.h"
 #include "_exact.h"
+#include "_stack.h"
 
 enum { RESULT_FIELDS = 10, MULTIPLIER_FIELDS = 2 };
 enum { SMALL = 128 }; /* active and limiting rows kept on the stack, 64 each */
@@ -520,6 +521,280 @@ static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t 
     return handled;
 }
 
+/* The kernel's status code of an SNSStatus member (its index in statuses), or -1. */
+static int64_t status_code(PyObject *status) {
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(statuses); i++)
+        if (PyTuple_GET_ITEM(statuses, i) == status)
+            return i;
+    return -1;
+}
+
+/* A plain float64 array over data (not owned: it must outlive the array), 1-D (cols < 0) or rows x cols. */
+static PyObject *view_of(double *data, npy_intp rows, npy_intp cols) {
+    npy_intp dims[2] = {rows, cols};
+    return PyArray_SimpleNewFromData(cols < 0 ? 1 : 2, dims, NPY_DOUBLE, data);
+}
+
+/* One level's single-task solve of (JZ, target, AZ, lower, upper) with these tolerances: its SNSResult, or
+ * NULL with an exception; Py_None when it returned none (a fault: the level keeps the answer above). */
+static PyObject *level_solve(double *JZ, double *target, double *AZ, double *lower, double *upper, npy_intp m,
+                             npy_intp r, npy_intp c, const double *tolerances, int finish) {
+    PyObject *arrays[5] = {view_of(JZ, m, r), view_of(target, m, -1), view_of(AZ, c, r), view_of(lower, c, -1),
+                           view_of(upper, c, -1)};
+    PyObject *result = NULL;
+    if (arrays[0] && arrays[1] && arrays[2] && arrays[3] && arrays[4])
+        result = solved(arrays, tolerances, finish);
+    for (int i = 0; i < 5; i++)
+        Py_XDECREF(arrays[i]);
+    if (result != NULL && !Py_IS_TYPE(result, result_type)) {
+        Py_DECREF(result);
+        Py_RETURN_NONE;
+    }
+    return result;
+}
+
+/* stack(levels, A, b_min, b_max, bound_tol, rank_tol, dependence_tol, damping, optimal, rest): stack.py's
+ * solve_stack for plain arrays, its levels after the first in _stack.c and each level's solve by solved():
+ * (dq, scales, statuses, active, iterations, max_violation, residuals); None for arguments to convert (or a
+ * level below the first with NaN or inf: stack.py names it), level 1's fault tuple. */
+static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "stack takes (levels, A, b_min, b_max, bound_tol, rank_tol, "
+                                         "dependence_tol, damping, optimal, rest)");
+        return NULL;
+    }
+    if (result_type == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "sns_pin.solver._entry: bind() was not called");
+        return NULL;
+    }
+    double tolerances[SETTINGS];
+    int optimal;
+    if (tolerances_of(args + 4, tolerances) < 0 || (optimal = PyObject_IsTrue(args[8])) < 0)
+        return NULL;
+    if (optimal && tolerances[DAMPING] > 0.0)
+        return refuse_damped_optimal();
+    int finish = optimal ? EXACT : EXACT_WHEN_NEEDED;
+    PyArrayObject *A = plain(args[1], 2), *b_min = plain(args[2], 1), *b_max = plain(args[3], 1), *rest = NULL;
+    if (!(PyList_Check(args[0]) || PyTuple_Check(args[0])) || !A || !b_min || !b_max)
+        Py_RETURN_NONE;
+    npy_intp n = PyArray_DIM(A, 1), c = PyArray_DIM(A, 0), count = PySequence_Fast_GET_SIZE(args[0]), m_max = 0;
+    if (args[9] != Py_None && ((rest = plain(args[9], 1)) == NULL || PyArray_DIM(rest, 0) != n))
+        Py_RETURN_NONE;
+    if (count == 0 || n == 0 || PyArray_DIM(b_min, 0) != c || PyArray_DIM(b_max, 0) != c)
+        Py_RETURN_NONE;
+    PyObject **items = PySequence_Fast_ITEMS(args[0]);
+    for (npy_intp k = 0; k < count; k++) { /* every level a pair of plain arrays of matching shapes */
+        PyObject *pair = items[k];
+        if (!(PyTuple_Check(pair) || PyList_Check(pair)) || PySequence_Fast_GET_SIZE(pair) != 2)
+            Py_RETURN_NONE;
+        PyArrayObject *J = plain(PySequence_Fast_GET_ITEM(pair, 0), 2), *x = plain(PySequence_Fast_GET_ITEM(pair, 1), 1);
+        if (!J || !x || PyArray_DIM(J, 1) != n || PyArray_DIM(J, 0) == 0 || PyArray_DIM(x, 0) != PyArray_DIM(J, 0))
+            Py_RETURN_NONE;
+        npy_intp m = PyArray_DIM(J, 0);
+        m_max = m > m_max ? m : m_max;
+        const double *data_J = PyArray_DATA(J), *data_x = PyArray_DATA(x);
+        for (npy_intp i = 0; k > 0 && i < m * n; i++) /* level 1's values: its solve scans them */
+            if (!isfinite(data_J[i]))
+                Py_RETURN_NONE;
+        for (npy_intp i = 0; k > 0 && i < m; i++)
+            if (!isfinite(data_x[i]))
+                Py_RETURN_NONE;
+    }
+    /* work: Z, below (n x n), JZ (m_max x n), target (m_max), base, dq, answer (n), AZ (c x n), lower, upper,
+     * near (c), then the level's (sns_level_work) */
+    size_t doubles = 2 * n * n + m_max * n + m_max + 3 * n + c * n + 3 * c + sns_level_work(m_max, n);
+    double *work = PyMem_Malloc(sizeof(double) * (doubles + 1));
+    PyObject *scales = PyTuple_New(count), *codes = PyTuple_New(count), *actives = PyTuple_New(count);
+    double *residual_of = PyMem_Malloc(sizeof(double) * count);
+    PyObject *answer_dq = NULL, *output = NULL;
+    if (work == NULL || residual_of == NULL || scales == NULL || codes == NULL || actives == NULL) {
+        if (work == NULL || residual_of == NULL)
+            PyErr_NoMemory();
+        goto done;
+    }
+    double *Z = work, *below = Z + n * n, *JZ = below + n * n, *target = JZ + m_max * n, *base = target + m_max;
+    double *dq = base + n, *answer = dq + n, *AZ = answer + n, *lower = AZ + c * n, *upper = lower + c;
+    double *near = upper + c, *level_work = near + c;
+    int64_t *status_of = PyMem_Malloc(sizeof(int64_t) * count);
+    double *scale_of = PyMem_Malloc(sizeof(double) * count);
+    if (status_of == NULL || scale_of == NULL) {
+        PyMem_Free(status_of);
+        PyMem_Free(scale_of);
+        PyErr_NoMemory();
+        goto done;
+    }
+    int64_t iterations = 0, r = n;
+    for (npy_intp i = 0; i < n * n; i++)
+        Z[i] = i % (n + 1) == 0 ? 1.0 : 0.0;
+    for (npy_intp i = 0; i < n; i++)
+        dq[i] = 0.0;
+    int failed = 0;
+    for (npy_intp k = 0; k < count && !failed; k++) {
+        PyObject *pair = items[k];
+        PyArrayObject *J = (PyArrayObject *)PySequence_Fast_GET_ITEM(pair, 0);
+        PyArrayObject *x = (PyArrayObject *)PySequence_Fast_GET_ITEM(pair, 1);
+        npy_intp m = PyArray_DIM(J, 0);
+        const double *level_rest = k == count - 1 && rest != NULL ? PyArray_DATA(rest) : NULL;
+        PyObject *rows = NULL;
+        if (k > 0 && status_of[0] == SNS_INFEASIBLE) { /* no velocity holds the bounds: serve none below */
+            status_of[k] = SNS_INFEASIBLE;
+            scale_of[k] = 0.0;
+            PyTuple_SET_ITEM(actives, k, PyTuple_New(0));
+            continue;
+        }
+        if (k == 0 && level_rest == NULL) { /* level 1 as solve() gives it */
+            PyObject *first[5] = {(PyObject *)J, (PyObject *)x, (PyObject *)A, (PyObject *)b_min, (PyObject *)b_max};
+            PyObject *result = solved(first, tolerances, finish);
+            if (result == NULL || !Py_IS_TYPE(result, result_type)) { /* NULL, None or level 1's fault */
+                output = result;
+                failed = 1;
+                break;
+            }
+            memcpy(dq, PyArray_DATA((PyArrayObject *)PyTuple_GET_ITEM(result, 0)), sizeof(double) * n);
+            status_of[0] = status_code(PyTuple_GET_ITEM(result, 2));
+            scale_of[0] = PyFloat_AsDouble(PyTuple_GET_ITEM(result, 1));
+            iterations += PyLong_AsLongLong(PyTuple_GET_ITEM(result, 4));
+            rows = PyTuple_GET_ITEM(result, 3);
+            Py_INCREF(rows);
+            PyTuple_SET_ITEM(actives, 0, rows);
+            Py_DECREF(result);
+            sns_level level;
+            sns_level_prepare(PyArray_DATA(J), PyArray_DATA(x), m, n, dq, Z, r, tolerances[1], NULL, JZ, target,
+                              base, below, level_work, &level);
+            memcpy(Z, below, sizeof(double) * n * level.left);
+            r = level.left;
+            continue;
+        }
+        sns_level level;
+        sns_level_prepare(PyArray_DATA(J), PyArray_DATA(x), m, n, dq, Z, r, tolerances[1], level_rest, JZ, target,
+                          base, below, level_work, &level);
+        PyObject *inner = NULL;
+        int kept = 0;
+        memcpy(answer, base, sizeof(double) * n);
+        if (r > 0) {
+            sns_product(PyArray_DATA(A), Z, c, n, r, AZ);
+            double tight = sns_shifted_boxes(PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), base, n, c,
+                                             tolerances[0], lower, upper, near);
+            sns_out_of_reach(PyArray_DATA(A), AZ, n, r, c, lower, upper);
+            double attempt[SETTINGS];
+            memcpy(attempt, tolerances, sizeof(attempt));
+            kept = 1;
+            /* the boxes with the solve's tolerance, with the one the shift needs, then with the boxes of zero
+             * width widened by their tolerance (the rounding of the shift can leave them empty) */
+            for (int turn = 0; turn < 3 && kept; turn++) {
+                if (turn == 1 && !(tight < tolerances[0]))
+                    continue;
+                attempt[0] = turn == 1 ? tight : tolerances[0];
+                const double *low = PyArray_DATA(b_min), *high = PyArray_DATA(b_max);
+                for (npy_intp h = 0; turn == 2 && h < c; h++)
+                    if (low[h] == high[h]) { /* a row pinned to a value */
+                        lower[h] -= near[h];
+                        upper[h] += near[h];
+                    }
+                Py_XDECREF(inner);
+                inner = level_solve(JZ, target, AZ, lower, upper, m, r, c, attempt, finish);
+                if (inner == NULL) {
+                    failed = 1;
+                    break;
+                }
+                if (inner == Py_None)
+                    continue;
+                const double *u = PyArray_DATA((PyArrayObject *)PyTuple_GET_ITEM(inner, 0));
+                for (npy_intp i = 0; i < n; i++)
+                    answer[i] = base[i] + dot(Z + i * r, u, r);
+                kept = status_code(PyTuple_GET_ITEM(inner, 2)) == SNS_INFEASIBLE ||
+                       !sns_stack_holds(PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), answer, n, c,
+                                        tolerances[0]);
+            }
+            if (failed)
+                break;
+            if (kept) /* no answer of the level's holds the boxes: the levels above's dq stays */
+                memcpy(answer, dq, sizeof(double) * n);
+        }
+        int met = inner != NULL && inner != Py_None;
+        int64_t inner_status = met ? status_code(PyTuple_GET_ITEM(inner, 2)) : SNS_OK;
+        if (kept || level.conflict || (level.fixed && met && inner_status != SNS_OK)) {
+            status_of[k] = SNS_SINGULAR;
+            scale_of[k] = 0.0;
+        } else if (level.fixed) {
+            status_of[k] = level.fixed_scale == 1.0 ? SNS_OK : SNS_SCALED;
+            scale_of[k] = level.fixed_scale;
+        } else if (!met) { /* nothing asked and nothing left: met */
+            status_of[k] = SNS_OK;
+            scale_of[k] = 1.0;
+        } else {
+            status_of[k] = inner_status;
+            scale_of[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(inner, 1));
+        }
+        if (met) {
+            rows = PyTuple_GET_ITEM(inner, 3);
+            Py_INCREF(rows);
+            iterations += PyLong_AsLongLong(PyTuple_GET_ITEM(inner, 4));
+        } else
+            rows = PyTuple_New(0);
+        PyTuple_SET_ITEM(actives, k, rows);
+        Py_XDECREF(inner);
+        memcpy(dq, answer, sizeof(double) * n);
+        memcpy(Z, below, sizeof(double) * n * level.left);
+        r = level.left;
+    }
+    if (!failed) {
+        double violation = 0.0;
+        const double *rows_A = PyArray_DATA(A), *low = PyArray_DATA(b_min), *high = PyArray_DATA(b_max);
+        for (npy_intp h = 0; h < c; h++) {
+            double row = dot(rows_A + h * n, dq, n);
+            violation = pmax(violation, pmax(row - high[h], low[h] - row));
+        }
+        double speed = length(dq, n);
+        for (npy_intp k = 0; k < count; k++) { /* never claim a direction not kept */
+            PyArrayObject *J = (PyArrayObject *)PySequence_Fast_GET_ITEM(items[k], 0);
+            PyArrayObject *x = (PyArrayObject *)PySequence_Fast_GET_ITEM(items[k], 1);
+            npy_intp m = PyArray_DIM(J, 0);
+            const double *data_J = PyArray_DATA(J), *data_x = PyArray_DATA(x);
+            double miss = 0.0, reached = 0.0;
+            for (npy_intp i = 0; i < m; i++) {
+                double value = dot(data_J + i * n, dq, n);
+                miss += (value - scale_of[k] * data_x[i]) * (value - scale_of[k] * data_x[i]);
+                reached += value * value;
+            }
+            residual_of[k] = sqrt(miss);
+            double size = length(data_x, m) + length(data_J, m * n) * speed;
+            if ((status_of[k] == SNS_OK || status_of[k] == SNS_SCALED) && residual_of[k] > SNS_DIRECTION_TOL * size) {
+                status_of[k] = SNS_SINGULAR;
+                scale_of[k] = 0.0;
+                residual_of[k] = sqrt(reached);
+            }
+        }
+        PyObject *residuals = PyTuple_New(count);
+        answer_dq = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
+        if (residuals != NULL && answer_dq != NULL) {
+            memcpy(PyArray_DATA((PyArrayObject *)answer_dq), dq, sizeof(double) * n);
+            PyArray_CLEARFLAGS((PyArrayObject *)answer_dq, NPY_ARRAY_WRITEABLE);
+            for (npy_intp k = 0; k < count; k++) {
+                PyObject *status = PyTuple_GET_ITEM(statuses, status_of[k]);
+                Py_INCREF(status);
+                PyTuple_SET_ITEM(codes, k, status);
+                PyTuple_SET_ITEM(scales, k, PyFloat_FromDouble(scale_of[k]));
+                PyTuple_SET_ITEM(residuals, k, PyFloat_FromDouble(residual_of[k]));
+            }
+            output = Py_BuildValue("(OOOOLdO)", answer_dq, scales, codes, actives, (long long)iterations, violation,
+                                   residuals);
+        }
+        Py_XDECREF(residuals);
+    }
+    PyMem_Free(status_of);
+    PyMem_Free(scale_of);
+
+done:
+    PyMem_Free(work);
+    PyMem_Free(residual_of);
+    Py_XDECREF(answer_dq);
+    Py_XDECREF(scales);
+    Py_XDECREF(codes);
+    Py_XDECREF(actives);
+    return output;
+}
+
 /* inside(A, dq, b_min, b_max, tol) -> (inside, violation): the solve's final check, on plain arrays. */
 static PyObject *inside(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     PyArrayObject *arrays[5] = {NULL};
@@ -553,6 +828,9 @@ static PyMethodDef methods[] = {
      "solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol, damping[, optimal]) -> SNSResult; "
      "None "
      "for arguments to convert; (code, argument, index) for a value fault. With optimal: finished as solve()."},
+    {"stack", (PyCFunction)(void (*)(void))stack, METH_FASTCALL,
+     "stack(levels, A, b_min, b_max, bound_tol, rank_tol, dependence_tol, damping, optimal, rest) -> (dq, "
+     "scales, statuses, active, iterations, max_violation, residuals); None for arguments to convert."},
     {"inside", (PyCFunction)(void (*)(void))inside, METH_FASTCALL,
      "inside(A, dq, b_min, b_max, tol) -> (bool, violation): the solve's final check of dq."},
     {NULL, NULL, 0, NULL},

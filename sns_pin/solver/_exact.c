@@ -28,6 +28,7 @@
  */
 #include "_exact.h"
 #include "_dense.h"
+#include "_stack.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -111,6 +112,8 @@ static void jacobi(double *G, idx a, idx ld, idx k, double *V, double *sigma) {
         sigma[j] = sqrt(dot(G + j * ld, G + j * ld, k));
     }
 }
+
+void sns_jacobi(double *G, int64_t a, int64_t ld, int64_t k, double *V, double *sigma) { jacobi(G, a, ld, k, V, sigma); }
 
 /* Scratch of the small dense algebra, sized for the largest problem of a solve: K coordinates, R rows. */
 typedef struct {

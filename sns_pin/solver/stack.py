@@ -34,12 +34,19 @@ from sns_pin.solver.inputs import coerced
 from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSStatus
 from sns_pin.solver.sns import solve
 
+try:
+    from sns_pin.solver._entry import stack as _stack
+except ImportError:  # built without a C compiler (or an older build): the numpy reference below
+    _stack = None
+
 #: ``|part outside range(J_k Z)| <= RANGE_TOL * max(|xdot_k|, |J_k dq_{k-1}|)`` counts as none: well
 #: below the 1e-9 relative promise on the levels' directions.
 RANGE_TOL = 1e-10
 #: A level is OK or SCALED only where ``|J_k dq - s_k xdot_k| <= DIRECTION_TOL (|xdot_k| + |J_k| |dq|)``.
 DIRECTION_TOL = 1e-9
 _MET = (SNSStatus.OK, SNSStatus.SCALED)
+#: A row with ``|A_h Z| <= FREE_ROW_TOL |A_h|`` lies in the span of the levels above (rounding apart).
+FREE_ROW_TOL = 1e-12
 
 
 class StackResult(NamedTuple):
@@ -112,17 +119,38 @@ def solve_stack(levels, A, b_min, b_max, *, options: SNSOptions | None = None, r
     options = DEFAULT_OPTIONS if options is None else options
     if not isinstance(options, SNSOptions):
         raise TypeError(f"solve_stack(): options must be an SNSOptions or None, got {options!r}")
+    settings = (options.bound_tol, options.rank_tol, options.dependence_tol, options.damping, options.optimal)
+    if _stack is not None and type(levels) in (list, tuple) and (len(levels) > 1 or rest is not None):
+        answer = _stack(levels, A, b_min, b_max, *settings, rest)  # plain arrays: the C stack, else None
+        if type(answer) is tuple and len(answer) == 7:
+            return StackResult(*answer)
     checked = _levels(levels, A, b_min, b_max)
     A, b_min, b_max = checked[0][2:]
-    n = A.shape[1]
-    rest = None if rest is None else _rest(rest, n)
-    count = len(checked)
-    if count == 1 and rest is None:  # solve() itself
+    rest = None if rest is None else _rest(rest, A.shape[1])
+    if len(checked) == 1 and rest is None:  # solve() itself
         J, xdot = checked[0][:2]
         one = solve(J, xdot, A, b_min, b_max, options=options)
         return StackResult(
             one.dq, (one.scale,), (one.status,), (one.active,), one.iterations, one.max_violation, (one.task_residual,)
         )
+    if _stack is None:
+        return reference(checked, options, rest)
+    answer = _stack([arrays[:2] for arrays in checked], A, b_min, b_max, *settings, rest)
+    if type(answer) is tuple and len(answer) == 7:
+        return StackResult(*answer)
+    try:  # level 1's values: the InputError of solve(), naming the level
+        solve(*checked[0], options=options)
+    except InputError as error:
+        name = f"levels[0].{error.argument}" if error.argument in ("J", "xdot") else error.argument
+        raise InputError(name, str(error).split(": ", 1)[1]) from None
+    raise RuntimeError(f"sns_pin.solver._entry.stack refused converted arguments: {answer!r}")
+
+
+def reference(checked, options: SNSOptions, rest) -> StackResult:
+    """The stack in numpy (what the C stack of ``_entry.c`` and ``_stack.c`` computes, to rounding): ``checked``
+    the levels as :func:`_levels` gives them, ``rest`` None or checked."""
+    A, b_min, b_max = checked[0][2:]
+    n, count = A.shape[1], len(checked)
     done: list[_Level] = []
     dq, basis = np.zeros(n), None  # basis None: the whole space (no level above)
     for k, (J, xdot, *_) in enumerate(checked):
@@ -183,24 +211,36 @@ def _lower_level(J, xdot, A, b_min, b_max, dq, basis, rest, options) -> tuple[_L
 def _inner_solve(JZ, target, A, b_min, b_max, basis, base, options):
     """The level's solve in the boxes shifted to ``base``: ``(result, dq)``, ``dq = base + Z u`` checked on the
     boxes themselves with their own tolerances (:func:`_holds`); where it breaks one, the solve again with
-    ``bound_tol`` as tight as the shift needs; ``dq`` None where that breaks one too."""
-    lower, upper, tight = _shifted_boxes(A, b_min, b_max, base, options)
+    ``bound_tol`` as tight as the shift needs, then with the boxes of zero width (rows pinned to a value)
+    widened by their tolerance (the rounding of the shift can leave them empty); ``dq`` None where every one
+    breaks a box."""
+    lower, upper, tight, near = _shifted_boxes(A, b_min, b_max, base, options)
     AZ = A @ basis
+    # A row in the span of the levels above (A_h Z zero but for rounding) is out of the level's reach: its
+    # value stays A_h base (checked below), and its rounding must not become a constraint of u.
+    out_of_reach = np.linalg.norm(AZ, axis=1) <= FREE_ROW_TOL * np.linalg.norm(A, axis=1)
+    if out_of_reach.any():
+        AZ[out_of_reach] = 0.0
+        lower[out_of_reach], upper[out_of_reach] = -np.inf, np.inf
+    attempts = [(options, lower, upper)] + ([(tight, lower, upper)] if tight is not options else [])
+    pinned = np.where(b_min == b_max, near, 0.0)  # a row pinned to a value: rounding can leave its box empty
+    attempts.append((options, lower - pinned, upper + pinned))
     result = None
-    for attempt in (options, tight) if tight is not options else (options,):
-        result = solve(JZ, target, AZ, lower, upper, options=attempt)
+    for attempt, low, high in attempts:
+        result = solve(JZ, target, AZ, low, high, options=attempt)
         answer = base + basis @ result.dq
-        if result.status is not SNSStatus.INFEASIBLE and _holds(A, b_min, b_max, answer, base, options):
+        if result.status is not SNSStatus.INFEASIBLE and _holds(A, b_min, b_max, answer, options):
             return result, answer
     return result, None
 
 
-def _holds(A, b_min, b_max, dq, base, options: SNSOptions) -> bool:
+def _holds(A, b_min, b_max, dq, options: SNSOptions) -> bool:
     """Whether ``A dq`` is in the boxes to ``bound_tol`` of each box's size (a box whose finite bounds are 0:
-    of ``|A_h| |dq|``), plus the rounding of the shift, ``16 eps |A_h| (|dq| + |base|)``."""
+    of ``|A_h| |dq|``) plus the rounding of ``A_h dq``, ``16 eps |A_h| |dq|``: the tolerances of
+    :func:`sns_pin.solve`, whatever the shift of the level's boxes was."""
     own = np.fmax(np.abs(np.where(np.isfinite(b_min), b_min, 0.0)), np.abs(np.where(np.isfinite(b_max), b_max, 0.0)))
     norms = np.linalg.norm(A, axis=1)
-    speed = np.linalg.norm(dq) + np.linalg.norm(base)
+    speed = np.linalg.norm(dq)
     tol = options.bound_tol * np.where(own > 0.0, own, norms * speed) + 16 * np.finfo(float).eps * norms * speed
     row = A @ dq
     return bool(np.all(row <= b_max + tol) and np.all(row >= b_min - tol))
@@ -214,8 +254,8 @@ def _shifted_boxes(A, b_min, b_max, base, options: SNSOptions):
     is relative to them), floored at 4 eps.
 
     Returns:
-        ``(lower, upper, tight)``: the shifted boxes, and ``options`` with that ``bound_tol`` (``options``
-        itself where no box grows).
+        ``(lower, upper, tight, near)``: the shifted boxes, ``options`` with that ``bound_tol`` (``options``
+        itself where no box grows), and each row's snapping distance (c,).
     """
     own = np.fmax(np.abs(np.where(np.isfinite(b_min), b_min, 0.0)), np.abs(np.where(np.isfinite(b_max), b_max, 0.0)))
     moved = A @ base
@@ -229,9 +269,9 @@ def _shifted_boxes(A, b_min, b_max, base, options: SNSOptions):
     )
     larger = (shifted > own) & (own > 0.0)
     if not larger.any():
-        return lower, upper, options
+        return lower, upper, options, near
     ratio = float((own[larger] / shifted[larger]).min())
-    return lower, upper, replace(options, bound_tol=max(options.bound_tol * ratio, 4 * np.finfo(float).eps))
+    return lower, upper, replace(options, bound_tol=max(options.bound_tol * ratio, 4 * np.finfo(float).eps)), near
 
 
 def _only_scale(outside_x, outside_d, tol) -> float | None:
