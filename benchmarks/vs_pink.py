@@ -64,6 +64,28 @@ def saturated(T: float, v_max: float):
     return lambda h: min(h / T, v_max)
 
 
+def point_barriers(controller: Controller) -> list:
+    """A pink ``PositionBarrier`` per control point of the controller, as SNS bounds it (see the module's text)."""
+    model, limits, T = controller.model, controller.limits, controller.sampling_time
+    barriers = []
+    points = np.array(controller.rows.points)
+    for point in controller.control_points:
+        rows = np.flatnonzero(points == point.name)
+        axes = [int(np.argmax(controller.rows.directions[r])) for r in rows]
+        # One saturation per barrier: the point's velocity box must be the same on every side.
+        (v_max,) = set(np.concatenate([-limits.velocity_min[rows], limits.velocity_max[rows]]))
+        barrier = PositionBarrier(
+            model.frames[point.frame_id].name,
+            indices=axes,
+            p_min=limits.position_min[rows] + limits.margin[rows],
+            p_max=limits.position_max[rows] - limits.margin[rows],
+            gain=1.0,
+        )
+        barrier.gain_function = saturated(T, float(v_max))
+        barriers.append(barrier)
+    return barriers
+
+
 class PinkStep:
     """Pink's equivalent of ``Controller.step``, on its own data of the controller's model.
 
@@ -73,28 +95,13 @@ class PinkStep:
     """
 
     def __init__(self, controller: Controller, solver: str) -> None:
-        model, limits = controller.model, controller.limits
+        model = controller.model
         self.solver = solver
         self.T = controller.sampling_time
         self.frame = controller.config.task.frame
         self.configuration = pink.Configuration(model, model.createData(), controller.robot.q_reference)
         self.task = pink.FrameTask(self.frame, position_cost=1.0, orientation_cost=0.0)
-        self.barriers = []
-        points = np.array(controller.rows.points)
-        for point in controller.control_points:
-            rows = np.flatnonzero(points == point.name)
-            axes = [int(np.argmax(controller.rows.directions[r])) for r in rows]
-            # One saturation per barrier: the point's velocity box must be the same on every side.
-            (v_max,) = set(np.concatenate([-limits.velocity_min[rows], limits.velocity_max[rows]]))
-            barrier = PositionBarrier(
-                model.frames[point.frame_id].name,
-                indices=axes,
-                p_min=limits.position_min[rows] + limits.margin[rows],
-                p_max=limits.position_max[rows] - limits.margin[rows],
-                gain=1.0,
-            )
-            barrier.gain_function = saturated(self.T, float(v_max))
-            self.barriers.append(barrier)
+        self.barriers = point_barriers(controller)
 
     def __call__(self, q: np.ndarray, xdot: np.ndarray) -> np.ndarray:
         """Joint velocity (nv,), rad/s, for task velocity ``xdot`` (3,), m/s, at ``q`` (nq,)."""

@@ -195,6 +195,21 @@ class Controller:
             for c in task.components
         ]
         self._task_rows = task_rows
+        self._task_sizes = tuple(
+            len(level.names) if isinstance(level, _Posture) else len(task.components)
+            for level, task in zip(self._levels, config.tasks, strict=True)
+        )
+        self._command_size = sum(self._task_sizes)
+        self._slices, self._frame_commands, row, start = [], [], 0, 0  # each level's rows of J and of the command
+        for level, size in zip(self._levels, self._task_sizes, strict=True):
+            part = slice(start, start + size)
+            if isinstance(level, _Posture):
+                self._slices.append((None, level.J, part))
+            else:
+                self._slices.append((slice(row, row + size), None, part))
+                self._frame_commands += range(start, start + size)
+                row += size
+            start += size
         self._plan = Plan.build(task_rows, self.blocks)
         self._data = model.createData()
         self._zero_v = np.zeros(model.nv)
@@ -268,10 +283,7 @@ class Controller:
     @property
     def task_sizes(self) -> tuple[int, ...]:
         """Each task level's dimension ``m_k``; a step's command is their concatenation."""
-        return tuple(
-            len(level.names) if isinstance(level, _Posture) else len(task.components)
-            for level, task in zip(self._levels, self.config.tasks, strict=True)
-        )
+        return self._task_sizes
 
     @property
     def velocity_names(self) -> tuple[str, ...]:
@@ -429,21 +441,18 @@ class Controller:
         """The stack's answer for the concatenated command of every level (``J``, ``drift``: the frame
         levels' rows, in order): :func:`sns_pin.solve_stack`, with the null-space damping ``-K_N dq`` as its
         rest at the acceleration level."""
-        sizes = self.task_sizes
-        name = "xdot" if dq is None else "xddot"
-        command = _checked(name, command, sum(sizes))
-        levels, row, start = [], 0, 0
-        for level, size in zip(self._levels, sizes, strict=True):
-            wanted = command[start : start + size]
-            start += size
-            if isinstance(level, _Posture):
-                levels.append((level.J, wanted))
-                continue
-            rows = slice(row, row + size)
-            row += size
-            levels.append((J[rows], wanted if drift is None else wanted - drift[rows]))
+        command = _vector("xdot" if dq is None else "xddot", command, self._command_size)
+        if drift is not None:
+            command = command.copy()
+            command[self._frame_commands] -= drift
+        levels = [(J[rows] if rows is not None else posture, command[part]) for rows, posture, part in self._slices]
         rest = None if dq is None or self.null_space_damping == 0.0 else -self.null_space_damping * dq
-        return solve_stack(levels, A, b_min, b_max, options=self.options, rest=rest)
+        try:
+            return solve_stack(levels, A, b_min, b_max, options=self.options, rest=rest)
+        except InputError as error:  # a command with NaN or inf: name it as step() takes it
+            if error.argument.startswith("levels"):
+                _checked("xdot" if dq is None else "xddot", command, self._command_size)
+            raise
 
     def _accelerate(self, J, dq, xddot, task_drift, A, b_min, b_max) -> SNSResult:
         """``ddq`` with ``J ddq = s (xddot - task_drift)`` in the boxes, nearest to the null-space damping
