@@ -171,3 +171,29 @@ def test_a_posture_of_an_unknown_joint_or_the_wrong_size_is_named():
     assert "tasks[2]" in str(caught.value)
     with pytest.raises(ConfigError, match="3 values for the model's 7"):
         Controller(_parsed(t2={"posture": {"q": [0.0, 0.0, 0.0]}}))
+
+
+def test_each_frame_level_logs_its_target_and_the_animation_draws_it(tmp_path):
+    """Level 2's target is the held orientation at the TCP; the animation has a triad for it."""
+    import base64
+    import re
+
+    from sns_pin.viewer import export_html
+
+    controller = Controller.from_yaml(ROBOTS / "panda_stack.yaml")
+    short = dataclasses.replace(controller.config.simulation, durations=(0.2,), hold=0.05)
+    trajectory = simulate(controller, short, progress=False)
+    start = controller.problem(trajectory.q[0])
+    np.testing.assert_allclose(
+        trajectory.level_target[:, 1, :3, :3],
+        np.broadcast_to(start.tasks[1].rotation, (len(trajectory), 3, 3)),
+        atol=1e-12,
+    )
+    tcp = np.array([controller.problem(q).tasks[1].position for q in trajectory.q[::50]])
+    np.testing.assert_allclose(trajectory.level_target[::50, 1, :3, 3], tcp, atol=1e-12)
+    np.testing.assert_allclose(trajectory.level_target[:, 0, :3, 3], trajectory.x_des, atol=1e-12)
+    np.testing.assert_array_equal(trajectory.level_target[:, 2], np.broadcast_to(np.eye(4), (len(trajectory), 4, 4)))
+    html = export_html(controller, trajectory, tmp_path / "animation.html").read_text()
+    commands = [base64.b64decode(blob) for blob in re.findall(r"base64,([A-Za-z0-9+/=]+)\"", html)]
+    assert any(b"path/level2" in command for command in commands)
+    assert not any(b"path/level3" in command for command in commands)  # the posture has no pose

@@ -105,7 +105,7 @@ def simulate(
                     tracker.command(t, level, second_order)
                     for tracker, level in zip(trackers, problem.tasks, strict=True)
                 ]
-                result = controller.solve(problem, np.concatenate([command for command, _ in commands]))
+                result = controller.solve(problem, np.concatenate([command for command, _, _ in commands]))
                 x_des, _ = path.sample(t)
                 rotation_des, _ = path.sample_rotation(t)
                 rotation_error = pin.log3(rotation_des @ problem.task_rotation.T)  # rad, world axes
@@ -150,7 +150,8 @@ def simulate(
                     ("acceleration_max", limits.acceleration_max),
                     ("row_directions", controller.rows.directions),
                     ("level_scale", levels["scales"]),
-                    ("level_error", [error for _, error in commands]),
+                    ("level_error", [error for _, error, _ in commands]),
+                    ("level_target", [target for _, _, target in commands]),
                     ("level_residual", levels["residuals"]),
                     ("level_status", levels["statuses"]),
                 ):
@@ -193,13 +194,19 @@ class _Tracker:
             2.0 * np.sqrt(self.gain) if damping is None else np.array(damping, dtype=float), (size,)
         )
 
-    def command(self, t: float, level, second_order: bool) -> tuple[np.ndarray, float]:
-        """``(command, |error|)`` at time ``t`` (s) for the level's evaluated :class:`TaskLevel`."""
+    def command(self, t: float, level, second_order: bool) -> tuple[np.ndarray, float, np.ndarray]:
+        """``(command, |error|, target)`` at time ``t`` (s) for the level's evaluated :class:`TaskLevel`; the
+        target is a frame level's desired pose (4, 4), world frame (its frame's own position or orientation
+        where the level has no such component), the identity for a posture."""
+        target = np.eye(4)
         if self.path is None:  # a posture: its error, held at rest
             error, feedforward = np.asarray(level.error), np.zeros(len(level.error))
         else:
             x_des, xdot_des = self.path.sample(t)
             rotation_des, omega_des = self.path.sample_rotation(t)
+            target[:3, :3] = rotation_des if len(self.angular) else level.rotation
+            target[:3, 3] = level.position
+            target[self.linear, 3] = x_des
             error = np.empty(len(self.is_linear))
             error[self.is_linear] = x_des - level.position[self.linear]
             error[~self.is_linear] = pin.log3(rotation_des @ level.rotation.T)[self.angular]
@@ -210,7 +217,7 @@ class _Tracker:
             command = self.damping * (feedforward - level.velocity) + self.gain * error
         else:
             command = feedforward + self.gain * error
-        return command, float(np.linalg.norm(error))
+        return command, float(np.linalg.norm(error)), target
 
 
 def _trackers(controller: Controller, spec: SimulationSpec, first) -> list[_Tracker]:
@@ -281,6 +288,7 @@ def _trajectory(controller: Controller, log: dict, linear: int, components, inte
         "level_error": len(trackers),
         "level_residual": len(trackers),
         "level_status": len(trackers),
+        "level_target": (len(trackers), 4, 4),
     }
     arrays = {
         name: np.array(values[:steps_done]) if steps_done else np.zeros((0, *np.atleast_1d(widths.get(name, ()))))

@@ -42,6 +42,7 @@ RECORDED = (
     "level_error",
     "level_residual",
     "level_status",
+    "level_target",
 )
 
 
@@ -88,6 +89,8 @@ class Trajectory:
             components, rad for orientation and revolute joints), (N, L).
         level_residual: Each level's ``|J_k dq - s_k xdot_k|`` (the command in its units), (N, L).
         level_status: Each level's solver status, (N, L) strings.
+        level_target: Each frame level's desired pose, world frame, (N, L, 4, 4) (the frame's own position
+            or orientation where the level has no such component; the identity for a posture level).
         level_names: What each level is: ``frame: x y z``, ``posture``..., (L,).
         task_components: Names of the columns of ``x`` (d,).
         angular_components: Names of the columns of ``orientation_error`` (a,).
@@ -131,6 +134,7 @@ class Trajectory:
     level_error: np.ndarray
     level_residual: np.ndarray
     level_status: np.ndarray
+    level_target: np.ndarray
     level_names: tuple[str, ...]
     task_components: tuple[str, ...]
     angular_components: tuple[str, ...]

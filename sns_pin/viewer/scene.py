@@ -7,6 +7,7 @@ Scene tree:
   finite bound ``P`` of a Cartesian row (point boxes, half-spaces);
 * ``path/desired``, ``path/trace``: the desired task path and the end-effector trace;
 * ``path/target``: the desired pose (a triad) of a task with angular components;
+* ``path/level2``, ...: the desired pose (a smaller triad) of each frame level below the first;
 * ``points/<name>/free`` and ``points/<name>/saturated``: a sphere per control
   point, green while free, red while one of its rows is saturated or limits the scale.
 """
@@ -205,6 +206,9 @@ def build_animation(
     scene.draw_line("path/trace", tip, TRACE_COLOR)
     if trajectory.angular_components:  # the desired pose of an orientation task, as a triad
         scene.viewer["path/target"].set_object(g.triad(0.12))
+    lower = [k for k, name in enumerate(trajectory.level_names) if k and name != "posture"]
+    for k in lower:  # each lower frame level's target, a smaller triad
+        scene.viewer[f"path/level{k + 1}"].set_object(g.triad(0.08))
     scene.set_camera(extent, top_view=set(trajectory.task_components) <= {"x", "y"})
 
     animation = Animation(default_framerate=fps)
@@ -220,6 +224,8 @@ def build_animation(
                 pose = np.eye(4)
                 pose[:3, :3], pose[:3, 3] = trajectory.rotation_des[k], desired[k]
                 target["path/target"].set_transform(pose)
+            for level in lower:
+                target[f"path/level{level + 1}"].set_transform(trajectory.level_target[k, level])
     scene.show(trajectory.q[0])
     scene.viewer.set_animation(animation, play=True, repetitions=1_000_000)
 
