@@ -197,3 +197,23 @@ def test_each_frame_level_logs_its_target_and_the_animation_draws_it(tmp_path):
     commands = [base64.b64decode(blob) for blob in re.findall(r"base64,([A-Za-z0-9+/=]+)\"", html)]
     assert any(b"path/level2" in command for command in commands)
     assert not any(b"path/level3" in command for command in commands)  # the posture has no pose
+
+
+def test_a_lower_frame_level_follows_its_own_path():
+    """A frame level below the first takes ``path:`` (waypoints, orientations) as ``simulation: path`` does."""
+    data = yaml.safe_load((ROBOTS / "panda_stack.yaml").read_text())
+    data["simulation"] = {"gain": 50, "hold": 0.3}  # level 1 holds the TCP still
+    turn = {"waypoints": [{"relative": []}, {"relative": []}], "duration": 0.5}
+    turn["orientations"] = ["start", {"rpy": [3.1415926535, 0.3, 0.0]}]  # tilt the gripper by 0.3 rad
+    data["tasks"][1]["path"] = turn
+    config = parse_config(Node.from_data(data, file=ROBOTS / "inline.yaml"))
+    assert len(config.tasks[1].path.waypoints) == 2 and config.tasks[1].path.orientations[0] is None
+    trajectory = simulate(Controller(config), progress=False)
+    assert trajectory.level_error[:, 0].max() <= 1e-6  # the TCP stays where it was
+    import pinocchio as pin
+
+    np.testing.assert_allclose(
+        trajectory.level_target[-1, 1, :3, :3], pin.rpy.rpyToMatrix(3.1415926535, 0.3, 0.0), atol=1e-9
+    )
+    assert trajectory.t[-1] == pytest.approx(0.5)  # the run lasts until every level's path has ended
+    assert trajectory.level_error[-1, 1] <= 1e-4  # rad: the orientation followed its path

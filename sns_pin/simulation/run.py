@@ -79,7 +79,8 @@ def simulate(
     first = controller.problem(q, dq)
     trackers = _trackers(controller, spec, first)
     path = trackers[0].path
-    steps = int(round(path.duration / T)) + 1
+    duration = max(tracker.path.duration for tracker in trackers if tracker.path is not None)  # every path's end
+    steps = int(round(duration / T)) + 1
     log = {name: [] for name in RECORDED}
     rows = len(controller.row_names)
     show = steps >= PROGRESS_STEPS if progress is None else progress
