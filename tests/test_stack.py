@@ -12,7 +12,15 @@ import sns_pin
 from sns_pin import InputError, SNSOptions, SNSStatus, solve_stack
 from sns_pin.solver import stack
 from tests.conftest import FULL
-from tests.problems import BOX_FAMILIES, FAMILIES, USER_FAMILIES, bound_tolerance, make_problem, needs_kernel
+from tests.problems import (
+    BOX_FAMILIES,
+    FAMILIES,
+    USER_FAMILIES,
+    bound_tolerance,
+    lp_scale,
+    make_problem,
+    needs_kernel,
+)
 
 STACK_FAMILIES = ("plain", "near_limit", "rank_deficient", "zero_outside", "locked", "crowded", "tight") + BOX_FAMILIES
 #: How a level below the first is made.
@@ -78,13 +86,20 @@ def lexicographic_scale(levels, k, dq, problem) -> float | None:
     return float(result.x[-1]) if result.status == 0 else None
 
 
-def check_stack(problem, levels, result, optimal: bool) -> None:
+def check_stack(problem, levels, result, optimal: bool, rest_on_level_one: bool = False) -> None:
+    """``rest_on_level_one``: one level with a rest, whose greedy loop starts elsewhere than solve()'s."""
     dq = result.dq
     assert np.isfinite(dq).all()
     assert len(result.scales) == len(result.statuses) == len(result.residuals) == len(levels)
     assert all(0.0 <= s <= 1.0 for s in result.scales)
     first = sns_pin.solve(*levels[0], problem.A, problem.b_min, problem.b_max, options=SNSOptions(optimal=optimal))
-    assert (result.statuses[0], result.scales[0]) == (first.status, first.scale)
+    if rest_on_level_one and result.statuses[0] in MET:
+        best = lp_scale(problem)
+        assert best is not None and result.scales[0] <= best + 1e-6
+        assert not optimal or result.scales[0] == pytest.approx(best, abs=1e-6)
+    elif not rest_on_level_one:
+        assert (result.statuses[0], result.scales[0]) == (first.status, first.scale)
+    assert (result.statuses[0] is SNSStatus.INFEASIBLE) == (first.status is SNSStatus.INFEASIBLE)
     if result.statuses[0] is SNSStatus.INFEASIBLE:
         assert set(result.statuses) == {SNSStatus.INFEASIBLE}
         return
@@ -110,19 +125,26 @@ def check_stack(problem, levels, result, optimal: bool) -> None:
             assert best is None or np.linalg.norm(J @ dq - best * xdot) <= 1e-6 * size, (k, status, best)
 
 
-def reference_stack(levels, A, b_min, b_max, *, options):
+def reference_stack(levels, A, b_min, b_max, *, options, rest=None):
     """The numpy reference of the stack (what runs without the C extension)."""
-    return stack.reference(stack._levels(levels, A, b_min, b_max), options, None)
+    return stack.reference(stack._levels(levels, A, b_min, b_max), options, rest)
 
 
 @pytest.mark.parametrize("implementation", [solve_stack, reference_stack], ids=["solve_stack", "reference"])
 @pytest.mark.parametrize("optimal", [False, True], ids=["greedy", "optimal"])
 @settings(max_examples=EXAMPLES, deadline=None)
-@given(seed=st.integers(0, 2**62), family=st.sampled_from(STACK_FAMILIES))
-def test_a_stack_holds_its_bounds_and_every_met_level_against_a_lexicographic_lp(seed, family, optimal, implementation):
+@given(seed=st.integers(0, 2**62), family=st.sampled_from(STACK_FAMILIES), with_rest=st.booleans())
+def test_a_stack_holds_its_bounds_and_every_met_level_against_a_lexicographic_lp(
+    seed, family, with_rest, optimal, implementation
+):
+    """With or without a rest for the motion every level leaves free (the acceleration level's damping)."""
     problem, levels = make_stack(seed, family)
-    result = implementation(levels, problem.A, problem.b_min, problem.b_max, options=SNSOptions(optimal=optimal))
-    check_stack(problem, levels, result, optimal)
+    n = problem.A.shape[1]
+    speed = max(np.linalg.norm(np.linalg.pinv(J, rcond=1e-10) @ xdot) for J, xdot in levels)
+    rest = np.random.default_rng(seed + 2).normal(size=n) * speed if with_rest else None
+    options = SNSOptions(optimal=optimal)
+    result = implementation(levels, problem.A, problem.b_min, problem.b_max, options=options, rest=rest)
+    check_stack(problem, levels, result, optimal, rest_on_level_one=with_rest and len(levels) == 1)
 
 
 @settings(max_examples=EXAMPLES, deadline=None)
@@ -222,3 +244,74 @@ def test_the_c_stack_takes_the_references_decisions():
                 same = [a == b or {a, b} <= set(MET) for a, b in zip(fast.statuses, slow.statuses, strict=True)]
                 agreed += all(same) and np.allclose(fast.scales, slow.scales, rtol=0.0, atol=1e-6)
     assert agreed >= 0.97 * total, (agreed, total)
+
+
+def test_rest_and_level_one_are_checked_when_rest_is_given():
+    J, xdot = np.array([[1.0, 1.0, 0.0, 0.0]]), np.array([0.3])
+    A, b = np.eye(4), np.ones(4)
+    with pytest.raises(InputError, match="rest"):
+        solve_stack([(J, xdot), (np.eye(4)[:1], np.zeros(1))], A, -b, b, rest=[np.nan, 0.0, 0.0, 0.0])
+    with pytest.raises(InputError, match="NaN"):
+        solve_stack([(np.array([[np.nan, 1.0, 0.0, 0.0]]), xdot)], A, -b, b, rest=np.zeros(4))
+    with pytest.raises(InputError, match="b_min > b_max"):
+        solve_stack([(J, xdot)], A, b, -b, rest=np.zeros(4))
+    strided = (np.arange(8.0) * 0.1)[::2]  # not contiguous: converted
+    result = solve_stack([(J, xdot)], A, -b, b, rest=strided)
+    np.testing.assert_allclose(J @ result.dq, xdot, atol=1e-15)
+    np.testing.assert_allclose(result.dq[2:], strided[2:], atol=1e-15)  # the free joints go to rest
+
+
+@pytest.mark.parametrize("implementation", [solve_stack, reference_stack], ids=["solve_stack", "reference"])
+def test_one_level_with_rest_in_boxes_that_do_not_meet_is_solves_infeasible_answer(implementation):
+    J, xdot = np.array([[1.0, 0.0, 0.0, 0.0]]), np.array([0.5])
+    A = np.array([[1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]])
+    b_min, b_max = np.array([1.0, -3.0]), np.array([2.0, -2.0])  # x0 in [1, 2] and in [-3, -2]
+    alone = sns_pin.solve(J, xdot, A, b_min, b_max)
+    if implementation is reference_stack:
+        result = stack.reference(stack._levels([(J, xdot)], A, b_min, b_max), SNSOptions(), np.zeros(4))
+    else:
+        result = solve_stack([(J, xdot)], A, b_min, b_max, rest=np.zeros(4))
+    assert result.statuses == (SNSStatus.INFEASIBLE,) and alone.status is SNSStatus.INFEASIBLE
+    assert result.max_violation == pytest.approx(alone.max_violation)
+    np.testing.assert_array_equal(result.dq, alone.dq)
+
+
+def test_a_damped_level_keeps_the_status_solve_gives_it():
+    options = SNSOptions(damping=0.1)
+    J1, x1 = np.array([[1.0, 0.0, 0.0, 0.0], [1.0, 1e-4, 0.0, 0.0]]), np.array([0.3, 0.2])
+    J2, x2 = np.array([[0.0, 0.0, 1.0, 0.0]]), np.array([0.1])
+    A, b = np.eye(4), np.ones(4)
+    alone = sns_pin.solve(J1, x1, A, -b, b, options=options)
+    for implementation in (solve_stack, reference_stack):
+        result = implementation([(J1, x1), (J2, x2)], A, -b, b, options=options)
+        assert (result.statuses[0], result.scales[0]) == (alone.status, alone.scale)
+        assert result.statuses[1] is SNSStatus.OK
+
+
+@needs_kernel
+def test_levels_changed_by_another_thread_during_a_call_are_safe():
+    """The C stack holds its levels' arrays: the solves release the GIL on large problems, and another thread
+    may change the list meanwhile."""
+    import threading
+
+    rng = np.random.default_rng(3)
+    n, c = 60, 100
+    A, b = rng.normal(size=(c, n)), np.full(c, 0.5)
+    levels = [(rng.normal(size=(3, n)), rng.normal(size=3)) for _ in range(7)]
+    done = threading.Event()
+
+    def meddle():
+        while not done.is_set():
+            levels[int(rng.integers(len(levels)))] = (rng.normal(size=(3, n)), rng.normal(size=3))
+            levels.append((rng.normal(size=(2, n)), rng.normal(size=2)))
+            del levels[-1]
+
+    thread = threading.Thread(target=meddle)
+    thread.start()
+    try:
+        for _ in range(30):
+            result = solve_stack(levels, A, -b, b)
+            assert np.isfinite(result.dq).all()
+    finally:
+        done.set()
+        thread.join()

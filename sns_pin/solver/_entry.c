@@ -582,27 +582,48 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         Py_RETURN_NONE;
     if (count == 0 || n == 0 || PyArray_DIM(b_min, 0) != c || PyArray_DIM(b_max, 0) != c)
         Py_RETURN_NONE;
+    for (npy_intp i = 0; rest != NULL && i < n; i++) /* stack.py names a rest with NaN or inf */
+        if (!isfinite(((const double *)PyArray_DATA(rest))[i]))
+            Py_RETURN_NONE;
+    /* The levels' arrays, held here: the solves below may release the GIL, and another thread may change the
+     * list meanwhile. levels[2 k] is J_k, levels[2 k + 1] its task. */
+    PyArrayObject **levels = PyMem_Calloc(2 * count, sizeof(PyArrayObject *));
+    if (levels == NULL)
+        return PyErr_NoMemory();
     PyObject **items = PySequence_Fast_ITEMS(args[0]);
-    for (npy_intp k = 0; k < count; k++) { /* every level a pair of plain arrays of matching shapes */
+    int usable = 1;
+    for (npy_intp k = 0; k < count && usable; k++) { /* every level a pair of plain arrays of matching shapes */
         PyObject *pair = items[k];
-        if (!(PyTuple_Check(pair) || PyList_Check(pair)) || PySequence_Fast_GET_SIZE(pair) != 2)
-            Py_RETURN_NONE;
+        if (!(PyTuple_Check(pair) || PyList_Check(pair)) || PySequence_Fast_GET_SIZE(pair) != 2) {
+            usable = 0;
+            break;
+        }
         PyArrayObject *J = plain(PySequence_Fast_GET_ITEM(pair, 0), 2), *x = plain(PySequence_Fast_GET_ITEM(pair, 1), 1);
-        if (!J || !x || PyArray_DIM(J, 1) != n || PyArray_DIM(J, 0) == 0 || PyArray_DIM(x, 0) != PyArray_DIM(J, 0))
-            Py_RETURN_NONE;
+        if (!J || !x || PyArray_DIM(J, 1) != n || PyArray_DIM(J, 0) == 0 || PyArray_DIM(x, 0) != PyArray_DIM(J, 0)) {
+            usable = 0;
+            break;
+        }
+        Py_INCREF(J);
+        Py_INCREF(x);
+        levels[2 * k] = J;
+        levels[2 * k + 1] = x;
         npy_intp m = PyArray_DIM(J, 0);
         m_max = m > m_max ? m : m_max;
         const double *data_J = PyArray_DATA(J), *data_x = PyArray_DATA(x);
-        for (npy_intp i = 0; k > 0 && i < m * n; i++) /* level 1's values: its solve scans them */
-            if (!isfinite(data_J[i]))
-                Py_RETURN_NONE;
-        for (npy_intp i = 0; k > 0 && i < m; i++)
-            if (!isfinite(data_x[i]))
-                Py_RETURN_NONE;
+        for (npy_intp i = 0; k > 0 && i < m * n && usable; i++) /* level 1's values: its solve scans them */
+            usable = isfinite(data_J[i]);
+        for (npy_intp i = 0; k > 0 && i < m && usable; i++)
+            usable = isfinite(data_x[i]);
     }
-    /* work: Z, below (n x n), JZ (m_max x n), target (m_max), base, dq, answer (n), AZ (c x n), lower, upper,
-     * near (c), then the level's (sns_level_work) */
-    size_t doubles = 2 * n * n + m_max * n + m_max + 3 * n + c * n + 3 * c + sns_level_work(m_max, n);
+    if (!usable) {
+        for (npy_intp i = 0; i < 2 * count; i++)
+            Py_XDECREF(levels[i]);
+        PyMem_Free(levels);
+        Py_RETURN_NONE;
+    }
+    /* work: Z, below (n x n), JZ (m_max x n), target (m_max), base, dq, answer, alone (n), AZ (c x n), lower,
+     * upper, near (c), then the level's (sns_level_work) */
+    size_t doubles = 2 * n * n + m_max * n + m_max + 4 * n + c * n + 3 * c + sns_level_work(m_max, n);
     double *work = PyMem_Malloc(sizeof(double) * (doubles + 1));
     PyObject *scales = PyTuple_New(count), *codes = PyTuple_New(count), *actives = PyTuple_New(count);
     double *residual_of = PyMem_Malloc(sizeof(double) * count);
@@ -613,7 +634,8 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         goto done;
     }
     double *Z = work, *below = Z + n * n, *JZ = below + n * n, *target = JZ + m_max * n, *base = target + m_max;
-    double *dq = base + n, *answer = dq + n, *AZ = answer + n, *lower = AZ + c * n, *upper = lower + c;
+    double *dq = base + n, *answer = dq + n, *alone = answer + n, *AZ = alone + n, *lower = AZ + c * n;
+    double *upper = lower + c;
     double *near = upper + c, *level_work = near + c;
     int64_t *status_of = PyMem_Malloc(sizeof(int64_t) * count);
     double *scale_of = PyMem_Malloc(sizeof(double) * count);
@@ -629,10 +651,11 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
     for (npy_intp i = 0; i < n; i++)
         dq[i] = 0.0;
     int failed = 0;
+    PyObject *first_rows = NULL; /* level 1's saturated rows, as solve() gives them */
+    int64_t first_status = SNS_OK, first_iterations = 0;
+    double first_scale = 0.0;
     for (npy_intp k = 0; k < count && !failed; k++) {
-        PyObject *pair = items[k];
-        PyArrayObject *J = (PyArrayObject *)PySequence_Fast_GET_ITEM(pair, 0);
-        PyArrayObject *x = (PyArrayObject *)PySequence_Fast_GET_ITEM(pair, 1);
+        PyArrayObject *J = levels[2 * k], *x = levels[2 * k + 1];
         npy_intp m = PyArray_DIM(J, 0);
         const double *level_rest = k == count - 1 && rest != NULL ? PyArray_DATA(rest) : NULL;
         PyObject *rows = NULL;
@@ -642,7 +665,7 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
             PyTuple_SET_ITEM(actives, k, PyTuple_New(0));
             continue;
         }
-        if (k == 0 && level_rest == NULL) { /* level 1 as solve() gives it */
+        if (k == 0) { /* level 1 as solve() gives it (its values scanned there), also where rest follows */
             PyObject *first[5] = {(PyObject *)J, (PyObject *)x, (PyObject *)A, (PyObject *)b_min, (PyObject *)b_max};
             PyObject *result = solved(first, tolerances, finish);
             if (result == NULL || !Py_IS_TYPE(result, result_type)) { /* NULL, None or level 1's fault */
@@ -650,14 +673,21 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
                 failed = 1;
                 break;
             }
-            memcpy(dq, PyArray_DATA((PyArrayObject *)PyTuple_GET_ITEM(result, 0)), sizeof(double) * n);
-            status_of[0] = status_code(PyTuple_GET_ITEM(result, 2));
-            scale_of[0] = PyFloat_AsDouble(PyTuple_GET_ITEM(result, 1));
-            iterations += PyLong_AsLongLong(PyTuple_GET_ITEM(result, 4));
-            rows = PyTuple_GET_ITEM(result, 3);
-            Py_INCREF(rows);
-            PyTuple_SET_ITEM(actives, 0, rows);
+            memcpy(alone, PyArray_DATA((PyArrayObject *)PyTuple_GET_ITEM(result, 0)), sizeof(double) * n);
+            first_status = status_code(PyTuple_GET_ITEM(result, 2));
+            first_scale = PyFloat_AsDouble(PyTuple_GET_ITEM(result, 1));
+            first_iterations = PyLong_AsLongLong(PyTuple_GET_ITEM(result, 4));
+            first_rows = PyTuple_GET_ITEM(result, 3);
+            Py_INCREF(first_rows);
             Py_DECREF(result);
+        }
+        if (k == 0 && (level_rest == NULL || first_status == SNS_INFEASIBLE)) { /* no boxes to move rest in */
+            memcpy(dq, alone, sizeof(double) * n);
+            status_of[0] = first_status;
+            scale_of[0] = first_scale;
+            iterations += first_iterations;
+            PyTuple_SET_ITEM(actives, 0, first_rows);
+            first_rows = NULL;
             sns_level level;
             sns_level_prepare(PyArray_DATA(J), PyArray_DATA(x), m, n, dq, Z, r, tolerances[1], NULL, JZ, target,
                               base, below, level_work, &level);
@@ -709,15 +739,18 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
             if (failed)
                 break;
             if (kept) /* no answer of the level's holds the boxes: the levels above's dq stays */
-                memcpy(answer, dq, sizeof(double) * n);
+                memcpy(answer, k == 0 ? alone : dq, sizeof(double) * n);
         }
         int met = inner != NULL && inner != Py_None;
         int64_t inner_status = met ? status_code(PyTuple_GET_ITEM(inner, 2)) : SNS_OK;
-        if (kept || level.conflict || (level.fixed && met && inner_status != SNS_OK)) {
+        if (k == 0 && kept) { /* level 1 with rest that no answer holds: solve()'s own */
+            status_of[k] = first_status;
+            scale_of[k] = first_scale;
+        } else if (kept || level.conflict || (level.fixed && met && inner_status != SNS_OK)) {
             status_of[k] = SNS_SINGULAR;
             scale_of[k] = 0.0;
         } else if (level.fixed) {
-            status_of[k] = level.fixed_scale == 1.0 ? SNS_OK : SNS_SCALED;
+            status_of[k] = level.fixed_scale == 1.0 ? SNS_OK : SNS_SCALED; /* only_scale gives 1 within RANGE_TOL */
             scale_of[k] = level.fixed_scale;
         } else if (!met) { /* nothing asked and nothing left: met */
             status_of[k] = SNS_OK;
@@ -747,8 +780,7 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         }
         double speed = length(dq, n);
         for (npy_intp k = 0; k < count; k++) { /* never claim a direction not kept */
-            PyArrayObject *J = (PyArrayObject *)PySequence_Fast_GET_ITEM(items[k], 0);
-            PyArrayObject *x = (PyArrayObject *)PySequence_Fast_GET_ITEM(items[k], 1);
+            PyArrayObject *J = levels[2 * k], *x = levels[2 * k + 1];
             npy_intp m = PyArray_DIM(J, 0);
             const double *data_J = PyArray_DATA(J), *data_x = PyArray_DATA(x);
             double miss = 0.0, reached = 0.0;
@@ -759,7 +791,8 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
             }
             residual_of[k] = sqrt(miss);
             double size = length(data_x, m) + length(data_J, m * n) * speed;
-            if ((status_of[k] == SNS_OK || status_of[k] == SNS_SCALED) && residual_of[k] > SNS_DIRECTION_TOL * size) {
+            if (tolerances[DAMPING] == 0.0 && (status_of[k] == SNS_OK || status_of[k] == SNS_SCALED) &&
+                residual_of[k] > SNS_DIRECTION_TOL * size) { /* a damped answer departs from it by design */
                 status_of[k] = SNS_SINGULAR;
                 scale_of[k] = 0.0;
                 residual_of[k] = sqrt(reached);
@@ -785,7 +818,12 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
     PyMem_Free(status_of);
     PyMem_Free(scale_of);
 
+    Py_XDECREF(first_rows);
+
 done:
+    for (npy_intp i = 0; i < 2 * count; i++)
+        Py_XDECREF(levels[i]);
+    PyMem_Free(levels);
     PyMem_Free(work);
     PyMem_Free(residual_of);
     Py_XDECREF(answer_dq);

@@ -37,7 +37,8 @@ static void outside(const double *y, const double *G, const double *sigma, const
     }
 }
 
-/* stack._only_scale: the one s in (0, 1] with s ox = od to tol, or 0 where there is none. */
+/* stack._only_scale: the one s in (0, 1] with s ox = od to tol (1 within SNS_RANGE_TOL of it), or 0 where there
+ * is none. */
 static double only_scale(const double *ox, const double *od, idx m, double tol) {
     double squares = dot(ox, ox, m);
     if (squares <= tol * tol)
@@ -45,7 +46,7 @@ static double only_scale(const double *ox, const double *od, idx m, double tol) 
     double scale = dot(ox, od, m) / squares;
     if (!(-SNS_RANGE_TOL <= scale && scale <= 1.0 + SNS_RANGE_TOL) || scale <= SNS_RANGE_TOL)
         return 0.0;
-    scale = pmin(scale, 1.0);
+    scale = scale >= 1.0 - SNS_RANGE_TOL ? 1.0 : scale;
     double miss = 0.0;
     for (idx i = 0; i < m; i++)
         miss += (scale * ox[i] - od[i]) * (scale * ox[i] - od[i]);

@@ -83,13 +83,15 @@ class StackResult(NamedTuple):
 
 
 class _Level(NamedTuple):
-    """What one level's solve gives: its status, scale, the answer so far, saturated rows and passes."""
+    """What one level's solve gives: its status, scale, the answer so far, saturated rows and passes; kept:
+    no answer of the level's held the boxes (the answer above stays)."""
 
     status: SNSStatus
     scale: float
     dq: np.ndarray
     active: tuple[int, ...]
     iterations: int
+    kept: bool = False
 
 
 def solve_stack(levels, A, b_min, b_max, *, options: SNSOptions | None = None, rest=None) -> StackResult:
@@ -103,7 +105,9 @@ def solve_stack(levels, A, b_min, b_max, *, options: SNSOptions | None = None, r
         options: :class:`SNSOptions` of every level's solve; None: the defaults.
         rest: Optional (n,): where the motion left free by every level goes, ``dq`` being the nearest to it
             in that null space as far as the boxes allow (the acceleration level's null-space damping,
-            ``-K_N dq``); None: the least change.
+            ``-K_N dq``); None: the least change. It enters the last level's solve, so a single level with a
+            rest may get another (locally maximal) greedy scale than solve() alone; the optimal mode's is
+            the same.
 
     Returns:
         The immutable :class:`StackResult`. Level 1 is ``solve(J_1, xdot_1, A, b_min, b_max)`` (one level
@@ -158,15 +162,19 @@ def reference(checked, options: SNSOptions, rest) -> StackResult:
         if done and done[0].status is SNSStatus.INFEASIBLE:  # no velocity holds the bounds: serve none below
             done.append(_Level(SNSStatus.INFEASIBLE, 0.0, dq, (), 0))
             continue
-        if basis is None and last_rest is None:  # level 1 as solve() gives it
+        if k == 0:  # level 1 as solve() gives it, also where rest follows
             result = solve(J, xdot, A, b_min, b_max, options=options)
-            done.append(_Level(result.status, result.scale, result.dq, result.active, result.iterations))
-            dq, basis = result.dq, _null_basis(J, np.eye(n), options.rank_tol)[1]
-            continue
+            alone = _Level(result.status, result.scale, result.dq, result.active, result.iterations)
+            if last_rest is None or result.status is SNSStatus.INFEASIBLE:  # no boxes to move rest in
+                done.append(alone)
+                dq, basis = result.dq, _null_basis(J, np.eye(n), options.rank_tol)[1]
+                continue
         level, basis = _lower_level(J, xdot, A, b_min, b_max, dq, basis, last_rest, options)
+        if k == 0 and level.kept:  # level 1 with rest that no answer holds: solve()'s own
+            level = alone._replace(active=level.active)
         done.append(level)
         dq = level.dq
-    return _result(checked, A, b_min, b_max, done)
+    return _result(checked, A, b_min, b_max, done, options)
 
 
 def _lower_level(J, xdot, A, b_min, b_max, dq, basis, rest, options) -> tuple[_Level, np.ndarray]:
@@ -205,7 +213,7 @@ def _lower_level(J, xdot, A, b_min, b_max, dq, basis, rest, options) -> tuple[_L
         status, scale = SNSStatus.OK, 1.0
     else:
         status, scale = inner.status, inner.scale
-    return _Level(status, scale, base, active, iterations), basis @ null_basis
+    return _Level(status, scale, base, active, iterations, kept), basis @ null_basis
 
 
 def _inner_solve(JZ, target, A, b_min, b_max, basis, base, options):
@@ -284,7 +292,7 @@ def _only_scale(outside_x, outside_d, tol) -> float | None:
         return None
     if scale <= RANGE_TOL:  # only s = 0: the level is served its reachable part instead (SINGULAR)
         return None
-    scale = min(scale, 1.0)
+    scale = 1.0 if scale >= 1.0 - RANGE_TOL else scale
     return scale if np.linalg.norm(scale * outside_x - outside_d) <= tol else None
 
 
@@ -332,13 +340,13 @@ def _levels(levels, A, b_min, b_max) -> list[tuple]:
 
 
 def _rest(rest, n: int) -> np.ndarray:
-    array = np.asarray(rest, dtype=float)
+    array = np.ascontiguousarray(rest, dtype=float)
     if array.shape != (n,) or not np.isfinite(array).all():
         raise InputError("rest", f"expected a finite array of shape ({n},), got {array.shape}")
     return array
 
 
-def _result(checked, A, b_min, b_max, done: list[_Level]) -> StackResult:
+def _result(checked, A, b_min, b_max, done: list[_Level], options: SNSOptions) -> StackResult:
     dq = done[-1].dq
     row = A @ dq
     with np.errstate(invalid="ignore"):  # inf - inf cannot happen: b_min < +inf, b_max > -inf
@@ -347,7 +355,8 @@ def _result(checked, A, b_min, b_max, done: list[_Level]) -> StackResult:
     for k, ((J, xdot, *_), level) in enumerate(zip(checked, done, strict=True)):
         residual = float(np.linalg.norm(J @ dq - level.scale * xdot))
         size = np.linalg.norm(xdot) + np.linalg.norm(J) * np.linalg.norm(dq)
-        if level.status in _MET and residual > DIRECTION_TOL * size:  # never claim a direction not kept
+        # never claim a direction not kept (a damped answer departs from it by design)
+        if options.damping == 0.0 and level.status in _MET and residual > DIRECTION_TOL * size:
             done[k] = level = level._replace(status=SNSStatus.SINGULAR, scale=0.0)
             residual = float(np.linalg.norm(J @ dq))
         residuals.append(residual)
