@@ -622,8 +622,8 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         Py_RETURN_NONE;
     }
     /* work: Z, below (n x n), JZ (m_max x n), target (m_max), base, dq, answer, alone (n), AZ (c x n), lower,
-     * upper, near (c), then the level's (sns_level_work) */
-    size_t doubles = 2 * n * n + m_max * n + m_max + 4 * n + c * n + 3 * c + sns_level_work(m_max, n);
+     * upper, near, tol (c), then the level's (sns_level_work) */
+    size_t doubles = 2 * n * n + m_max * n + m_max + 4 * n + c * n + 4 * c + sns_level_work(m_max, n);
     double *work = PyMem_Malloc(sizeof(double) * (doubles + 1));
     PyObject *scales = PyTuple_New(count), *codes = PyTuple_New(count), *actives = PyTuple_New(count);
     double *residual_of = PyMem_Malloc(sizeof(double) * count);
@@ -636,7 +636,7 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
     double *Z = work, *below = Z + n * n, *JZ = below + n * n, *target = JZ + m_max * n, *base = target + m_max;
     double *dq = base + n, *answer = dq + n, *alone = answer + n, *AZ = alone + n, *lower = AZ + c * n;
     double *upper = lower + c;
-    double *near = upper + c, *level_work = near + c;
+    double *near = upper + c, *tol = near + c, *level_work = tol + c, violation = 0.0;
     int64_t *status_of = PyMem_Malloc(sizeof(int64_t) * count);
     double *scale_of = PyMem_Malloc(sizeof(double) * count);
     if (status_of == NULL || scale_of == NULL) {
@@ -734,7 +734,7 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
                     answer[i] = base[i] + dot(Z + i * r, u, r);
                 kept = status_code(PyTuple_GET_ITEM(inner, 2)) == SNS_INFEASIBLE ||
                        !sns_stack_holds(PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), answer, n, c,
-                                        tolerances[0]);
+                                        tolerances[0], tol, &violation);
             }
             if (failed)
                 break;
@@ -772,12 +772,8 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         r = level.left;
     }
     if (!failed) {
-        double violation = 0.0;
-        const double *rows_A = PyArray_DATA(A), *low = PyArray_DATA(b_min), *high = PyArray_DATA(b_max);
-        for (npy_intp h = 0; h < c; h++) {
-            double row = dot(rows_A + h * n, dq, n);
-            violation = pmax(violation, pmax(row - high[h], low[h] - row));
-        }
+        sns_stack_holds(PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), dq, n, c, tolerances[0], tol,
+                        &violation); /* the answer's largest violation, as the solve's final check gives it */
         double speed = length(dq, n);
         for (npy_intp k = 0; k < count; k++) { /* never claim a direction not kept */
             PyArrayObject *J = levels[2 * k], *x = levels[2 * k + 1];

@@ -171,14 +171,12 @@ void sns_out_of_reach(const double *A, double *AZ, int64_t n, int64_t r, int64_t
 }
 
 int sns_stack_holds(const double *A, const double *b_min, const double *b_max, const double *dq, int64_t n, int64_t c,
-                    double bound_tol) {
+                    double bound_tol, double *tol, double *violation) {
     double speed = length(dq, n);
-    for (idx h = 0; h < c; h++) {
-        double norm = length(A + h * n, n), own = own_size(b_min[h], b_max[h]);
-        double tol = bound_tol * (own > 0.0 ? own : norm * speed) + SNS_ROUNDING * norm * speed;
-        double row = dot(A + h * n, dq, n);
-        if (!(row <= b_max[h] + tol && row >= b_min[h] - tol))
-            return 0;
+    for (idx h = 0; h < c; h++) { /* numerics.row_tolerances of the speed |dq| */
+        double own = own_size(b_min[h], b_max[h]);
+        double value = own > 0.0 ? bound_tol * own : bound_tol * length(A + h * n, n) * speed;
+        tol[h] = value < INFINITY ? value : 0.0;
     }
-    return 1;
+    return sns_inside(A, dq, b_min, b_max, tol, n, c, violation) == 1; /* out of memory (-1): not shown to hold */
 }

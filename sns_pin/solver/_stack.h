@@ -40,9 +40,11 @@ double sns_shifted_boxes(const double *A, const double *b_min, const double *b_m
  * a row in the span of the levels above keeps its value, and its rounding is no constraint of the level. */
 void sns_out_of_reach(const double *A, double *AZ, int64_t n, int64_t r, int64_t c, double *lower, double *upper);
 
-/* Whether A dq holds the boxes to their own tolerances, as sns_pin.solve's (stack._holds). */
+/* Whether A dq holds the boxes to their own tolerances (stack._holds): sns_inside, the solve's final check, with
+ * the tolerances of numerics.row_tolerances for the speed |dq| (written into tol, c); *violation receives
+ * max(b_min - A dq, A dq - b_max, 0). */
 int sns_stack_holds(const double *A, const double *b_min, const double *b_max, const double *dq, int64_t n, int64_t c,
-                    double bound_tol);
+                    double bound_tol, double *tol, double *violation);
 
 /* out (a x b) = M (a x k) N (k x b), row-major. */
 void sns_product(const double *M, const double *N, int64_t a, int64_t k, int64_t b, double *out);

@@ -55,6 +55,14 @@ def row_lengths(A: np.ndarray) -> np.ndarray:
     return lengths
 
 
+def box_sizes(b_min, b_max) -> np.ndarray:
+    """``max(|b_min_h|, |b_max_h|)`` of every box over its finite bounds (0 where it has none)."""
+    return np.maximum(
+        np.where(np.isfinite(b_min), np.abs(b_min), 0.0),
+        np.where(np.isfinite(b_max), np.abs(b_max), 0.0),
+    )
+
+
 def row_tolerances(A, b_min, b_max, speed: float, bound_tol: float) -> np.ndarray:
     """Per-row bound tolerance (E17), in the row's units.
 
@@ -65,10 +73,7 @@ def row_tolerances(A, b_min, b_max, speed: float, bound_tol: float) -> np.ndarra
     size of the unconstrained answer, or 0 (the row is held exactly) when that
     product is not a number (``0 * inf``) or beyond 1e308.
     """
-    magnitude = np.maximum(
-        np.where(np.isfinite(b_min), np.abs(b_min), 0.0),
-        np.where(np.isfinite(b_max), np.abs(b_max), 0.0),
-    )
+    magnitude = box_sizes(b_min, b_max)
     with np.errstate(over="ignore", invalid="ignore"):
         fallback = bound_tol * row_lengths(A) * speed
     fallback = np.where(fallback < np.inf, fallback, 0.0)  # no size to go by (0 inf, or beyond 1e308): exact

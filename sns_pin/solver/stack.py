@@ -31,6 +31,7 @@ import numpy as np
 
 from sns_pin.exceptions import InputError
 from sns_pin.solver.inputs import coerced
+from sns_pin.solver.numerics import ROUNDING, box_sizes, row_lengths, row_tolerances
 from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSStatus
 from sns_pin.solver.sns import solve
 
@@ -243,13 +244,11 @@ def _inner_solve(JZ, target, A, b_min, b_max, basis, base, options):
 
 
 def _holds(A, b_min, b_max, dq, options: SNSOptions) -> bool:
-    """Whether ``A dq`` is in the boxes to ``bound_tol`` of each box's size (a box whose finite bounds are 0:
-    of ``|A_h| |dq|``) plus the rounding of ``A_h dq``, ``16 eps |A_h| |dq|``: the tolerances of
-    :func:`sns_pin.solve`, whatever the shift of the level's boxes was."""
-    own = np.fmax(np.abs(np.where(np.isfinite(b_min), b_min, 0.0)), np.abs(np.where(np.isfinite(b_max), b_max, 0.0)))
-    norms = np.linalg.norm(A, axis=1)
+    """Whether ``A dq`` is in the boxes to :func:`~sns_pin.solver.numerics.row_tolerances` (of the speed
+    ``|dq|``) plus the rounding of ``A_h dq``, ``ROUNDING |A_h| |dq|``: the tolerances of
+    :func:`sns_pin.solve`'s final check, whatever the shift of the level's boxes was."""
     speed = np.linalg.norm(dq)
-    tol = options.bound_tol * np.where(own > 0.0, own, norms * speed) + 16 * np.finfo(float).eps * norms * speed
+    tol = row_tolerances(A, b_min, b_max, speed, options.bound_tol) + ROUNDING * row_lengths(A) * speed
     row = A @ dq
     return bool(np.all(row <= b_max + tol) and np.all(row >= b_min - tol))
 
@@ -257,7 +256,7 @@ def _holds(A, b_min, b_max, dq, options: SNSOptions) -> bool:
 def _shifted_boxes(A, b_min, b_max, base, options: SNSOptions):
     """The boxes of ``A Z u`` for ``dq = base + Z u``, with the tolerances of the boxes themselves: a bound
     that the shift brings within ``bound_tol`` of its box's size (or within the rounding of ``A_h base``,
-    ``16 eps |A_h| |base|``) to 0 is 0 (a row at its bound stays there, not a rounding away), and
+    ``ROUNDING |A_h| |base|``) to 0 is 0 (a row at its bound stays there, not a rounding away), and
     ``bound_tol`` shrinks where the shift makes a box's bounds larger than its own (the solver's tolerance
     is relative to them), floored at 4 eps.
 
@@ -265,16 +264,13 @@ def _shifted_boxes(A, b_min, b_max, base, options: SNSOptions):
         ``(lower, upper, tight, near)``: the shifted boxes, ``options`` with that ``bound_tol`` (``options``
         itself where no box grows), and each row's snapping distance (c,).
     """
-    own = np.fmax(np.abs(np.where(np.isfinite(b_min), b_min, 0.0)), np.abs(np.where(np.isfinite(b_max), b_max, 0.0)))
+    own = box_sizes(b_min, b_max)
     moved = A @ base
     lower, upper = b_min - moved, b_max - moved
-    rounding = 16 * np.finfo(float).eps * np.linalg.norm(A, axis=1) * np.linalg.norm(base)
-    near = np.fmax(options.bound_tol * own, rounding)
+    near = np.fmax(options.bound_tol * own, ROUNDING * np.linalg.norm(A, axis=1) * np.linalg.norm(base))
     lower[np.abs(lower) <= near] = 0.0
     upper[np.abs(upper) <= near] = 0.0
-    shifted = np.fmax(
-        np.abs(np.where(np.isfinite(lower), lower, 0.0)), np.abs(np.where(np.isfinite(upper), upper, 0.0))
-    )
+    shifted = box_sizes(lower, upper)
     larger = (shifted > own) & (own > 0.0)
     if not larger.any():
         return lower, upper, options, near
