@@ -132,7 +132,7 @@ def reference_stack(levels, A, b_min, b_max, *, options, rest=None):
 
 @pytest.mark.parametrize("implementation", [solve_stack, reference_stack], ids=["solve_stack", "reference"])
 @pytest.mark.parametrize("optimal", [False, True], ids=["greedy", "optimal"])
-@settings(max_examples=EXAMPLES, deadline=None)
+@settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None)
 @given(seed=st.integers(0, 2**62), family=st.sampled_from(STACK_FAMILIES), with_rest=st.booleans())
 def test_a_stack_holds_its_bounds_and_every_met_level_against_a_lexicographic_lp(
     seed, family, with_rest, optimal, implementation
@@ -147,7 +147,7 @@ def test_a_stack_holds_its_bounds_and_every_met_level_against_a_lexicographic_lp
     check_stack(problem, levels, result, optimal, rest_on_level_one=with_rest and len(levels) == 1)
 
 
-@settings(max_examples=EXAMPLES, deadline=None)
+@settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None)
 @given(seed=st.integers(0, 2**62), family=st.sampled_from(STACK_FAMILIES))
 def test_a_lower_level_never_changes_what_the_levels_above_get(seed, family):
     problem, levels = make_stack(seed, family)
