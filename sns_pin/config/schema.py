@@ -425,10 +425,7 @@ def _task(node: Node, level: str, *, first: bool) -> TaskSpec:
     components = _components(keys["components"], LINEAR + ANGULAR)
     if "path" in keys and first:
         raise keys["path"].error("level 1's path is 'simulation: path'", expected="no 'path' in the first level")
-    path = None
-    if "path" in keys:
-        spec = PathSpec(*_path(keys["path"], components))
-        path = spec if spec.waypoints else None
+    path = PathSpec(*_path(keys["path"], components)) if "path" in keys else None  # _path has waypoints
     return TaskSpec(
         frame=keys["frame"].string(),
         components=components,
@@ -708,16 +705,10 @@ def _simulation(node: Node, task: TaskSpec, level: str) -> SimulationSpec:
                 f"{key!r} applies at the acceleration level", expected="'control_level: acceleration'"
             )
     waypoints, durations, orientations = _path(keys["path"], task.components) if "path" in keys else ((), (), ())
-    unit = "1/s^2" if level == "acceleration" else "1/s"
-    gains = {"gain": (DEFAULT_GAIN[level],), "damping": None}
-    for key, key_unit in (("gain", unit), ("damping", "1/s")):
-        if key in keys:
-            gains[key] = keys[key].numbers(len(task.components), unit=key_unit, what="one per task component")
-            if any(g <= 0 for g in gains[key]):
-                raise keys[key].error(f"got {list(gains[key])}", expected=f"positive gains in {key_unit}")
+    gains = _gains(keys, len(task.components), level)
     return SimulationSpec(
         q0=tuple(item.number(unit="rad or m") for item in keys["q0"].sequence("numbers")) if "q0" in keys else None,
-        gain=gains["gain"],
+        gain=gains["gain"] or (DEFAULT_GAIN[level],),
         damping=gains["damping"],
         dq0=tuple(item.number(unit="rad/s or m/s") for item in keys["dq0"].sequence("numbers"))
         if "dq0" in keys
