@@ -177,7 +177,6 @@ class Controller:
                 **(config.robot.where.kwargs() if config.robot.where else {}),
             )
         self._levels = tuple(self._level(task) for task in config.tasks)
-        self._task_frames = tuple(frame for frame in self._levels if isinstance(frame, int))
         self.control_points: tuple[ControlPoint, ...] = control_points(self.robot, config.control_points)
         blocks = (kind.from_config(self.robot, config, self.control_points) for kind in BLOCKS)
         self.blocks: tuple[ConstraintBlock, ...] = tuple(block for block in blocks if block is not None)

@@ -76,13 +76,14 @@ def test_a_controller_without_constraint_rows_steps():
     free = dataclasses.replace(config, control_points=())
     controller = Controller(free)
     assert len(controller.rows) == 11 - 5
-    none = Plan.build([(controller._task_frames[0], 0)], ())
+    tip = controller.model.getFrameId(controller.config.task.frame)
+    none = Plan.build([(tip, 0)], ())
     data = controller.model.createData()
     import pinocchio as pin
 
     q = np.zeros(6)
     pin.computeJointJacobians(controller.model, data, q)
-    J6 = pin.getFrameJacobian(controller.model, data, controller._task_frames[0], pin.LOCAL_WORLD_ALIGNED)
+    J6 = pin.getFrameJacobian(controller.model, data, tip, pin.LOCAL_WORLD_ALIGNED)
     for assemble in (none.assemble, none.assemble_numpy):
         J, A, values, b_min, b_max = assemble([J6], [], q, 0.001, np.zeros((6, 0)))
         assert J.shape == (1, 6) and A.shape == (0, 6) and values.shape == b_min.shape == b_max.shape == (0,)

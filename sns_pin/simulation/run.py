@@ -27,6 +27,7 @@ error ``e_R = log3(R_d R^T)`` (rad) and the path's angular velocity
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -78,7 +79,6 @@ def simulate(
     dq = initial_velocity(controller, spec) if second_order else None
     first = controller.problem(q, dq)
     trackers = _trackers(controller, spec, first)
-    path = trackers[0].path
     duration = max(tracker.path.duration for tracker in trackers if tracker.path is not None)  # every path's end
     steps = int(round(duration / T)) + 1
     log = {name: [] for name in RECORDED}
@@ -102,14 +102,16 @@ def simulate(
                 t = k * T
                 problem = first if k == 0 else controller.problem(q, dq)
                 limits = controller.limits  # in force at this step (a program may change them between steps)
-                commands = [
+                tracked = [
                     tracker.command(t, level, second_order)
                     for tracker, level in zip(trackers, problem.tasks, strict=True)
                 ]
-                result = controller.solve(problem, np.concatenate([command for command, _, _ in commands]))
-                x_des, _ = path.sample(t)
-                rotation_des, _ = path.sample_rotation(t)
-                rotation_error = pin.log3(rotation_des @ problem.task_rotation.T)  # rad, world axes
+                result = controller.solve(problem, np.concatenate([level.command for level in tracked]))
+                x_des, rotation_des, rotation_error = (
+                    tracked[0].position,
+                    tracked[0].rotation,
+                    tracked[0].rotation_error,
+                )
                 if second_order:
                     motion = {
                         "dq": problem.dq,
@@ -151,8 +153,8 @@ def simulate(
                     ("acceleration_max", limits.acceleration_max),
                     ("row_directions", controller.rows.directions),
                     ("level_scale", levels["scales"]),
-                    ("level_error", [error for _, error, _ in commands]),
-                    ("level_target", [target for _, _, target in commands]),
+                    ("level_error", [level.error for level in tracked]),
+                    ("level_target", [level.target for level in tracked]),
                     ("level_residual", levels["residuals"]),
                     ("level_status", levels["statuses"]),
                 ):
@@ -175,6 +177,25 @@ def simulate(
             interrupted = True
 
 
+class _Tracked(NamedTuple):
+    """A level's command at one step, and what it tracks there.
+
+    Attributes:
+        command: The level's command (m_k,): task velocity, or task acceleration at the acceleration level.
+        error: The norm of the level's error vector (m, rad, or the joints' units).
+        target: The level's desired pose (4, 4), world frame (see :meth:`_Tracker.command`).
+        position, rotation: A frame level's path sample, (d,) m and (3, 3); ``None`` for a posture.
+        rotation_error: A frame level's ``log3(R_d R^T)``, (3,) rad, world axes; ``None`` for a posture.
+    """
+
+    command: np.ndarray
+    error: float
+    target: np.ndarray
+    position: np.ndarray | None = None
+    rotation: np.ndarray | None = None
+    rotation_error: np.ndarray | None = None
+
+
 class _Tracker:
     """One task level's feedback: its command from its error and its path's feed-forward.
 
@@ -195,30 +216,32 @@ class _Tracker:
             2.0 * np.sqrt(self.gain) if damping is None else np.array(damping, dtype=float), (size,)
         )
 
-    def command(self, t: float, level, second_order: bool) -> tuple[np.ndarray, float, np.ndarray]:
-        """``(command, |error|, target)`` at time ``t`` (s) for the level's evaluated :class:`TaskLevel`; the
-        target is a frame level's desired pose (4, 4), world frame (its frame's own position or orientation
-        where the level has no such component), the identity for a posture."""
-        target = np.eye(4)
+    def command(self, t: float, level, second_order: bool) -> _Tracked:
+        """The level's :class:`_Tracked` at time ``t`` (s) for its evaluated :class:`TaskLevel`; the target is a
+        frame level's desired pose (its frame's own position or orientation where the level has no such
+        component), the identity for a posture."""
+        target, sample = np.eye(4), {}
         if self.path is None:  # a posture: its error, held at rest
             error, feedforward = np.asarray(level.error), np.zeros(len(level.error))
         else:
             x_des, xdot_des = self.path.sample(t)
             rotation_des, omega_des = self.path.sample_rotation(t)
+            rotation_error = pin.log3(rotation_des @ level.rotation.T)  # rad, world axes
             target[:3, :3] = rotation_des if len(self.angular) else level.rotation
             target[:3, 3] = level.position
             target[self.linear, 3] = x_des
             error = np.empty(len(self.is_linear))
             error[self.is_linear] = x_des - level.position[self.linear]
-            error[~self.is_linear] = pin.log3(rotation_des @ level.rotation.T)[self.angular]
+            error[~self.is_linear] = rotation_error[self.angular]
             feedforward = np.empty(len(self.is_linear))
             feedforward[self.is_linear] = xdot_des
             feedforward[~self.is_linear] = omega_des[self.angular]
+            sample = {"position": x_des, "rotation": rotation_des, "rotation_error": rotation_error}
         if second_order:  # the commanded task acceleration (the path's is 0 between its knots)
             command = self.damping * (feedforward - level.velocity) + self.gain * error
         else:
             command = feedforward + self.gain * error
-        return command, float(np.linalg.norm(error)), target
+        return _Tracked(command, float(np.linalg.norm(error)), target, **sample)
 
 
 def _trackers(controller: Controller, spec: SimulationSpec, first) -> list[_Tracker]:
