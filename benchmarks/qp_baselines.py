@@ -39,14 +39,18 @@ class QPSolver(NamedTuple):
     call: Callable  # returns dq, or None when the solver reports a failure
 
 
-def _cost(problem):
+def cost(J, xdot):
     """``H = J^T J + eps I`` and ``f = -J^T xdot``."""
-    H = problem.J.T @ problem.J
+    H = J.T @ J
     H.flat[:: H.shape[0] + 1] += EPSILON
-    return H, -(problem.J.T @ problem.xdot)
+    return H, -(J.T @ xdot)
 
 
-def _finite(bound, sign: float):
+def _cost(problem):
+    return cost(problem.J, problem.xdot)
+
+
+def finite(bound, sign: float):
     return np.where(np.isfinite(bound), bound, sign * BIG)
 
 
@@ -90,7 +94,7 @@ def _daqp_call(H, f, A, upper, lower):
 def _quadprog_prepare(problem):
     H, f = _cost(problem)
     C = np.vstack([problem.A, -problem.A]).T
-    b = np.concatenate([_finite(problem.b_min, -1.0), -_finite(problem.b_max, 1.0)])
+    b = np.concatenate([finite(problem.b_min, -1.0), -finite(problem.b_max, 1.0)])
     return H, -f, C, b
 
 
@@ -103,7 +107,7 @@ def _quadprog_call(H, a, C, b):
 
 def _proxsuite_prepare(problem):
     H, f = _cost(problem)
-    return H, f, problem.A, _finite(problem.b_min, -1.0), _finite(problem.b_max, 1.0)
+    return H, f, problem.A, finite(problem.b_min, -1.0), finite(problem.b_max, 1.0)
 
 
 def _proxsuite_call(H, f, A, lower, upper):
@@ -114,7 +118,7 @@ def _proxsuite_call(H, f, A, lower, upper):
 def _qpsolvers_prepare(problem):
     H, f = _cost(problem)
     G = np.vstack([problem.A, -problem.A])
-    h = np.concatenate([_finite(problem.b_max, 1.0), -_finite(problem.b_min, -1.0)])
+    h = np.concatenate([finite(problem.b_max, 1.0), -finite(problem.b_min, -1.0)])
     return H, f, G, h
 
 

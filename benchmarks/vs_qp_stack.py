@@ -33,7 +33,7 @@ import daqp
 import numpy as np
 import proxsuite
 import quadprog
-from qp_baselines import BIG, EPS_ABS, EPSILON
+from qp_baselines import EPS_ABS, cost, finite
 from timing import figures, machine
 
 import sns_pin
@@ -45,18 +45,8 @@ MET = (SNSStatus.OK, SNSStatus.SCALED)
 BROKEN = 0.1
 
 
-def _qp(J, xdot):
-    H = J.T @ J
-    H.flat[:: H.shape[0] + 1] += EPSILON
-    return H, -(J.T @ xdot)
-
-
-def _finite(bound, sign):
-    return np.where(np.isfinite(bound), bound, sign * BIG)
-
-
 def _daqp_level(J, xdot, E, e, A, b_min, b_max):
-    H, f = _qp(J, xdot)
+    H, f = cost(J, xdot)
     rows = np.vstack([E, A])
     upper, lower = np.concatenate([e, b_max]), np.concatenate([e, b_min])
     sense = np.concatenate([np.full(len(e), 5, dtype=np.int32), np.zeros(len(b_min), dtype=np.int32)])
@@ -65,9 +55,9 @@ def _daqp_level(J, xdot, E, e, A, b_min, b_max):
 
 
 def _quadprog_level(J, xdot, E, e, A, b_min, b_max):
-    H, f = _qp(J, xdot)
+    H, f = cost(J, xdot)
     C = np.vstack([E, A, -A]).T
-    b = np.concatenate([e, _finite(b_min, -1.0), -_finite(b_max, 1.0)])
+    b = np.concatenate([e, finite(b_min, -1.0), -finite(b_max, 1.0)])
     try:
         return quadprog.solve_qp(H, -f, C, b, len(e))[0]
     except ValueError:
@@ -75,9 +65,9 @@ def _quadprog_level(J, xdot, E, e, A, b_min, b_max):
 
 
 def _proxsuite_level(J, xdot, E, e, A, b_min, b_max):
-    H, f = _qp(J, xdot)
+    H, f = cost(J, xdot)
     equal = (E, e) if len(e) else (None, None)
-    result = proxsuite.proxqp.dense.solve(H, f, *equal, A, _finite(b_min, -1.0), _finite(b_max, 1.0), eps_abs=EPS_ABS)
+    result = proxsuite.proxqp.dense.solve(H, f, *equal, A, finite(b_min, -1.0), finite(b_max, 1.0), eps_abs=EPS_ABS)
     return result.x if result.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED else None
 
 
