@@ -315,3 +315,32 @@ def test_levels_changed_by_another_thread_during_a_call_are_safe():
     finally:
         done.set()
         thread.join()
+
+
+@pytest.mark.parametrize("implementation", [solve_stack, reference_stack], ids=["solve_stack", "reference"])
+@pytest.mark.parametrize(
+    ("seed", "family"),
+    [
+        (75, "plain"),  # a row in the span of the levels above: its rounding once stopped level 3 at 0.41 of 0.51
+        (5276, "locked"),  # such rows, pinned at 0: they once left level 3's shifted boxes empty (0.39 reachable)
+    ],
+)
+def test_the_optimal_mode_reaches_the_lexicographic_optimum_where_rounding_once_stopped_it(
+    seed, family, implementation
+):
+    problem, levels = make_stack(seed, family)
+    result = implementation(levels, problem.A, problem.b_min, problem.b_max, options=SNSOptions(optimal=True))
+    assert result.statuses[2] in MET and result.scales[2] > 0.3
+    check_stack(problem, levels, result, optimal=True)
+
+
+@pytest.mark.parametrize("implementation", [solve_stack, reference_stack], ids=["solve_stack", "reference"])
+@pytest.mark.parametrize("optimal", [False, True], ids=["greedy", "optimal"])
+def test_a_pinned_row_that_rounding_leaves_empty_does_not_cost_a_level_its_motion(optimal, implementation):
+    """Level 3 of this stack gets the closest motion the boxes allow (RELAXED); without the last try that widens
+    the rows pinned to a value by their tolerance, its shifted boxes were empty and it kept no motion."""
+    problem, levels = make_stack(1266, "locked")
+    options = SNSOptions(optimal=optimal)
+    result = implementation(levels, problem.A, problem.b_min, problem.b_max, options=options)
+    assert result.statuses[2] is SNSStatus.RELAXED
+    check_stack(problem, levels, result, optimal)
