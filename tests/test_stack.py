@@ -246,6 +246,38 @@ def test_the_c_stack_takes_the_references_decisions():
     assert agreed >= 0.97 * total, (agreed, total)
 
 
+@needs_kernel
+@pytest.mark.parametrize("with_rest", [False, True], ids=["plain", "rest"])
+def test_where_no_row_binds_the_c_stack_gives_the_references_answer(with_rest):
+    """Boxes twice as wide as the unbounded answer after each level: every level's solve ends at its first pass, which
+    the C stack takes without solving (``unsaturated`` in ``_entry.c``). Its answer is the reference's: the
+    same statuses and scales, ``dq`` to rounding."""
+    compared = 0
+    for seed in range(200 if FULL else 60):
+        for family in ("plain", "rank_deficient", "crowded"):
+            problem, levels = make_stack(seed, family)
+            if len(levels) == 1 and not with_rest:
+                continue
+            A, n = problem.A, problem.A.shape[1]
+            rest = np.random.default_rng(seed + 2).normal(size=n) if with_rest else None
+            none = np.full(len(A), np.inf)
+            answers = []  # the unbounded answer after each level: every one inside the boxes below
+            for k in range(1, len(levels) + 1):
+                last_rest = rest if k == len(levels) else None
+                answers.append(stack.reference(stack._levels(levels[:k], A, -none, none), SNSOptions(), last_rest).dq)
+            wide = 2.0 * np.abs(A @ np.array(answers).T).max(axis=1) + 1e-3
+            for options in (SNSOptions(), SNSOptions(optimal=True)):
+                fast = solve_stack(levels, A, -wide, wide, options=options, rest=rest)
+                slow = stack.reference(stack._levels(levels, A, -wide, wide), options, rest)
+                assert fast.statuses == slow.statuses, (seed, family)
+                assert np.allclose(fast.scales, slow.scales, rtol=0.0, atol=1e-12), (seed, family)
+                size = np.linalg.norm(slow.dq) + 1e-300
+                assert np.linalg.norm(fast.dq - slow.dq) <= 1e-9 * size, (seed, family)
+                assert fast.active == tuple(() for _ in levels) and fast.iterations == slow.iterations
+                compared += 1
+    assert compared >= 100
+
+
 def test_rest_and_level_one_are_checked_when_rest_is_given():
     J, xdot = np.array([[1.0, 1.0, 0.0, 0.0]]), np.array([0.3])
     A, b = np.eye(4), np.ones(4)

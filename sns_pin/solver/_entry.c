@@ -30,13 +30,14 @@
 #include "_exact.h"
 #include "_stack.h"
 
-enum { RESULT_FIELDS = 10, MULTIPLIER_FIELDS = 2 };
+enum { RESULT_FIELDS = 10, MULTIPLIER_FIELDS = 2, STACK_FIELDS = 7 };
 enum { SMALL = 128 }; /* active and limiting rows kept on the stack, 64 each */
 
 enum { GIL_FROM = 500 };  /* entries of J and A beyond which the solve releases the GIL (numpy's threshold) */
 
 static PyTypeObject *result_type = NULL;  /* SNSResult */
 static PyTypeObject *multipliers_type = NULL; /* Multipliers */
+static PyTypeObject *stack_type = NULL;       /* StackResult */
 static PyObject *statuses = NULL;         /* tuple(SNSStatus), indexed by the kernel's status codes */
 static PyTypeObject *options_type = NULL; /* SNSOptions */
 static PyObject *default_options = NULL;  /* DEFAULT_OPTIONS, whose tolerances are kept in defaults */
@@ -184,6 +185,17 @@ static PyObject *bind(PyObject *self, PyObject *args) {
     Py_XSETREF(default_options, defaults_object);
     Py_XSETREF(refused_handler, handler);
     return function;
+}
+
+/* bind_stack(StackResult): the type of stack()'s answers, a tuple subclass of STACK_FIELDS fields. */
+static PyObject *bind_stack(PyObject *self, PyObject *type) {
+    if (!PyType_Check(type) || !PyType_IsSubtype((PyTypeObject *)type, &PyTuple_Type)) {
+        PyErr_SetString(PyExc_TypeError, "bind_stack: the stack's result type must be a tuple subclass");
+        return NULL;
+    }
+    Py_INCREF(type);
+    Py_XSETREF(stack_type, (PyTypeObject *)type);
+    Py_RETURN_NONE;
 }
 
 static PyObject *build(PyObject *self, PyObject *unused) { return PyUnicode_FromString(sns_build()); }
@@ -480,6 +492,42 @@ static int arguments_of(PyObject *const *args, Py_ssize_t nargs, PyObject *kwnam
     return 0;
 }
 
+/* The tolerances, damping and optimal flag of options (NULL or None: the defaults), an SNSOptions; -1 with the
+ * error, naming `caller`, for anything else. The last options seen are kept with their values: an SNSOptions is
+ * frozen, so a control loop that passes the same one pays its attribute reads once. */
+static int settings_of(PyObject *options, const char *caller, double *tolerances, int *optimal) {
+    options = options != NULL && options != Py_None ? options : default_options;
+    for (int i = 0; i < SETTINGS; i++)
+        tolerances[i] = defaults[i];
+    *optimal = default_optimal;
+    if (options == default_options)
+        return 0;
+    if (options == last_options) { /* the options of the last call (an SNSOptions itself, frozen): read then */
+        for (int i = 0; i < SETTINGS; i++)
+            tolerances[i] = last_tolerances[i];
+        *optimal = last_optimal;
+        return 0;
+    }
+    if (!PyObject_TypeCheck(options, options_type)) {
+        PyErr_Format(PyExc_TypeError, "%s: options must be an SNSOptions or None, got %R", caller, options);
+        return -1;
+    }
+    if (tolerances_from(options, tolerances) < 0 || (*optimal = optimal_of(options)) < 0)
+        return -1;
+    if (*optimal && tolerances[DAMPING] > 0.0) {
+        refuse_damped_optimal();
+        return -1;
+    }
+    if (Py_IS_TYPE(options, options_type)) { /* not a subclass, whose attributes could be computed */
+        Py_INCREF(options);
+        Py_XSETREF(last_options, options);
+        for (int i = 0; i < SETTINGS; i++)
+            last_tolerances[i] = tolerances[i];
+        last_optimal = *optimal;
+    }
+    return 0;
+}
+
 /* sns_pin.solve: see sns.py for its documentation. */
 static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames) {
     PyObject *slots[6];
@@ -487,30 +535,9 @@ static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t 
         return NULL;
     PyObject *options = slots[5] != NULL && slots[5] != Py_None ? slots[5] : default_options;
     double tolerances[SETTINGS]; /* a copy: the kernel reads them without the GIL */
-    for (int i = 0; i < SETTINGS; i++)
-        tolerances[i] = defaults[i];
-    int optimal = default_optimal;
-    if (options == last_options) { /* the options of the last call (an SNSOptions itself, frozen): read then */
-        for (int i = 0; i < SETTINGS; i++)
-            tolerances[i] = last_tolerances[i];
-        optimal = last_optimal;
-    } else if (options != default_options) {
-        if (!PyObject_TypeCheck(options, options_type)) {
-            PyErr_Format(PyExc_TypeError, "solve(): options must be an SNSOptions or None, got %R", options);
-            return NULL;
-        }
-        if (tolerances_from(options, tolerances) < 0 || (optimal = optimal_of(options)) < 0)
-            return NULL;
-        if (optimal && tolerances[DAMPING] > 0.0)
-            return refuse_damped_optimal();
-        if (Py_IS_TYPE(options, options_type)) { /* not a subclass, whose attributes could be computed */
-            Py_INCREF(options);
-            Py_XSETREF(last_options, options);
-            for (int i = 0; i < SETTINGS; i++)
-                last_tolerances[i] = tolerances[i];
-            last_optimal = optimal;
-        }
-    }
+    int optimal;
+    if (settings_of(options, "solve()", tolerances, &optimal) < 0)
+        return NULL;
     PyObject *result = solved(slots, tolerances, optimal ? EXACT : EXACT_WHEN_NEEDED);
     if (result == NULL || Py_IS_TYPE(result, result_type))
         return result;
@@ -553,34 +580,75 @@ static PyObject *level_solve(double *JZ, double *target, double *AZ, double *low
     return result;
 }
 
-/* stack(levels, A, b_min, b_max, bound_tol, rank_tol, dependence_tol, damping, optimal, rest): stack.py's
- * solve_stack for plain arrays, its levels after the first in _stack.c and each level's solve by solved():
- * (dq, scales, statuses, active, iterations, max_violation, residuals); None for arguments to convert (or a
- * level below the first with NaN or inf: stack.py names it), level 1's fault tuple. */
+/* Level 1 as solve() gives it (its values scanned there): its velocity into alone, its status, scale, passes and
+ * saturated rows (a new reference); -1 where it gave no SNSResult, *output then holding NULL (an exception),
+ * None (arguments to convert) or level 1's fault tuple. */
+static int level_one(PyArrayObject *J, PyArrayObject *x, PyArrayObject *A, PyArrayObject *b_min, PyArrayObject *b_max,
+                     const double *tolerances, int finish, double *alone, int64_t *status, double *scale,
+                     int64_t *iterations, PyObject **rows, PyObject **output) {
+    PyObject *first[5] = {(PyObject *)J, (PyObject *)x, (PyObject *)A, (PyObject *)b_min, (PyObject *)b_max};
+    PyObject *result = solved(first, tolerances, finish);
+    if (result == NULL || !Py_IS_TYPE(result, result_type)) {
+        *output = result;
+        return -1;
+    }
+    memcpy(alone, PyArray_DATA((PyArrayObject *)PyTuple_GET_ITEM(result, 0)), sizeof(double) * PyArray_DIM(J, 1));
+    *status = status_code(PyTuple_GET_ITEM(result, 2));
+    *scale = PyFloat_AsDouble(PyTuple_GET_ITEM(result, 1));
+    *iterations = PyLong_AsLongLong(PyTuple_GET_ITEM(result, 4));
+    *rows = PyTuple_GET_ITEM(result, 3);
+    Py_INCREF(*rows);
+    Py_DECREF(result);
+    return 0;
+}
+
+/* A level's answer where nothing saturates (sns_level_free), into answer (u: r doubles of work): 1 where it is
+ * the answer the level's solve gives, its first pass: undamped, of a task of rank > 0 (of full row rank for level
+ * 1, whose solve decides the rank itself), keeping its direction as solved() asks, and strictly inside every box
+ * (the solve's loop accepts it to half its tolerance, so it would take it too). */
+static int unsaturated(const sns_level *level, npy_intp k, npy_intp m, const double *JZ, const double *target,
+                       npy_intp r, const double *Z, npy_intp n, const double *base, PyArrayObject *A,
+                       PyArrayObject *b_min, PyArrayObject *b_max, const double *tolerances, double *u,
+                       double *answer) {
+    if (tolerances[DAMPING] != 0.0 || r == 0 || level->rank == 0 || (k == 0 && level->rank != m))
+        return 0;
+    sns_level_free(JZ, target, level->rows, r, Z, n, base, u, answer);
+    double miss = 0.0;
+    for (npy_intp i = 0; i < level->rows; i++) {
+        double value = dot(JZ + i * r, u, r) - target[i];
+        miss += value * value;
+    }
+    return !misses_direction(JZ, target, u, level->rows, r, 1.0, sqrt(miss)) &&
+           sns_strictly_inside(PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), answer, n,
+                               PyArray_DIM(A, 0));
+}
+
+/* stack(levels, A, b_min, b_max, options, rest): stack.py's solve_stack for plain arrays, its levels after the
+ * first in _stack.c and each level's solve by solved() where its first pass does not hold the boxes: a
+ * StackResult; None for arguments to convert (or a level below the first with NaN or inf: stack.py names it,
+ * or a single level without rest: solve() itself answers), level 1's fault tuple. */
 static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 10) {
-        PyErr_SetString(PyExc_TypeError, "stack takes (levels, A, b_min, b_max, bound_tol, rank_tol, "
-                                         "dependence_tol, damping, optimal, rest)");
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "stack takes (levels, A, b_min, b_max, options, rest)");
         return NULL;
     }
-    if (result_type == NULL) {
-        PyErr_SetString(PyExc_RuntimeError, "sns_pin.solver._entry: bind() was not called");
+    if (result_type == NULL || stack_type == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "sns_pin.solver._entry: bind() and bind_stack() were not called");
         return NULL;
     }
     double tolerances[SETTINGS];
     int optimal;
-    if (tolerances_of(args + 4, tolerances) < 0 || (optimal = PyObject_IsTrue(args[8])) < 0)
+    if (settings_of(args[4], "solve_stack()", tolerances, &optimal) < 0)
         return NULL;
-    if (optimal && tolerances[DAMPING] > 0.0)
-        return refuse_damped_optimal();
     int finish = optimal ? EXACT : EXACT_WHEN_NEEDED;
     PyArrayObject *A = plain(args[1], 2), *b_min = plain(args[2], 1), *b_max = plain(args[3], 1), *rest = NULL;
     if (!(PyList_Check(args[0]) || PyTuple_Check(args[0])) || !A || !b_min || !b_max)
         Py_RETURN_NONE;
     npy_intp n = PyArray_DIM(A, 1), c = PyArray_DIM(A, 0), count = PySequence_Fast_GET_SIZE(args[0]), m_max = 0;
-    if (args[9] != Py_None && ((rest = plain(args[9], 1)) == NULL || PyArray_DIM(rest, 0) != n))
+    if (args[5] != Py_None && ((rest = plain(args[5], 1)) == NULL || PyArray_DIM(rest, 0) != n))
         Py_RETURN_NONE;
-    if (count == 0 || n == 0 || PyArray_DIM(b_min, 0) != c || PyArray_DIM(b_max, 0) != c)
+    if (count == 0 || (count == 1 && rest == NULL) || n == 0 || PyArray_DIM(b_min, 0) != c ||
+        PyArray_DIM(b_max, 0) != c)
         Py_RETURN_NONE;
     for (npy_intp i = 0; rest != NULL && i < n; i++) /* stack.py names a rest with NaN or inf */
         if (!isfinite(((const double *)PyArray_DATA(rest))[i]))
@@ -621,9 +689,9 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         PyMem_Free(levels);
         Py_RETURN_NONE;
     }
-    /* work: Z, below (n x n), JZ (m_max x n), target (m_max), base, dq, answer, alone (n), AZ (c x n), lower,
+    /* work: Z, below (n x n), JZ (m_max x n), target (m_max), base, dq, answer, alone, u (n), AZ (c x n), lower,
      * upper, near, tol (c), then the level's (sns_level_work) */
-    size_t doubles = 2 * n * n + m_max * n + m_max + 4 * n + c * n + 4 * c + sns_level_work(m_max, n);
+    size_t doubles = 2 * n * n + m_max * n + m_max + 5 * n + c * n + 4 * c + sns_level_work(m_max, n);
     double *work = PyMem_Malloc(sizeof(double) * (doubles + 1));
     PyObject *scales = PyTuple_New(count), *codes = PyTuple_New(count), *actives = PyTuple_New(count);
     double *residual_of = PyMem_Malloc(sizeof(double) * count);
@@ -634,7 +702,7 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         goto done;
     }
     double *Z = work, *below = Z + n * n, *JZ = below + n * n, *target = JZ + m_max * n, *base = target + m_max;
-    double *dq = base + n, *answer = dq + n, *alone = answer + n, *AZ = alone + n, *lower = AZ + c * n;
+    double *dq = base + n, *answer = dq + n, *alone = answer + n, *u = alone + n, *AZ = u + n, *lower = AZ + c * n;
     double *upper = lower + c;
     double *near = upper + c, *tol = near + c, *level_work = tol + c, violation = 0.0;
     int64_t *status_of = PyMem_Malloc(sizeof(int64_t) * count);
@@ -665,43 +733,48 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
             PyTuple_SET_ITEM(actives, k, PyTuple_New(0));
             continue;
         }
-        if (k == 0) { /* level 1 as solve() gives it (its values scanned there), also where rest follows */
-            PyObject *first[5] = {(PyObject *)J, (PyObject *)x, (PyObject *)A, (PyObject *)b_min, (PyObject *)b_max};
-            PyObject *result = solved(first, tolerances, finish);
-            if (result == NULL || !Py_IS_TYPE(result, result_type)) { /* NULL, None or level 1's fault */
-                output = result;
+        sns_level level;
+        if (k == 0) { /* level 1 as solve() gives it; with the rest of a single level, solve()'s answer first */
+            if (level_rest == NULL) /* its null basis, and where nothing saturates its answer */
+                sns_level_prepare(PyArray_DATA(J), PyArray_DATA(x), m, n, dq, Z, r, tolerances[1], NULL, JZ, target,
+                                  base, below, level_work, &level);
+            if (level_rest == NULL &&
+                unsaturated(&level, k, m, JZ, target, r, Z, n, base, A, b_min, b_max, tolerances, u, alone)) {
+                first_status = SNS_OK;
+                first_scale = 1.0;
+                first_iterations = 1;
+                first_rows = PyTuple_New(0);
+            } else if (level_one(J, x, A, b_min, b_max, tolerances, finish, alone, &first_status, &first_scale,
+                                 &first_iterations, &first_rows, &output) < 0) {
                 failed = 1;
                 break;
             }
-            memcpy(alone, PyArray_DATA((PyArrayObject *)PyTuple_GET_ITEM(result, 0)), sizeof(double) * n);
-            first_status = status_code(PyTuple_GET_ITEM(result, 2));
-            first_scale = PyFloat_AsDouble(PyTuple_GET_ITEM(result, 1));
-            first_iterations = PyLong_AsLongLong(PyTuple_GET_ITEM(result, 4));
-            first_rows = PyTuple_GET_ITEM(result, 3);
-            Py_INCREF(first_rows);
-            Py_DECREF(result);
+            if (level_rest == NULL || first_status == SNS_INFEASIBLE) { /* no boxes to move rest in */
+                memcpy(dq, alone, sizeof(double) * n);
+                status_of[0] = first_status;
+                scale_of[0] = first_scale;
+                iterations += first_iterations;
+                PyTuple_SET_ITEM(actives, 0, first_rows);
+                first_rows = NULL;
+                if (level_rest == NULL) {
+                    memcpy(Z, below, sizeof(double) * n * level.left);
+                    r = level.left;
+                }
+                continue;
+            }
         }
-        if (k == 0 && (level_rest == NULL || first_status == SNS_INFEASIBLE)) { /* no boxes to move rest in */
-            memcpy(dq, alone, sizeof(double) * n);
-            status_of[0] = first_status;
-            scale_of[0] = first_scale;
-            iterations += first_iterations;
-            PyTuple_SET_ITEM(actives, 0, first_rows);
-            first_rows = NULL;
-            sns_level level;
-            sns_level_prepare(PyArray_DATA(J), PyArray_DATA(x), m, n, dq, Z, r, tolerances[1], NULL, JZ, target,
-                              base, below, level_work, &level);
-            memcpy(Z, below, sizeof(double) * n * level.left);
-            r = level.left;
-            continue;
-        }
-        sns_level level;
         sns_level_prepare(PyArray_DATA(J), PyArray_DATA(x), m, n, dq, Z, r, tolerances[1], level_rest, JZ, target,
                           base, below, level_work, &level);
         PyObject *inner = NULL;
-        int kept = 0;
+        int kept = 0, met = 0;
+        int64_t inner_status = SNS_OK, inner_iterations = 0;
+        double inner_scale = 1.0;
         memcpy(answer, base, sizeof(double) * n);
-        if (r > 0) {
+        if (unsaturated(&level, k, m, JZ, target, r, Z, n, base, A, b_min, b_max, tolerances, u, answer)) {
+            met = 1;
+            inner_iterations = 1;
+            rows = PyTuple_New(0);
+        } else if (r > 0) {
             sns_product(PyArray_DATA(A), Z, c, n, r, AZ);
             double tight = sns_shifted_boxes(PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), base, n, c,
                                              tolerances[0], lower, upper, near);
@@ -722,16 +795,16 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
                         upper[h] += near[h];
                     }
                 Py_XDECREF(inner);
-                inner = level_solve(JZ, target, AZ, lower, upper, m, r, c, attempt, finish);
+                inner = level_solve(JZ, target, AZ, lower, upper, level.rows, r, c, attempt, finish);
                 if (inner == NULL) {
                     failed = 1;
                     break;
                 }
                 if (inner == Py_None)
                     continue;
-                const double *u = PyArray_DATA((PyArrayObject *)PyTuple_GET_ITEM(inner, 0));
+                const double *step = PyArray_DATA((PyArrayObject *)PyTuple_GET_ITEM(inner, 0));
                 for (npy_intp i = 0; i < n; i++)
-                    answer[i] = base[i] + dot(Z + i * r, u, r);
+                    answer[i] = base[i] + dot(Z + i * r, step, r);
                 kept = status_code(PyTuple_GET_ITEM(inner, 2)) == SNS_INFEASIBLE ||
                        !sns_stack_holds(PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), answer, n, c,
                                         tolerances[0], tol, &violation);
@@ -740,9 +813,16 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
                 break;
             if (kept) /* no answer of the level's holds the boxes: the levels above's dq stays */
                 memcpy(answer, k == 0 ? alone : dq, sizeof(double) * n);
+            met = inner != NULL && inner != Py_None;
+            if (met) {
+                inner_status = status_code(PyTuple_GET_ITEM(inner, 2));
+                inner_scale = PyFloat_AsDouble(PyTuple_GET_ITEM(inner, 1));
+                inner_iterations = PyLong_AsLongLong(PyTuple_GET_ITEM(inner, 4));
+                rows = PyTuple_GET_ITEM(inner, 3);
+                Py_INCREF(rows);
+            }
         }
-        int met = inner != NULL && inner != Py_None;
-        int64_t inner_status = met ? status_code(PyTuple_GET_ITEM(inner, 2)) : SNS_OK;
+        Py_XDECREF(inner);
         if (k == 0 && kept) { /* level 1 with rest that no answer holds: solve()'s own */
             status_of[k] = first_status;
             scale_of[k] = first_scale;
@@ -755,18 +835,15 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         } else if (!met) { /* nothing asked and nothing left: met */
             status_of[k] = SNS_OK;
             scale_of[k] = 1.0;
+        } else if (level.singular && (inner_status == SNS_OK || inner_status == SNS_SCALED)) {
+            status_of[k] = SNS_SINGULAR; /* as the solve of the whole target calls it: it served the reachable part */
+            scale_of[k] = 0.0;
         } else {
             status_of[k] = inner_status;
-            scale_of[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(inner, 1));
+            scale_of[k] = inner_scale;
         }
-        if (met) {
-            rows = PyTuple_GET_ITEM(inner, 3);
-            Py_INCREF(rows);
-            iterations += PyLong_AsLongLong(PyTuple_GET_ITEM(inner, 4));
-        } else
-            rows = PyTuple_New(0);
-        PyTuple_SET_ITEM(actives, k, rows);
-        Py_XDECREF(inner);
+        iterations += inner_iterations;
+        PyTuple_SET_ITEM(actives, k, rows != NULL ? rows : PyTuple_New(0));
         memcpy(dq, answer, sizeof(double) * n);
         memcpy(Z, below, sizeof(double) * n * level.left);
         r = level.left;
@@ -806,8 +883,10 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
                 PyTuple_SET_ITEM(scales, k, PyFloat_FromDouble(scale_of[k]));
                 PyTuple_SET_ITEM(residuals, k, PyFloat_FromDouble(residual_of[k]));
             }
-            output = Py_BuildValue("(OOOOLdO)", answer_dq, scales, codes, actives, (long long)iterations, violation,
-                                   residuals);
+            PyObject *fields[STACK_FIELDS] = {answer_dq, scales, codes, actives, PyLong_FromLongLong(iterations),
+                                              PyFloat_FromDouble(violation), residuals};
+            answer_dq = scales = codes = actives = residuals = NULL; /* stolen */
+            output = tuple_of(stack_type, fields, STACK_FIELDS);
         }
         Py_XDECREF(residuals);
     }
@@ -862,9 +941,10 @@ static PyMethodDef methods[] = {
      "solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol, damping[, optimal]) -> SNSResult; "
      "None "
      "for arguments to convert; (code, argument, index) for a value fault. With optimal: finished as solve()."},
+    {"bind_stack", bind_stack, METH_O, "bind_stack(StackResult): the type of stack()'s answers."},
     {"stack", (PyCFunction)(void (*)(void))stack, METH_FASTCALL,
-     "stack(levels, A, b_min, b_max, bound_tol, rank_tol, dependence_tol, damping, optimal, rest) -> (dq, "
-     "scales, statuses, active, iterations, max_violation, residuals); None for arguments to convert."},
+     "stack(levels, A, b_min, b_max, options, rest) -> StackResult; None for arguments to convert (or a single "
+     "level without rest: solve()'s), level 1's fault tuple."},
     {"inside", (PyCFunction)(void (*)(void))inside, METH_FASTCALL,
      "inside(A, dq, b_min, b_max, tol) -> (bool, violation): the solve's final check of dq."},
     {NULL, NULL, 0, NULL},

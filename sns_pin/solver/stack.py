@@ -36,9 +36,10 @@ from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSStatus
 from sns_pin.solver.sns import solve
 
 try:
+    from sns_pin.solver._entry import bind_stack as _bind_stack
     from sns_pin.solver._entry import stack as _stack
 except ImportError:  # built without a C compiler (or an older build): the numpy reference below
-    _stack = None
+    _bind_stack = _stack = None
 
 #: ``|part outside range(J_k Z)| <= RANGE_TOL * max(|xdot_k|, |J_k dq_{k-1}|)`` counts as none: well
 #: below the 1e-9 relative promise on the levels' directions.
@@ -83,6 +84,10 @@ class StackResult(NamedTuple):
         return SNSStatus.INFEASIBLE not in self.statuses
 
 
+if _bind_stack is not None:
+    _bind_stack(StackResult)
+
+
 class _Level(NamedTuple):
     """What one level's solve gives: its status, scale, the answer so far, saturated rows and passes; kept:
     no answer of the level's held the boxes (the answer above stays)."""
@@ -121,34 +126,40 @@ def solve_stack(levels, A, b_min, b_max, *, options: SNSOptions | None = None, r
             for a level's.
         TypeError: ``levels`` is not a non-empty sequence of pairs, or ``options`` is not an SNSOptions.
     """
-    options = DEFAULT_OPTIONS if options is None else options
-    if not isinstance(options, SNSOptions):
+    if options is not None and not isinstance(options, SNSOptions):
         raise TypeError(f"solve_stack(): options must be an SNSOptions or None, got {options!r}")
-    settings = (options.bound_tol, options.rank_tol, options.dependence_tol, options.damping, options.optimal)
-    if _stack is not None and type(levels) in (list, tuple) and (len(levels) > 1 or rest is not None):
-        answer = _stack(levels, A, b_min, b_max, *settings, rest)  # plain arrays: the C stack, else None
-        if type(answer) is tuple and len(answer) == 7:
-            return StackResult(*answer)
+    options = DEFAULT_OPTIONS if options is None else options
+    if type(levels) in (list, tuple):
+        if len(levels) == 1 and rest is None and type(levels[0]) in (list, tuple) and len(levels[0]) == 2:
+            return _one_level(*levels[0], A, b_min, b_max, options)
+        if _stack is not None:
+            answer = _stack(levels, A, b_min, b_max, options, rest)  # plain arrays: the C stack's answer, else None
+            if type(answer) is StackResult:
+                return answer
     checked = _levels(levels, A, b_min, b_max)
     A, b_min, b_max = checked[0][2:]
     rest = None if rest is None else _rest(rest, A.shape[1])
-    if len(checked) == 1 and rest is None:  # solve() itself
-        J, xdot = checked[0][:2]
-        one = solve(J, xdot, A, b_min, b_max, options=options)
-        return StackResult(
-            one.dq, (one.scale,), (one.status,), (one.active,), one.iterations, one.max_violation, (one.task_residual,)
-        )
+    if len(checked) == 1 and rest is None:
+        return _one_level(*checked[0][:2], A, b_min, b_max, options)
     if _stack is None:
         return reference(checked, options, rest)
-    answer = _stack([arrays[:2] for arrays in checked], A, b_min, b_max, *settings, rest)
-    if type(answer) is tuple and len(answer) == 7:
-        return StackResult(*answer)
-    try:  # level 1's values: the InputError of solve(), naming the level
-        solve(*checked[0], options=options)
+    answer = _stack([arrays[:2] for arrays in checked], A, b_min, b_max, options, rest)
+    if type(answer) is StackResult:
+        return answer
+    _one_level(*checked[0], options)  # level 1's values: the InputError of solve(), naming the level
+    raise RuntimeError(f"sns_pin.solver._entry.stack refused converted arguments: {answer!r}")
+
+
+def _one_level(J, xdot, A, b_min, b_max, options: SNSOptions) -> StackResult:
+    """A single level without rest: :func:`sns_pin.solve` itself, its errors naming the level."""
+    try:
+        one = solve(J, xdot, A, b_min, b_max, options=options)
     except InputError as error:
         name = f"levels[0].{error.argument}" if error.argument in ("J", "xdot") else error.argument
         raise InputError(name, str(error).split(": ", 1)[1]) from None
-    raise RuntimeError(f"sns_pin.solver._entry.stack refused converted arguments: {answer!r}")
+    return StackResult(
+        one.dq, (one.scale,), (one.status,), (one.active,), one.iterations, one.max_violation, (one.task_residual,)
+    )
 
 
 def reference(checked, options: SNSOptions, rest) -> StackResult:
@@ -195,6 +206,10 @@ def _lower_level(J, xdot, A, b_min, b_max, dq, basis, rest, options) -> tuple[_L
             target = np.zeros_like(xdot)
     offset = pinv(-drift if fixed is None else fixed * xdot - drift)
     base = dq + basis @ offset
+    # the level's task in the coordinates of the range of J_k Z; a part of xdot_k outside it is out of reach
+    singular = fixed is None and np.linalg.norm(outside_x) > options.rank_tol * max(np.linalg.norm(xdot), 1e-300)
+    if range_basis.shape[1]:
+        target = range_basis.T @ target
     if rest is not None:  # the self-motion left free by every level: that of rest
         free = basis @ null_basis
         base = base + free @ (free.T @ (rest - base))
@@ -212,6 +227,8 @@ def _lower_level(J, xdot, A, b_min, b_max, dq, basis, rest, options) -> tuple[_L
         status, scale = (SNSStatus.OK if fixed == 1.0 else SNSStatus.SCALED), fixed
     elif inner is None:  # nothing asked (xdot_k and J_k dq both 0) and nothing left: met
         status, scale = SNSStatus.OK, 1.0
+    elif singular and inner.status in _MET:  # as the solve of the whole xdot_k calls it: it served the reachable part
+        status, scale = SNSStatus.SINGULAR, 0.0
     else:
         status, scale = inner.status, inner.scale
     return _Level(status, scale, base, active, iterations, kept), basis @ null_basis
@@ -295,8 +312,10 @@ def _only_scale(outside_x, outside_d, tol) -> float | None:
 def _null_basis(J, basis, rank_tol, *, pinv=False):
     """``(range_basis, null_basis)`` of ``J Z`` (``Z = basis``, orthonormal (n, r)): orthonormal bases of its
     range (m, rank) and of its null space in ``Z``'s coordinates (r, r - rank), singular values below
-    ``rank_tol |J|_F`` counting as 0. With ``pinv=True`` also ``y -> (J Z)^# y`` and ``J Z`` truncated to that
-    rank (what is left of ``J`` in ``Z`` is then exactly 0, not rounding that a solver would invert)."""
+    ``rank_tol |J|_F`` counting as 0. With ``pinv=True`` also ``y -> (J Z)^# y`` and ``J Z`` in the
+    coordinates of that range, ``range_basis^T J Z`` (rank, r): its rows are those of ``J Z`` truncated to its
+    rank (what is left of ``J`` in ``Z`` is exactly 0, not rounding that a solver would invert), and a task
+    ``y`` reads ``range_basis^T y`` there. Rank 0: ``J Z`` as zeros (m, r)."""
     JZ = J @ basis
     m, r = JZ.shape
     if r == 0:
@@ -307,8 +326,7 @@ def _null_basis(J, basis, rank_tol, *, pinv=False):
     bases = (u[:, :rank], vt[rank:].T)
     if not pinv:
         return bases
-    if rank < min(m, r):
-        JZ = (u[:, :rank] * sigma[:rank]) @ vt[:rank]
+    JZ = sigma[:rank, None] * vt[:rank] if rank else np.zeros_like(JZ)
     return bases, lambda y: vt[:rank].T @ ((u[:, :rank].T @ y) / sigma[:rank]), JZ
 
 
