@@ -718,7 +718,7 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         Z[i] = i % (n + 1) == 0 ? 1.0 : 0.0;
     for (npy_intp i = 0; i < n; i++)
         dq[i] = 0.0;
-    int failed = 0;
+    int failed = 0, unbound = 0; /* unbound: dq is an answer that unsaturated() found strictly inside the boxes */
     PyObject *first_rows = NULL; /* level 1's saturated rows, as solve() gives them */
     int64_t first_status = SNS_OK, first_iterations = 0;
     double first_scale = 0.0;
@@ -735,11 +735,12 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         }
         sns_level level;
         if (k == 0) { /* level 1 as solve() gives it; with the rest of a single level, solve()'s answer first */
-            if (level_rest == NULL) /* its null basis, and where nothing saturates its answer */
-                sns_level_prepare(PyArray_DATA(J), PyArray_DATA(x), m, n, dq, Z, r, tolerances[1], NULL, JZ, target,
-                                  base, below, level_work, &level);
-            if (level_rest == NULL &&
-                unsaturated(&level, k, m, JZ, target, r, Z, n, base, A, b_min, b_max, tolerances, u, alone)) {
+            if (level_rest == NULL) /* its null basis, and where nothing saturates its answer (Z: the identity) */
+                sns_level_prepare(PyArray_DATA(J), PyArray_DATA(x), m, n, dq, NULL, r, tolerances[1], NULL, JZ,
+                                  target, base, below, level_work, &level);
+            unbound = level_rest == NULL &&
+                      unsaturated(&level, k, m, JZ, target, r, NULL, n, base, A, b_min, b_max, tolerances, u, alone);
+            if (unbound) {
                 first_status = SNS_OK;
                 first_scale = 1.0;
                 first_iterations = 1;
@@ -770,7 +771,8 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         int64_t inner_status = SNS_OK, inner_iterations = 0;
         double inner_scale = 1.0;
         memcpy(answer, base, sizeof(double) * n);
-        if (unsaturated(&level, k, m, JZ, target, r, Z, n, base, A, b_min, b_max, tolerances, u, answer)) {
+        int free = unsaturated(&level, k, m, JZ, target, r, Z, n, base, A, b_min, b_max, tolerances, u, answer);
+        if (free) {
             met = 1;
             inner_iterations = 1;
             rows = PyTuple_New(0);
@@ -843,14 +845,17 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
             scale_of[k] = inner_scale;
         }
         iterations += inner_iterations;
+        unbound = free || (r == 0 && unbound); /* with no freedom left the answer above stays */
         PyTuple_SET_ITEM(actives, k, rows != NULL ? rows : PyTuple_New(0));
         memcpy(dq, answer, sizeof(double) * n);
         memcpy(Z, below, sizeof(double) * n * level.left);
         r = level.left;
     }
     if (!failed) {
-        sns_stack_holds(PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), dq, n, c, tolerances[0], tol,
-                        &violation); /* the answer's largest violation, as the solve's final check gives it */
+        violation = 0.0; /* strictly inside: unbound; else as the solve's final check gives it */
+        if (!unbound)
+            sns_stack_holds(PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), dq, n, c, tolerances[0], tol,
+                            &violation);
         double speed = length(dq, n);
         for (npy_intp k = 0; k < count; k++) { /* never claim a direction not kept */
             PyArrayObject *J = levels[2 * k], *x = levels[2 * k + 1];

@@ -14,7 +14,7 @@
 
 int64_t sns_level_work(int64_t m, int64_t r) {
     int64_t p = m < r ? m : r;
-    return r * m + p * p + p * m + 2 * p * r + 3 * p + 4 * m + 3 * r;
+    return r * m + p * p + p * m + 2 * p * r + 4 * p + 4 * m + 2 * r + r * r;
 }
 
 void sns_product(const double *M, const double *N, int64_t a, int64_t k, int64_t b, double *out) {
@@ -27,15 +27,27 @@ void sns_product(const double *M, const double *N, int64_t a, int64_t k, int64_t
         }
 }
 
-/* The part of y (m) outside the span of the kept rows of U (p x m, orthonormal), into out. */
-static void outside(const double *y, const double *U, const double *keep, idx p, idx m, double *out) {
+/* The part of y (m) outside the span of the first `rows` rows of U (orthonormal, rows x m), into out. */
+static void outside(const double *y, const double *U, idx rows, idx m, double *out) {
     memcpy(out, y, sizeof(double) * m);
-    for (idx j = 0; j < p; j++) {
-        if (keep[j] == 0.0)
-            continue;
+    for (idx j = 0; j < rows; j++) {
         double along = dot(U + j * m, y, m);
         for (idx i = 0; i < m; i++)
             out[i] -= along * U[j * m + i];
+    }
+}
+
+/* c(y) (rank) of sns_level_prepare's range coordinates: R^-T y (inverse: R^-1, m x m) where whole, else U y. */
+static void coordinates(int whole, const double *inverse, const double *U, idx rank, idx m, const double *y,
+                        double *out) {
+    for (idx i = 0; i < rank; i++) {
+        double total = 0.0;
+        if (whole)
+            for (idx l = 0; l <= i; l++)
+                total += inverse[l * m + i] * y[l];
+        else
+            total = dot(U + i * m, y, m);
+        out[i] = total;
     }
 }
 
@@ -59,14 +71,14 @@ static void thin_svd(const double *JZ, idx m, idx r, double *G, double *V, doubl
     }
 }
 
-/* below (n x (r - rank)) = Z N, N an orthonormal basis of the complement of the rank rows of K (rank x r,
- * orthonormal; overwritten): the last r - rank columns of Q = H_0 ... H_{rank-1}, the Householder QR of K^T,
- * applied to each row of Z (row: r doubles of work, beta: rank). */
-static void complement(const double *Z, idx n, idx r, double *K, idx rank, double *beta, double *row, double *below) {
+/* The Householder QR of K^T (K: rank x r, row j a column of K^T; overwritten with the reflectors, reflector j
+ * in K[j, j:] with beta[j]): Q = H_0 ... H_{rank-1}, R_jj = diag[j], R_jl = K[l, j] (j < l). */
+static void householder(double *K, idx r, idx rank, double *beta, double *diag) {
     for (idx j = 0; j < rank; j++) {
         double *h = K + j * r + j, size = length(h, r - j);
         double alpha = h[0] >= 0.0 ? -size : size;
         h[0] -= alpha;
+        diag[j] = alpha;
         double squares = dot(h, h, r - j);
         beta[j] = squares > 0.0 ? 2.0 / squares : 0.0;
         for (idx l = j + 1; l < rank; l++) {
@@ -75,17 +87,51 @@ static void complement(const double *Z, idx n, idx r, double *K, idx rank, doubl
                 column[t] -= along * h[t];
         }
     }
-    for (idx i = 0; i < n; i++) {
-        memcpy(row, Z + i * r, sizeof(double) * r);
-        for (idx j = 0; j < rank; j++) { /* row H_j */
-            const double *h = K + j * r + j;
-            double along = beta[j] * dot(row + j, h, r - j);
-            for (idx t = 0; t < r - j; t++)
-                row[j + t] -= along * h[t];
-        }
-        memcpy(below + i * (r - rank), row + rank, sizeof(double) * (r - rank));
-    }
 }
+
+/* below (n x (r - rank)) = Z N, N (r x (r - rank), into N) the last r - rank columns of the Q of householder(): an
+ * orthonormal basis of the complement of K's rows; Z NULL: the identity (n = r), below = N. */
+static void complement(const double *Z, idx n, idx r, const double *K, idx rank, const double *beta, double *N,
+                       double *below) {
+    idx left = r - rank;
+    double *columns = Z == NULL ? below : N;
+    for (idx i = 0; i < r * left; i++)
+        columns[i] = 0.0;
+    for (idx c = 0; c < left; c++) { /* Q e_(rank + c) = H_0 (H_1 (... H_(rank-1) e_(rank + c))) */
+        columns[(rank + c) * left + c] = 1.0;
+        for (idx j = rank - 1; j >= 0; j--) {
+            const double *h = K + j * r + j;
+            double along = 0.0;
+            for (idx t = 0; t < r - j; t++)
+                along += h[t] * columns[(j + t) * left + c];
+            along *= beta[j];
+            for (idx t = 0; t < r - j; t++)
+                columns[(j + t) * left + c] -= along * h[t];
+        }
+    }
+    if (Z != NULL)
+        sns_product(Z, N, n, r, left, below);
+}
+
+/* Whether the R of householder() (rank = m rows) proves J Z of full row rank far from the rank threshold:
+ * sigma_min(R) >= 1 / |R^-1|_F > 2 threshold, so that the SVD, to rounding, keeps every singular value too.
+ * Writes R^-1 (m x m, upper) into inverse. */
+static int full_row_rank(const double *K, const double *diag, idx r, idx m, double threshold, double *inverse) {
+    double squares = 0.0;
+    for (idx j = m - 1; j >= 0; j--) { /* column j of R^-1: R x = e_j, back substitution */
+        if (!(fabs(diag[j]) > 0.0))
+            return 0;
+        for (idx i = m - 1; i >= 0; i--) {
+            double total = i == j ? 1.0 : 0.0;
+            for (idx l = i + 1; l <= j; l++)
+                total -= K[l * r + i] * inverse[l * m + j];
+            inverse[i * m + j] = i > j ? 0.0 : total / diag[i];
+            squares += inverse[i * m + j] * inverse[i * m + j];
+        }
+    }
+    return isfinite(squares) && 2.0 * threshold * sqrt(squares) < 1.0;
+}
+
 /* stack._only_scale: the one s in (0, 1] with s ox = od to tol (1 within SNS_RANGE_TOL of it), or 0 where there
  * is none. */
 static double only_scale(const double *ox, const double *od, idx m, double tol) {
@@ -106,23 +152,56 @@ void sns_level_prepare(const double *J, const double *xdot, int64_t m, int64_t n
                        int64_t r, double rank_tol, const double *rest, double *JZ, double *target, double *base,
                        double *below, double *work, sns_level *level) {
     idx p = m < r ? m : r;
-    double *G = work, *V = G + r * m, *sigma = V + p * p, *U = sigma + p, *W = U + p * m, *K = W + p * r;
-    double *keep = K + p * r, *beta = keep + p, *drift = beta + p, *ox = drift + m, *od = ox + m, *rhs = od + m;
-    double *offset = rhs + m, *coefficient = offset + r, *row = coefficient + r;
-    sns_product(J, Z, m, n, r, JZ);
-    if (p > 0)
-        thin_svd(JZ, m, r, G, V, sigma, U, W);
+    double *G = work, *V = G + r * m, *sigma = V + p * p, *U = sigma + p, *F = U + p * m, *K = F + p * r;
+    double *keep = K + p * r, *beta = keep + p, *diag = beta + p, *drift = diag + p, *ox = drift + m, *od = ox + m;
+    double *rhs = od + m, *offset = rhs + m, *coefficient = offset + r, *N = coefficient + r;
+    double *inverse = V; /* R^-1 where J Z has full row rank (m <= r: p = m) */
+    if (Z == NULL) /* the identity: level 1 */
+        memcpy(JZ, J, sizeof(double) * m * n);
+    else
+        sns_product(J, Z, m, n, r, JZ);
     double threshold = rank_tol * length(J, m * n);
-    idx rank = 0;
-    for (idx j = 0; j < p; j++) {
-        keep[j] = sigma[j] > threshold ? 1.0 : 0.0;
-        if (keep[j] != 0.0)
-            memcpy(K + rank++ * r, W + j * r, sizeof(double) * r);
-    }
     for (idx i = 0; i < m; i++)
         drift[i] = dot(J + i * n, dq, n); /* what the levels above give this level */
-    outside(xdot, U, keep, p, m, ox);
-    outside(drift, U, keep, p, m, od);
+    /* The range of J Z and its coordinates: rows F (rank x r, orthogonal) and a map c (m -> rank) with
+     * J Z u = y  <=>  F u = c(y) for y in the range, so (J Z)^# y = sum_i F_i c(y)_i / |F_i|^2. Where J Z has
+     * full row rank (the common case, proven by its QR), F = R^-T J Z = Q_1^T and c(y) = R^-T y; else by the
+     * thin SVD, F_i = sigma_j v_j^T and c(y)_i = u_j . y over the kept singular values. */
+    idx rank = 0;
+    int whole = 0;
+    if (m <= r && m > 0) {
+        memcpy(K, JZ, sizeof(double) * m * r);
+        householder(K, r, m, beta, diag);
+        whole = full_row_rank(K, diag, r, m, threshold, inverse);
+    }
+    if (whole) {
+        rank = m;
+        for (idx i = 0; i < m; i++) {
+            ox[i] = od[i] = 0.0;
+            for (idx t = 0; t < r; t++) {
+                double total = 0.0;
+                for (idx l = 0; l <= i; l++) /* (R^-T)_il = (R^-1)_li */
+                    total += inverse[l * m + i] * JZ[l * r + t];
+                F[i * r + t] = total;
+            }
+        }
+    } else {
+        if (p > 0)
+            thin_svd(JZ, m, r, G, V, sigma, U, F);
+        for (idx j = 0; j < p; j++) {
+            keep[j] = sigma[j] > threshold ? 1.0 : 0.0;
+            if (keep[j] == 0.0)
+                continue;
+            memmove(U + rank * m, U + j * m, sizeof(double) * m); /* the kept ones first, in order */
+            for (idx t = 0; t < r; t++)
+                F[rank * r + t] = sigma[j] * F[j * r + t];
+            rank++;
+        }
+        memcpy(K, F, sizeof(double) * rank * r);
+        householder(K, r, rank, beta, diag);
+        outside(xdot, U, rank, m, ox);
+        outside(drift, U, rank, m, od);
+    }
     double tol = SNS_RANGE_TOL * pmax(pmax(length(xdot, m), length(drift, m)), 2.2250738585072014e-308);
     double outside_x = length(ox, m), outside_d = length(od, m), fixed = 0.0;
     if (outside_d > tol || outside_x > tol)
@@ -131,37 +210,20 @@ void sns_level_prepare(const double *J, const double *xdot, int64_t m, int64_t n
         target[i] = fixed > 0.0 ? 0.0 : xdot[i];
         rhs[i] = fixed > 0.0 ? fixed * xdot[i] - drift[i] : -drift[i];
     }
-    /* offset = (J Z)^# rhs = sum_j v_j (u_j . rhs) / sigma_j, base = dq + Z offset */
-    for (idx t = 0; t < r; t++)
-        offset[t] = 0.0;
-    for (idx j = 0; j < p; j++) {
-        if (keep[j] == 0.0)
-            continue;
-        double along = dot(U + j * m, rhs, m) / sigma[j];
-        for (idx t = 0; t < r; t++)
-            offset[t] += along * W[j * r + t];
-    }
-    for (idx i = 0; i < n; i++)
-        base[i] = dq[i] + dot(Z + i * r, offset, r);
-    /* the level's task in the coordinates of the range of J Z: J Z u = s target, for u in the span of the kept
-     * v_j, is sigma_j v_j . u = s u_j . target; what target has outside that range no u reaches (SINGULAR) */
-    double asked = length(target, m);
-    level->singular = fixed == 0.0 && length(ox, m) > rank_tol * pmax(asked, 1e-300);
+    level->singular = fixed == 0.0 && outside_x > rank_tol * pmax(length(target, m), 1e-300);
+    /* offset = (J Z)^# rhs, base = dq + Z offset; the level's task in the range's coordinates, F u = s c(target):
+     * what target has outside the range no u reaches (SINGULAR) */
+    coordinates(whole, inverse, U, rank, m, rhs, coefficient);
+    sns_level_free(F, coefficient, rank, r, Z, n, dq, offset, base);
     if (rank > 0) {
-        for (idx j = 0, i = 0; j < p; j++) {
-            if (keep[j] == 0.0)
-                continue;
-            rhs[i] = dot(U + j * m, target, m);
-            for (idx t = 0; t < r; t++)
-                JZ[i * r + t] = sigma[j] * W[j * r + t];
-            i++;
-        }
-        memcpy(target, rhs, sizeof(double) * rank);
+        coordinates(whole, inverse, U, rank, m, target, coefficient);
+        memcpy(target, coefficient, sizeof(double) * rank);
+        memcpy(JZ, F, sizeof(double) * rank * r);
     } else /* nothing of J is left in Z: J Z = 0 exactly */
         memset(JZ, 0, sizeof(double) * m * r);
     level->rows = rank > 0 ? rank : m;
     idx left = r - rank;
-    complement(Z, n, r, K, rank, beta, row, below); /* the basis left below */
+    complement(Z, n, r, K, rank, beta, N, below); /* the basis left below */
     if (rest != NULL && left > 0) { /* the motion every level leaves free: that of rest */
         for (idx j = 0; j < left; j++) {
             double total = 0.0;
@@ -237,7 +299,7 @@ void sns_level_free(const double *JZ, const double *target, int64_t rows, int64_
             u[t] += along * JZ[i * r + t];
     }
     for (idx i = 0; i < n; i++)
-        candidate[i] = base[i] + dot(Z + i * r, u, r);
+        candidate[i] = base[i] + (Z == NULL ? u[i] : dot(Z + i * r, u, r));
 }
 
 int sns_strictly_inside(const double *A, const double *b_min, const double *b_max, const double *x, int64_t n,

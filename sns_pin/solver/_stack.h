@@ -25,9 +25,11 @@ typedef struct {
 int64_t sns_level_work(int64_t m, int64_t r);
 
 /* Level k (J: m x n, xdot: m) from the answer so far dq (n) and the orthonormal basis Z (n x r, row-major) of
- * what the levels above leave: writes the level's task J Z u = s target in the coordinates of the range of J Z
- * (level->rows x r and level->rows; target xdot, or 0 where only one scale fits; J Z = 0 where its rank is 0), the base point dq + Z w0 (n; with rest (n, or NULL), the motion that
- * the level leaves free set to rest's) and the basis left below, Z V_null (n x left). */
+ * what the levels above leave (NULL: the identity, r = n, for level 1). Writes:
+ * - the level's task J Z u = s target in the coordinates of the range of J Z: level->rows x r into JZ and
+ *   level->rows into target (from xdot, or 0 where only one scale fits; J Z = 0 where its rank is 0);
+ * - the base point dq + Z w0 (n; with rest (n, or NULL), the motion that the level leaves free set to rest's);
+ * - the basis left below, Z V_null (n x left). */
 void sns_level_prepare(const double *J, const double *xdot, int64_t m, int64_t n, const double *dq, const double *Z,
                        int64_t r, double rank_tol, const double *rest, double *JZ, double *target, double *base,
                        double *below, double *work, sns_level *level);
@@ -49,7 +51,8 @@ int sns_stack_holds(const double *A, const double *b_min, const double *b_max, c
                     double bound_tol, double *tol, double *violation);
 
 /* The level's answer where nothing saturates, the first pass of its solve: u (r) = (J')^# target' for the task
- * (J', target') that sns_level_prepare wrote (JZ: rows x r, its rows orthogonal), candidate (n) = base + Z u. */
+ * (J', target') that sns_level_prepare wrote (JZ: rows x r, its rows orthogonal), candidate (n) = base + Z u (Z
+ * NULL: the identity). */
 void sns_level_free(const double *JZ, const double *target, int64_t rows, int64_t r, const double *Z, int64_t n,
                     const double *base, double *u, double *candidate);
 
