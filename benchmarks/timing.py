@@ -33,8 +33,11 @@ def figures(seconds) -> dict[str, float]:
     }
 
 
-def schedule(methods: list[str], paired: list[str], block: int, rng) -> tuple[list[str], dict[int, int]]:
-    """The turns of one block, and for each turn of a ``paired`` method the index of its SNS turn.
+def schedule(
+    methods: list[str], paired: list[str], block: int, rng, own: str = "sns"
+) -> tuple[list[str], dict[int, int]]:
+    """The turns of one block, and for each turn of a ``paired`` method the index of its SNS turn (SNS being the
+    method named ``own``).
 
     The methods take turns in a shuffled order. With ``block`` > 1, SNS has a turn right before or after each
     paired method's instead of one of its own (one of its own if none is paired): over its turns of 100
@@ -50,9 +53,9 @@ def schedule(methods: list[str], paired: list[str], block: int, rng) -> tuple[li
         if not pairs:
             turns.append(name)
         elif name in paired:
-            before = bool(turns) and turns[-1] != "sns" and bool(rng.integers(2))
-            turns += ["sns", name] if before else [name, "sns"]
+            before = bool(turns) and turns[-1] != own and bool(rng.integers(2))
+            turns += [own, name] if before else [name, own]
             partners[len(turns) - 1 if before else len(turns) - 2] = len(turns) - 2 if before else len(turns) - 1
-        elif name != "sns":
+        elif name != own:
             turns.append(name)
     return turns, partners

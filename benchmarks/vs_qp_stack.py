@@ -1,6 +1,7 @@
 r"""A stack of tasks against the QP cascade a user would write, with daqp, quadprog and proxsuite.
 
-    python benchmarks/vs_qp_stack.py                 # every set, 3 rounds
+    python benchmarks/vs_qp_stack.py                 # every set, 3 rounds, interleaved (cold calls)
+    python benchmarks/vs_qp_stack.py --block 100     # the paired loop: 100 problems a turn of each method
     python benchmarks/vs_qp_stack.py --quick         # fewer problems, one round (CI)
     python benchmarks/vs_qp_stack.py --json run.json
 
@@ -18,8 +19,10 @@ direction of a level that the stack meets (``J_k dq`` more than 0.1 degrees off 
 
 Sets: ``panda_stack`` (the steps of ``robots/panda_stack.yaml``'s closed loop: position, orientation and
 posture, 7 joints, 13 rows) and random ``n = 7`` stacks of 2, 3 and 4 levels (1-3 rows each) over the joints
-and 8 random rows. Each problem runs every method in a shuffled order, per round; times are medians (us).
-``solve`` is level 1 alone (``sns_pin.solve``): the stack's cost over one level's.
+and 8 random rows. With ``--block 1`` each problem runs every method in a shuffled order, per round; with
+``--block N`` each method runs N problems in a row per turn (a control loop), the turns shuffled and each
+method's turn next to one of the stack's (``timing.schedule``), its ratio against those stack calls. Times are
+medians (us). ``solve`` is level 1 alone (``sns_pin.solve``): the stack's cost over one level's.
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ import numpy as np
 import proxsuite
 import quadprog
 from qp_baselines import EPS_ABS, cost, finite
-from timing import figures, machine
+from timing import figures, machine, schedule
 
 import sns_pin
 from sns_pin import Controller, SNSStatus, solve_stack
@@ -142,39 +145,58 @@ def direction_error(levels, dq, result) -> float:
     return worst
 
 
-def run_set(problems, rounds: int, rng) -> dict:
+def run_set(problems, rounds: int, rng, block: int = 1) -> dict:
+    """Times of every method on every problem, ``block`` problems per turn of a method (``timing.schedule``),
+    and how the cascades' answers keep the levels' directions. With ``block`` > 1 a turn's first call (a cold
+    one) is not counted, and each ratio is against the stack's calls timed next to that method's turn."""
     times = {name: [] for name in METHODS}
-    failures = dict.fromkeys(METHODS, 0)
+    paired = {name: ([], []) for name in METHODS if name != "stack"}  # (its times, the stack's next to them)
+    others = list(paired)
+    for _ in range(rounds):
+        for first in range(0, len(problems), block):
+            chunk = problems[first : first + block]
+            turns, partners = schedule(list(METHODS), others, block, rng, own="stack")
+            counted = []
+            for name in turns:
+                turn = []
+                for problem in chunk:
+                    start = time.perf_counter()
+                    METHODS[name](*problem)
+                    turn.append(time.perf_counter() - start)
+                counted.append(turn[1:] if block > 1 else turn)
+                times[name] += counted[-1]
+            for index, partner in partners.items():
+                paired[turns[index]][0].extend(counted[index])
+                paired[turns[index]][1].extend(counted[partner])
+    failures = dict.fromkeys(CASCADES, 0)
     broken, worst = dict.fromkeys(CASCADES, 0), dict.fromkeys(CASCADES, 0.0)
-    for problem in problems:
-        for round_ in range(rounds):
-            answers = {}
-            for name in rng.permutation(list(METHODS)):
-                start = time.perf_counter()
-                answer = METHODS[name](*problem)
-                times[name].append(time.perf_counter() - start)
-                answers[name] = answer
-            if round_:
-                continue
-            result = solve_stack(*problem)
-            for name in CASCADES:
-                if answers[name] is None:
-                    failures[name] += 1
-                else:
-                    angle = direction_error(problem[0], answers[name], result)
-                    broken[name] += angle > BROKEN
-                    worst[name] = max(worst[name], angle)
+    for problem in problems:  # the answers, untimed
+        result = solve_stack(*problem)
+        for name in CASCADES:
+            answer = METHODS[name](*problem)
+            if answer is None:
+                failures[name] += 1
+            else:
+                angle = direction_error(problem[0], answer, result)
+                broken[name] += angle > BROKEN
+                worst[name] = max(worst[name], angle)
     stats = {name: figures(values) for name, values in times.items()}
     fastest = min(CASCADES, key=lambda name: stats[name]["median"])
+
+    def over_stack(name: str) -> float:  # the method's median over the stack's (next to it in the loop)
+        stack = np.median(paired[name][1]) if block > 1 else np.median(times["stack"])
+        return float(np.median(times[name]) / stack)
+
     return {
         "problems": len(problems),
+        "block": block,
         "times": stats,
         "failures": failures,
         "direction_broken": broken,
         "worst_direction_deg": worst,
         "fastest_cascade": fastest,
-        "cascade_over_stack": stats[fastest]["median"] / stats["stack"]["median"],
-        "stack_over_solve": stats["stack"]["median"] / stats["solve"]["median"],
+        "cascade_over_stack": over_stack(fastest),
+        "stack_over_solve": 1.0 / over_stack("solve"),
     }
 
 
@@ -183,6 +205,9 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="fewer problems, one round (CI)")
     parser.add_argument("--rounds", type=int, default=None)
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    parser.add_argument(
+        "--block", type=int, default=1, help="problems per turn of a method: 1 interleaved (cold), 100 the paired loop"
+    )
     args = parser.parse_args()
     rounds = args.rounds or (1 if args.quick else 3)
     rng = np.random.default_rng(0)
@@ -191,12 +216,13 @@ def main() -> None:
     for levels in (2, 3, 4):
         sets[f"random_l{levels}_n7_c15"] = random_stacks(levels, count, seed=levels)
     print(machine())
-    print(f"{rounds} round(s); medians in us (p99); ratio = fastest cascade / stack")
-    report = {"machine": machine(), "rounds": rounds, "sets": {}}
+    regime = "interleaved (cold)" if args.block == 1 else f"the paired loop, {args.block} problems a turn"
+    print(f"{rounds} round(s), {regime}; medians in us (p99); ratio = fastest cascade / stack")
+    report = {"machine": machine(), "rounds": rounds, "block": args.block, "sets": {}}
     header = f"{'set':<20} {'n':>5} {'stack':>14} {'solve':>12} " + " ".join(f"{name:>20}" for name in CASCADES)
     print(header + f" {'ratio':>7} {'stack/solve':>11}  direction broken (failed, worst)")
     for name, problems in sets.items():
-        stats = run_set(problems, rounds, rng)
+        stats = run_set(problems, rounds, rng, args.block)
         report["sets"][name] = stats
         t = stats["times"]
         cells = " ".join(f"{t[c]['median']:>9.1f} ({t[c]['p99']:>7.1f})" for c in CASCADES)

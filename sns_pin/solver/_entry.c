@@ -38,6 +38,7 @@ enum { GIL_FROM = 500 };  /* entries of J and A beyond which the solve releases 
 static PyTypeObject *result_type = NULL;  /* SNSResult */
 static PyTypeObject *multipliers_type = NULL; /* Multipliers */
 static PyTypeObject *stack_type = NULL;       /* StackResult */
+static PyObject *stack_handler = NULL;        /* stack.py's solve_stack for what the C stack does not answer */
 static PyObject *statuses = NULL;         /* tuple(SNSStatus), indexed by the kernel's status codes */
 static PyTypeObject *options_type = NULL; /* SNSOptions */
 static PyObject *default_options = NULL;  /* DEFAULT_OPTIONS, whose tolerances are kept in defaults */
@@ -118,6 +119,31 @@ static int optimal_of(PyObject *options) {
 
 static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames);
 
+typedef PyObject *(*fast_function)(PyObject *, PyObject *const *, Py_ssize_t, PyObject *);
+
+/* A new function of module `module` that runs impl (METH_FASTCALL | METH_KEYWORDS), with doc; NULL with the
+ * error. Its definition and doc live as long as the function: never freed. */
+static PyObject *function_of(const char *name, fast_function impl, const char *doc, const char *module) {
+    PyMethodDef *definition = PyMem_Malloc(sizeof(PyMethodDef));
+    char *text = PyMem_Malloc(strlen(doc) + 1);
+    PyObject *owner = PyUnicode_FromString(module);
+    if (definition == NULL || text == NULL || owner == NULL) {
+        PyMem_Free(definition);
+        PyMem_Free(text);
+        Py_XDECREF(owner);
+        return PyErr_NoMemory();
+    }
+    strcpy(text, doc);
+    *definition = (PyMethodDef){name, (PyCFunction)(void (*)(void))impl, METH_FASTCALL | METH_KEYWORDS, text};
+    PyObject *function = PyCFunction_NewEx(definition, NULL, owner);
+    Py_DECREF(owner);
+    if (function == NULL) {
+        PyMem_Free(definition);
+        PyMem_Free(text);
+    }
+    return function;
+}
+
 /* bind(SNSResult, Multipliers, tuple(SNSStatus), SNSOptions, DEFAULT_OPTIONS, handler, doc) -> the public solve.
  * doc starts with the signature line that inspect reads ("solve(...)\n--\n\n"). The types, defaults and handler
  * are the module's state: a second bind (a reload of sns.py) makes a new function and rebinds the state of every
@@ -148,26 +174,9 @@ static PyObject *bind(PyObject *self, PyObject *args) {
     int optimal;
     if (tolerances_from(defaults_object, tolerances) < 0 || (optimal = optimal_of(defaults_object)) < 0)
         return NULL;
-    /* The method's definition and its doc live as long as the function: never freed. */
-    PyMethodDef *definition = PyMem_Malloc(sizeof(PyMethodDef));
-    char *text = PyMem_Malloc(strlen(doc) + 1);
-    PyObject *module = PyUnicode_FromString("sns_pin.solver.sns");
-    if (definition == NULL || text == NULL || module == NULL) {
-        PyMem_Free(definition);
-        PyMem_Free(text);
-        Py_XDECREF(module);
-        return PyErr_NoMemory();
-    }
-    strcpy(text, doc);
-    *definition = (PyMethodDef){"solve", (PyCFunction)(void (*)(void))public_solve, METH_FASTCALL | METH_KEYWORDS,
-                                text};
-    PyObject *function = PyCFunction_NewEx(definition, NULL, module);
-    Py_DECREF(module);
-    if (function == NULL) {
-        PyMem_Free(definition);
-        PyMem_Free(text);
+    PyObject *function = function_of("solve", public_solve, doc, "sns_pin.solver.sns");
+    if (function == NULL)
         return NULL;
-    }
     for (int i = 0; i < SETTINGS; i++)
         defaults[i] = tolerances[i];
     default_optimal = optimal;
@@ -187,15 +196,27 @@ static PyObject *bind(PyObject *self, PyObject *args) {
     return function;
 }
 
-/* bind_stack(StackResult): the type of stack()'s answers, a tuple subclass of STACK_FIELDS fields. */
-static PyObject *bind_stack(PyObject *self, PyObject *type) {
-    if (!PyType_Check(type) || !PyType_IsSubtype((PyTypeObject *)type, &PyTuple_Type)) {
-        PyErr_SetString(PyExc_TypeError, "bind_stack: the stack's result type must be a tuple subclass");
+static PyObject *public_stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames);
+
+/* bind_stack(StackResult, handler, doc) -> the public solve_stack: StackResult the type of its answers (a tuple
+ * subclass of STACK_FIELDS fields), handler stack.py's function for what the C stack does not answer. */
+static PyObject *bind_stack(PyObject *self, PyObject *args) {
+    PyObject *type, *handler;
+    const char *doc;
+    if (!PyArg_ParseTuple(args, "O!Os", &PyType_Type, &type, &handler, &doc))
+        return NULL;
+    if (!PyType_IsSubtype((PyTypeObject *)type, &PyTuple_Type) || !PyCallable_Check(handler)) {
+        PyErr_SetString(PyExc_TypeError, "bind_stack: expected a tuple subclass and a callable handler");
         return NULL;
     }
+    PyObject *function = function_of("solve_stack", public_stack, doc, "sns_pin.solver.stack");
+    if (function == NULL)
+        return NULL;
     Py_INCREF(type);
+    Py_INCREF(handler);
     Py_XSETREF(stack_type, (PyTypeObject *)type);
-    Py_RETURN_NONE;
+    Py_XSETREF(stack_handler, handler);
+    return function;
 }
 
 static PyObject *build(PyObject *self, PyObject *unused) { return PyUnicode_FromString(sns_build()); }
@@ -456,37 +477,50 @@ static PyObject *solve_arrays(PyObject *self, PyObject *const *args, Py_ssize_t 
     return solved(args, tolerances, finish);
 }
 
-static const char *const ARGUMENTS[6] = {"J", "xdot", "A", "b_min", "b_max", "options"};
+/* The parameters of a public function: its name for errors, its names in order, how many may be positional (the
+ * rest are keyword only) and how many are required (the others default to NULL). */
+typedef struct {
+    const char *caller;
+    const char *const *names;
+    int count, positional, required;
+} signature;
 
-/* The arguments of solve(J, xdot, A, b_min, b_max, *, options=None) in order, options NULL when not given;
- * Python's TypeError for a call a def of that signature would refuse. */
-static int arguments_of(PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames, PyObject **slots) {
-    if (nargs > 5) {
-        PyErr_Format(PyExc_TypeError, "solve() takes 5 positional arguments but %zd were given", nargs);
+static const char *const SOLVE_NAMES[6] = {"J", "xdot", "A", "b_min", "b_max", "options"};
+static const signature SOLVE = {"solve()", SOLVE_NAMES, 6, 5, 5};
+static const char *const STACK_NAMES[6] = {"levels", "A", "b_min", "b_max", "options", "rest"};
+static const signature SOLVE_STACK = {"solve_stack()", STACK_NAMES, 6, 4, 4};
+
+/* The arguments of a call in the order of the signature's names, NULL where not given; Python's TypeError for a
+ * call a def of that signature would refuse. */
+static int arguments_of(const signature *sig, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames,
+                        PyObject **slots) {
+    if (nargs > sig->positional) {
+        PyErr_Format(PyExc_TypeError, "%s takes %d positional arguments but %zd were given", sig->caller,
+                     sig->positional, nargs);
         return -1;
     }
-    for (Py_ssize_t i = 0; i < 6; i++)
+    for (Py_ssize_t i = 0; i < sig->count; i++)
         slots[i] = i < nargs ? args[i] : NULL;
     Py_ssize_t keywords = kwnames == NULL ? 0 : PyTuple_GET_SIZE(kwnames);
     for (Py_ssize_t k = 0; k < keywords; k++) {
         PyObject *name = PyTuple_GET_ITEM(kwnames, k);
         int slot = -1;
-        for (int i = 0; i < 6 && slot < 0 && PyUnicode_Check(name); i++)
-            if (PyUnicode_CompareWithASCIIString(name, ARGUMENTS[i]) == 0)
+        for (int i = 0; i < sig->count && slot < 0 && PyUnicode_Check(name); i++)
+            if (PyUnicode_CompareWithASCIIString(name, sig->names[i]) == 0)
                 slot = i;
         if (slot < 0) {
-            PyErr_Format(PyExc_TypeError, "solve() got an unexpected keyword argument %R", name);
+            PyErr_Format(PyExc_TypeError, "%s got an unexpected keyword argument %R", sig->caller, name);
             return -1;
         }
         if (slots[slot] != NULL) {
-            PyErr_Format(PyExc_TypeError, "solve() got multiple values for argument '%s'", ARGUMENTS[slot]);
+            PyErr_Format(PyExc_TypeError, "%s got multiple values for argument '%s'", sig->caller, sig->names[slot]);
             return -1;
         }
         slots[slot] = args[nargs + k];
     }
-    for (int i = 0; i < 5; i++)
+    for (int i = 0; i < sig->required; i++)
         if (slots[i] == NULL) {
-            PyErr_Format(PyExc_TypeError, "solve() missing required argument: '%s'", ARGUMENTS[i]);
+            PyErr_Format(PyExc_TypeError, "%s missing required argument: '%s'", sig->caller, sig->names[i]);
             return -1;
         }
     return 0;
@@ -531,7 +565,7 @@ static int settings_of(PyObject *options, const char *caller, double *tolerances
 /* sns_pin.solve: see sns.py for its documentation. */
 static PyObject *public_solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames) {
     PyObject *slots[6];
-    if (arguments_of(args, nargs, kwnames, slots) < 0)
+    if (arguments_of(&SOLVE, args, nargs, kwnames, slots) < 0)
         return NULL;
     PyObject *options = slots[5] != NULL && slots[5] != Py_None ? slots[5] : default_options;
     double tolerances[SETTINGS]; /* a copy: the kernel reads them without the GIL */
@@ -913,6 +947,21 @@ done:
     return output;
 }
 
+/* sns_pin.solve_stack: see stack.py for its documentation. stack() answers plain arrays; the handler the rest
+ * (a single level without rest, arrays to convert, the errors that name an argument). */
+static PyObject *public_stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames) {
+    PyObject *slots[6];
+    if (arguments_of(&SOLVE_STACK, args, nargs, kwnames, slots) < 0)
+        return NULL;
+    for (int i = 4; i < 6; i++) /* options and rest: None by default */
+        slots[i] = slots[i] == NULL ? Py_None : slots[i];
+    PyObject *answer = stack(self, slots, 6);
+    if (answer == NULL || Py_IS_TYPE(answer, stack_type))
+        return answer;
+    Py_DECREF(answer);
+    return PyObject_Vectorcall(stack_handler, slots, 6, NULL);
+}
+
 /* inside(A, dq, b_min, b_max, tol) -> (inside, violation): the solve's final check, on plain arrays. */
 static PyObject *inside(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     PyArrayObject *arrays[5] = {NULL};
@@ -946,7 +995,7 @@ static PyMethodDef methods[] = {
      "solve_arrays(J, xdot, A, b_min, b_max, bound_tol, rank_tol, dependence_tol, damping[, optimal]) -> SNSResult; "
      "None "
      "for arguments to convert; (code, argument, index) for a value fault. With optimal: finished as solve()."},
-    {"bind_stack", bind_stack, METH_O, "bind_stack(StackResult): the type of stack()'s answers."},
+    {"bind_stack", bind_stack, METH_VARARGS, "bind_stack(StackResult, handler, doc) -> the public solve_stack."},
     {"stack", (PyCFunction)(void (*)(void))stack, METH_FASTCALL,
      "stack(levels, A, b_min, b_max, options, rest) -> StackResult; None for arguments to convert (or a single "
      "level without rest: solve()'s), level 1's fault tuple."},

@@ -84,10 +84,6 @@ class StackResult(NamedTuple):
         return SNSStatus.INFEASIBLE not in self.statuses
 
 
-if _bind_stack is not None:
-    _bind_stack(StackResult)
-
-
 class _Level(NamedTuple):
     """What one level's solve gives: its status, scale, the answer so far, saturated rows and passes; kept:
     no answer of the level's held the boxes (the answer above stays)."""
@@ -100,42 +96,43 @@ class _Level(NamedTuple):
     kept: bool = False
 
 
-def solve_stack(levels, A, b_min, b_max, *, options: SNSOptions | None = None, rest=None) -> StackResult:
-    """Joint velocity that tracks each level as far as the bounds and the levels above allow.
+SOLVE_STACK_DOC = r"""Joint velocity that tracks each level as far as the bounds and the levels above allow.
 
-    Args:
-        levels: A sequence of ``(J_k, xdot_k)``, highest priority first: Jacobians of shape (m_k, n) and
-            task velocities (m_k,) (or, at the acceleration level, the joint-driven task accelerations).
-        A: Constraint rows, shape (c, n), hard bounds of equal priority over every level.
-        b_min, b_max: Bounds of ``A dq``, shape (c,); ``-inf`` / ``+inf`` = none. They need not hold 0.
-        options: :class:`SNSOptions` of every level's solve; None: the defaults.
-        rest: Optional (n,): where the motion left free by every level goes, ``dq`` being the nearest to it
-            in that null space as far as the boxes allow (the acceleration level's null-space damping,
-            ``-K_N dq``); None: the least change. It enters the last level's solve, so a single level with a
-            rest may get another (locally maximal) greedy scale than solve() alone; the optimal mode's is
-            the same.
+Args:
+    levels: A sequence of ``(J_k, xdot_k)``, highest priority first: Jacobians of shape (m_k, n) and
+        task velocities (m_k,) (or, at the acceleration level, the joint-driven task accelerations).
+    A: Constraint rows, shape (c, n), hard bounds of equal priority over every level.
+    b_min, b_max: Bounds of ``A dq``, shape (c,); ``-inf`` / ``+inf`` = none. They need not hold 0.
+    options: :class:`SNSOptions` of every level's solve; None: the defaults.
+    rest: Optional (n,): where the motion left free by every level goes, ``dq`` being the nearest to it
+        in that null space as far as the boxes allow (the acceleration level's null-space damping,
+        ``-K_N dq``); None: the least change. It enters the last level's solve, so a single level with a
+        rest may get another (locally maximal) greedy scale than solve() alone; the optimal mode's is
+        the same.
 
-    Returns:
-        The immutable :class:`StackResult`. Level 1 is ``solve(J_1, xdot_1, A, b_min, b_max)`` (one level
-        and no ``rest``: the same ``dq``, bit for bit); no lower level changes ``J_i dq`` of a level above.
-        Every bound holds whenever the boxes hold some velocity (as for :func:`sns_pin.solve`); when they
-        do not, level 1 is INFEASIBLE and the levels below are not served (INFEASIBLE, scale 0).
+Returns:
+    The immutable :class:`StackResult`. Level 1 is ``solve(J_1, xdot_1, A, b_min, b_max)`` (one level
+    and no ``rest``: the same ``dq``, bit for bit); no lower level changes ``J_i dq`` of a level above.
+    Every bound holds whenever the boxes hold some velocity (as for :func:`sns_pin.solve`); when they
+    do not, level 1 is INFEASIBLE and the levels below are not served (INFEASIBLE, scale 0).
 
-    Raises:
-        InputError: An argument of a wrong shape or holding NaN, named ``levels[k].J`` or ``levels[k].xdot``
-            for a level's.
-        TypeError: ``levels`` is not a non-empty sequence of pairs, or ``options`` is not an SNSOptions.
-    """
+Raises:
+    InputError: An argument of a wrong shape or holding NaN, named ``levels[k].J`` or ``levels[k].xdot``
+        for a level's.
+    TypeError: ``levels`` is not a non-empty sequence of pairs, or ``options`` is not an SNSOptions.
+"""
+_SIGNATURE = "solve_stack(levels, A, b_min, b_max, *, options=None, rest=None)\n--\n\n"
+
+
+def _solve_stack(levels, A, b_min, b_max, options, rest) -> StackResult:
+    """:func:`solve_stack` for what the C entry does not answer (a single level without rest, arrays to convert,
+    the errors that name an argument), and without the C extension."""
     if options is not None and not isinstance(options, SNSOptions):
         raise TypeError(f"solve_stack(): options must be an SNSOptions or None, got {options!r}")
     options = DEFAULT_OPTIONS if options is None else options
-    if type(levels) in (list, tuple):
-        if len(levels) == 1 and rest is None and type(levels[0]) in (list, tuple) and len(levels[0]) == 2:
-            return _one_level(*levels[0], A, b_min, b_max, options)
-        if _stack is not None:
-            answer = _stack(levels, A, b_min, b_max, options, rest)  # plain arrays: the C stack's answer, else None
-            if type(answer) is StackResult:
-                return answer
+    one = type(levels) in (list, tuple) and len(levels) == 1 and rest is None
+    if one and type(levels[0]) in (list, tuple) and len(levels[0]) == 2:  # solve() checks the arrays itself
+        return _one_level(*levels[0], A, b_min, b_max, options)
     checked = _levels(levels, A, b_min, b_max)
     A, b_min, b_max = checked[0][2:]
     rest = None if rest is None else _rest(rest, A.shape[1])
@@ -148,6 +145,16 @@ def solve_stack(levels, A, b_min, b_max, *, options: SNSOptions | None = None, r
         return answer
     _one_level(*checked[0], options)  # level 1's values: the InputError of solve(), naming the level
     raise RuntimeError(f"sns_pin.solver._entry.stack refused converted arguments: {answer!r}")
+
+
+if _bind_stack is not None:
+    solve_stack = _bind_stack(StackResult, _solve_stack, _SIGNATURE + SOLVE_STACK_DOC)
+else:
+
+    def solve_stack(levels, A, b_min, b_max, *, options: SNSOptions | None = None, rest=None) -> StackResult:
+        return _solve_stack(levels, A, b_min, b_max, options, rest)
+
+    solve_stack.__doc__ = SOLVE_STACK_DOC
 
 
 def _one_level(J, xdot, A, b_min, b_max, options: SNSOptions) -> StackResult:
