@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -220,6 +222,8 @@ def test_bad_levels_are_named():
         solve_stack([(np.eye(2), np.zeros(2)), (np.eye(2), np.array([np.nan, 0.0]))], A, -b, b)
     with pytest.raises(InputError, match=r"levels\[1\]\.J"):
         solve_stack([(np.eye(2), np.zeros(2)), (np.ones((1, 3)), np.zeros(1))], A, -b, b)
+    with pytest.raises(InputError, match=r"levels\[1\]\.xdot.*1e\+150"):  # beyond LARGEST, as solve() refuses
+        solve_stack([(np.eye(2), np.zeros(2)), (np.eye(2), np.array([1e150, 0.0]))], A, -b, b)
     with pytest.raises(TypeError, match="non-empty sequence"):
         solve_stack([], A, -b, b)
     with pytest.raises(TypeError, match=r"levels\[0\] must be a pair"):
@@ -306,6 +310,68 @@ def test_one_level_with_rest_in_boxes_that_do_not_meet_is_solves_infeasible_answ
     assert result.statuses == (SNSStatus.INFEASIBLE,) and alone.status is SNSStatus.INFEASIBLE
     assert result.max_violation == pytest.approx(alone.max_violation)
     np.testing.assert_array_equal(result.dq, alone.dq)
+
+
+@pytest.mark.parametrize(
+    ("where", "value", "argument"),
+    [("J", 1e150, "levels[0].J"), ("A", np.inf, "A"), ("b_min", -1e300, "b_min")],
+)
+def test_level_ones_values_are_checked_as_solve_checks_them(where, value, argument):
+    """Level 1 where no row binds is answered without its solve: its values still meet solve()'s scan (an
+    infinity in a row of ``A`` without bounds, entries beyond 1e100)."""
+    arrays = {"J": np.ones((1, 2)), "A": np.eye(2), "b_min": -np.ones(2), "b_max": np.ones(2)}
+    if where == "A":  # row 1 without bounds: A dq = inf there is inside them
+        arrays["b_min"][1], arrays["b_max"][1] = -np.inf, np.inf
+    arrays[where][(1, 1) if where == "A" else 0] = value
+    levels = [(arrays["J"], np.array([0.1])), (np.array([[1.0, -1.0]]), np.array([0.1]))]
+    with pytest.raises(InputError, match=re.escape(argument)):
+        solve_stack(levels, arrays["A"], arrays["b_min"], arrays["b_max"])
+
+
+@pytest.mark.parametrize("optimal", [False, True], ids=["greedy", "optimal"])
+def test_a_relaxed_level_minimises_its_own_error(optimal):
+    """A level whose shifted boxes leave no scale is RELAXED: ``|J_k dq - xdot_k|`` is the least the boxes allow,
+    the reference's (the C stack hands full-rank levels to their solve as they are, in their own metric)."""
+    relaxed = 0
+    for seed in range(300 if FULL else 80):
+        problem, levels = make_stack(seed, "shifted")
+        args = (levels, problem.A, problem.b_min, problem.b_max)
+        options = SNSOptions(optimal=optimal)
+        fast = solve_stack(*args, options=options)
+        slow = stack.reference(stack._levels(*args), options, None)
+        for k, (J, xdot) in enumerate(levels):
+            if k and fast.statuses[k] is SNSStatus.RELAXED and slow.statuses[k] is SNSStatus.RELAXED:
+                relaxed += 1
+                error = [np.linalg.norm(J @ dq - xdot) for dq in (fast.dq, slow.dq)]
+                assert error[0] <= error[1] + 1e-9 * (np.linalg.norm(xdot) + 1e-300), (seed, k, error)
+                break
+    assert relaxed >= 5
+
+
+def test_a_damped_lower_level_is_damped():
+    """Damping reads the singular values of each level's task: a full-rank level below level 1 keeps them."""
+    J1, x1 = np.eye(1, 5), np.array([0.1])
+    J2, x2 = np.array([[0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 1e-3, 0.0, 0.0]]), np.array([0.1, 0.2])
+    A, b, options = np.eye(5), 1e3 * np.ones(5), SNSOptions(damping=0.05)
+    fast = solve_stack([(J1, x1), (J2, x2)], A, -b, b, options=options)
+    slow = reference_stack([(J1, x1), (J2, x2)], A, -b, b, options=options)
+    assert np.abs(fast.dq).max() < 1.0  # undamped, (J2 Z)^# x2 reaches 100
+    np.testing.assert_allclose(fast.dq, slow.dq, rtol=1e-9, atol=1e-12)
+
+
+def test_an_ill_conditioned_level_keeps_its_direction_to_rounding():
+    """A level of condition number 1e6 where no row binds: its residual is rounding, not 1e6 times it."""
+    rng = np.random.default_rng(3)
+    n = 7
+    U, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    V, _ = np.linalg.qr(rng.normal(size=(n, 3)))
+    J2 = (U * np.geomspace(1.0, 1e-6, 3)) @ V.T
+    levels = [(rng.normal(size=(2, n)), 0.1 * rng.normal(size=2)), (J2, 0.1 * rng.normal(size=3))]
+    b = 1e12 * np.ones(n)
+    result = solve_stack(levels, np.eye(n), -b, b)
+    assert result.statuses[1] is SNSStatus.OK
+    J, xdot = levels[1]
+    assert np.linalg.norm(J @ result.dq - xdot) <= 1e-10 * np.linalg.norm(xdot)
 
 
 def test_a_damped_level_keeps_the_status_solve_gives_it():

@@ -114,4 +114,33 @@ static double length(const double *v, idx count) {
     return big * sqrt(total);
 }
 
+/* How many entries are NaN, infinite or beyond SNS_LARGEST in size (one pass, no branch). */
+static inline idx irregular(const double *v, idx size) {
+    idx count = 0;
+    for (idx i = 0; i < size; i++)
+        count += !(fabs(v[i]) <= SNS_LARGEST);
+    return count;
+}
+
+/* How many boxes are not b_min <= b_max with ends in {-inf} U [-SNS_LARGEST, SNS_LARGEST] and
+ * [-SNS_LARGEST, SNS_LARGEST] U {+inf} (NaN counts). */
+static inline idx bad_boxes(const double *lo, const double *hi, idx c) {
+    idx count = 0;
+    for (idx h = 0; h < c; h++) {
+        double low = lo[h], high = hi[h];
+        count += !((low <= high) & (low <= SNS_LARGEST) & (high >= -SNS_LARGEST) & ((low >= -SNS_LARGEST) | (low == -INFINITY)) &
+                   ((high <= SNS_LARGEST) | (high == INFINITY)));
+    }
+    return count;
+}
+
+/* Whether the kernel's scan of solve()'s arguments finds no fault at its first pass (value_fault in
+ * _kernel.c): no NaN, infinity or entry beyond SNS_LARGEST in J, xdot and A, and boxes b_min <= b_max with
+ * ends in their ranges. Arguments it does not pass may still be valid (an infinity in A on a row without
+ * bounds); the kernel's full scan decides those. */
+static inline int regular(const double *J, const double *xdot, const double *A, const double *b_min,
+                          const double *b_max, idx m, idx n, idx c) {
+    return irregular(J, m * n) + irregular(xdot, m) + irregular(A, c * n) + bad_boxes(b_min, b_max, c) == 0;
+}
+
 #endif

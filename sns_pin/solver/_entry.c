@@ -636,31 +636,29 @@ static int level_one(PyArrayObject *J, PyArrayObject *x, PyArrayObject *A, PyArr
     return 0;
 }
 
-/* A level's answer where nothing saturates (sns_level_free), into answer (u: r doubles of work): 1 where it is
- * the answer the level's solve gives, its first pass: undamped, of a task of rank > 0 (of full row rank for level
- * 1, whose solve decides the rank itself), keeping its direction as solved() asks, and strictly inside every box
- * (the solve's loop accepts it to half its tolerance, so it would take it too). */
+/* Whether the first pass of a level's solve, free = base + Z u as sns_level_prepare wrote it, is the answer its
+ * solve gives: undamped, of a task of rank > 0 (of full row rank for level 1, whose solve decides the rank
+ * itself), keeping its direction as solved() asks, and strictly inside every box (the solve's loop accepts it
+ * to half its tolerance, so it would take it too). */
 static int unsaturated(const sns_level *level, npy_intp k, npy_intp m, const double *JZ, const double *target,
-                       npy_intp r, const double *Z, npy_intp n, const double *base, PyArrayObject *A,
-                       PyArrayObject *b_min, PyArrayObject *b_max, const double *tolerances, double *u,
-                       double *answer) {
+                       npy_intp r, const double *u, const double *free, PyArrayObject *A, PyArrayObject *b_min,
+                       PyArrayObject *b_max, const double *tolerances) {
     if (tolerances[DAMPING] != 0.0 || r == 0 || level->rank == 0 || (k == 0 && level->rank != m))
         return 0;
-    sns_level_free(JZ, target, level->rows, r, Z, n, base, u, answer);
     double miss = 0.0;
     for (npy_intp i = 0; i < level->rows; i++) {
         double value = dot(JZ + i * r, u, r) - target[i];
         miss += value * value;
     }
     return !misses_direction(JZ, target, u, level->rows, r, 1.0, sqrt(miss)) &&
-           sns_strictly_inside(PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), answer, n,
+           sns_strictly_inside(PyArray_DATA(A), PyArray_DATA(b_min), PyArray_DATA(b_max), free, PyArray_DIM(A, 1),
                                PyArray_DIM(A, 0));
 }
 
 /* stack(levels, A, b_min, b_max, options, rest): stack.py's solve_stack for plain arrays, its levels after the
  * first in _stack.c and each level's solve by solved() where its first pass does not hold the boxes: a
- * StackResult; None for arguments to convert (or a level below the first with NaN or inf: stack.py names it,
- * or a single level without rest: solve() itself answers), level 1's fault tuple. */
+ * StackResult; None for arguments to convert (or a level below the first with NaN, inf or entries beyond
+ * SNS_LARGEST: stack.py names it, or a single level without rest: solve() itself answers), level 1's fault tuple. */
 static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != 6) {
         PyErr_SetString(PyExc_TypeError, "stack takes (levels, A, b_min, b_max, options, rest)");
@@ -711,11 +709,8 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         levels[2 * k + 1] = x;
         npy_intp m = PyArray_DIM(J, 0);
         m_max = m > m_max ? m : m_max;
-        const double *data_J = PyArray_DATA(J), *data_x = PyArray_DATA(x);
-        for (npy_intp i = 0; k > 0 && i < m * n && usable; i++) /* level 1's values: its solve scans them */
-            usable = isfinite(data_J[i]);
-        for (npy_intp i = 0; k > 0 && i < m && usable; i++)
-            usable = isfinite(data_x[i]);
+        /* the values of the levels below the first as solve() scans level 1's (NaN, inf, beyond SNS_LARGEST) */
+        usable = k == 0 || irregular(PyArray_DATA(J), m * n) + irregular(PyArray_DATA(x), m) == 0;
     }
     if (!usable) {
         for (npy_intp i = 0; i < 2 * count; i++)
@@ -723,9 +718,9 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         PyMem_Free(levels);
         Py_RETURN_NONE;
     }
-    /* work: Z, below (n x n), JZ (m_max x n), target (m_max), base, dq, answer, alone, u (n), AZ (c x n), lower,
-     * upper, near, tol (c), then the level's (sns_level_work) */
-    size_t doubles = 2 * n * n + m_max * n + m_max + 5 * n + c * n + 4 * c + sns_level_work(m_max, n);
+    /* work: Z, below (n x n), JZ (m_max x n), target (m_max), base, dq, answer, alone, u, free (n), AZ (c x n),
+     * lower, upper, near, tol (c), then the level's (sns_level_work) */
+    size_t doubles = 2 * n * n + m_max * n + m_max + 6 * n + c * n + 4 * c + sns_level_work(m_max, n);
     double *work = PyMem_Malloc(sizeof(double) * (doubles + 1));
     PyObject *scales = PyTuple_New(count), *codes = PyTuple_New(count), *actives = PyTuple_New(count);
     double *residual_of = PyMem_Malloc(sizeof(double) * count);
@@ -736,7 +731,8 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         goto done;
     }
     double *Z = work, *below = Z + n * n, *JZ = below + n * n, *target = JZ + m_max * n, *base = target + m_max;
-    double *dq = base + n, *answer = dq + n, *alone = answer + n, *u = alone + n, *AZ = u + n, *lower = AZ + c * n;
+    double *dq = base + n, *answer = dq + n, *alone = answer + n, *u = alone + n, *free = u + n, *AZ = free + n;
+    double *lower = AZ + c * n;
     double *upper = lower + c;
     double *near = upper + c, *tol = near + c, *level_work = tol + c, violation = 0.0;
     int64_t *status_of = PyMem_Malloc(sizeof(int64_t) * count);
@@ -769,12 +765,17 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         }
         sns_level level;
         if (k == 0) { /* level 1 as solve() gives it; with the rest of a single level, solve()'s answer first */
-            if (level_rest == NULL) /* its null basis, and where nothing saturates its answer (Z: the identity) */
+            /* its null basis, and where nothing saturates its answer (Z: the identity), for arguments that the
+             * kernel's scan passes (else its solve reports their fault) */
+            if (level_rest == NULL)
                 sns_level_prepare(PyArray_DATA(J), PyArray_DATA(x), m, n, dq, NULL, r, tolerances[1], NULL, JZ,
-                                  target, base, below, level_work, &level);
+                                  target, base, below, u, free, level_work, &level);
             unbound = level_rest == NULL &&
-                      unsaturated(&level, k, m, JZ, target, r, NULL, n, base, A, b_min, b_max, tolerances, u, alone);
+                      regular(PyArray_DATA(J), PyArray_DATA(x), PyArray_DATA(A), PyArray_DATA(b_min),
+                              PyArray_DATA(b_max), m, n, c) &&
+                      unsaturated(&level, k, m, JZ, target, r, u, free, A, b_min, b_max, tolerances);
             if (unbound) {
+                memcpy(alone, free, sizeof(double) * n);
                 first_status = SNS_OK;
                 first_scale = 1.0;
                 first_iterations = 1;
@@ -799,14 +800,15 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
             }
         }
         sns_level_prepare(PyArray_DATA(J), PyArray_DATA(x), m, n, dq, Z, r, tolerances[1], level_rest, JZ, target,
-                          base, below, level_work, &level);
+                          base, below, u, free, level_work, &level);
         PyObject *inner = NULL;
         int kept = 0, met = 0;
         int64_t inner_status = SNS_OK, inner_iterations = 0;
         double inner_scale = 1.0;
         memcpy(answer, base, sizeof(double) * n);
-        int free = unsaturated(&level, k, m, JZ, target, r, Z, n, base, A, b_min, b_max, tolerances, u, answer);
-        if (free) {
+        int first_pass = unsaturated(&level, k, m, JZ, target, r, u, free, A, b_min, b_max, tolerances);
+        if (first_pass) {
+            memcpy(answer, free, sizeof(double) * n);
             met = 1;
             inner_iterations = 1;
             rows = PyTuple_New(0);
@@ -879,7 +881,7 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
             scale_of[k] = inner_scale;
         }
         iterations += inner_iterations;
-        unbound = free || (r == 0 && unbound); /* with no freedom left the answer above stays */
+        unbound = first_pass || (r == 0 && unbound); /* with no freedom left the answer above stays */
         PyTuple_SET_ITEM(actives, k, rows != NULL ? rows : PyTuple_New(0));
         memcpy(dq, answer, sizeof(double) * n);
         memcpy(Z, below, sizeof(double) * n * level.left);

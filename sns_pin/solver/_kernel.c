@@ -136,26 +136,6 @@ enum { VM_ROWS = 9, VN_ROWS = 10, VC_ROWS = 9, VI_ROWS = 4 };
 #endif
 
 
-/* How many entries are NaN, infinite or beyond LARGEST in size (one pass, no branch). */
-static idx irregular(const double *v, idx size) {
-    idx count = 0;
-    for (idx i = 0; i < size; i++)
-        count += !(fabs(v[i]) <= LARGEST);
-    return count;
-}
-
-/* How many boxes are not b_min <= b_max with ends in {-inf} U [-LARGEST, LARGEST] and
- * [-LARGEST, LARGEST] U {+inf} (NaN counts). */
-static idx bad_boxes(const double *lo, const double *hi, idx c) {
-    idx count = 0;
-    for (idx h = 0; h < c; h++) {
-        double low = lo[h], high = hi[h];
-        count += !((low <= high) & (low <= LARGEST) & (high >= -LARGEST) & ((low >= -LARGEST) | (low == -INFINITY)) &
-                   ((high <= LARGEST) | (high == INFINITY)));
-    }
-    return count;
-}
-
 typedef struct {
     idx code, argument, index;
 } fault_t;
@@ -190,7 +170,7 @@ static fault_t value_fault(const double *J, const double *xdot, const double *A,
     fault_t none = {0, 0, 0};
     if (m == 0 || n == 0)
         return (fault_t){SNS_SHAPE, 0, 0};
-    if (irregular(J, m * n) + irregular(xdot, m) + irregular(A, c * n) + bad_boxes(b_min, b_max, c) == 0)
+    if (regular(J, xdot, A, b_min, b_max, m, n, c))
         return none;
     fault_t faults[3] = {scan(J, m * n, 0, 1), scan(xdot, m, 1, 1), scan(A, c * n, 2, 1)};
     for (int i = 0; i < 3; i++)

@@ -14,7 +14,7 @@
 
 int64_t sns_level_work(int64_t m, int64_t r) {
     int64_t p = m < r ? m : r;
-    return r * m + p * p + p * m + 2 * p * r + 4 * p + 4 * m + 2 * r + r * r;
+    return r * m + p * p + p * m + 2 * p * r + 3 * p + 5 * m + 2 * r + r * r;
 }
 
 void sns_product(const double *M, const double *N, int64_t a, int64_t k, int64_t b, double *out) {
@@ -37,17 +37,42 @@ static void outside(const double *y, const double *U, idx rows, idx m, double *o
     }
 }
 
-/* c(y) (rank) of sns_level_prepare's range coordinates: R^-T y (inverse: R^-1, m x m) where whole, else U y. */
-static void coordinates(int whole, const double *inverse, const double *U, idx rank, idx m, const double *y,
-                        double *out) {
-    for (idx i = 0; i < rank; i++) {
-        double total = 0.0;
-        if (whole)
-            for (idx l = 0; l <= i; l++)
-                total += inverse[l * m + i] * y[l];
-        else
-            total = dot(U + i * m, y, m);
-        out[i] = total;
+/* The range of J Z as sns_level_prepare holds it: where `whole` (full row rank), the Householder QR of (J Z)^T
+ * (reflectors K, beta; R's diagonal diag, R_jl = K[l, j]); else the kept singular triplets as U (rank x m: u_j)
+ * and F (rank x r: sigma_j v_j). */
+typedef struct {
+    int whole;
+    idx m, r, rank;
+    const double *K, *beta, *diag, *U, *F;
+} range_t;
+
+/* u (r) = (J Z)^# y (y: m; z: m doubles of work): Q_1 R^-T y where whole (backward stable), else
+ * sum_j v_j (u_j . y) / sigma_j. */
+static void pinv_apply(const range_t *range, const double *y, double *z, double *u) {
+    idx m = range->m, r = range->r;
+    for (idx t = 0; t < r; t++)
+        u[t] = 0.0;
+    if (range->whole) {
+        for (idx i = 0; i < m; i++) { /* R^T z = y, forward substitution */
+            double total = y[i];
+            for (idx l = 0; l < i; l++)
+                total -= range->K[i * r + l] * z[l];
+            z[i] = total / range->diag[i];
+        }
+        memcpy(u, z, sizeof(double) * m); /* u = Q [z; 0] = H_0 (... H_(m-1) [z; 0]) */
+        for (idx j = m - 1; j >= 0; j--) {
+            const double *h = range->K + j * r + j;
+            double along = range->beta[j] * dot(h, u + j, r - j);
+            for (idx t = 0; t < r - j; t++)
+                u[j + t] -= along * h[t];
+        }
+        return;
+    }
+    for (idx j = 0; j < range->rank; j++) {
+        const double *F = range->F + j * r;
+        double along = dot(range->U + j * m, y, m) / dot(F, F, r);
+        for (idx t = 0; t < r; t++)
+            u[t] += along * F[t];
     }
 }
 
@@ -150,11 +175,11 @@ static double only_scale(const double *ox, const double *od, idx m, double tol) 
 
 void sns_level_prepare(const double *J, const double *xdot, int64_t m, int64_t n, const double *dq, const double *Z,
                        int64_t r, double rank_tol, const double *rest, double *JZ, double *target, double *base,
-                       double *below, double *work, sns_level *level) {
+                       double *below, double *u, double *free, double *work, sns_level *level) {
     idx p = m < r ? m : r;
     double *G = work, *V = G + r * m, *sigma = V + p * p, *U = sigma + p, *F = U + p * m, *K = F + p * r;
-    double *keep = K + p * r, *beta = keep + p, *diag = beta + p, *drift = diag + p, *ox = drift + m, *od = ox + m;
-    double *rhs = od + m, *offset = rhs + m, *coefficient = offset + r, *N = coefficient + r;
+    double *beta = K + p * r, *diag = beta + p, *drift = diag + p, *ox = drift + m, *od = ox + m, *rhs = od + m;
+    double *z = rhs + m, *offset = z + m, *coefficient = offset + r, *N = coefficient + r;
     double *inverse = V; /* R^-1 where J Z has full row rank (m <= r: p = m) */
     if (Z == NULL) /* the identity: level 1 */
         memcpy(JZ, J, sizeof(double) * m * n);
@@ -163,45 +188,36 @@ void sns_level_prepare(const double *J, const double *xdot, int64_t m, int64_t n
     double threshold = rank_tol * length(J, m * n);
     for (idx i = 0; i < m; i++)
         drift[i] = dot(J + i * n, dq, n); /* what the levels above give this level */
-    /* The range of J Z and its coordinates: rows F (rank x r, orthogonal) and a map c (m -> rank) with
-     * J Z u = y  <=>  F u = c(y) for y in the range, so (J Z)^# y = sum_i F_i c(y)_i / |F_i|^2. Where J Z has
-     * full row rank (the common case, proven by its QR), F = R^-T J Z = Q_1^T and c(y) = R^-T y; else by the
-     * thin SVD, F_i = sigma_j v_j^T and c(y)_i = u_j . y over the kept singular values. */
-    idx rank = 0;
-    int whole = 0;
+    /* The range of J Z: where it has full row rank (the common case, proven by its QR) all of R^m, the level's
+     * task J Z itself; else the thin SVD's kept singular values, the task in the range's coordinates
+     * sigma_j v_j^T u = s u_j . target (what target has outside that range no u reaches: SINGULAR). */
+    range_t range = {0, m, r, 0, K, beta, diag, U, F};
     if (m <= r && m > 0) {
         memcpy(K, JZ, sizeof(double) * m * r);
         householder(K, r, m, beta, diag);
-        whole = full_row_rank(K, diag, r, m, threshold, inverse);
+        range.whole = full_row_rank(K, diag, r, m, threshold, inverse);
     }
-    if (whole) {
-        rank = m;
-        for (idx i = 0; i < m; i++) {
+    if (range.whole) {
+        range.rank = m;
+        for (idx i = 0; i < m; i++)
             ox[i] = od[i] = 0.0;
-            for (idx t = 0; t < r; t++) {
-                double total = 0.0;
-                for (idx l = 0; l <= i; l++) /* (R^-T)_il = (R^-1)_li */
-                    total += inverse[l * m + i] * JZ[l * r + t];
-                F[i * r + t] = total;
-            }
-        }
     } else {
         if (p > 0)
             thin_svd(JZ, m, r, G, V, sigma, U, F);
         for (idx j = 0; j < p; j++) {
-            keep[j] = sigma[j] > threshold ? 1.0 : 0.0;
-            if (keep[j] == 0.0)
+            if (!(sigma[j] > threshold))
                 continue;
-            memmove(U + rank * m, U + j * m, sizeof(double) * m); /* the kept ones first, in order */
+            idx kept = range.rank++;
+            memmove(U + kept * m, U + j * m, sizeof(double) * m); /* the kept ones first, in order */
             for (idx t = 0; t < r; t++)
-                F[rank * r + t] = sigma[j] * F[j * r + t];
-            rank++;
+                F[kept * r + t] = sigma[j] * F[j * r + t];
         }
-        memcpy(K, F, sizeof(double) * rank * r);
-        householder(K, r, rank, beta, diag);
-        outside(xdot, U, rank, m, ox);
-        outside(drift, U, rank, m, od);
+        memcpy(K, F, sizeof(double) * range.rank * r);
+        householder(K, r, range.rank, beta, diag);
+        outside(xdot, U, range.rank, m, ox);
+        outside(drift, U, range.rank, m, od);
     }
+    idx rank = range.rank;
     double tol = SNS_RANGE_TOL * pmax(pmax(length(xdot, m), length(drift, m)), 2.2250738585072014e-308);
     double outside_x = length(ox, m), outside_d = length(od, m), fixed = 0.0;
     if (outside_d > tol || outside_x > tol)
@@ -211,15 +227,18 @@ void sns_level_prepare(const double *J, const double *xdot, int64_t m, int64_t n
         rhs[i] = fixed > 0.0 ? fixed * xdot[i] - drift[i] : -drift[i];
     }
     level->singular = fixed == 0.0 && outside_x > rank_tol * pmax(length(target, m), 1e-300);
-    /* offset = (J Z)^# rhs, base = dq + Z offset; the level's task in the range's coordinates, F u = s c(target):
-     * what target has outside the range no u reaches (SINGULAR) */
-    coordinates(whole, inverse, U, rank, m, rhs, coefficient);
-    sns_level_free(F, coefficient, rank, r, Z, n, dq, offset, base);
-    if (rank > 0) {
-        coordinates(whole, inverse, U, rank, m, target, coefficient);
-        memcpy(target, coefficient, sizeof(double) * rank);
+    pinv_apply(&range, rhs, z, offset); /* base = dq + Z (J Z)^# rhs */
+    pinv_apply(&range, target, z, u);   /* the first pass of the level's solve: free = base + Z u */
+    for (idx i = 0; i < n; i++) {
+        base[i] = dq[i] + (Z == NULL ? offset[i] : dot(Z + i * r, offset, r));
+        free[i] = base[i] + (Z == NULL ? u[i] : dot(Z + i * r, u, r));
+    }
+    if (!range.whole && rank > 0) {
+        for (idx i = 0; i < rank; i++)
+            rhs[i] = dot(U + i * m, target, m);
+        memcpy(target, rhs, sizeof(double) * rank);
         memcpy(JZ, F, sizeof(double) * rank * r);
-    } else /* nothing of J is left in Z: J Z = 0 exactly */
+    } else if (rank == 0) /* nothing of J is left in Z: J Z = 0 exactly */
         memset(JZ, 0, sizeof(double) * m * r);
     level->rows = rank > 0 ? rank : m;
     idx left = r - rank;
@@ -231,8 +250,11 @@ void sns_level_prepare(const double *J, const double *xdot, int64_t m, int64_t n
                 total += below[i * left + j] * (rest[i] - base[i]);
             coefficient[j] = total;
         }
-        for (idx i = 0; i < n; i++)
-            base[i] += dot(below + i * left, coefficient, left);
+        for (idx i = 0; i < n; i++) {
+            double moved = dot(below + i * left, coefficient, left);
+            base[i] += moved;
+            free[i] += moved;
+        }
     }
     level->rank = rank;
     level->left = left;
@@ -287,19 +309,6 @@ int sns_stack_holds(const double *A, const double *b_min, const double *b_max, c
         tol[h] = value < INFINITY ? value : 0.0;
     }
     return sns_inside(A, dq, b_min, b_max, tol, n, c, violation) == 1; /* out of memory (-1): not shown to hold */
-}
-
-void sns_level_free(const double *JZ, const double *target, int64_t rows, int64_t r, const double *Z, int64_t n,
-                    const double *base, double *u, double *candidate) {
-    for (idx t = 0; t < r; t++)
-        u[t] = 0.0;
-    for (idx i = 0; i < rows; i++) { /* the rows are orthogonal: (J')^# t' = sum_i J'_i t'_i / |J'_i|^2 */
-        double squares = dot(JZ + i * r, JZ + i * r, r), along = squares > 0.0 ? target[i] / squares : 0.0;
-        for (idx t = 0; t < r; t++)
-            u[t] += along * JZ[i * r + t];
-    }
-    for (idx i = 0; i < n; i++)
-        candidate[i] = base[i] + (Z == NULL ? u[i] : dot(Z + i * r, u, r));
 }
 
 int sns_strictly_inside(const double *A, const double *b_min, const double *b_max, const double *x, int64_t n,

@@ -15,7 +15,7 @@ typedef struct {
     int64_t rank;       /* of J_k Z, singular values below rank_tol |J_k|_F counting as 0 */
     int64_t left;       /* r - rank: the columns of the basis the levels below get */
     int conflict;       /* J_k dq has a part outside the range of J_k Z and no scale matches it */
-    int64_t rows;       /* of the level's task as written: rank (its range coordinates), m where rank is 0 */
+    int64_t rows;       /* of the level's task as written: m, or rank in its range's coordinates (m where 0) */
     int singular;       /* the target has a part outside the range of J_k Z (more than rank_tol of it) */
     int fixed;          /* only the scale fixed_scale keeps the direction: the level's target is then 0 */
     double fixed_scale; /* in (0, 1] */
@@ -26,13 +26,15 @@ int64_t sns_level_work(int64_t m, int64_t r);
 
 /* Level k (J: m x n, xdot: m) from the answer so far dq (n) and the orthonormal basis Z (n x r, row-major) of
  * what the levels above leave (NULL: the identity, r = n, for level 1). Writes:
- * - the level's task J Z u = s target in the coordinates of the range of J Z: level->rows x r into JZ and
- *   level->rows into target (from xdot, or 0 where only one scale fits; J Z = 0 where its rank is 0);
+ * - the level's task J Z u = s target for its solve: level->rows x r into JZ and level->rows into target (from
+ *   xdot, or 0 where only one scale fits). Where J Z has full row rank, J Z and that target themselves; else
+ *   in the coordinates of its range (rows sigma_j v_j^T; J Z = 0 where its rank is 0);
  * - the base point dq + Z w0 (n; with rest (n, or NULL), the motion that the level leaves free set to rest's);
+ * - the first pass of the level's solve, u (r) = (J Z)^# target and free (n) = base + Z u;
  * - the basis left below, Z V_null (n x left). */
 void sns_level_prepare(const double *J, const double *xdot, int64_t m, int64_t n, const double *dq, const double *Z,
                        int64_t r, double rank_tol, const double *rest, double *JZ, double *target, double *base,
-                       double *below, double *work, sns_level *level);
+                       double *below, double *u, double *free, double *work, sns_level *level);
 
 /* The boxes of A Z u for dq = base + Z u (stack._shifted_boxes): lower, upper and each row's snapping
  * distance near (c); returns the bound_tol that keeps the boxes' own tolerances where the shift makes their
@@ -49,12 +51,6 @@ void sns_out_of_reach(const double *A, double *AZ, int64_t n, int64_t r, int64_t
  * max(b_min - A dq, A dq - b_max, 0). */
 int sns_stack_holds(const double *A, const double *b_min, const double *b_max, const double *dq, int64_t n, int64_t c,
                     double bound_tol, double *tol, double *violation);
-
-/* The level's answer where nothing saturates, the first pass of its solve: u (r) = (J')^# target' for the task
- * (J', target') that sns_level_prepare wrote (JZ: rows x r, its rows orthogonal), candidate (n) = base + Z u (Z
- * NULL: the identity). */
-void sns_level_free(const double *JZ, const double *target, int64_t rows, int64_t r, const double *Z, int64_t n,
-                    const double *base, double *u, double *candidate);
 
 /* Whether b_min <= A x <= b_max (A: c x n) holds on every row with no tolerance; 0 where a value is NaN. */
 int sns_strictly_inside(const double *A, const double *b_min, const double *b_max, const double *x, int64_t n,

@@ -31,7 +31,7 @@ import numpy as np
 
 from sns_pin.exceptions import InputError
 from sns_pin.solver.inputs import coerced
-from sns_pin.solver.numerics import ROUNDING, box_sizes, row_lengths, row_tolerances
+from sns_pin.solver.numerics import LARGEST, ROUNDING, box_sizes, row_lengths, row_tolerances
 from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSStatus
 from sns_pin.solver.sns import solve
 
@@ -213,9 +213,10 @@ def _lower_level(J, xdot, A, b_min, b_max, dq, basis, rest, options) -> tuple[_L
             target = np.zeros_like(xdot)
     offset = pinv(-drift if fixed is None else fixed * xdot - drift)
     base = dq + basis @ offset
-    # the level's task in the coordinates of the range of J_k Z; a part of xdot_k outside it is out of reach
+    # a rank-deficient level's task in the coordinates of the range of J_k Z; a part of xdot_k outside it is out
+    # of reach
     singular = fixed is None and np.linalg.norm(outside_x) > options.rank_tol * max(np.linalg.norm(xdot), 1e-300)
-    if range_basis.shape[1]:
+    if 0 < range_basis.shape[1] < J.shape[0]:
         target = range_basis.T @ target
     if rest is not None:  # the self-motion left free by every level: that of rest
         free = basis @ null_basis
@@ -319,10 +320,11 @@ def _only_scale(outside_x, outside_d, tol) -> float | None:
 def _null_basis(J, basis, rank_tol, *, pinv=False):
     """``(range_basis, null_basis)`` of ``J Z`` (``Z = basis``, orthonormal (n, r)): orthonormal bases of its
     range (m, rank) and of its null space in ``Z``'s coordinates (r, r - rank), singular values below
-    ``rank_tol |J|_F`` counting as 0. With ``pinv=True`` also ``y -> (J Z)^# y`` and ``J Z`` in the
-    coordinates of that range, ``range_basis^T J Z`` (rank, r): its rows are those of ``J Z`` truncated to its
-    rank (what is left of ``J`` in ``Z`` is exactly 0, not rounding that a solver would invert), and a task
-    ``y`` reads ``range_basis^T y`` there. Rank 0: ``J Z`` as zeros (m, r)."""
+    ``rank_tol |J|_F`` counting as 0. With ``pinv=True`` also ``y -> (J Z)^# y`` and the level's task matrix:
+    ``J Z`` itself at full row rank; below it, ``J Z`` in the coordinates of its range, ``range_basis^T J Z``
+    (rank, r), whose rows are those of ``J Z`` truncated to its rank (what is left of ``J`` in ``Z`` is exactly
+    0, not rounding that a solver would invert), a task ``y`` reading ``range_basis^T y`` there; rank 0:
+    zeros (m, r)."""
     JZ = J @ basis
     m, r = JZ.shape
     if r == 0:
@@ -333,7 +335,8 @@ def _null_basis(J, basis, rank_tol, *, pinv=False):
     bases = (u[:, :rank], vt[rank:].T)
     if not pinv:
         return bases
-    JZ = sigma[:rank, None] * vt[:rank] if rank else np.zeros_like(JZ)
+    if rank < m:
+        JZ = sigma[:rank, None] * vt[:rank] if rank else np.zeros_like(JZ)
     return bases, lambda y: vt[:rank].T @ ((u[:, :rank].T @ y) / sigma[:rank]), JZ
 
 
@@ -353,9 +356,14 @@ def _levels(levels, A, b_min, b_max) -> list[tuple]:
             name = f"levels[{k}].{error.argument}" if error.argument in ("J", "xdot") else error.argument
             raise InputError(name, str(error).split(": ", 1)[1]) from None
         for name, array in zip(("J", "xdot"), arrays[:2], strict=True):  # A and the boxes: level 1's solve checks
-            if not np.isfinite(array).all():
-                index = np.argwhere(~np.isfinite(array))[0].tolist()
-                raise InputError(f"levels[{k}].{name}", f"holds NaN or inf at index {index}")
+            irregular = ~(np.abs(array) <= LARGEST)  # what solve() refuses in a task: NaN, inf, beyond LARGEST
+            if irregular.any():
+                index = np.argwhere(irregular)[0].tolist()
+                value = array[tuple(index)]
+                raise InputError(
+                    f"levels[{k}].{name}",
+                    f"holds {value:.3g} at index {index}; NaN, inf and entries beyond {LARGEST:g} are rejected",
+                )
         checked.append(arrays)
     return checked
 
