@@ -636,6 +636,18 @@ static int level_one(PyArrayObject *J, PyArrayObject *x, PyArrayObject *A, PyArr
     return 0;
 }
 
+/* A call's arrays on the C stack where they fit: stacks of up to FEW_LEVELS levels, FEW_WORK doubles of work. */
+enum { FEW_LEVELS = 8, FEW_WORK = 2048 };
+
+/* Memory of `bytes`: `small` (`room` bytes of the caller's) where it fits, else PyMem_Malloc's (NULL: none). */
+static void *room_for(size_t bytes, void *small, size_t room) { return bytes <= room ? small : PyMem_Malloc(bytes); }
+
+/* Frees what room_for gave unless it is `small`. */
+static void release(void *memory, void *small) {
+    if (memory != small)
+        PyMem_Free(memory);
+}
+
 /* Whether the first pass of a level's solve, free = base + Z u as sns_level_prepare wrote it, is the answer its
  * solve gives: undamped, of a task of rank > 0 (of full row rank for level 1, whose solve decides the rank
  * itself), keeping its direction as solved() asks, and strictly inside every box (the solve's loop accepts it
@@ -687,9 +699,11 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
             Py_RETURN_NONE;
     /* The levels' arrays, held here: the solves below may release the GIL, and another thread may change the
      * list meanwhile. levels[2 k] is J_k, levels[2 k + 1] its task. */
-    PyArrayObject **levels = PyMem_Calloc(2 * count, sizeof(PyArrayObject *));
+    PyArrayObject *few_levels[2 * FEW_LEVELS];
+    PyArrayObject **levels = room_for(sizeof(PyArrayObject *) * 2 * count, few_levels, sizeof(few_levels));
     if (levels == NULL)
         return PyErr_NoMemory();
+    memset(levels, 0, sizeof(PyArrayObject *) * 2 * count);
     PyObject **items = PySequence_Fast_ITEMS(args[0]);
     int usable = 1;
     for (npy_intp k = 0; k < count && usable; k++) { /* every level a pair of plain arrays of matching shapes */
@@ -715,34 +729,29 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
     if (!usable) {
         for (npy_intp i = 0; i < 2 * count; i++)
             Py_XDECREF(levels[i]);
-        PyMem_Free(levels);
+        release(levels, few_levels);
         Py_RETURN_NONE;
     }
     /* work: Z, below (n x n), JZ (m_max x n), target (m_max), base, dq, answer, alone, u, free (n), AZ (c x n),
      * lower, upper, near, tol (c), then the level's (sns_level_work) */
     size_t doubles = 2 * n * n + m_max * n + m_max + 6 * n + c * n + 4 * c + sns_level_work(m_max, n);
-    double *work = PyMem_Malloc(sizeof(double) * (doubles + 1));
+    double few_work[FEW_WORK]; /* and each level's residual and scale (2 count) */
+    int64_t few_status[FEW_LEVELS];
+    double *work = room_for(sizeof(double) * (doubles + 2 * count + 1), few_work, sizeof(few_work));
+    int64_t *status_of = room_for(sizeof(int64_t) * count, few_status, sizeof(few_status));
     PyObject *scales = PyTuple_New(count), *codes = PyTuple_New(count), *actives = PyTuple_New(count);
-    double *residual_of = PyMem_Malloc(sizeof(double) * count);
     PyObject *answer_dq = NULL, *output = NULL;
-    if (work == NULL || residual_of == NULL || scales == NULL || codes == NULL || actives == NULL) {
-        if (work == NULL || residual_of == NULL)
+    if (work == NULL || status_of == NULL || scales == NULL || codes == NULL || actives == NULL) {
+        if (work == NULL || status_of == NULL)
             PyErr_NoMemory();
         goto done;
     }
+    double *residual_of = work + doubles, *scale_of = residual_of + count;
     double *Z = work, *below = Z + n * n, *JZ = below + n * n, *target = JZ + m_max * n, *base = target + m_max;
     double *dq = base + n, *answer = dq + n, *alone = answer + n, *u = alone + n, *free = u + n, *AZ = free + n;
     double *lower = AZ + c * n;
     double *upper = lower + c;
     double *near = upper + c, *tol = near + c, *level_work = tol + c, violation = 0.0;
-    int64_t *status_of = PyMem_Malloc(sizeof(int64_t) * count);
-    double *scale_of = PyMem_Malloc(sizeof(double) * count);
-    if (status_of == NULL || scale_of == NULL) {
-        PyMem_Free(status_of);
-        PyMem_Free(scale_of);
-        PyErr_NoMemory();
-        goto done;
-    }
     int64_t iterations = 0, r = n;
     for (npy_intp i = 0; i < n * n; i++)
         Z[i] = i % (n + 1) == 0 ? 1.0 : 0.0;
@@ -931,17 +940,14 @@ static PyObject *stack(PyObject *self, PyObject *const *args, Py_ssize_t nargs) 
         }
         Py_XDECREF(residuals);
     }
-    PyMem_Free(status_of);
-    PyMem_Free(scale_of);
-
     Py_XDECREF(first_rows);
 
 done:
     for (npy_intp i = 0; i < 2 * count; i++)
         Py_XDECREF(levels[i]);
-    PyMem_Free(levels);
-    PyMem_Free(work);
-    PyMem_Free(residual_of);
+    release(levels, few_levels);
+    release(work, few_work);
+    release(status_of, few_status);
     Py_XDECREF(answer_dq);
     Py_XDECREF(scales);
     Py_XDECREF(codes);
