@@ -1,10 +1,11 @@
 /* A stack of tasks: the linear algebra of stack.py's _lower_level, _shifted_boxes and _holds, in C.
  *
- * Level k works in the orthonormal basis Z (n x r) of what the levels above leave. The thin SVD of J_k Z is the
- * one-sided Jacobi of _exact.c on its shorter side (thin_svd), the basis left below the Householder complement
- * of the kept right singular vectors (complement). The singular values are not sorted: the rank keeps those
- * above rank_tol |J_k|_F, wherever they are. The same decisions as stack.py, to rounding (numpy's SVD is
- * LAPACK's), in another basis of the same null space.
+ * Level k works in the orthonormal basis Z (n x r) of what the levels above leave. Its range is the Householder
+ * QR of (J_k Z)^T where that proves full row rank (householder, full_row_rank), else the thin SVD by the
+ * one-sided Jacobi of _exact.c on its shorter side (thin_svd), whose singular values are not sorted: the rank
+ * keeps those above rank_tol |J_k|_F, wherever they are. The basis left below is the complement of the QR's
+ * (complement). The same decisions as stack.py, to rounding (numpy's SVD is LAPACK's), in another basis of the
+ * same null space.
  */
 #include "_stack.h"
 #include "_dense.h"

@@ -30,8 +30,8 @@ from typing import NamedTuple
 import numpy as np
 
 from sns_pin.exceptions import InputError
-from sns_pin.solver.inputs import coerced
-from sns_pin.solver.numerics import LARGEST, ROUNDING, box_sizes, row_lengths, row_tolerances
+from sns_pin.solver.inputs import coerced, raise_fault
+from sns_pin.solver.numerics import ROUNDING, box_sizes, row_lengths, row_tolerances, value_fault
 from sns_pin.solver.result import DEFAULT_OPTIONS, SNSOptions, SNSStatus
 from sns_pin.solver.sns import solve
 
@@ -117,8 +117,8 @@ Returns:
     do not, level 1 is INFEASIBLE and the levels below are not served (INFEASIBLE, scale 0).
 
 Raises:
-    InputError: An argument of a wrong shape or holding NaN, named ``levels[k].J`` or ``levels[k].xdot``
-        for a level's.
+    InputError: An argument of a wrong shape or holding what solve() refuses (NaN, an infinity outside
+        the boxes, entries beyond 1e100), named ``levels[k].J`` or ``levels[k].xdot`` for a level's.
     TypeError: ``levels`` is not a non-empty sequence of pairs, or ``options`` is not an SNSOptions.
 """
 _SIGNATURE = "solve_stack(levels, A, b_min, b_max, *, options=None, rest=None)\n--\n\n"
@@ -162,8 +162,7 @@ def _one_level(J, xdot, A, b_min, b_max, options: SNSOptions) -> StackResult:
     try:
         one = solve(J, xdot, A, b_min, b_max, options=options)
     except InputError as error:
-        name = f"levels[0].{error.argument}" if error.argument in ("J", "xdot") else error.argument
-        raise InputError(name, str(error).split(": ", 1)[1]) from None
+        raise _named(error, 0) from None
     return StackResult(
         one.dq, (one.scale,), (one.status,), (one.active,), one.iterations, one.max_violation, (one.task_residual,)
     )
@@ -352,20 +351,19 @@ def _levels(levels, A, b_min, b_max) -> list[tuple]:
             raise InputError(f"levels[{k}].J", f"expected {checked[0][0].shape[1]} columns like levels[0].J")
         try:
             arrays = coerced(level[0], level[1], A, b_min, b_max)
+            fault = value_fault(*arrays)  # the scan of solve(): NaN, infinities, entries beyond LARGEST
+            if fault[0] and fault[1] < 2:  # the level's own J or xdot; A and the boxes: level 1's solve checks
+                raise_fault(fault, arrays)
         except InputError as error:
-            name = f"levels[{k}].{error.argument}" if error.argument in ("J", "xdot") else error.argument
-            raise InputError(name, str(error).split(": ", 1)[1]) from None
-        for name, array in zip(("J", "xdot"), arrays[:2], strict=True):  # A and the boxes: level 1's solve checks
-            irregular = ~(np.abs(array) <= LARGEST)  # what solve() refuses in a task: NaN, inf, beyond LARGEST
-            if irregular.any():
-                index = np.argwhere(irregular)[0].tolist()
-                value = array[tuple(index)]
-                raise InputError(
-                    f"levels[{k}].{name}",
-                    f"holds {value:.3g} at index {index}; NaN, inf and entries beyond {LARGEST:g} are rejected",
-                )
+            raise _named(error, k) from None
         checked.append(arrays)
     return checked
+
+
+def _named(error: InputError, k: int) -> InputError:
+    """``error`` of level ``k``'s arrays, its ``J`` or ``xdot`` named ``levels[k].J`` or ``levels[k].xdot``."""
+    name = f"levels[{k}].{error.argument}" if error.argument in ("J", "xdot") else error.argument
+    return InputError(name, str(error).split(": ", 1)[1])
 
 
 def _rest(rest, n: int) -> np.ndarray:
