@@ -212,7 +212,7 @@ class Controller:
                 self._frame_commands += range(start, start + size)
                 row += size
             start += size
-        self._plan = Plan.build(task_rows, self.blocks)
+        self._plan = Plan.build(task_rows, self.blocks, model)
         self._data = model.createData()
         self._nq, self._nv = model.nq, model.nv  # read once: each read of a pin.Model attribute costs
         # Warm-up: nothing compiles here, but the first few steps still pay one-time costs
@@ -347,7 +347,7 @@ class Controller:
         self.blocks = tuple(blocks)
         self.rows = RowInfo.stack(*(block.rows for block in self.blocks))
         self._live.rows = self.rows
-        self._plan = Plan.build(self._task_rows, self.blocks)
+        self._plan = Plan.build(self._task_rows, self.blocks, self.model)
 
     def block_rows(self):
         """Each block with the range of its rows in ``A`` (blocks are stacked in order)."""
@@ -448,12 +448,15 @@ class Controller:
             J, A, _, _, _, task_drift, b_min, b_max = self._evaluate(q, dq)
             return self._stack(J, dq, command[1], task_drift, A, b_min, b_max)
         damped = self.null_space_damping != 0.0
-        J, A, _, velocity, drift, task_drift, b_min, b_max, *shift = self._evaluate(q, dq, damped)
-        shift = shift[0] if shift else None
+        evaluated = self._evaluate(q, dq, damped)
+        J, A, task_drift, b_min, b_max = evaluated[0], evaluated[1], evaluated[5], evaluated[6], evaluated[7]
+        shift = evaluated[8] if damped else None
         result = self._accelerate(J, command[1], task_drift, A, b_min, b_max, shift)
-        if not (self._watched.isdisjoint(result.active) and self._watched.isdisjoint(result.limiting)):
+        if (result.active or result.limiting) and not (
+            self._watched.isdisjoint(result.active) and self._watched.isdisjoint(result.limiting)
+        ):
             step = (J, command[1], task_drift, A, b_min, b_max, shift)
-            return self._held((q, dq, velocity, drift), step, result)
+            return self._held((q, dq, evaluated[3], evaluated[4]), step, result)
         return result
 
     def _stack(self, J, dq, command, drift, A, b_min, b_max) -> StackResult:
@@ -612,12 +615,12 @@ class Controller:
             pin.computeJointJacobians(model, data, q)
         else:  # J and J̇ in one pass; a q or dq with NaN or inf makes the assembly return None, below
             pin.computeJointJacobiansTimeVariation(model, data, q, dq)
-            variation = pin.getFrameJacobianTimeVariation
-            motion = (dq, [variation(model, data, frame, local_world) for frame in plan.jacobian_frames])
-            damping = (self.null_space_damping, self.options.rank_tol) if damped else None
         jacobian, place = pin.getFrameJacobian, pin.updateFramePlacement
         jacobians = [jacobian(model, data, frame, local_world) for frame in plan.jacobian_frames]
         translations = [place(model, data, frame).translation for frame in plan.position_frames]
+        if dq is not None:  # the frames' drifts from data.dJ in the assembly (frame_drift), not a call per frame
+            motion = (dq, data.dJ, [place(model, data, frame).translation for frame in plan.task_frames])
+            damping = (self.null_space_damping, self.options.rank_tol) if damped else None
         evaluated = plan.assemble(jacobians, translations, q, self.config.sampling_time, self._limits, motion, damping)
         if evaluated is None:
             _checked("q", q, self._nq)  # raises: q holds NaN or inf

@@ -168,6 +168,35 @@ def test_the_drifts_are_the_derivative_of_the_row_and_task_velocities(name):
     assert np.all(problem.row_drift[~controller.rows.cartesian] == 0.0)
 
 
+@pytest.mark.parametrize("path", ["C", "numpy"])
+def test_the_frame_drifts_are_pinocchios_on_a_tree_with_a_free_flyer(path, monkeypatch):
+    """The assembly's drifts (from ``data.dJ``, each frame's support and position: ``frame_drift``) against
+    ``getFrameJacobianTimeVariation @ dq``, on every frame of Pinocchio's sample humanoid (a free-flyer, four
+    limbs): a column outside a frame's support, or a wrong transport term, fails it."""
+    import pinocchio as pin
+
+    if path == "numpy":
+        monkeypatch.setattr(assembly, "_assembly", None)
+    elif not assembly.C_ASSEMBLY:
+        pytest.skip("the C assembly was not built")
+    model = pin.buildSampleModelHumanoid()
+    data = model.createData()
+    frames = list(range(1, model.nframes))
+    plan = assembly.Plan.build([(f, r) for f in frames for r in range(6)], (), model)
+    rng = np.random.default_rng(13)
+    lwa = pin.LOCAL_WORLD_ALIGNED
+    for _ in range(20):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        dq = rng.uniform(-3.0, 3.0, model.nv)
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+        jacobians = [pin.getFrameJacobian(model, data, f, lwa) for f in plan.jacobian_frames]
+        places = [pin.updateFramePlacement(model, data, f).translation for f in plan.task_frames]
+        task_drift = plan.assemble(jacobians, [], q, 1e-3, np.zeros((7, 0)), (dq, data.dJ, places))[5]
+        expected = np.concatenate([pin.getFrameJacobianTimeVariation(model, data, f, lwa) @ dq for f in frames])
+        np.testing.assert_allclose(task_drift, expected, rtol=0.0, atol=1e-12 * max(1.0, np.abs(expected).max()))
+    assert not plan.support.all()  # the limbs: frames that some coordinates do not move
+
+
 @pytest.mark.skipif(not assembly.C_ASSEMBLY, reason="the C assembly was not built")
 @pytest.mark.parametrize("name", ["planar_6r_acceleration.yaml", "panda_acceleration.yaml"])
 def test_the_c_assembly_is_numpys_to_the_bit_at_the_acceleration_level(name, monkeypatch):
@@ -303,6 +332,29 @@ def test_the_c_acceleration_boxes_are_numpys_to_the_bit():
         expected = acceleration_bounds(position, velocity, *limits[:6], T)
         np.testing.assert_array_equal(got[0], expected[0])
         np.testing.assert_array_equal(got[1], expected[1])
+
+
+def test_the_c_viability_shortcut_keeps_the_box_to_the_bit_at_its_threshold():
+    """C skips the viability term where it cannot be below the velocity term (``2 a (room - T v / 2) >= (V + a
+    T)^2``, with a margin): rows on both sides of that threshold, by 1e-12 to 0.3 relative, give numpy's box."""
+    from sns_pin.constraints.bounds import acceleration_bounds
+
+    if not assembly.C_ASSEMBLY:
+        pytest.skip("the C assembly was not built")
+    rng = np.random.default_rng(17)
+    c, T = 6000, 1e-3
+    a, speed, v = rng.uniform(0.5, 50, c), rng.uniform(0.0, 3.0, c), rng.uniform(-3.0, 3.0, c)
+    speed[::50] = 0.0
+    threshold = (speed + a * T) ** 2 / (2.0 * a) + T * v / 2.0  # the room at which the shortcut starts
+    room = threshold * (1.0 + rng.choice([-1.0, 1.0], c) * 10.0 ** rng.uniform(-12, -0.5, c))
+    ones = np.ones(c)
+    limits = [-np.inf * ones, room, -speed, speed, -a, a]
+    got = assembly._assembly.bounds(np.zeros(c), np.array([*limits, np.zeros(c)]), T, v)
+    expected = acceleration_bounds(np.zeros(c), v, *limits, T)
+    np.testing.assert_array_equal(got[0], expected[0])
+    np.testing.assert_array_equal(got[1], expected[1])
+    viable = (2.0 * (room - T * v) / (T * T) > expected[1] + 1e-9) & (expected[1] < (speed - v) / T - 1e-9)
+    assert viable.sum() > c // 10  # the viability term binds on many rows, below the velocity term
 
 
 # --- the runs ------------------------------------------------------------------------------------------------

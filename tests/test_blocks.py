@@ -77,7 +77,7 @@ def test_a_controller_without_constraint_rows_steps():
     controller = Controller(free)
     assert len(controller.rows) == 11 - 5
     tip = controller.model.getFrameId(controller.config.task.frame)
-    none = Plan.build([(tip, 0)], ())
+    none = Plan.build([(tip, 0)], (), controller.model)
     data = controller.model.createData()
     import pinocchio as pin
 
@@ -113,19 +113,31 @@ def test_the_c_assembly_refuses_what_it_cannot_read():
     with pytest.raises(ValueError, match="translation"):
         _assembly.assemble(jacobians, [np.zeros(2)] + translations[1:], q, 0.001, *arrays)
     assert _assembly.assemble(jacobians, translations, np.full(7, np.nan), 0.001, *arrays) is None
-    dq = np.zeros(7)
-    assert len(_assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, jacobians)) == 8
-    assert len(_assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, jacobians, 2.0, 1e-10)) == 9
-    with pytest.raises(ValueError, match="one Jacobian time variation per frame"):
-        _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, jacobians[1:])
+    dq, dJ = np.zeros(7), np.zeros((6, 7), order="F")
+    places = [np.zeros(3) for _ in plan.task_frames]
+    motion = (dq, dJ, plan.support, places)
+    assert len(_assembly.assemble(jacobians, translations, q, 0.001, *arrays, *motion)) == 8
+    assert len(_assembly.assemble(jacobians, translations, q, 0.001, *arrays, *motion, 2.0, 1e-10)) == 9
+    with pytest.raises(ValueError, match="one translation per task frame"):
+        _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, dJ, plan.support, places[1:])
+    with pytest.raises(ValueError, match="every translation"):
+        _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, dJ, plan.support, [np.zeros(2)])
+    with pytest.raises(ValueError, match="bool"):
+        _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, dJ, plan.support[1:], places)
+    for wrong in (
+        np.zeros((6, 7)),
+        np.zeros((6, 6), order="F"),
+        np.zeros(42),
+        np.zeros((6, 7), order="F", dtype=np.float32),
+    ):
+        with pytest.raises(ValueError, match="dJ must be a Fortran-ordered"):  # row-major dJ would be misread
+            _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, wrong, plan.support, places)
     for wrong in (np.zeros((6, 6)), np.zeros((7, 6)), np.zeros(1), np.zeros(42)):  # read past, or misread
-        with pytest.raises(ValueError, match="every Jacobian time variation"):
-            _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, [wrong] + jacobians[1:])
         with pytest.raises(ValueError, match="frame Jacobian"):
             _assembly.assemble([wrong] + jacobians[1:], translations, q, 0.001, *arrays)
     for damping, tol in ((np.nan, 1e-10), (2.0, 0.0)):
         with pytest.raises(ValueError, match="a finite damping and tol > 0"):
-            _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, jacobians, damping, tol)
+            _assembly.assemble(jacobians, translations, q, 0.001, *arrays, *motion, damping, tol)
 
 
 finite = st.floats(-10.0, 10.0, allow_nan=False)

@@ -57,9 +57,18 @@ static void bounds_into(const double *position, const double *limits, int64_t c,
 }
 
 /* The largest command after which a row `room` before its limit, moving towards it at v, can still stop there
- * braking at a > 0 in whole periods: bounds.py's _viable, the same operations in the same order. */
-static double viable(double room, double v, double a, double T) {
+ * braking at a > 0 in whole periods: bounds.py's _viable, the same operations in the same order; or INFINITY
+ * where that command is at least (speed - v) / T, the velocity limit's term (speed: the velocity limit towards
+ * the position limit, >= 0), which the box's minimum then takes: the same box, to the bit.
+ *
+ * The shortcut: the largest viable v+ = a T y satisfies rho = (k + 1)(k / 2 + f) <= (y + 1)^2 / 2, so
+ * y >= sqrt(2 rho) - 1, and v+ >= speed once 2 a (room - T v / 2) >= (speed + a T)^2; a relative margin of 1e-6
+ * covers the rounding of both sides. Rows far from their position limits skip the root and the divisions. */
+static double viable(double room, double v, double a, double T, double speed) {
     if (isinf(room) || isinf(a))
+        return INFINITY;
+    double reach = speed + a * T;
+    if (2.0 * a * (room - T * v / 2.0) >= reach * reach * (1.0 + 1e-6))
         return INFINITY;
     double rho = (room - T * v / 2.0) / (a * T * T);
     double k = floor((sqrt(1.0 + 8.0 * greater(rho, 0.0)) - 1.0) / 2.0);
@@ -82,10 +91,12 @@ static void acceleration_bounds_into(const double *position, const double *veloc
     for (int64_t h = 0; h < c; h++) {
         double p = position[h], v = velocity[h];
         double upper = lesser(lesser(a_max[h], (v_max[h] - v) / T),
-                              lesser(2.0 * (p_max[h] - p - T * v) / (T * T), viable(p_max[h] - p, v, -a_min[h], T)));
+                              lesser(2.0 * (p_max[h] - p - T * v) / (T * T), viable(p_max[h] - p, v, -a_min[h], T,
+                                                                                        v_max[h])));
         double lower =
             greater(greater(a_min[h], (v_min[h] - v) / T),
-                    greater(2.0 * (p_min[h] - p - T * v) / (T * T), -viable(p - p_min[h], -v, a_max[h], T)));
+                    greater(2.0 * (p_min[h] - p - T * v) / (T * T), -viable(p - p_min[h], -v, a_max[h], T,
+                                                                                          -v_min[h])));
         /* Recovery: brake (never accelerate further out); where the sides still cross, the one moved towards wins. */
         upper = greater(upper, a_min[h]);
         lower = lesser(lower, a_max[h]);
@@ -111,7 +122,7 @@ static inline double combination(const double *n, const double *v, npy_intp stri
     return total;
 }
 
-enum { ARGUMENTS = 13, ACCELERATION_ARGUMENTS = 15, DAMPED_ARGUMENTS = 17 };
+enum { ARGUMENTS = 13, ACCELERATION_ARGUMENTS = 17, DAMPED_ARGUMENTS = 19 };
 
 static PyObject *fail(const char *message) {
     PyErr_SetString(PyExc_ValueError, message);
@@ -139,6 +150,46 @@ static int matrices_into(PyObject *matrices, Py_ssize_t count, npy_intp nv, cons
         out[f] = PyArray_DATA(matrix);
     }
     return 0;
+}
+
+/* The world Jacobian's time variation dJ (6, nv), Fortran order (Pinocchio's data.dJ; a one-joint model's may
+ * come as a (6,) vector), or NULL with the error set. */
+static const double *variation_of(PyObject *object, npy_intp nv) {
+    PyArrayObject *dJ = PyArray_Check(object) ? (PyArrayObject *)object : NULL;
+    int two = dJ && PyArray_NDIM(dJ) == 2 && PyArray_DIM(dJ, 0) == 6 && PyArray_DIM(dJ, 1) == nv;
+    int one = dJ && nv == 1 && PyArray_NDIM(dJ) == 1 && PyArray_DIM(dJ, 0) == 6;
+    if (!dJ || PyArray_TYPE(dJ) != NPY_DOUBLE || !(two || one) || !PyArray_ISFARRAY_RO(dJ)) {
+        PyErr_SetString(PyExc_ValueError, "assemble: dJ must be a Fortran-ordered float64 array of shape (6, nv)");
+        return NULL;
+    }
+    return PyArray_DATA(dJ);
+}
+
+static inline void cross(const double *a, const double *b, double *out) {
+    out[0] = a[1] * b[2] - a[2] * b[1];
+    out[1] = a[2] * b[0] - a[0] * b[2];
+    out[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+/* A frame's drift (6,), its classical acceleration at zero joint acceleration: assembly.py's frame_drift (its
+ * docstring), the same operations in the same order. dJ (6, nv) in Fortran order; support (nv,); J (6, nv), the
+ * frame's LOCAL_WORLD_ALIGNED Jacobian, row-major; p its world position. */
+static void drift_into(const double *dJ, const npy_bool *support, const double *J, const double *p,
+                       const double *dq, npy_intp nv, double *drift) {
+    double alpha[6] = {0.0}, velocity[6] = {0.0}, turn[3], carried[3];
+    for (npy_intp j = 0; j < nv; j++)
+        if (support[j])
+            for (int k = 0; k < 6; k++)
+                alpha[k] = alpha[k] + dJ[6 * j + k] * dq[j];
+    for (npy_intp j = 0; j < nv; j++)
+        for (int k = 0; k < 6; k++)
+            velocity[k] = velocity[k] + J[k * nv + j] * dq[j];
+    cross(alpha + 3, p, turn);
+    cross(velocity + 3, velocity, carried);
+    for (int k = 0; k < 3; k++) {
+        drift[k] = alpha[k] + turn[k] + carried[k];
+        drift[k + 3] = alpha[k + 3];
+    }
 }
 
 /* v minus its projection on the first `rank` orthonormal rows of `basis` (n columns), twice (Gram-Schmidt). */
@@ -197,17 +248,18 @@ static void shift_into(const double *Jd, npy_intp m, npy_intp n, const double *A
 
 /* assemble(jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, q_index, gain, offset,
  *          direction, limits) -> (J, A, values, b_min, b_max): the velocity level; or None when q is not finite.
- * assemble(..., limits, dq, time_variations) -> (J, A, values, row_velocity, row_drift, task_drift, b_min, b_max):
- *          the acceleration level, with the LOCAL_WORLD_ALIGNED Jacobian time variation (6, nv) of every Jacobian
- *          frame, whose product with dq (summed in column order) is the frame's drift; row_velocity is A dq (the
- *          same order), and b_min, b_max bound A ddq (the acceleration box minus the row's drift). None when q or
- *          dq is not finite.
- * assemble(..., limits, dq, time_variations, damping, tol) -> (..., b_min, b_max, shift): with the null-space
+ * assemble(..., limits, dq, dJ, support, task_translations) -> (J, A, values, row_velocity, row_drift, task_drift,
+ *          b_min, b_max): the acceleration level, with the world Jacobian's time variation dJ (6, nv; Pinocchio's
+ *          data.dJ), each Jacobian frame's support (frames, nv; bool) and the task frames' world positions, from
+ *          which drift_into gives each frame's drift; row_velocity is A dq (summed in column order), and b_min,
+ *          b_max bound A ddq (the acceleration box minus the row's drift). None when q or dq is not finite.
+ * assemble(..., task_translations, damping, tol) -> (..., b_min, b_max, shift): with the null-space
  *          damping of shift_into for preferred = -damping dq, b_min and b_max moved by A shift (null_shift's). */
 static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != ARGUMENTS && nargs != ACCELERATION_ARGUMENTS && nargs != DAMPED_ARGUMENTS)
         return fail("assemble takes (jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, "
-                    "q_index, gain, offset, direction, limits[, dq, time_variations[, damping, tol]])");
+                    "q_index, gain, offset, direction, limits[, dq, dJ, support, task_translations[, damping, "
+                    "tol]])");
     int second_order = nargs >= ACCELERATION_ARGUMENTS, damped = nargs == DAMPED_ARGUMENTS;
     PyObject *jacobians = args[0], *translations = args[1];
     if (!PyList_Check(jacobians) || !PyList_Check(translations))
@@ -222,10 +274,10 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
     double T = PyFloat_AsDouble(args[3]);
     if (T == -1.0 && PyErr_Occurred())
         return NULL;
-    double damping = damped ? PyFloat_AsDouble(args[15]) : 0.0;
+    double damping = damped ? PyFloat_AsDouble(args[17]) : 0.0;
     if (damping == -1.0 && PyErr_Occurred())
         return NULL;
-    double tol = damped ? PyFloat_AsDouble(args[16]) : 1.0;
+    double tol = damped ? PyFloat_AsDouble(args[18]) : 1.0;
     if (tol == -1.0 && PyErr_Occurred())
         return NULL;
     PyArrayObject *q = plain(args[2], NPY_DOUBLE, 1, -1);
@@ -238,16 +290,20 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
     PyArrayObject *gain = plain(args[9], NPY_DOUBLE, 1, c), *offset = plain(args[10], NPY_DOUBLE, 1, c);
     PyArrayObject *direction = plain(args[11], NPY_DOUBLE, 2, 3 * c), *limits = plain(args[12], NPY_DOUBLE, 2, 7 * c);
     PyArrayObject *dq = second_order ? plain(args[13], NPY_DOUBLE, 1, nv) : NULL;
+    PyArrayObject *support = second_order ? plain(args[15], NPY_BOOL, 2, frames * nv) : NULL;
     if (!q || !task_slot || !task_row || !frame_slot || !v_index || !q_index || !gain || !offset || !direction ||
-        !limits || !(T > 0.0) || (second_order && !dq) || !isfinite(damping) || !(tol > 0.0))
-        return fail("assemble: the plan's arrays (int64 and float64, C-contiguous, of matching sizes), T > 0, "
+        !limits || !(T > 0.0) || (second_order && (!dq || !support)) || !isfinite(damping) || !(tol > 0.0))
+        return fail("assemble: the plan's arrays (int64, float64 and bool, C-contiguous, of matching sizes), T > 0, "
                     "dq (nv,), a finite damping and tol > 0");
+    const double *dJ = second_order ? variation_of(args[14], nv) : NULL;
+    if (second_order && dJ == NULL)
+        return NULL;
 
-    /* per frame: its Jacobian, (acceleration level) its time variation and its drift (6,); the positions */
-    const double *J_of[2 * 64], *p_of[64];
+    /* per frame: its Jacobian, its position (the task frames' at the acceleration level only), its drift (6,) */
+    const double *J_of[64], *p_of[64];
     double drift_of[6 * 64];
     int few = frames <= 64;
-    const double **J_frame = few ? J_of : PyMem_Malloc(sizeof(double *) * 2 * frames);
+    const double **J_frame = few ? J_of : PyMem_Malloc(sizeof(double *) * frames);
     const double **p_frame = few ? p_of : PyMem_Malloc(sizeof(double *) * frames);
     double *drift = few ? drift_of : PyMem_Malloc(sizeof(double) * 6 * frames);
     double *basis = damped ? PyMem_Malloc(sizeof(double) * (m * nv + 1)) : NULL;
@@ -256,12 +312,17 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
         PyErr_NoMemory();
         goto done;
     }
-    const double **dJ_frame = J_frame + frames;
-    if (matrices_into(jacobians, frames, nv, J_frame, "frame Jacobian") < 0 ||
-        (second_order && matrices_into(args[14], frames, nv, dJ_frame, "Jacobian time variation") < 0))
+    if (matrices_into(jacobians, frames, nv, J_frame, "frame Jacobian") < 0)
         goto done;
-    for (Py_ssize_t f = 0; f < positions; f++) {
-        PyArrayObject *translation = plain(PyList_GET_ITEM(translations, f), NPY_DOUBLE, 1, 3);
+    Py_ssize_t tasks = frames - positions; /* the task frames come first, then the position frames */
+    PyObject *task_translations = second_order ? args[16] : NULL;
+    if (second_order && (!PyList_Check(task_translations) || PyList_GET_SIZE(task_translations) != tasks)) {
+        fail("assemble: task_translations must be a list of one translation per task frame");
+        goto done;
+    }
+    for (Py_ssize_t f = second_order ? 0 : tasks; f < frames; f++) {
+        PyObject *item = f < tasks ? PyList_GET_ITEM(task_translations, f) : PyList_GET_ITEM(translations, f - tasks);
+        PyArrayObject *translation = plain(item, NPY_DOUBLE, 1, 3);
         if (translation == NULL) {
             fail("assemble: every translation must be a float64 array of shape (3,)");
             goto done;
@@ -317,23 +378,19 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
                 row[vi[r]] = g[r];
                 a[r] = qi[r] >= 0 ? g[r] * qs[qi[r]] + o[r] : 0.0;
             } else { /* a frame row: slot fs[r] of the positions; their Jacobians come last */
-                const double *linear = J_frame[frames - positions + fs[r]];
+                const double *linear = J_frame[tasks + fs[r]];
                 for (npy_intp j = 0; j < nv; j++)
                     row[j] = combination(n + 3 * r, linear + j, nv);
-                a[r] = combination(n + 3 * r, p_frame[fs[r]], 1);
+                a[r] = combination(n + 3 * r, p_frame[tasks + fs[r]], 1);
             }
         }
         double *lower = PyArray_DATA((PyArrayObject *)b_min), *upper = PyArray_DATA((PyArrayObject *)b_max);
         if (second_order) {
             double *v = PyArray_DATA((PyArrayObject *)row_velocity), *d = PyArray_DATA((PyArrayObject *)row_drift);
             double *task = PyArray_DATA((PyArrayObject *)task_drift);
-            for (Py_ssize_t f = 0; f < frames; f++) /* the frame's drift: its time variation times dq */
-                for (int k = 0; k < 6; k++) {
-                    double sum = 0.0;
-                    for (npy_intp j = 0; j < nv; j++)
-                        sum += dJ_frame[f][k * nv + j] * dqs[j];
-                    drift[6 * f + k] = sum;
-                }
+            const npy_bool *moves = PyArray_DATA(support);
+            for (Py_ssize_t f = 0; f < frames; f++)
+                drift_into(dJ, moves + f * nv, J_frame[f], p_frame[f], dqs, nv, drift + 6 * f);
             for (npy_intp i = 0; i < m; i++)
                 task[i] = drift[6 * ts[i] + tr[i]];
             for (npy_intp r = 0; r < c; r++) { /* the position frames' drifts: the last ones, linear part first */
@@ -341,7 +398,7 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
                 for (npy_intp j = 0; j < nv; j++)
                     velocity += Ad[r * nv + j] * dqs[j];
                 v[r] = velocity;
-                d[r] = fs[r] < 0 ? 0.0 : combination(n + 3 * r, drift + 6 * (frames - positions + fs[r]), 1);
+                d[r] = fs[r] < 0 ? 0.0 : combination(n + 3 * r, drift + 6 * (tasks + fs[r]), 1);
             }
             acceleration_bounds_into(a, v, PyArray_DATA(limits), c, T, lower, upper);
             for (npy_intp r = 0; r < c; r++) { /* the row's acceleration is A_r ddq + its drift */
@@ -446,8 +503,8 @@ static PyObject *null_shift(PyObject *self, PyObject *const *args, Py_ssize_t na
 static PyMethodDef methods[] = {
     {"assemble", (PyCFunction)(void (*)(void))assemble, METH_FASTCALL,
      "assemble(jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, q_index, gain, offset, "
-     "direction, limits[, dq, time_variations[, damping, tol]]) -> (J, A, values[, row_velocity, row_drift, "
-     "task_drift], b_min, b_max[, shift]), or None when q (or dq) is not finite."},
+     "direction, limits[, dq, dJ, support, task_translations[, damping, tol]]) -> (J, A, values[, row_velocity, "
+     "row_drift, task_drift], b_min, b_max[, shift]), or None when q (or dq) is not finite."},
     {"bounds", (PyCFunction)(void (*)(void))bounds, METH_FASTCALL,
      "bounds(position, limits, T[, velocity]) -> the velocity boxes of equations (5)-(7), or with velocity the "
      "acceleration boxes."},

@@ -44,6 +44,8 @@ class Plan:
             ``position_frames``), or -1 for a joint row.
         v_index, q_index, gain, offset: The joint rows' forms (zeros elsewhere).
         direction: The frame rows' world directions (zeros elsewhere), (c, 3).
+        support: For each of :attr:`jacobian_frames`, which velocity coordinates
+            move it (the joints from the root to its parent joint), (frames, nv) bool.
         blocks: The blocks, in row order.
     """
 
@@ -57,11 +59,12 @@ class Plan:
     gain: np.ndarray
     offset: np.ndarray
     direction: np.ndarray
+    support: np.ndarray
     blocks: tuple[ConstraintBlock, ...]
 
     @classmethod
-    def build(cls, task_rows: list[tuple[int, int]], blocks: tuple[ConstraintBlock, ...]) -> Plan:
-        """The plan of task rows ``(frame id, Jacobian row)`` and constraint blocks."""
+    def build(cls, task_rows: list[tuple[int, int]], blocks: tuple[ConstraintBlock, ...], model) -> Plan:
+        """The plan of task rows ``(frame id, Jacobian row)`` and constraint blocks on ``model`` (a ``pin.Model``)."""
         task_frames = list(dict.fromkeys(frame for frame, _ in task_rows))
         position_frames = list(
             dict.fromkeys(int(f) for b in blocks if isinstance(b.form, FrameForm) for f in b.form.frame_id)
@@ -87,12 +90,18 @@ class Plan:
             gain=np.array(columns["gain"], dtype=float),
             offset=np.array(columns["offset"], dtype=float),
             direction=np.array(columns["direction"], dtype=float).reshape(-1, 3),
+            support=np.array([_support(model, frame) for frame in jacobian_frames], dtype=bool).reshape(-1, model.nv),
             blocks=tuple(blocks),
         )
         for value in plan.__dict__.values():
             if isinstance(value, np.ndarray):
                 value.flags.writeable = False
         return plan
+
+    @property
+    def task_frames(self) -> tuple[int, ...]:
+        """The first of :attr:`jacobian_frames`: the task frames, whose positions the acceleration level reads."""
+        return self.jacobian_frames[: len(self.jacobian_frames) - len(self.position_frames)]
 
     def assemble(
         self,
@@ -101,7 +110,7 @@ class Plan:
         q: np.ndarray,
         T: float,
         limits: np.ndarray,
-        motion: tuple[np.ndarray, list] | None = None,
+        motion: tuple[np.ndarray, np.ndarray, list] | None = None,
         damping: tuple[float, float] | None = None,
     ):
         """One step's matrices and boxes, as new arrays; ``None`` when ``q`` (or ``dq``) is not finite.
@@ -112,10 +121,12 @@ class Plan:
             q: Configuration (nq,), float64.
             T: Control period, s.
             limits: The rows' limits, (7, c) (:meth:`RowLimits.as_array`).
-            motion: At the acceleration level, ``(dq, time_variations)``: the joint velocity (nv,) and the
-                ``LOCAL_WORLD_ALIGNED`` Jacobian time variation ``J̇`` (6, nv) of each of :attr:`jacobian_frames`;
-                ``J̇ dq`` is the frame's drift, its classical acceleration at zero joint acceleration (linear
-                m/s^2, angular rad/s^2).
+            motion: At the acceleration level, ``(dq, dJ, task_translations)``: the joint velocity (nv,);
+                Pinocchio's ``data.dJ`` after ``computeJointJacobiansTimeVariation``, the time variation (6, nv)
+                of the joints' world Jacobian (at the world origin); the world position (3,) of each of
+                :attr:`task_frames`, m. Each frame's drift, its classical acceleration at zero joint
+                acceleration, is :func:`frame_drift`: ``getFrameJacobianTimeVariation(..., LOCAL_WORLD_ALIGNED)
+                @ dq`` to rounding, without a call per frame.
             damping: At the acceleration level, ``(K_N, tol)``: the boxes returned are those of ``A y`` for
                 ``ddq = y + shift``, with ``shift`` the null-space damping :func:`null_shift` gives for
                 ``preferred = -K_N dq``, returned last.
@@ -144,7 +155,7 @@ class Plan:
                 self.offset,
                 self.direction,
                 limits,
-                *(motion or ()),
+                *((motion[0], motion[1], self.support, motion[2]) if motion else ()),
                 *(damping or ()),
             )
         return self.assemble_numpy(jacobians, translations, q, T, limits, motion, damping)
@@ -156,7 +167,7 @@ class Plan:
         q: np.ndarray,
         T: float,
         limits: np.ndarray,
-        motion: tuple[np.ndarray, list] | None = None,
+        motion: tuple[np.ndarray, np.ndarray, list] | None = None,
         damping: tuple[float, float] | None = None,
     ):
         """:meth:`assemble` in numpy, through the blocks' own :meth:`~ConstraintBlock.evaluate`."""
@@ -172,12 +183,13 @@ class Plan:
         J = J.reshape(-1, nv)
         if motion is None:
             return J, A, values, *velocity_bounds(values, *limits[:4], T, *limits[4:])
-        dq, time_variations = motion
-        drifts = [np.zeros(6) for _ in time_variations]
-        for drift, dJ in zip(drifts, time_variations, strict=True):
-            dJ = np.reshape(dJ, (6, nv))
-            for j in range(nv):  # in column order, as _assembly.c sums
-                drift += dJ[:, j] * dq[j]
+        dq, dJ, task_translations = motion
+        dJ = np.reshape(dJ, (6, nv), order="F")
+        places = [*task_translations, *translations]
+        drifts = [
+            frame_drift(dJ, support, by_frame[frame], p, dq)
+            for frame, support, p in zip(self.jacobian_frames, self.support, places, strict=True)
+        ]
         first_position = len(self.jacobian_frames) - len(self.position_frames)
         row_velocity, row_drift = np.zeros(len(values)), np.zeros(len(values))
         for r, (slot, n) in enumerate(zip(self.frame_slot, self.direction, strict=True)):
@@ -192,6 +204,42 @@ class Plan:
             return J, A, values, row_velocity, row_drift, task_drift, b_min, b_max
         shift, b_min, b_max = null_shift(J, A, b_min, b_max, -damping[0] * dq, damping[1])
         return J, A, values, row_velocity, row_drift, task_drift, b_min, b_max, shift
+
+
+def frame_drift(dJ: np.ndarray, support: np.ndarray, J: np.ndarray, p: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    r"""A frame's drift ``J̇_f dq`` (6,): its classical acceleration at zero joint acceleration, linear (m/s^2)
+    then angular (rad/s^2), ``LOCAL_WORLD_ALIGNED``.
+
+    With ``α = Σ_{j ∈ S} dJ_j dq_j`` the world spatial acceleration (at the world origin) of the frame's joint
+    at ``ddq = 0`` (``dJ``: Pinocchio's ``data.dJ``, (6, nv); ``S``: ``support``, the frame's joints' velocity
+    coordinates), ``ω = J_ω dq`` and ``ṗ = J_v dq`` the frame's angular and linear velocity (``J``: its
+    ``LOCAL_WORLD_ALIGNED`` Jacobian (6, nv)) and ``p`` its world position (m): the point's velocity is
+    ``v_O + ω × p``, so its acceleration is ``α_v + α_ω × p + ω × ṗ``, and the angular one ``α_ω``. The same
+    operations in the same order as ``_assembly.c``'s ``drift_into``.
+    """
+    alpha = np.zeros(6)
+    for j in range(len(dq)):  # in column order
+        if support[j]:
+            alpha = alpha + dJ[:, j] * dq[j]
+    velocity = np.zeros(6)
+    for j in range(len(dq)):
+        velocity = velocity + J[:, j] * dq[j]
+    return np.concatenate([alpha[:3] + _cross(alpha[3:], p) + _cross(velocity[3:], velocity[:3]), alpha[3:]])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b``, component by component (as C computes it; ``np.cross`` may round otherwise)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _support(model, frame: int) -> list[bool]:
+    """Which velocity coordinates of ``model`` (a ``pin.Model``) move ``frame``: those of its parent joint's
+    supporting joints (root to it)."""
+    moving = [False] * model.nv
+    for joint in model.supports[model.frames[frame].parentJoint]:
+        start = model.idx_vs[joint]
+        moving[start : start + model.nvs[joint]] = [True] * model.nvs[joint]
+    return moving
 
 
 def null_shift(J, A, b_min, b_max, preferred, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
