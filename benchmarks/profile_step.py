@@ -9,9 +9,10 @@ every step are then replayed. On each replayed step, in one interleaved run,
 the phases of the step run one after the other, each timed alone:
 
 * ``kinematics``: ``pin.computeJointJacobians`` (Pinocchio);
-* ``jacobians``: ``pin.getFrameJacobian`` of every task and control-point frame (Pinocchio);
-* ``placements``: ``pin.updateFramePlacement(...).translation`` of every control-point frame (Pinocchio);
-* ``assembly``: the plan's C assembly of ``J``, ``A`` and the row values, less ``bounds``;
+* ``jacobians``: ``pin.getFrameJacobian`` of every task and control-point frame (Pinocchio), which also
+  places each frame in ``data.oMf``;
+* ``assembly``: the plan's C assembly of ``J``, ``A`` and the row values, less ``bounds``; it reads the
+  control points' positions through the controller's views of ``data.oMf`` (no call per frame);
 * ``bounds``: equations (5)-(7) on the row values (the same C code, called alone);
 * ``solve``: ``sns_pin.solve`` (the C kernel and its result);
 
@@ -45,7 +46,7 @@ from timing import machine
 from sns_pin import Controller, solve
 from sns_pin.constraints import assembly
 
-PINOCCHIO = ("kinematics", "jacobians", "placements")
+PINOCCHIO = ("kinematics", "jacobians")
 OURS = ("assembly", "bounds", "solve", "glue")
 PHASES = PINOCCHIO + OURS
 
@@ -73,10 +74,7 @@ def phases(controller: Controller, q: np.ndarray, xdot: np.ndarray, clock, cost:
     jacobians = [pin.getFrameJacobian(model, data, frame, local_world) for frame in plan.jacobian_frames]
     times["jacobians"] = clock() - start
     start = clock()
-    translations = [pin.updateFramePlacement(model, data, frame).translation for frame in plan.position_frames]
-    times["placements"] = clock() - start
-    start = clock()
-    J, A, values, b_min, b_max = plan.assemble(jacobians, translations, q, T, limits)
+    J, A, values, b_min, b_max = plan.assemble(jacobians, controller._positions, q, T, limits)
     assembled = clock() - start
     start = clock()
     _assembly_bounds(values, limits, T)

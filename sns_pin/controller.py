@@ -212,8 +212,8 @@ class Controller:
                 self._frame_commands += range(start, start + size)
                 row += size
             start += size
-        self._plan = Plan.build(task_rows, self.blocks, model)
         self._data = model.createData()
+        self._use(Plan.build(task_rows, self.blocks, model))
         self._nq, self._nv = model.nq, model.nv  # read once: each read of a pin.Model attribute costs
         # Warm-up: nothing compiles here, but the first few steps still pay one-time costs
         # that belong here, not in a control loop.
@@ -347,7 +347,21 @@ class Controller:
         self.blocks = tuple(blocks)
         self.rows = RowInfo.stack(*(block.rows for block in self.blocks))
         self._live.rows = self.rows
-        self._plan = Plan.build(self._task_rows, self.blocks, self.model)
+        self._use(Plan.build(self._task_rows, self.blocks, self.model))
+
+    def _use(self, plan: Plan) -> None:
+        """Assemble steps by ``plan``, reading the frames' positions where Pinocchio keeps them.
+
+        ``data.oMf[f].translation`` and ``data.dJ`` are views of ``self._data``'s own storage, which its
+        algorithms overwrite in place: held once, they are current after each step's Pinocchio calls
+        (``getFrameJacobian`` places its frame in ``data.oMf``, and every frame whose position a step reads is
+        a Jacobian frame), and the C assembly reads them without a Python call per frame.
+        """
+        self._plan = plan
+        places = self._data.oMf
+        self._positions = [places[frame].translation for frame in plan.position_frames]
+        self._task_positions = [places[frame].translation for frame in plan.task_frames]
+        self._drift_source = self._data.dJ
 
     def block_rows(self):
         """Each block with the range of its rows in ``A`` (blocks are stacked in order)."""
@@ -603,8 +617,8 @@ class Controller:
         Velocity level: ``(J, A, row_position, b_min, b_max)``; acceleration level: ``(J, A, row_position,
         row_velocity, row_drift, task_drift, b_min, b_max)`` (:meth:`Plan.assemble`), and with ``damped`` the
         boxes of ``A y`` and the null-space damping's ``shift`` last (``ddq = y + shift``). Only the frames a
-        step needs are placed (``getFrameJacobian`` and ``updateFramePlacement`` update ``data.oMf`` for
-        theirs). ``q`` that is not a finite float64 array of shape (nq,) raises the :class:`InputError` that
+        step needs are placed (``getFrameJacobian`` updates ``data.oMf`` for its frame; :meth:`_use`'s views read
+        it). ``q`` that is not a finite float64 array of shape (nq,) raises the :class:`InputError` that
         names it.
         """
         model, data, plan = self.robot.model, self._data, self._plan
@@ -615,13 +629,13 @@ class Controller:
             pin.computeJointJacobians(model, data, q)
         else:  # J and J̇ in one pass; a q or dq with NaN or inf makes the assembly return None, below
             pin.computeJointJacobiansTimeVariation(model, data, q, dq)
-        jacobian, place = pin.getFrameJacobian, pin.updateFramePlacement
+        jacobian = pin.getFrameJacobian  # which also places the frame: self._positions views it (_use)
         jacobians = [jacobian(model, data, frame, local_world) for frame in plan.jacobian_frames]
-        translations = [place(model, data, frame).translation for frame in plan.position_frames]
         if dq is not None:  # the frames' drifts from data.dJ in the assembly (frame_drift), not a call per frame
-            motion = (dq, data.dJ, [place(model, data, frame).translation for frame in plan.task_frames])
+            motion = (dq, self._drift_source, self._task_positions)
             damping = (self.null_space_damping, self.options.rank_tol) if damped else None
-        evaluated = plan.assemble(jacobians, translations, q, self.config.sampling_time, self._limits, motion, damping)
+        T = self.config.sampling_time
+        evaluated = plan.assemble(jacobians, self._positions, q, T, self._limits, motion, damping)
         if evaluated is None:
             _checked("q", q, self._nq)  # raises: q holds NaN or inf
             _checked("dq", dq, self._nv)

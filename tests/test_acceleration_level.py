@@ -168,6 +168,32 @@ def test_the_drifts_are_the_derivative_of_the_row_and_task_velocities(name):
     assert np.all(problem.row_drift[~controller.rows.cartesian] == 0.0)
 
 
+@pytest.mark.parametrize("name", ["panda.yaml", "panda_acceleration.yaml"])
+def test_each_step_reads_the_frames_where_pinocchio_just_placed_them(name):
+    """The controller reads frame positions (and ``data.dJ``) through views it holds of its Pinocchio data: after
+    each call the rows and drifts are those of fresh placements at that state, never the previous state's."""
+    import pinocchio as pin
+
+    controller = Controller.from_yaml(ROBOTS / name)
+    model, plan, fresh = controller.model, controller._plan, controller.model.createData()
+    acceleration = controller.level == "acceleration"
+    rng = np.random.default_rng(19)
+    lwa, T = pin.LOCAL_WORLD_ALIGNED, controller.sampling_time
+    for _ in range(10):
+        q, dq = pin.randomConfiguration(model), rng.uniform(-2.0, 2.0, model.nv)
+        problem = controller.problem(q, dq) if acceleration else controller.problem(q)
+        pin.computeJointJacobiansTimeVariation(model, fresh, q, dq)
+        jacobians = [pin.getFrameJacobian(model, fresh, f, lwa) for f in plan.jacobian_frames]
+        places = [pin.updateFramePlacement(model, fresh, f).translation.copy() for f in plan.jacobian_frames]
+        tasks = len(plan.task_frames)
+        motion = (dq, fresh.dJ.copy(order="F"), places[:tasks]) if acceleration else None
+        expected = plan.assemble_numpy(jacobians, places[tasks:], q, T, controller._limits, motion)
+        np.testing.assert_allclose(problem.row_position, expected[2], rtol=0.0, atol=1e-12)
+        if acceleration:
+            np.testing.assert_allclose(problem.task_drift, expected[5], rtol=0.0, atol=1e-9)
+            np.testing.assert_allclose(problem.row_drift, expected[4], rtol=0.0, atol=1e-9)
+
+
 @pytest.mark.parametrize("path", ["C", "numpy"])
 def test_the_frame_drifts_are_pinocchios_on_a_tree_with_a_free_flyer(path, monkeypatch):
     """The assembly's drifts (from ``data.dJ``, each frame's support and position: ``frame_drift``) against
