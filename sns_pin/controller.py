@@ -363,6 +363,18 @@ class Controller:
         self._task_positions = [places[frame].translation for frame in plan.task_frames]
         self._drift_source = self._data.dJ
 
+    def __getstate__(self) -> dict:
+        """A copy or a pickle without :meth:`_use`'s views, which would copy stale numbers (``__setstate__``
+        takes new ones of the copy's own data)."""
+        state = self.__dict__.copy()
+        for view in ("_positions", "_task_positions", "_drift_source"):
+            del state[view]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._use(self._plan)
+
     def block_rows(self):
         """Each block with the range of its rows in ``A`` (blocks are stacked in order)."""
         start = 0

@@ -194,6 +194,25 @@ def test_each_step_reads_the_frames_where_pinocchio_just_placed_them(name):
             np.testing.assert_allclose(problem.row_drift, expected[4], rtol=0.0, atol=1e-9)
 
 
+def test_a_copied_controller_reads_its_own_frames():
+    """``copy.deepcopy`` gives a controller with its own Pinocchio data, whose views it takes anew: its rows are
+    those of its own state, not copies of the original's numbers, nor the original's data."""
+    import copy
+
+    import pinocchio as pin
+
+    original = Controller.from_yaml(ROBOTS / "panda_acceleration.yaml")
+    twin = copy.deepcopy(original)
+    rng = np.random.default_rng(23)
+    for _ in range(3):
+        q, dq = pin.randomConfiguration(original.model), rng.uniform(-1.0, 1.0, original.model.nv)
+        mine = twin.problem(q, dq)
+        original.problem(pin.randomConfiguration(original.model), dq)  # moves the original's data only
+        theirs = original.problem(q, dq)
+        for field in ("row_position", "row_drift", "task_drift", "b_min", "b_max"):
+            np.testing.assert_array_equal(getattr(mine, field), getattr(theirs, field), err_msg=field)
+
+
 @pytest.mark.parametrize("path", ["C", "numpy"])
 def test_the_frame_drifts_are_pinocchios_on_a_tree_with_a_free_flyer(path, monkeypatch):
     """The assembly's drifts (from ``data.dJ``, each frame's support and position: ``frame_drift``) against
