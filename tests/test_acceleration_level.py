@@ -213,18 +213,69 @@ def test_a_copied_controller_reads_its_own_frames():
             np.testing.assert_array_equal(getattr(mine, field), getattr(theirs, field), err_msg=field)
 
 
-@pytest.mark.parametrize("path", ["C", "numpy"])
-def test_the_frame_drifts_are_pinocchios_on_a_tree_with_a_free_flyer(path, monkeypatch):
-    """The assembly's drifts (from ``data.dJ``, each frame's support and position: ``frame_drift``) against
-    ``getFrameJacobianTimeVariation @ dq``, on every frame of Pinocchio's sample humanoid (a free-flyer, four
-    limbs): a column outside a frame's support, or a wrong transport term, fails it."""
+def _scaled_mimic_chain():
+    """Three revolute joints, the third following the first at 2.5 times its speed (a URDF ``<mimic>``)."""
     import pinocchio as pin
+
+    inertia = '<inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>'
+    links = "".join(f'<link name="l{i}">{inertia}</link>' for i in range(4))
+
+    def joint(i, axis, extra=""):
+        return (
+            f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+            f'<origin xyz="0.3 0.1 0.2"/><axis xyz="{axis}"/><limit lower="-3" upper="3" effort="1" velocity="1"/>'
+            f"{extra}</joint>"
+        )
+
+    mimic = '<mimic joint="j1" multiplier="2.5" offset="0.1"/>'
+    urdf = f'<robot name="chain">{links}{joint(1, "0 0 1")}{joint(2, "0 1 0")}{joint(3, "1 0 0", mimic)}</robot>'
+    return pin.buildModelFromXML(urdf, mimic=True)
+
+
+def _jacobian_rate(model, q, dq, frame, h=1e-6):
+    """``d/dt (J_f(q) dq)`` at fixed ``dq``: the central difference of the frame's ``LOCAL_WORLD_ALIGNED``
+    Jacobian along ``dq``, times ``dq``."""
+    import pinocchio as pin
+
+    data = model.createData()
+
+    def jacobian(at):
+        pin.computeJointJacobians(model, data, at)
+        return pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+
+    ahead, behind = (jacobian(pin.integrate(model, q, s * h * dq)) for s in (1.0, -1.0))
+    return (ahead - behind) @ dq / (2.0 * h)
+
+
+@pytest.mark.parametrize("robot", ["humanoid", "panda with its mimic finger", "chain with a scaled mimic"])
+@pytest.mark.parametrize("path", ["C", "numpy"])
+def test_the_frame_drifts_are_pinocchios_on_a_tree_and_with_a_mimic_joint(path, robot, monkeypatch):
+    """The assembly's drifts (from ``data.dJ``, each frame's support and position: ``frame_drift``) on every
+    frame of Pinocchio's sample humanoid (a free-flyer, four limbs), of the Panda with both fingers (the second
+    a mimic joint: ``data.dJ`` has a column more than ``dq``) and of a chain whose mimic joint moves at 2.5
+    times its leader: a column outside a frame's support, a wrong transport term, a mimic column left out or
+    its scaling lost fails it.
+
+    The oracle is ``getFrameJacobianTimeVariation(..., LOCAL_WORLD_ALIGNED) @ dq``, and on the scaled chain the
+    central difference of ``getFrameJacobian(..., LOCAL_WORLD_ALIGNED) @ dq`` along ``dq``: there Pinocchio
+    4.1's time variation is off for the frames the mimic joint moves (by 1.17 at ``q = (0.3, -0.4)``,
+    ``dq = (0.7, -1.1)``, where the difference and the drift agree to 1e-8)."""
+    import pinocchio as pin
+
+    from sns_pin.config import RobotSpec
+    from sns_pin.robot.model import load_robot
 
     if path == "numpy":
         monkeypatch.setattr(assembly, "_assembly", None)
     elif not assembly.C_ASSEMBLY:
         pytest.skip("the C assembly was not built")
-    model = pin.buildSampleModelHumanoid()
+    if robot == "humanoid":
+        model = pin.buildSampleModelHumanoid()
+    elif robot.startswith("panda"):
+        model = load_robot(RobotSpec(None, "panda")).model
+    else:
+        model = _scaled_mimic_chain()
+    assert (model.nvExtended > model.nv) == (robot != "humanoid")
     data = model.createData()
     frames = list(range(1, model.nframes))
     plan = assembly.Plan.build([(f, r) for f in frames for r in range(6)], (), model)
@@ -232,14 +283,40 @@ def test_the_frame_drifts_are_pinocchios_on_a_tree_with_a_free_flyer(path, monke
     lwa = pin.LOCAL_WORLD_ALIGNED
     for _ in range(20):
         q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        q = np.clip(q, model.lowerPositionLimit, model.upperPositionLimit)
         dq = rng.uniform(-3.0, 3.0, model.nv)
         pin.computeJointJacobiansTimeVariation(model, data, q, dq)
         jacobians = [pin.getFrameJacobian(model, data, f, lwa) for f in plan.jacobian_frames]
         places = [pin.updateFramePlacement(model, data, f).translation for f in plan.task_frames]
         task_drift = plan.assemble(jacobians, [], q, 1e-3, np.zeros((7, 0)), (dq, data.dJ, places))[5]
-        expected = np.concatenate([pin.getFrameJacobianTimeVariation(model, data, f, lwa) @ dq for f in frames])
-        np.testing.assert_allclose(task_drift, expected, rtol=0.0, atol=1e-12 * max(1.0, np.abs(expected).max()))
+        if robot.startswith("chain"):
+            expected, tolerance = np.concatenate([_jacobian_rate(model, q, dq, f) for f in frames]), 1e-6
+        else:
+            expected = np.concatenate([pin.getFrameJacobianTimeVariation(model, data, f, lwa) @ dq for f in frames])
+            tolerance = 1e-12
+        np.testing.assert_allclose(task_drift, expected, rtol=0.0, atol=tolerance * max(1.0, np.abs(expected).max()))
     assert not plan.support.all()  # the limbs: frames that some coordinates do not move
+
+
+def test_a_robot_with_a_mimic_joint_steps_at_the_acceleration_level():
+    """The Panda with its fingers (the second a mimic joint) at the acceleration level: it builds, and a step's
+    drifts are Pinocchio's."""
+    import pinocchio as pin
+
+    data = _config("panda_acceleration.yaml", **{"robot.locked_joints": None})
+    del data["simulation"]
+    controller = Controller(_parsed(data))
+    model = controller.model
+    assert model.nvExtended == model.nv + 1
+    q, dq = controller.robot.q_reference, np.linspace(-1.0, 1.0, model.nv)
+    problem = controller.problem(q, dq)
+    fresh = model.createData()
+    pin.computeJointJacobiansTimeVariation(model, fresh, q, dq)
+    frame = model.getFrameId(controller.config.task.frame)
+    drift = pin.getFrameJacobianTimeVariation(model, fresh, frame, pin.LOCAL_WORLD_ALIGNED) @ dq
+    np.testing.assert_allclose(problem.task_drift, drift[:3], rtol=0.0, atol=1e-12)
+    result = controller.step(q, dq, np.zeros(sum(controller.task_sizes)))
+    assert result.status.name in ("OK", "SCALED", "RELAXED") and np.isfinite(result.ddq).all()
 
 
 @pytest.mark.skipif(not assembly.C_ASSEMBLY, reason="the C assembly was not built")
@@ -400,6 +477,15 @@ def test_the_c_viability_shortcut_keeps_the_box_to_the_bit_at_its_threshold():
     np.testing.assert_array_equal(got[1], expected[1])
     viable = (2.0 * (room - T * v) / (T * T) > expected[1] + 1e-9) & (expected[1] < (speed - v) / T - 1e-9)
     assert viable.sum() > c // 10  # the viability term binds on many rows, below the velocity term
+    # where the test's sides overflow (or underflow) to equal numbers, it must not take the shortcut
+    extreme = np.array(
+        [[-1.0, -1.0, -1.0, -1.0], [1.0, 1e300, 1e300, 1e-300], [-1.0, -1.0, -1.0, -1.0],
+         [np.inf, 1e160, np.inf, 1e-200], [-1e308, -1e10, -1e200, -1e-120], [1e308, 1e10, 1e200, 1e-120], np.zeros(4)]
+    )  # fmt: skip
+    zeros = np.zeros(4)
+    got = assembly._assembly.bounds(zeros, extreme, T, zeros)
+    expected = acceleration_bounds(zeros, zeros, *extreme[:6], T)
+    np.testing.assert_array_equal(got[1], expected[1])
 
 
 # --- the runs ------------------------------------------------------------------------------------------------

@@ -115,15 +115,17 @@ def test_the_c_assembly_refuses_what_it_cannot_read():
     assert _assembly.assemble(jacobians, translations, np.full(7, np.nan), 0.001, *arrays) is None
     dq, dJ = np.zeros(7), np.zeros((6, 7), order="F")
     places = [np.zeros(3) for _ in plan.task_frames]
-    motion = (dq, dJ, plan.support, places)
+    motion = (dq, dq, dJ, plan.support, places)
     assert len(_assembly.assemble(jacobians, translations, q, 0.001, *arrays, *motion)) == 8
     assert len(_assembly.assemble(jacobians, translations, q, 0.001, *arrays, *motion, 2.0, 1e-10)) == 9
     with pytest.raises(ValueError, match="one translation per task frame"):
-        _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, dJ, plan.support, places[1:])
+        _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, dq, dJ, plan.support, places[1:])
     with pytest.raises(ValueError, match="every translation"):
-        _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, dJ, plan.support, [np.zeros(2)])
-    with pytest.raises(ValueError, match="bool"):
-        _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, dJ, plan.support[1:], places)
+        _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, dq, dJ, plan.support, [np.zeros(2)])
+    transposed = np.ascontiguousarray(plan.support.T)  # (nv, frames): as many entries, misread if taken
+    for extended, support in ((dq, plan.support[1:]), (dq, transposed), (dq[1:], plan.support[:, 1:])):
+        with pytest.raises(ValueError, match="bool"):
+            _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, extended, dJ, support, places)
     for wrong in (
         np.zeros((6, 7)),
         np.zeros((6, 6), order="F"),
@@ -131,7 +133,7 @@ def test_the_c_assembly_refuses_what_it_cannot_read():
         np.zeros((6, 7), order="F", dtype=np.float32),
     ):
         with pytest.raises(ValueError, match="dJ must be a Fortran-ordered"):  # row-major dJ would be misread
-            _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, wrong, plan.support, places)
+            _assembly.assemble(jacobians, translations, q, 0.001, *arrays, dq, dq, wrong, plan.support, places)
     for wrong in (np.zeros((6, 6)), np.zeros((7, 6)), np.zeros(1), np.zeros(42)):  # read past, or misread
         with pytest.raises(ValueError, match="frame Jacobian"):
             _assembly.assemble([wrong] + jacobians[1:], translations, q, 0.001, *arrays)

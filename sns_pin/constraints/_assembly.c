@@ -63,12 +63,13 @@ static void bounds_into(const double *position, const double *limits, int64_t c,
  *
  * The shortcut: the largest viable v+ = a T y satisfies rho = (k + 1)(k / 2 + f) <= (y + 1)^2 / 2, so
  * y >= sqrt(2 rho) - 1, and v+ >= speed once 2 a (room - T v / 2) >= (speed + a T)^2; a relative margin of 1e-6
- * covers the rounding of both sides. Rows far from their position limits skip the root and the divisions. */
+ * covers the rounding of both sides, where neither overflows nor underflows. Rows far from their position limits
+ * skip the root and the divisions. */
 static double viable(double room, double v, double a, double T, double speed) {
     if (isinf(room) || isinf(a))
         return INFINITY;
-    double reach = speed + a * T;
-    if (2.0 * a * (room - T * v / 2.0) >= reach * reach * (1.0 + 1e-6))
+    double reach = speed + a * T, have = 2.0 * a * (room - T * v / 2.0), need = reach * reach * (1.0 + 1e-6);
+    if (isnormal(need) && isfinite(have) && have >= need) /* not where either side overflows or underflows */
         return INFINITY;
     double rho = (room - T * v / 2.0) / (a * T * T);
     double k = floor((sqrt(1.0 + 8.0 * greater(rho, 0.0)) - 1.0) / 2.0);
@@ -122,7 +123,7 @@ static inline double combination(const double *n, const double *v, npy_intp stri
     return total;
 }
 
-enum { ARGUMENTS = 13, ACCELERATION_ARGUMENTS = 17, DAMPED_ARGUMENTS = 19 };
+enum { ARGUMENTS = 13, ACCELERATION_ARGUMENTS = 18, DAMPED_ARGUMENTS = 20 };
 
 static PyObject *fail(const char *message) {
     PyErr_SetString(PyExc_ValueError, message);
@@ -152,14 +153,15 @@ static int matrices_into(PyObject *matrices, Py_ssize_t count, npy_intp nv, cons
     return 0;
 }
 
-/* The world Jacobian's time variation dJ (6, nv), Fortran order (Pinocchio's data.dJ; a one-joint model's may
- * come as a (6,) vector), or NULL with the error set. */
+/* The world Jacobian's time variation dJ (6, nv) (nv: its columns, model.nvExtended), Fortran order (Pinocchio's
+ * data.dJ; a one-column one may come as a (6,) vector), or NULL with the error set. */
 static const double *variation_of(PyObject *object, npy_intp nv) {
     PyArrayObject *dJ = PyArray_Check(object) ? (PyArrayObject *)object : NULL;
     int two = dJ && PyArray_NDIM(dJ) == 2 && PyArray_DIM(dJ, 0) == 6 && PyArray_DIM(dJ, 1) == nv;
     int one = dJ && nv == 1 && PyArray_NDIM(dJ) == 1 && PyArray_DIM(dJ, 0) == 6;
     if (!dJ || PyArray_TYPE(dJ) != NPY_DOUBLE || !(two || one) || !PyArray_ISFARRAY_RO(dJ)) {
-        PyErr_SetString(PyExc_ValueError, "assemble: dJ must be a Fortran-ordered float64 array of shape (6, nv)");
+        PyErr_SetString(PyExc_ValueError, "assemble: dJ must be a Fortran-ordered float64 array of shape (6, "
+                                          "nv_ext), nv_ext the size of the extended dq");
         return NULL;
     }
     return PyArray_DATA(dJ);
@@ -172,15 +174,16 @@ static inline void cross(const double *a, const double *b, double *out) {
 }
 
 /* A frame's drift (6,), its classical acceleration at zero joint acceleration: assembly.py's frame_drift (its
- * docstring), the same operations in the same order. dJ (6, nv) in Fortran order; support (nv,); J (6, nv), the
- * frame's LOCAL_WORLD_ALIGNED Jacobian, row-major; p its world position. */
-static void drift_into(const double *dJ, const npy_bool *support, const double *J, const double *p,
-                       const double *dq, npy_intp nv, double *drift) {
+ * docstring), the same operations in the same order. dJ (6, ne) in Fortran order; support (ne,); extended (ne,),
+ * the velocity of each of dJ's columns; J (6, nv), the frame's LOCAL_WORLD_ALIGNED Jacobian, row-major; p its world
+ * position. */
+static void drift_into(const double *dJ, const npy_bool *support, const double *extended, npy_intp ne,
+                       const double *J, const double *p, const double *dq, npy_intp nv, double *drift) {
     double alpha[6] = {0.0}, velocity[6] = {0.0}, turn[3], carried[3];
-    for (npy_intp j = 0; j < nv; j++)
+    for (npy_intp j = 0; j < ne; j++)
         if (support[j])
             for (int k = 0; k < 6; k++)
-                alpha[k] = alpha[k] + dJ[6 * j + k] * dq[j];
+                alpha[k] = alpha[k] + dJ[6 * j + k] * extended[j];
     for (npy_intp j = 0; j < nv; j++)
         for (int k = 0; k < 6; k++)
             velocity[k] = velocity[k] + J[k * nv + j] * dq[j];
@@ -248,9 +251,10 @@ static void shift_into(const double *Jd, npy_intp m, npy_intp n, const double *A
 
 /* assemble(jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, q_index, gain, offset,
  *          direction, limits) -> (J, A, values, b_min, b_max): the velocity level; or None when q is not finite.
- * assemble(..., limits, dq, dJ, support, task_translations) -> (J, A, values, row_velocity, row_drift, task_drift,
- *          b_min, b_max): the acceleration level, with the world Jacobian's time variation dJ (6, nv; Pinocchio's
- *          data.dJ), each Jacobian frame's support (frames, nv; bool) and the task frames' world positions, from
+ * assemble(..., limits, dq, extended, dJ, support, task_translations) -> (J, A, values, row_velocity, row_drift,
+ *          task_drift, b_min, b_max): the acceleration level, with the velocity of each joint Jacobian column
+ *          (extended, ne: dq itself, or with a mimic joint's column), the world Jacobian's time variation dJ (6, ne;
+ *          Pinocchio's data.dJ), each Jacobian frame's support (frames, ne; bool) and the task frames' positions, from
  *          which drift_into gives each frame's drift; row_velocity is A dq (summed in column order), and b_min,
  *          b_max bound A ddq (the acceleration box minus the row's drift). None when q or dq is not finite.
  * assemble(..., task_translations, damping, tol) -> (..., b_min, b_max, shift): with the null-space
@@ -258,8 +262,8 @@ static void shift_into(const double *Jd, npy_intp m, npy_intp n, const double *A
 static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != ARGUMENTS && nargs != ACCELERATION_ARGUMENTS && nargs != DAMPED_ARGUMENTS)
         return fail("assemble takes (jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, "
-                    "q_index, gain, offset, direction, limits[, dq, dJ, support, task_translations[, damping, "
-                    "tol]])");
+                    "q_index, gain, offset, direction, limits[, dq, extended, dJ, support, task_translations[, "
+                    "damping, tol]])");
     int second_order = nargs >= ACCELERATION_ARGUMENTS, damped = nargs == DAMPED_ARGUMENTS;
     PyObject *jacobians = args[0], *translations = args[1];
     if (!PyList_Check(jacobians) || !PyList_Check(translations))
@@ -274,10 +278,10 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
     double T = PyFloat_AsDouble(args[3]);
     if (T == -1.0 && PyErr_Occurred())
         return NULL;
-    double damping = damped ? PyFloat_AsDouble(args[17]) : 0.0;
+    double damping = damped ? PyFloat_AsDouble(args[18]) : 0.0;
     if (damping == -1.0 && PyErr_Occurred())
         return NULL;
-    double tol = damped ? PyFloat_AsDouble(args[18]) : 1.0;
+    double tol = damped ? PyFloat_AsDouble(args[19]) : 1.0;
     if (tol == -1.0 && PyErr_Occurred())
         return NULL;
     PyArrayObject *q = plain(args[2], NPY_DOUBLE, 1, -1);
@@ -290,12 +294,17 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
     PyArrayObject *gain = plain(args[9], NPY_DOUBLE, 1, c), *offset = plain(args[10], NPY_DOUBLE, 1, c);
     PyArrayObject *direction = plain(args[11], NPY_DOUBLE, 2, 3 * c), *limits = plain(args[12], NPY_DOUBLE, 2, 7 * c);
     PyArrayObject *dq = second_order ? plain(args[13], NPY_DOUBLE, 1, nv) : NULL;
-    PyArrayObject *support = second_order ? plain(args[15], NPY_BOOL, 2, frames * nv) : NULL;
+    PyArrayObject *extended = second_order ? plain(args[14], NPY_DOUBLE, 1, -1) : NULL;
+    npy_intp ne = extended ? PyArray_SIZE(extended) : 0;
+    PyArrayObject *support = second_order ? plain(args[16], NPY_BOOL, 2, frames * ne) : NULL;
+    if (support && (PyArray_DIM(support, 0) != frames || ne < nv))
+        support = NULL;
     if (!q || !task_slot || !task_row || !frame_slot || !v_index || !q_index || !gain || !offset || !direction ||
-        !limits || !(T > 0.0) || (second_order && (!dq || !support)) || !isfinite(damping) || !(tol > 0.0))
+        !limits || !(T > 0.0) || (second_order && (!dq || !extended || !support)) || !isfinite(damping) ||
+        !(tol > 0.0))
         return fail("assemble: the plan's arrays (int64, float64 and bool, C-contiguous, of matching sizes), T > 0, "
-                    "dq (nv,), a finite damping and tol > 0");
-    const double *dJ = second_order ? variation_of(args[14], nv) : NULL;
+                    "dq (nv,), the extended dq (ne >= nv,), the supports (frames, ne), a finite damping and tol > 0");
+    const double *dJ = second_order ? variation_of(args[15], ne) : NULL;
     if (second_order && dJ == NULL)
         return NULL;
 
@@ -315,7 +324,7 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
     if (matrices_into(jacobians, frames, nv, J_frame, "frame Jacobian") < 0)
         goto done;
     Py_ssize_t tasks = frames - positions; /* the task frames come first, then the position frames */
-    PyObject *task_translations = second_order ? args[16] : NULL;
+    PyObject *task_translations = second_order ? args[17] : NULL;
     if (second_order && (!PyList_Check(task_translations) || PyList_GET_SIZE(task_translations) != tasks)) {
         fail("assemble: task_translations must be a list of one translation per task frame");
         goto done;
@@ -337,8 +346,9 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
             goto done;
         }
     const double *dqs = second_order ? PyArray_DATA(dq) : NULL;
-    for (npy_intp j = 0; second_order && j < nv; j++)
-        if (!isfinite(dqs[j])) {
+    const double *extended_dq = second_order ? PyArray_DATA(extended) : NULL;
+    for (npy_intp j = 0; second_order && j < ne; j++)
+        if (!isfinite(extended_dq[j]) || (j < nv && !isfinite(dqs[j]))) {
             result = Py_NewRef(Py_None); /* the caller names dq in its error */
             goto done;
         }
@@ -390,7 +400,7 @@ static PyObject *assemble(PyObject *self, PyObject *const *args, Py_ssize_t narg
             double *task = PyArray_DATA((PyArrayObject *)task_drift);
             const npy_bool *moves = PyArray_DATA(support);
             for (Py_ssize_t f = 0; f < frames; f++)
-                drift_into(dJ, moves + f * nv, J_frame[f], p_frame[f], dqs, nv, drift + 6 * f);
+                drift_into(dJ, moves + f * ne, extended_dq, ne, J_frame[f], p_frame[f], dqs, nv, drift + 6 * f);
             for (npy_intp i = 0; i < m; i++)
                 task[i] = drift[6 * ts[i] + tr[i]];
             for (npy_intp r = 0; r < c; r++) { /* the position frames' drifts: the last ones, linear part first */
@@ -503,8 +513,8 @@ static PyObject *null_shift(PyObject *self, PyObject *const *args, Py_ssize_t na
 static PyMethodDef methods[] = {
     {"assemble", (PyCFunction)(void (*)(void))assemble, METH_FASTCALL,
      "assemble(jacobians, translations, q, T, task_slot, task_row, frame_slot, v_index, q_index, gain, offset, "
-     "direction, limits[, dq, dJ, support, task_translations[, damping, tol]]) -> (J, A, values[, row_velocity, "
-     "row_drift, task_drift], b_min, b_max[, shift]), or None when q (or dq) is not finite."},
+     "direction, limits[, dq, extended, dJ, support, task_translations[, damping, tol]]) -> (J, A, values[, "
+     "row_velocity, row_drift, task_drift], b_min, b_max[, shift]), or None when q (or dq) is not finite."},
     {"bounds", (PyCFunction)(void (*)(void))bounds, METH_FASTCALL,
      "bounds(position, limits, T[, velocity]) -> the velocity boxes of equations (5)-(7), or with velocity the "
      "acceleration boxes."},

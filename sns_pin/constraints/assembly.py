@@ -44,8 +44,14 @@ class Plan:
             ``position_frames``), or -1 for a joint row.
         v_index, q_index, gain, offset: The joint rows' forms (zeros elsewhere).
         direction: The frame rows' world directions (zeros elsewhere), (c, 3).
-        support: For each of :attr:`jacobian_frames`, which velocity coordinates
-            move it (the joints from the root to its parent joint), (frames, nv) bool.
+        support: For each of :attr:`jacobian_frames`, which columns of Pinocchio's
+            joint Jacobians move it (those of the joints from the root to its parent
+            joint), (frames, nv_ext) bool; ``nv_ext`` is ``model.nvExtended``, which
+            counts a mimic joint's column too.
+        column_velocity: For each column of the joint Jacobians, the velocity
+            coordinate that drives it, (nv_ext,) int64: a mimic joint's column
+            (which Pinocchio scales already) is driven by the joint it follows;
+            ``None`` where ``nv_ext = nv`` (the identity).
         blocks: The blocks, in row order.
     """
 
@@ -60,6 +66,7 @@ class Plan:
     offset: np.ndarray
     direction: np.ndarray
     support: np.ndarray
+    column_velocity: np.ndarray | None
     blocks: tuple[ConstraintBlock, ...]
 
     @classmethod
@@ -90,7 +97,8 @@ class Plan:
             gain=np.array(columns["gain"], dtype=float),
             offset=np.array(columns["offset"], dtype=float),
             direction=np.array(columns["direction"], dtype=float).reshape(-1, 3),
-            support=np.array([_support(model, frame) for frame in jacobian_frames], dtype=bool).reshape(-1, model.nv),
+            support=np.array([_support(model, f) for f in jacobian_frames], dtype=bool).reshape(-1, model.nvExtended),
+            column_velocity=_column_velocity(model),
             blocks=tuple(blocks),
         )
         for value in plan.__dict__.values():
@@ -102,6 +110,12 @@ class Plan:
     def task_frames(self) -> tuple[int, ...]:
         """The first of :attr:`jacobian_frames`: the task frames, whose positions the acceleration level reads."""
         return self.jacobian_frames[: len(self.jacobian_frames) - len(self.position_frames)]
+
+    def _motion(self, dq: np.ndarray, dJ: np.ndarray, task_translations: list) -> tuple:
+        """The C assembly's acceleration arguments: ``dq``, the extended velocity, ``dJ``, the supports, the task
+        frames' positions."""
+        extended = dq if self.column_velocity is None else dq[self.column_velocity]
+        return dq, extended, dJ, self.support, task_translations
 
     def assemble(
         self,
@@ -155,7 +169,7 @@ class Plan:
                 self.offset,
                 self.direction,
                 limits,
-                *((motion[0], motion[1], self.support, motion[2]) if motion else ()),
+                *(self._motion(*motion) if motion else ()),
                 *(damping or ()),
             )
         return self.assemble_numpy(jacobians, translations, q, T, limits, motion, damping)
@@ -183,11 +197,11 @@ class Plan:
         J = J.reshape(-1, nv)
         if motion is None:
             return J, A, values, *velocity_bounds(values, *limits[:4], T, *limits[4:])
-        dq, dJ, task_translations = motion
-        dJ = np.reshape(dJ, (6, nv), order="F")
+        dq, extended, dJ, _, task_translations = self._motion(*motion)
+        dJ = np.reshape(dJ, (6, len(extended)), order="F")
         places = [*task_translations, *translations]
         drifts = [
-            frame_drift(dJ, support, by_frame[frame], p, dq)
+            frame_drift(dJ, support, by_frame[frame], p, dq, extended)
             for frame, support, p in zip(self.jacobian_frames, self.support, places, strict=True)
         ]
         first_position = len(self.jacobian_frames) - len(self.position_frames)
@@ -206,21 +220,24 @@ class Plan:
         return J, A, values, row_velocity, row_drift, task_drift, b_min, b_max, shift
 
 
-def frame_drift(dJ: np.ndarray, support: np.ndarray, J: np.ndarray, p: np.ndarray, dq: np.ndarray) -> np.ndarray:
+def frame_drift(
+    dJ: np.ndarray, support: np.ndarray, J: np.ndarray, p: np.ndarray, dq: np.ndarray, extended: np.ndarray
+) -> np.ndarray:
     r"""A frame's drift ``J̇_f dq`` (6,): its classical acceleration at zero joint acceleration, linear (m/s^2)
     then angular (rad/s^2), ``LOCAL_WORLD_ALIGNED``.
 
-    With ``α = Σ_{j ∈ S} dJ_j dq_j`` the world spatial acceleration (at the world origin) of the frame's joint
-    at ``ddq = 0`` (``dJ``: Pinocchio's ``data.dJ``, (6, nv); ``S``: ``support``, the frame's joints' velocity
-    coordinates), ``ω = J_ω dq`` and ``ṗ = J_v dq`` the frame's angular and linear velocity (``J``: its
+    With ``α = Σ_{j ∈ S} dJ_j e_j`` the world spatial acceleration (at the world origin) of the frame's joint
+    at ``ddq = 0`` (``dJ``: Pinocchio's ``data.dJ``, (6, nv_ext); ``S``: ``support``, the columns of the frame's
+    joints; ``e``: ``extended``, each column's joint velocity, :attr:`Plan.column_velocity`),
+    ``ω = J_ω dq`` and ``ṗ = J_v dq`` the frame's angular and linear velocity (``J``: its
     ``LOCAL_WORLD_ALIGNED`` Jacobian (6, nv)) and ``p`` its world position (m): the point's velocity is
     ``v_O + ω × p``, so its acceleration is ``α_v + α_ω × p + ω × ṗ``, and the angular one ``α_ω``. The same
     operations in the same order as ``_assembly.c``'s ``drift_into``.
     """
     alpha = np.zeros(6)
-    for j in range(len(dq)):  # in column order
+    for j in range(len(extended)):  # in column order
         if support[j]:
-            alpha = alpha + dJ[:, j] * dq[j]
+            alpha = alpha + dJ[:, j] * extended[j]
     velocity = np.zeros(6)
     for j in range(len(dq)):
         velocity = velocity + J[:, j] * dq[j]
@@ -233,13 +250,26 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _support(model, frame: int) -> list[bool]:
-    """Which velocity coordinates of ``model`` (a ``pin.Model``) move ``frame``: those of its parent joint's
-    supporting joints (root to it)."""
-    moving = [False] * model.nv
+    """Which columns of ``model``'s joint Jacobians (a ``pin.Model``: ``nvExtended`` of them) move ``frame``:
+    those of its parent joint's supporting joints (root to it), a mimic joint's own column included."""
+    moving = [False] * model.nvExtended
     for joint in model.supports[model.frames[frame].parentJoint]:
-        start = model.idx_vs[joint]
-        moving[start : start + model.nvs[joint]] = [True] * model.nvs[joint]
+        start, count = model.idx_vExtendeds[joint], model.nvExtendeds[joint]
+        moving[start : start + count] = [True] * count
     return moving
+
+
+def _column_velocity(model) -> np.ndarray | None:
+    """For each column of ``model``'s joint Jacobians (``nvExtended``), the velocity coordinate that drives it:
+    a joint's own, or for a mimic joint the one of the joint it follows (``idx_v`` gives it; Pinocchio's column
+    carries the scaling); ``None`` without mimic joints."""
+    if model.nvExtended == model.nv:
+        return None
+    columns = np.zeros(model.nvExtended, dtype=np.int64)
+    for joint in range(1, model.njoints):
+        start, count = model.idx_vExtendeds[joint], model.nvExtendeds[joint]
+        columns[start : start + count] = np.arange(model.idx_vs[joint], model.idx_vs[joint] + count)
+    return columns
 
 
 def null_shift(J, A, b_min, b_max, preferred, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
