@@ -136,8 +136,8 @@ class Plan:
             T: Control period, s.
             limits: The rows' limits, (7, c) (:meth:`RowLimits.as_array`).
             motion: At the acceleration level, ``(dq, dJ, task_translations)``: the joint velocity (nv,);
-                Pinocchio's ``data.dJ`` after ``computeJointJacobiansTimeVariation``, the time variation (6, nv)
-                of the joints' world Jacobian (at the world origin); the world position (3,) of each of
+                Pinocchio's ``data.dJ`` after ``computeJointJacobiansTimeVariation``, the time variation
+                (6, nv_ext) of the joints' world Jacobian (at the world origin); the world position (3,) of each of
                 :attr:`task_frames`, m. Each frame's drift, its classical acceleration at zero joint
                 acceleration, is :func:`frame_drift`: ``getFrameJacobianTimeVariation(..., LOCAL_WORLD_ALIGNED)
                 @ dq`` to rounding, without a call per frame.
