@@ -84,3 +84,25 @@ def test_the_box_families_reach_all_three_cases():
             p = make_problem(seed, family)
             seen[solve(p.J, p.xdot, p.A, p.b_min, p.b_max).status] = True
     assert {SNSStatus.SCALED, SNSStatus.RELAXED, SNSStatus.INFEASIBLE} <= set(seen), seen
+
+
+@pytest.mark.parametrize("solver", ["C", "numpy reference"])
+@pytest.mark.parametrize("mode", MODES)
+def test_boxes_apart_by_their_tolerance_are_not_empty(solver, mode):
+    """Two copies of a row with boxes ``[0.5, 2]`` and ``[-1, 0.5 - gap]``: apart by the bound tolerance they
+    still meet to it (RELAXED, every bound held to it); apart by 1e-3 they are empty (INFEASIBLE). The exact
+    solve skips the widened phase 0 only where the distance is beyond what widening can close: doing so
+    always turns the first into INFEASIBLE."""
+    from sns_pin.solver import reference
+
+    run = solve if solver == "C" else reference.solve
+    rng = np.random.default_rng(0)
+    J, xdot, a = rng.normal(size=(2, 4)), np.array([0.3, -0.2]), rng.normal(size=4)
+    A = np.vstack([np.eye(4), a, a])
+    tol = MODES[mode].bound_tol
+    for gap, expected in ((tol, SNSStatus.RELAXED), (1e-3, SNSStatus.INFEASIBLE)):
+        b_min, b_max = np.array([-1.0, -1, -1, -1, 0.5, -1]), np.array([1.0, 1, 1, 1, 2, 0.5 - gap])
+        result = run(J, xdot, A, b_min, b_max, options=MODES[mode])
+        assert result.status is expected, (gap, result.status)
+        if expected is SNSStatus.RELAXED:
+            assert result.max_violation <= tol

@@ -902,6 +902,16 @@ static double phase_zero(exact_t *e, const rows_t *p, int widened, optimum *out)
     return pmax(out->z[k], 0.0);
 }
 
+/* exact._Exact._widening: how far widening the boxes by their slacks can lower phase 0's distance, at most:
+ * max_h slack_h / w_h (a point within t + that of the boxes is within t of the widened ones). Where the distance
+ * is more than twice that plus FEASIBLE, the widened boxes are empty too, without running their phase 0. */
+static double widening(const exact_t *e) {
+    double most = 0.0;
+    for (idx h = 0; h < e->r; h++)
+        most = pmax(most, e->slack[h] / weight_of(e, h));
+    return most;
+}
+
 /* exact._Exact._inside: whether Gs z lies in the boxes, each widened by half its tolerance. */
 static int inside(const exact_t *e, const double *z) {
     idx k = 1 + e->d;
@@ -1073,10 +1083,11 @@ static void result(exact_t *e, double *dq, double scale, idx status, const optim
 }
 
 /* exact._Exact._infeasible: dq minimises the largest violation t (in the rows' units), then |dq|. */
-static void infeasible(exact_t *e, double *dq, sns_exact_report *report) {
+static void infeasible(exact_t *e, double *dq, sns_exact_report *report, double distance) {
     idx n = e->n, r = e->r;
     rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
-    double distance = phase_zero(e, &hat, 0, &e->zero);
+    if (distance < 0.0) /* not run yet: phase 0 over the boxes, into e->zero */
+        distance = phase_zero(e, &hat, 0, &e->zero);
     const optimum *zero = &e->zero;
     for (idx h = 0; h < r; h++) {
         e->shifted_lo[h] = e->lower[h] - distance * weight_of(e, h);
@@ -1204,7 +1215,7 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     report->count = report->limits = report->multiplied = 0;
     report->scale_bound = 0.0;
     if (constant_out) {
-        infeasible(e, dq, report);
+        infeasible(e, dq, report, -1.0);
         return;
     }
     scale_rows(e);
@@ -1212,8 +1223,10 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     idx working = start_of(e, greedy);
     if (working < 0) { /* the boxes first: where they hold no dq at all, no (s, w) needs looking for */
         rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
-        if (phase_zero(e, &hat, 0, &e->zero) > FEASIBLE && phase_zero(e, &hat, 1, &e->first) > FEASIBLE) {
-            infeasible(e, dq, report); /* empty even to the promised tolerance */
+        double distance = phase_zero(e, &hat, 0, &e->zero);
+        if (distance > FEASIBLE &&
+            (distance > 2.0 * (FEASIBLE + widening(e)) || phase_zero(e, &hat, 1, &e->first) > FEASIBLE)) {
+            infeasible(e, dq, report, distance); /* empty even to the promised tolerance; e->zero kept */
             return;
         }
         if (phase_zero(e, &scale, 0, &e->first) > FEASIBLE) {

@@ -122,6 +122,14 @@ class _Exact:
         weights = np.median(norms) / norms if norms.size else norms
         return np.concatenate([weights, np.ones(count - weights.size)])
 
+    def _widening(self) -> float:
+        """How far widening the boxes by their slacks can lower phase 0's distance, at most: ``max_h slack_h /
+        w_h`` (a point within ``t`` plus that of the boxes is within ``t`` of the widened ones). Where the
+        distance is more than twice that plus ``FEASIBLE``, the widened boxes are empty too, without their
+        phase 0."""
+        weights = self._weights(self.slack.size)
+        return float(np.max(self.slack / weights, initial=0.0))
+
     def _phase_zero(self, G, lower, upper, widened: bool = False) -> tuple[np.ndarray, float]:
         """Point of ``G z`` whose largest violation ``t`` is smallest, from ``z = 0``: ``(z, t*)``.
 
@@ -147,7 +155,7 @@ class _Exact:
     # -- the solve ------------------------------------------------------------------------------------------------
     def run(self, greedy: SNSResult | None) -> SNSResult:
         if self.constant_out.any():
-            return self._infeasible()
+            return self._infeasible(*self._phase_zero(self.hat, self.lower, self.upper))
         certified = self._certified(greedy)
         if certified is not None:
             return certified
@@ -155,8 +163,11 @@ class _Exact:
         start, working = self._start(greedy, G, lower, upper)
         if start is None:  # the boxes first: where they hold no dq at all, no (s, w) needs looking for
             z, distance = self._phase_zero(self.hat, self.lower, self.upper)
-            if distance > FEASIBLE and self._phase_zero(self.hat, self.lower, self.upper, widened=True)[1] > FEASIBLE:
-                return self._infeasible()  # empty even to the promised tolerance
+            if distance > FEASIBLE and (
+                distance > 2.0 * (FEASIBLE + self._widening())
+                or self._phase_zero(self.hat, self.lower, self.upper, widened=True)[1] > FEASIBLE
+            ):
+                return self._infeasible(z, distance)  # empty even to the promised tolerance
             start, distance = self._phase_zero(G, lower, upper)
             if distance > FEASIBLE:
                 return self._relaxed(z)
@@ -356,9 +367,9 @@ class _Exact:
         active = tuple(int(self.rows[h]) for h, _ in w.working)
         return self._result(dq, 0.0, SNSStatus.RELAXED, active, (), None, error, w)
 
-    def _infeasible(self) -> SNSResult:
-        """INFEASIBLE: ``dq`` minimises the largest violation (in the rows' units), then ``|dq|``."""
-        z, distance = self._phase_zero(self.hat, self.lower, self.upper)
+    def _infeasible(self, z: np.ndarray, distance: float) -> SNSResult:
+        """INFEASIBLE: ``dq`` minimises the largest violation (in the rows' units), then ``|dq|``; from phase 0
+        over the boxes, ``(z, distance)``."""
         rows = self.hat
         widening = distance * self._weights(rows.shape[0])
         lower, upper = self.lower - widening, self.upper + widening
