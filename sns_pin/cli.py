@@ -274,8 +274,14 @@ def script() -> None:
     """The ``sns-pin`` command: :func:`main`, then exit with its code."""
     code = main()
     # The work is done or stopped: a Ctrl-C while the interpreter exits changes nothing. (Not in main(),
-    # which a program may call: an ignored SIGINT would be inherited by the processes it starts.)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # which a program may call: an ignored SIGINT would be inherited by the processes it starts.) A Ctrl-C
+    # that lands between main()'s return and the handler's change raises here: the work is done all the same.
+    while True:
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            break
+        except KeyboardInterrupt:
+            continue
     sys.exit(code)
 
 

@@ -187,3 +187,30 @@ def test_a_taken_port_and_a_missing_or_truncated_log_are_one_line_errors(log_fol
     truncated = subprocess.run([*SNS_PIN, "view", str(tmp_path)], capture_output=True, text=True)
     assert truncated.returncode == 2 and "not a complete log" in truncated.stderr
     assert "Traceback" not in truncated.stderr
+
+
+def test_a_ctrl_c_after_the_work_ends_exits_with_the_work_s_code(monkeypatch):
+    """A Ctrl-C in the instant between ``main()``'s return and the change of the SIGINT handler (the CI saw it
+    once, 5.0 s into a 5.0 s run) raises inside ``signal.signal``: ``script`` still exits with ``main``'s code,
+    without a traceback."""
+    import sns_pin.cli as cli
+
+    real, calls = signal.signal, []
+
+    def interrupted_once(number, handler):
+        calls.append(number)
+        if len(calls) == 1:
+            raise KeyboardInterrupt
+        return real(number, handler)
+
+    previous = signal.getsignal(signal.SIGINT)
+    monkeypatch.setattr(cli, "main", lambda: 0)
+    monkeypatch.setattr(cli.signal, "signal", interrupted_once)
+    try:
+        with pytest.raises(SystemExit) as exited:
+            cli.script()
+    except KeyboardInterrupt:  # escaped script(): the traceback the user would have seen
+        pytest.fail("a Ctrl-C after main() returned escaped script()")
+    finally:
+        real(signal.SIGINT, previous)
+    assert exited.value.code == 0 and calls == [signal.SIGINT, signal.SIGINT]
