@@ -68,10 +68,11 @@ static void bounds_into(const double *position, const double *limits, int64_t c,
 static double viable(double room, double v, double a, double T, double speed) {
     if (isinf(room) || isinf(a))
         return INFINITY;
-    double reach = speed + a * T, have = 2.0 * a * (room - T * v / 2.0), need = reach * reach * (1.0 + 1e-6);
+    double ahead = room - T * v / 2.0, reach = speed + a * T;
+    double have = 2.0 * a * ahead, need = reach * reach * (1.0 + 1e-6);
     if (isnormal(need) && isfinite(have) && have >= need) /* not where either side overflows or underflows */
         return INFINITY;
-    double rho = (room - T * v / 2.0) / (a * T * T);
+    double rho = ahead / (a * T * T);
     double k = floor((sqrt(1.0 + 8.0 * greater(rho, 0.0)) - 1.0) / 2.0);
     if ((k + 1.0) * (k + 2.0) / 2.0 <= rho) /* the root's rounding, either way */
         k = k + 1.0;

@@ -1082,12 +1082,10 @@ static void result(exact_t *e, double *dq, double scale, idx status, const optim
         report->multiplied = 0;
 }
 
-/* exact._Exact._infeasible: dq minimises the largest violation t (in the rows' units), then |dq|. */
+/* exact._Exact._infeasible: dq minimises the largest violation t (in the rows' units), then |dq|, from phase 0
+ * over the boxes (distance; its point in e->zero), which the caller ran. */
 static void infeasible(exact_t *e, double *dq, sns_exact_report *report, double distance) {
     idx n = e->n, r = e->r;
-    rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
-    if (distance < 0.0) /* not run yet: phase 0 over the boxes, into e->zero */
-        distance = phase_zero(e, &hat, 0, &e->zero);
     const optimum *zero = &e->zero;
     for (idx h = 0; h < r; h++) {
         e->shifted_lo[h] = e->lower[h] - distance * weight_of(e, h);
@@ -1214,15 +1212,15 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     idx n = e->n, r = e->r, d = e->d, k = 1 + d;
     report->count = report->limits = report->multiplied = 0;
     report->scale_bound = 0.0;
+    rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
     if (constant_out) {
-        infeasible(e, dq, report, -1.0);
+        infeasible(e, dq, report, phase_zero(e, &hat, 0, &e->zero));
         return;
     }
     scale_rows(e);
     rows_t scale = {e->Gs, k, r + 1, k, e->lo, e->hi};
     idx working = start_of(e, greedy);
     if (working < 0) { /* the boxes first: where they hold no dq at all, no (s, w) needs looking for */
-        rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
         double distance = phase_zero(e, &hat, 0, &e->zero);
         if (distance > FEASIBLE &&
             (distance > 2.0 * (FEASIBLE + widening(e)) || phase_zero(e, &hat, 1, &e->first) > FEASIBLE)) {
