@@ -22,6 +22,7 @@ COMPILING = (
     "test_kernel_downdate.py",
     "test_kernel_builds.py",
     "test_kernel_proof.py",
+    "test_exact_algebra.py",
 )
 
 

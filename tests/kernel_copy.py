@@ -67,15 +67,16 @@ def built(directory: Path, *defines: str, sources: Path = SOURCES) -> ctypes.CDL
     return _compiled(library, [sources / name for name in ("_kernel.c", "_kernel_x86_64_v3.c")], defines, sources)
 
 
-def probe_built(directory: Path, name: str, code: str) -> ctypes.CDLL:
-    """``code`` (C that includes ``_kernel.c`` and calls its static functions) built as ``directory/name.so``.
+def probe_built(directory: Path, name: str, code: str, source: str = "_kernel.c") -> ctypes.CDLL:
+    """``code`` (C that calls static functions of ``source``, which it includes) built as ``directory/name.so``.
 
     The kernel is included as a build of its own (``SNS_VARIANT``, functions suffixed ``_probe``), so that
-    the probe reaches the helpers the extension does not export. Skips when there is no C compiler.
+    the probe reaches the helpers the extension does not export; ``_exact.c`` is included as it is. Skips
+    when there is no C compiler.
     """
-    source = directory / f"{name}.c"
-    source.write_text(f'#define SNS_VARIANT\n#define SNS_NAME(name) name##_probe\n#include "_kernel.c"\n{code}')
-    return _compiled(directory / f"{name}.so", [source], (), SOURCES)
+    path = directory / f"{name}.c"
+    path.write_text(f'#define SNS_VARIANT\n#define SNS_NAME(name) name##_probe\n#include "{source}"\n{code}')
+    return _compiled(directory / f"{name}.so", [path], (), SOURCES)
 
 
 def _compiled(library: Path, files: list[Path], defines: tuple[str, ...], sources: Path) -> ctypes.CDLL:

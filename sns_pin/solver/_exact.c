@@ -15,8 +15,10 @@
  *  - the active-set method (minimise) factors its working rows by a Householder QR with column pivoting
  *    (rank: |R_jj| > RANK max(1, |R_00|), where active_set.py takes singular values): the step is the
  *    projection of the gradient on the face's null space, applied by the reflectors; the multipliers are
- *    R^{-1} Q^T of the gradient. Where the working rows lose rank, or the penalised coordinates are neither
- *    all nor one, the minimum-norm least squares take a Jacobi SVD, as active_set._least_squares;
+ *    R^{-1} Q^T of the gradient. A blocking row is appended to the factors of the step before (qr_appended),
+ *    a row that leaves has them made afresh. Where the working rows lose rank, or the penalised coordinates
+ *    are neither all nor one, the minimum-norm least squares (min_norm) take a Householder QR where the
+ *    system is well posed, else a Jacobi SVD, as active_set._least_squares;
  *  - exact._at_bounds's rank test (singular values above INDEPENDENT) is certified from the triangle of
  *    a QR where it can be, else taken from a Jacobi SVD.
  *
@@ -38,6 +40,7 @@
 #define MAX_SWEEPS 60
 #define FEASIBLE 1e-14    /* exact.FEASIBLE: a phase-0 distance below this is none */
 #define RANK 1e-12        /* active_set.RANK: a singular value below this (relative, at least 1) is rank lost */
+#define WELL 1e-8         /* min_norm solves by QR where every singular value is this far (relative) from 0 */
 #define STEP 1e-13        /* active_set.STEP: a shorter step (relative to max(1, |z|)) is none */
 #define SIGN 1e-10        /* active_set.SIGN: a multiplier below -SIGN |gradient| is negative */
 #define INDEPENDENT 1e-10 /* exact._at_bounds: a row adds to the rank when the smallest singular value passes this */
@@ -126,6 +129,21 @@ typedef struct {
     double *x, *y;       /* R: solutions */
 } algebra;
 
+/* Householder step j of qr on column j of a.T (already reflected by steps 0..j-1), of norm size: R_jj, the
+ * reflector, and the columns after it (j + 1 .. w - 1) reflected. */
+static void householder_step(algebra *a, idx k, idx j, idx w, double size) {
+    double *v = a->T + j * k + j, head = v[0];
+    a->diag[j] = -copysign(size, head);
+    v[0] = head - a->diag[j];
+    a->beta[j] = 2.0 / dot(v, v, k - j);
+    for (idx i = j + 1; i < w; i++) {
+        double *u = a->T + i * k + j;
+        double along = a->beta[j] * dot(v, u, k - j);
+        for (idx r = 0; r < k - j; r++)
+            u[r] -= along * v[r];
+    }
+}
+
 /* Householder QR of M = G_W^T (k x w: column i is row rows[i] of G, stride ld; rows NULL: the first w rows),
  * with column pivoting: M P = Q R, Q = H_0 ... H_{rank-1}. Stops at the first |R_jj| <= RANK max(1, |R_00|).
  * Column i of M is a.T[i * k:], reflector j is T[j * k + j:] with a.beta[j]; R_ji (j < i) is T[i * k + j],
@@ -162,19 +180,33 @@ static idx qr(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w
             first = size;
         if (!(size > RANK * pmax(1.0, first)))
             break;
-        double *v = a->T + j * k + j, head = v[0];
-        a->diag[j] = -copysign(size, head);
-        v[0] = head - a->diag[j];
-        a->beta[j] = 2.0 / dot(v, v, k - j);
-        for (idx i = j + 1; i < w; i++) {
-            double *u = a->T + i * k + j;
-            double along = a->beta[j] * dot(v, u, k - j);
-            for (idx r = 0; r < k - j; r++)
-                u[r] -= along * v[r];
-        }
+        householder_step(a, k, j, w, size);
         rank++;
     }
     return rank;
+}
+
+/* qr's factors of G_W^T, of full rank w, with row h of G appended as column w: the reflectors applied to it,
+ * then the Householder step qr takes where the new column is the only one left (the earlier columns keep
+ * their pivoting). The same factorisation in exact arithmetic, in O(k w) instead of O(k w^2). Returns the
+ * rank: w where the new column lies in the span of the others (to RANK). */
+static idx qr_appended(algebra *a, const double *G, idx ld, idx k, idx h, idx w) {
+    double *u = a->T + w * k;
+    memcpy(u, G + h * ld, sizeof(double) * k);
+    a->perm[w] = w;
+    if (w >= k)
+        return w;
+    for (idx j = 0; j < w; j++) {
+        const double *v = a->T + j * k + j;
+        double along = a->beta[j] * dot(v, u + j, k - j);
+        for (idx r = 0; r < k - j; r++)
+            u[j + r] -= along * v[r];
+    }
+    double size = sqrt(dot(u + w, u + w, k - w));
+    if (!(size > RANK * pmax(1.0, w == 0 ? size : fabs(a->diag[0]))))
+        return w;
+    householder_step(a, k, w, w + 1, size);
+    return w + 1;
 }
 
 /* x <- Q^T x (transposed) or Q x, Q of qr's rank reflectors. */
@@ -188,22 +220,80 @@ static void reflect(const algebra *a, idx k, idx rank, double *x, int transposed
     }
 }
 
+/* min_norm where M (p x d, p <= d, in a.copy as p rows of d) has full rank p with 1 / |R^{-1}|_F above WELL
+ * max(1, |R|_F), so that every singular value is kept (they lie between those bounds, within sqrt(p)): then x
+ * = Q [R^{-T} rhs; 0] from the Householder QR M^T = Q R, in O(d p^2) where the Jacobi SVD takes sweeps. The
+ * same x in exact arithmetic. Returns 0 where M is not that well posed (x then holds scratch). a.W holds the
+ * reflectors' scales, a.sigma R's diagonal; rhs and x (d, not aliased) may be a.y and a.x. */
+static int well_posed(algebra *a, idx p, idx d, const double *rhs, double *x) {
+    double *beta = a->W, *diag = a->sigma, *y = x, frobenius = 0.0;
+    for (idx j = 0; j < p; j++) { /* column j of M^T is a.copy[j * d:] */
+        double *v = a->copy + j * d + j, size = sqrt(dot(v, v, d - j)), head = v[0];
+        if (!(size > 0.0))
+            return 0;
+        diag[j] = -copysign(size, head);
+        v[0] = head - diag[j];
+        beta[j] = 2.0 / dot(v, v, d - j);
+        for (idx i = j + 1; i < p; i++) {
+            double *u = a->copy + i * d + j, along = beta[j] * dot(v, u, d - j);
+            for (idx r = 0; r < d - j; r++)
+                u[r] -= along * v[r];
+        }
+    }
+    for (idx j = 0; j < p; j++) { /* |R|_F: R_ij (i < j) is a.copy[j * d + i] */
+        frobenius += diag[j] * diag[j];
+        for (idx i = 0; i < j; i++)
+            frobenius += a->copy[j * d + i] * a->copy[j * d + i];
+    }
+    double inverse = 0.0; /* |R^{-1}|_F, column by column: R^{-1} e_l by back substitution */
+    for (idx l = 0; l < p; l++)
+        for (idx i = l; i >= 0; i--) {
+            double value = i == l ? 1.0 : 0.0;
+            for (idx j = i + 1; j <= l; j++)
+                value -= a->copy[j * d + i] * y[j];
+            y[i] = value / diag[i];
+            inverse += y[i] * y[i];
+        }
+    if (!(1.0 / sqrt(inverse) > WELL * pmax(1.0, sqrt(frobenius))))
+        return 0;
+    for (idx j = 0; j < p; j++) { /* R^T y = rhs */
+        double value = rhs[j];
+        for (idx i = 0; i < j; i++)
+            value -= a->copy[j * d + i] * y[i];
+        y[j] = value / diag[j];
+    }
+    for (idx r = p; r < d; r++)
+        x[r] = 0.0;
+    for (idx j = p - 1; j >= 0; j--) { /* x = H_0 ... H_{p-1} [y; 0] */
+        const double *v = a->copy + j * d + j;
+        double along = beta[j] * dot(v, x + j, d - j);
+        for (idx r = 0; r < d - j; r++)
+            x[j + r] -= along * v[r];
+    }
+    return 1;
+}
+
 /* x (d) = the minimum-norm least-squares solution of M x = rhs (M: p x d, stride ld), singular values below
- * RANK max(1, sigma_max) dropped (active_set._least_squares), by a Jacobi SVD of the shorter side. */
+ * RANK max(1, sigma_max) dropped (active_set._least_squares): by well_posed's QR where it takes M, else by a
+ * Jacobi SVD of the shorter side. */
 static void min_norm(algebra *a, const double *M, idx p, idx d, idx ld, const double *rhs, double *x) {
-    for (idx j = 0; j < d; j++)
-        x[j] = 0.0;
-    if (p == 0 || d == 0)
-        return;
     int by_rows = p <= d; /* the Jacobi rows: M's (p of length d), else M^T's (d of length p) */
     idx rows = by_rows ? p : d, width = by_rows ? d : p;
-    for (idx i = 0; i < p; i++)
-        for (idx j = 0; j < d; j++) {
-            if (by_rows)
-                a->copy[i * d + j] = M[i * ld + j];
-            else
-                a->copy[j * p + i] = M[i * ld + j];
-        }
+    for (int attempt = by_rows ? 0 : 1; attempt < 2; attempt++) { /* by QR where well posed, else by the SVD */
+        for (idx j = 0; j < d; j++)
+            x[j] = 0.0;
+        if (p == 0 || d == 0)
+            return;
+        for (idx i = 0; i < p; i++)
+            for (idx j = 0; j < d; j++) {
+                if (by_rows)
+                    a->copy[i * d + j] = M[i * ld + j];
+                else
+                    a->copy[j * p + i] = M[i * ld + j];
+            }
+        if (attempt == 0 && well_posed(a, p, d, rhs, x))
+            return;
+    }
     jacobi(a->copy, rows, width, width, a->W, a->sigma);
     double big = 0.0;
     for (idx j = 0; j < rows; j++)
@@ -284,8 +374,16 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
     for (idx i = 0; i < count; i++)
         s->free_rows[out->rows[i]] = 0;
     idx limit = 50 + 10 * (r + k);
+    idx factored = -1; /* the working rows a's factors hold at full rank (-1: none): a blocking row appends */
     for (idx pass = 0; pass < limit; pass++) {
-        idx w = out->count, rank = qr(a, G, ld, k, out->rows, w);
+        idx w = out->count, rank;
+        if (factored == w)
+            rank = w; /* a full step: the same working rows */
+        else if (factored >= 0 && factored + 1 == w)
+            rank = qr_appended(a, G, ld, k, out->rows[factored], factored);
+        else
+            rank = qr(a, G, ld, k, out->rows, w);
+        factored = rank == w ? w : -1;
         for (idx i = 0; i < k; i++)
             step[i] = 0.0;
         if (rank < k && marked == k) { /* the projection of target - z on the face */
@@ -375,7 +473,7 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
                 out->converged = 1;
                 return;
             }
-            s->free_rows[out->rows[worst]] = 1;
+            s->free_rows[out->rows[worst]] = 1; /* and, with one row fewer, qr factors afresh */
             for (idx i = worst; i + 1 < w; i++) {
                 out->rows[i] = out->rows[i + 1];
                 out->sides[i] = out->sides[i + 1];
