@@ -1199,8 +1199,8 @@ static void infeasible(exact_t *e, double *dq, sns_exact_report *report, double 
     result(e, dq, 0.0, SNS_INFEASIBLE, &e->first, &e->first, NULL, 0, report);
 }
 
-/* exact._Exact._relaxed: the boxes hold some dq (kappa e->zero.z, phase 0's) but no (s, w) keeps the direction:
- * dq minimises |J dq - xdot|, then |dq|. */
+/* exact._Exact._relaxed: the boxes hold some dq (kappa e->zero.z, phase 0's; the error step starts from its rows)
+ * but no (s, w) keeps the direction: dq minimises |J dq - xdot|, then |dq|. */
 static void relaxed(exact_t *e, double *dq, int64_t *active, sns_exact_report *report) {
     idx n = e->n, r = e->r, rank = e->rank, d = e->d;
     /* dq / kappa = V M^{-1} err + d0 / kappa + N w; J dq - task = kappa U err */
@@ -1232,7 +1232,12 @@ static void relaxed(exact_t *e, double *dq, int64_t *active, sns_exact_report *r
         e->vec[j] = 0.0;
     }
     rows_t error_rows = {e->Gr, n, r, n, e->shifted_lo, e->shifted_hi};
-    minimise(&e->s, &error_rows, e->penalised, e->vec, e->zs, NULL, NULL, 0, &e->first);
+    idx faces = 0; /* phase 0's rows at z (its elastic rows h and r + h are row h), at a bound and independent */
+    for (idx i = 0; i < e->zero.count; i++)
+        if (e->zero.rows[i] < 2 * r)
+            e->candidates[faces++] = e->zero.rows[i] % r;
+    idx count = at_bounds(&e->s, &error_rows, e->zs, e->candidates, faces, e->wrows, e->wsides);
+    minimise(&e->s, &error_rows, e->penalised, e->vec, e->zs, e->wrows, e->wsides, count, &e->first);
     const double *err = e->first.z;
     memcpy(e->vec, err, sizeof(double) * rank);
     middle_solve(e, e->vec, 0);
