@@ -342,10 +342,22 @@ typedef struct {
     algebra a;
     double *step, *gradient, *rhs; /* K */
     double *rates, *norms;          /* R */
-    double *heads;                  /* 2 R: the paired rows' products but for the last column, rates then values */
+    double *values;                 /* R: G z, kept by each step */
     idx *free_rows;                 /* R */
     idx *sides;                     /* R: at_bounds's */
 } scratch;
+
+/* out = G x over the rows of p: a pair's shared columns once, then each row's last one. */
+static void products(const rows_t *p, const double *x, double *out) {
+    idx k = p->k, ld = p->ld, pairs = p->pairs, last = k - 1;
+    for (idx h = 0; h < pairs; h++) {
+        double head = dot(p->G + h * ld, x, last);
+        out[h] = head + p->G[h * ld + last] * x[last];
+        out[pairs + h] = head + p->G[(pairs + h) * ld + last] * x[last];
+    }
+    for (idx h = 2 * pairs; h < p->r; h++)
+        out[h] = dot(p->G + h * ld, x, k);
+}
 
 /* active_set.minimise: min 1/2 sum_{penalised} (z_i - target_i)^2 over p from the feasible start and the
  * working rows (rows[:count], sides), which may be out's own arrays. */
@@ -367,10 +379,12 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
             marked++;
             single = i;
         }
+    double *rates = s->rates, *values = s->values; /* G step, and G z kept by each step's rates */
     for (idx h = 0; h < r; h++) {
         s->free_rows[h] = 1;
         s->norms[h] = sqrt(dot(G + h * ld, G + h * ld, k));
     }
+    products(p, z, values);
     for (idx i = 0; i < count; i++)
         s->free_rows[out->rows[i]] = 0;
     idx limit = 50 + 10 * (r + k);
@@ -481,23 +495,13 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
             out->count--;
             continue;
         }
+        products(p, step, rates);
         idx blocking = -1;
         double nearest = INFINITY, tiny = 1e-13 * size;
-        idx pairs = p->pairs, last = k - 1;
         for (idx h = 0; h < r; h++) {
-            const double *g = G + h * ld;
-            double rate, value, reach = INFINITY;
-            if (h < 2 * pairs) { /* a pair's shared columns once, then each row's last one */
-                double *heads = s->heads + (h < pairs ? h : h - pairs);
-                if (h < pairs)
-                    dot2(g, step, z, last, heads, heads + r);
-                rate = heads[0] + g[last] * step[last];
-                value = heads[r] + g[last] * z[last];
-            } else
-                dot2(g, step, z, k, &rate, &value);
-            s->rates[h] = rate;
+            double rate = rates[h], reach = INFINITY;
             if (s->free_rows[h] && fabs(rate) > tiny * pmax(s->norms[h], 1.0)) {
-                reach = rate > 0.0 ? (p->upper[h] - value) / rate : (p->lower[h] - value) / rate;
+                reach = rate > 0.0 ? (p->upper[h] - values[h]) / rate : (p->lower[h] - values[h]) / rate;
                 reach = reach < 0.0 ? 0.0 : reach; /* NaN stays NaN */
             }
             if (isnan(reach)) { /* numpy's argmin: the first NaN */
@@ -510,15 +514,15 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
                 nearest = reach;
             }
         }
-        if (blocking < 0 || !(nearest < 1.0)) {
-            for (idx i = 0; i < k; i++)
-                z[i] += step[i];
-            continue;
-        }
+        double taken = nearest < 1.0 ? nearest : 1.0; /* no blocking row (or NaN): the whole step */
         for (idx i = 0; i < k; i++)
-            z[i] += nearest * step[i];
+            z[i] += taken * step[i];
+        for (idx h = 0; h < r; h++)
+            values[h] += taken * rates[h];
+        if (!(nearest < 1.0))
+            continue;
         out->rows[out->count] = blocking;
-        out->sides[out->count] = s->rates[blocking] > 0.0 ? 1 : -1;
+        out->sides[out->count] = rates[blocking] > 0.0 ? 1 : -1;
         out->count++;
         s->free_rows[blocking] = 0;
     }
@@ -634,7 +638,7 @@ static void sizes_of(idx m, idx n, idx c, idx R, idx K, idx big, double *doubles
     double M = (double)m, N = (double)n, C = (double)c, Rd = (double)R, Kd = (double)K;
     *doubles = 2 * M * M + 3 * M + 2 * M * N + N * N + N + 2 * C + C * N + 5 * (C + 1) + (C + 1) * (N + 1) +
                Rd * Kd + 2 * Rd + C * N + 3 * C + 2 * Kd + (double)big + 3 * (Kd + Rd) + Rd * Kd + 2 * Kd +
-               Kd * Rd + 2 * Kd * Kd + Rd + 2 * Rd + Kd + Rd + 2 * Kd + Kd * Rd + 4 * Rd + N * (N + 1) + M * M +
+               Kd * Rd + 2 * Kd * Kd + Rd + 2 * Rd + Kd + Rd + 2 * Kd + Kd * Rd + 3 * Rd + N * (N + 1) + M * M +
                M * N + M;
     *ints = 6 * Rd + 3 * Rd + C + 3 * Rd + M + (Kd + 8) / 8 + 1;
 }
@@ -1459,7 +1463,7 @@ int sns_exact(const double *J, const double *xdot, const double *A, const double
     s->gradient = carve(&next, K);
     s->rhs = carve(&next, K * R);
     s->rates = carve(&next, R);
-    s->heads = carve(&next, 2 * R);
+    s->values = carve(&next, R);
     s->norms = carve(&next, R);
     s->a.perm = carve_ints(&next_int, R);
     s->free_rows = carve_ints(&next_int, R);
