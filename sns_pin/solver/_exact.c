@@ -953,6 +953,8 @@ static void scale_rows(exact_t *e) {
             g[j] = 0.0;
         for (idx b = 0; b < n; b++) {
             double x = row[b];
+            if (x == 0.0)
+                continue; /* a joint's row (a unit vector) is one column of C */
             const double *column = C + b * k;
             for (idx j = 0; j < k; j++)
                 g[j] += x * column[j];
