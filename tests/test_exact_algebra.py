@@ -1,7 +1,8 @@
 """The exact solve's two shortcuts in its dense algebra give the factors and solutions computed the long way.
 
 ``minimise`` (``_exact.c``) keeps the QR of its working rows from one step to the next: a blocking row is
-appended to the factors (``qr_appended``) instead of factoring every row again. ``min_norm`` solves a full-rank,
+appended to the factors (``qr_appended``) instead of factoring every row again, unless it is longer than the
+first pivot ``R_00`` (a fresh QR would pivot it first, and judge rank relative to it). ``min_norm`` solves a full-rank,
 well-conditioned system by a Householder QR (``well_posed``) and leaves the rest to its Jacobi SVD. Both are
 probed here against numpy: the null-space projector of the working rows, their rank, and the minimum-norm
 least-squares solution with the SVD's cut (singular values below ``1e-12 max(1, sigma_max)`` dropped).
@@ -28,7 +29,8 @@ static algebra probe_algebra(void) {
 }
 
 /* The rank of the rows G[:w] (k long) and the projector on their null space into P (k x k): factored afresh,
- * or (appended) the first w - 1 factored, then row w - 1 appended; -1 where those w - 1 lose rank. */
+ * or (appended) the first w - 1 factored, then row w - 1 appended; -1 where those w - 1 lose rank, -2 where
+ * qr_appended refuses row w - 1 (longer than R_00). */
 int64_t projector_of(const double *G, int64_t k, int64_t w, int appended, double *P) {
     algebra a = probe_algebra();
     idx rank;
@@ -36,6 +38,8 @@ int64_t projector_of(const double *G, int64_t k, int64_t w, int appended, double
         if (qr(&a, G, k, k, NULL, w - 1) != w - 1)
             return -1;
         rank = qr_appended(&a, G, k, k, w - 1, w - 1);
+        if (rank < 0)
+            return -2;
     } else
         rank = qr(&a, G, k, k, NULL, w);
     for (idx i = 0; i < k; i++) {
@@ -114,6 +118,8 @@ def test_an_appended_row_gives_the_projector_and_rank_of_factors_made_afresh(pro
     k = int(rng.integers(2, 9))
     w = int(rng.integers(1, k + 1))
     G = rng.normal(size=(w, k)) * rng.uniform(0.1, 10.0, size=(w, 1))
+    if w > 1:  # no longer than the longest of the others, R_00
+        G[-1] *= rng.uniform(0.01, 1.0) * np.linalg.norm(G[:-1], axis=1).max() / np.linalg.norm(G[-1])
     appended_rank, appended = _projector(probe, G, appended=True)
     fresh_rank, fresh = _projector(probe, G, appended=False)
     assert appended_rank == fresh_rank == w
@@ -128,14 +134,31 @@ def test_an_appended_row_in_the_span_of_the_others_adds_no_rank(probe, seed):
     w = int(rng.integers(2, k + 1))
     G = rng.normal(size=(w, k))
     G[-1] = rng.normal(size=w - 1) @ G[:-1]
+    G[-1] *= rng.uniform(0.01, 1.0) * np.linalg.norm(G[:-1], axis=1).max() / np.linalg.norm(G[-1])
     rank, appended = _projector(probe, G, appended=True)
     assert rank == w - 1
     np.testing.assert_allclose(appended, _null_projector(G[:-1]), atol=1e-12)
 
 
+@pytest.mark.parametrize("seed", range(10))
+def test_a_row_longer_than_the_first_pivot_is_factored_afresh(probe, seed):
+    """Appended, ``[1e8, 1e-5, 0]`` after ``[1, 0, 0]`` would be independent to ``RANK`` of ``R_00 = 1``; a fresh
+    QR pivots it first and finds it dependent to ``RANK`` of its own length."""
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(2, 9))
+    w = int(rng.integers(2, k + 1))
+    G = rng.normal(size=(w, k))
+    G[-1] *= rng.uniform(1.01, 1e3) * np.linalg.norm(G[:-1], axis=1).max() / np.linalg.norm(G[-1])
+    assert _projector(probe, G, appended=True)[0] == -2
+    G = np.array([[1.0, 0.0, 0.0], [1e8, 1e-5, 0.0]])
+    assert _projector(probe, G, appended=True)[0] == -2
+    assert _projector(probe, G, appended=False)[0] == 1
+
+
 def test_a_row_appended_to_a_full_set_adds_no_rank(probe):
     rng = np.random.default_rng(3)
     G = rng.normal(size=(6, 5))
+    G[-1] *= 0.5 * np.linalg.norm(G[:-1], axis=1).max() / np.linalg.norm(G[-1])
     rank, appended = _projector(probe, G, appended=True)
     assert rank == 5
     np.testing.assert_allclose(appended, np.zeros((5, 5)), atol=1e-12)

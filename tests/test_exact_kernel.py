@@ -12,12 +12,15 @@ the threshold), and the greedy answer sits within 1e-10 of its bounds, not on th
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from sns_pin import SNSOptions, certificate, solve
 from sns_pin.solver import exact, reference
-from tests.problems import BOX_FAMILIES, FAMILIES, USER_FAMILIES, make_problem, needs_kernel
+from tests.problems import BOX_FAMILIES, FAMILIES, USER_FAMILIES, Problem, make_problem, needs_kernel
 
 pytestmark = needs_kernel  # without the C kernel, solve is the numpy exact solve itself
 
@@ -55,6 +58,17 @@ def test_the_c_exact_solve_agrees_with_the_numpy_one(family, mode):
     ran = [d for d in (_compare(make_problem(seed, family), MODES[mode]) for seed in SEEDS) if d is not None]
     if mode == "optimal":
         assert len(ran) == len(SEEDS)
+
+
+#: Problems on which a change to the C exact solve once left the numpy one (their "why"), from a review.
+REVIEWED = json.loads((Path(__file__).parent / "data" / "exact_review_problems.json").read_text())
+
+
+@pytest.mark.parametrize("name", REVIEWED)
+def test_problems_a_review_found_are_solved_as_numpy_solves_them(name):
+    case = REVIEWED[name]
+    problem = Problem(name, *(np.array(case[key]) for key in ("J", "xdot", "A", "b_min", "b_max")))
+    assert _compare(problem, MODES["optimal"]) is not None, case["why"]
 
 
 def test_converted_arguments_are_finished_in_c_too():

@@ -189,9 +189,12 @@ static idx qr(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w
 /* qr's factors of G_W^T, of full rank w, with row h of G appended as column w: the reflectors applied to it,
  * then the Householder step qr takes where the new column is the only one left (the earlier columns keep
  * their pivoting). The same factorisation in exact arithmetic, in O(k w) instead of O(k w^2). Returns the
- * rank: w where the new column lies in the span of the others (to RANK). */
+ * rank (w where the new column lies in the span of the others, to RANK), or -1 where the new row is longer
+ * than R_00: a fresh qr would pivot it first, and its rank test (relative to its first pivot) would differ. */
 static idx qr_appended(algebra *a, const double *G, idx ld, idx k, idx h, idx w) {
     double *u = a->T + w * k;
+    if (w > 0 && !(sqrt(dot(G + h * ld, G + h * ld, k)) <= fabs(a->diag[0])))
+        return -1;
     memcpy(u, G + h * ld, sizeof(double) * k);
     a->perm[w] = w;
     if (w >= k)
@@ -342,22 +345,10 @@ typedef struct {
     algebra a;
     double *step, *gradient, *rhs; /* K */
     double *rates, *norms;          /* R */
-    double *values;                 /* R: G z, kept by each step */
+    double *heads;                  /* 2 R: the paired rows' products but for the last column, rates then values */
     idx *free_rows;                 /* R */
     idx *sides;                     /* R: at_bounds's */
 } scratch;
-
-/* out = G x over the rows of p: a pair's shared columns once, then each row's last one. */
-static void products(const rows_t *p, const double *x, double *out) {
-    idx k = p->k, ld = p->ld, pairs = p->pairs, last = k - 1;
-    for (idx h = 0; h < pairs; h++) {
-        double head = dot(p->G + h * ld, x, last);
-        out[h] = head + p->G[h * ld + last] * x[last];
-        out[pairs + h] = head + p->G[(pairs + h) * ld + last] * x[last];
-    }
-    for (idx h = 2 * pairs; h < p->r; h++)
-        out[h] = dot(p->G + h * ld, x, k);
-}
 
 /* active_set.minimise: min 1/2 sum_{penalised} (z_i - target_i)^2 over p from the feasible start and the
  * working rows (rows[:count], sides), which may be out's own arrays. */
@@ -379,23 +370,21 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
             marked++;
             single = i;
         }
-    double *rates = s->rates, *values = s->values; /* G step, and G z kept by each step's rates */
     for (idx h = 0; h < r; h++) {
         s->free_rows[h] = 1;
         s->norms[h] = sqrt(dot(G + h * ld, G + h * ld, k));
     }
-    products(p, z, values);
     for (idx i = 0; i < count; i++)
         s->free_rows[out->rows[i]] = 0;
     idx limit = 50 + 10 * (r + k);
     idx factored = -1; /* the working rows a's factors hold at full rank (-1: none): a blocking row appends */
     for (idx pass = 0; pass < limit; pass++) {
-        idx w = out->count, rank;
+        idx w = out->count, rank = -1;
         if (factored == w)
             rank = w; /* a full step: the same working rows */
         else if (factored >= 0 && factored + 1 == w)
             rank = qr_appended(a, G, ld, k, out->rows[factored], factored);
-        else
+        if (rank < 0)
             rank = qr(a, G, ld, k, out->rows, w);
         factored = rank == w ? w : -1;
         for (idx i = 0; i < k; i++)
@@ -495,13 +484,23 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
             out->count--;
             continue;
         }
-        products(p, step, rates);
         idx blocking = -1;
         double nearest = INFINITY, tiny = 1e-13 * size;
+        idx pairs = p->pairs, last = k - 1;
         for (idx h = 0; h < r; h++) {
-            double rate = rates[h], reach = INFINITY;
+            const double *g = G + h * ld;
+            double rate, value, reach = INFINITY;
+            if (h < 2 * pairs) { /* a pair's shared columns once, then each row's last one */
+                double *heads = s->heads + (h < pairs ? h : h - pairs);
+                if (h < pairs)
+                    dot2(g, step, z, last, heads, heads + r);
+                rate = heads[0] + g[last] * step[last];
+                value = heads[r] + g[last] * z[last];
+            } else
+                dot2(g, step, z, k, &rate, &value);
+            s->rates[h] = rate;
             if (s->free_rows[h] && fabs(rate) > tiny * pmax(s->norms[h], 1.0)) {
-                reach = rate > 0.0 ? (p->upper[h] - values[h]) / rate : (p->lower[h] - values[h]) / rate;
+                reach = rate > 0.0 ? (p->upper[h] - value) / rate : (p->lower[h] - value) / rate;
                 reach = reach < 0.0 ? 0.0 : reach; /* NaN stays NaN */
             }
             if (isnan(reach)) { /* numpy's argmin: the first NaN */
@@ -514,15 +513,15 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
                 nearest = reach;
             }
         }
-        double taken = nearest < 1.0 ? nearest : 1.0; /* no blocking row (or NaN): the whole step */
-        for (idx i = 0; i < k; i++)
-            z[i] += taken * step[i];
-        for (idx h = 0; h < r; h++)
-            values[h] += taken * rates[h];
-        if (!(nearest < 1.0))
+        if (blocking < 0 || !(nearest < 1.0)) {
+            for (idx i = 0; i < k; i++)
+                z[i] += step[i];
             continue;
+        }
+        for (idx i = 0; i < k; i++)
+            z[i] += nearest * step[i];
         out->rows[out->count] = blocking;
-        out->sides[out->count] = rates[blocking] > 0.0 ? 1 : -1;
+        out->sides[out->count] = s->rates[blocking] > 0.0 ? 1 : -1;
         out->count++;
         s->free_rows[blocking] = 0;
     }
@@ -638,7 +637,7 @@ static void sizes_of(idx m, idx n, idx c, idx R, idx K, idx big, double *doubles
     double M = (double)m, N = (double)n, C = (double)c, Rd = (double)R, Kd = (double)K;
     *doubles = 2 * M * M + 3 * M + 2 * M * N + N * N + N + 2 * C + C * N + 5 * (C + 1) + (C + 1) * (N + 1) +
                Rd * Kd + 2 * Rd + C * N + 3 * C + 2 * Kd + (double)big + 3 * (Kd + Rd) + Rd * Kd + 2 * Kd +
-               Kd * Rd + 2 * Kd * Kd + Rd + 2 * Rd + Kd + Rd + 2 * Kd + Kd * Rd + 3 * Rd + N * (N + 1) + M * M +
+               Kd * Rd + 2 * Kd * Kd + Rd + 2 * Rd + Kd + Rd + 2 * Kd + Kd * Rd + 4 * Rd + N * (N + 1) + M * M +
                M * N + M;
     *ints = 6 * Rd + 3 * Rd + C + 3 * Rd + M + (Kd + 8) / 8 + 1;
 }
@@ -1205,8 +1204,8 @@ static void infeasible(exact_t *e, double *dq, sns_exact_report *report, double 
     result(e, dq, 0.0, SNS_INFEASIBLE, &e->first, &e->first, NULL, 0, report);
 }
 
-/* exact._Exact._relaxed: the boxes hold some dq (kappa e->zero.z, phase 0's; the error step starts from its rows)
- * but no (s, w) keeps the direction: dq minimises |J dq - xdot|, then |dq|. */
+/* exact._Exact._relaxed: the boxes hold some dq (kappa e->zero.z, phase 0's) but no (s, w) keeps the direction:
+ * dq minimises |J dq - xdot|, then |dq|. */
 static void relaxed(exact_t *e, double *dq, int64_t *active, sns_exact_report *report) {
     idx n = e->n, r = e->r, rank = e->rank, d = e->d;
     /* dq / kappa = V M^{-1} err + d0 / kappa + N w; J dq - task = kappa U err */
@@ -1238,12 +1237,7 @@ static void relaxed(exact_t *e, double *dq, int64_t *active, sns_exact_report *r
         e->vec[j] = 0.0;
     }
     rows_t error_rows = {e->Gr, n, r, n, e->shifted_lo, e->shifted_hi};
-    idx faces = 0; /* phase 0's rows at z (its elastic rows h and r + h are row h), at a bound and independent */
-    for (idx i = 0; i < e->zero.count; i++)
-        if (e->zero.rows[i] < 2 * r)
-            e->candidates[faces++] = e->zero.rows[i] % r;
-    idx count = at_bounds(&e->s, &error_rows, e->zs, e->candidates, faces, e->wrows, e->wsides);
-    minimise(&e->s, &error_rows, e->penalised, e->vec, e->zs, e->wrows, e->wsides, count, &e->first);
+    minimise(&e->s, &error_rows, e->penalised, e->vec, e->zs, NULL, NULL, 0, &e->first);
     const double *err = e->first.z;
     memcpy(e->vec, err, sizeof(double) * rank);
     middle_solve(e, e->vec, 0);
@@ -1465,7 +1459,7 @@ int sns_exact(const double *J, const double *xdot, const double *A, const double
     s->gradient = carve(&next, K);
     s->rhs = carve(&next, K * R);
     s->rates = carve(&next, R);
-    s->values = carve(&next, R);
+    s->heads = carve(&next, 2 * R);
     s->norms = carve(&next, R);
     s->a.perm = carve_ints(&next_int, R);
     s->free_rows = carve_ints(&next_int, R);

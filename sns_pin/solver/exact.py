@@ -130,9 +130,8 @@ class _Exact:
         weights = self._weights(self.slack.size)
         return float(np.max(self.slack / weights, initial=0.0))
 
-    def _phase_zero(self, G, lower, upper, widened: bool = False) -> tuple[np.ndarray, float, list[int]]:
-        """Point of ``G z`` whose largest violation ``t`` is smallest, from ``z = 0``: ``(z, t*, faces)``, with
-        ``faces`` the rows of ``G`` whose elastic rows end in the working set (a warm start for a later phase).
+    def _phase_zero(self, G, lower, upper, widened: bool = False) -> tuple[np.ndarray, float]:
+        """Point of ``G z`` whose largest violation ``t`` is smallest, from ``z = 0``: ``(z, t*)``.
 
         ``widened``: of the boxes each widened by half its tolerance (as a start may lie), so that ``t* = 0``
         wherever some point is inside them to the promised tolerance: a box that excludes 0 by less than its
@@ -151,29 +150,27 @@ class _Exact:
         penalised = np.zeros(k + 1, dtype=bool)
         penalised[k] = True
         end = minimise(rows, lo, hi, penalised, np.zeros(k + 1), start)
-        faces = [h % G.shape[0] for h, _ in end.working if h < 2 * G.shape[0]]
-        return end.z[:k], max(float(end.z[k]), 0.0), faces
+        return end.z[:k], max(float(end.z[k]), 0.0)
 
     # -- the solve ------------------------------------------------------------------------------------------------
     def run(self, greedy: SNSResult | None) -> SNSResult:
         if self.constant_out.any():
-            z, distance, _ = self._phase_zero(self.hat, self.lower, self.upper)
-            return self._infeasible(z, distance)
+            return self._infeasible(*self._phase_zero(self.hat, self.lower, self.upper))
         certified = self._certified(greedy)
         if certified is not None:
             return certified
         G, lower, upper = self._scale_rows()
         start, working = self._start(greedy, G, lower, upper)
         if start is None:  # the boxes first: where they hold no dq at all, no (s, w) needs looking for
-            z, distance, faces = self._phase_zero(self.hat, self.lower, self.upper)
+            z, distance = self._phase_zero(self.hat, self.lower, self.upper)
             if distance > FEASIBLE and (
                 distance > 2.0 * (FEASIBLE + self._widening())
                 or self._phase_zero(self.hat, self.lower, self.upper, widened=True)[1] > FEASIBLE
             ):
                 return self._infeasible(z, distance)  # empty even to the promised tolerance
-            start, distance, _ = self._phase_zero(G, lower, upper)
+            start, distance = self._phase_zero(G, lower, upper)
             if distance > FEASIBLE:
-                return self._relaxed(z, faces)
+                return self._relaxed(z)
             start[0] = min(max(start[0], 0.0), 1.0)
         penalised = np.zeros(G.shape[1], dtype=bool)
         penalised[0] = True
@@ -350,9 +347,8 @@ class _Exact:
         return self.U @ ((self.V.T @ vector) / self.sigma)
 
     # -- boxes that exclude every direction-keeping velocity -------------------------------------------------------
-    def _relaxed(self, z, faces) -> SNSResult:
-        """RELAXED: the boxes hold ``dq = kappa z`` but no ``(s, w)``; ``faces``: phase 0's rows at ``z``, from
-        which the error step starts (those at a bound there and independent)."""
+    def _relaxed(self, z) -> SNSResult:
+        """RELAXED: the boxes hold ``dq = kappa z`` but no ``(s, w)``."""
         # min |J dq - xdot|: dq / kappa = V diag(1/sigma) e + d0 / kappa + N w, J dq - task = kappa U e
         d = self.d0 / self.kappa
         columns = self.V / self.sigma
@@ -361,8 +357,7 @@ class _Exact:
         lower, upper = self.lower - shift, self.upper - shift
         start = np.concatenate([self.sigma * (self.V.T @ z) - self.U.T @ self.task / self.kappa, self.N.T @ z])
         penalised = np.arange(G.shape[1]) < self.rank
-        working = self._at_bounds(G, lower, upper, start, faces)
-        error = minimise(G, lower, upper, penalised, np.zeros(G.shape[1]), start, working)
+        error = minimise(G, lower, upper, penalised, np.zeros(G.shape[1]), start)
         e = error.z[: self.rank]
         shift = shift + self.hat @ (columns @ e)
         G_w = self.hat @ self.N
