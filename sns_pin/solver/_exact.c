@@ -15,10 +15,10 @@
  *  - the active-set method (minimise) factors its working rows by a Householder QR with column pivoting
  *    (rank: |R_jj| > RANK max(1, |R_00|), where active_set.py takes singular values): the step is the
  *    projection of the gradient on the face's null space, applied by the reflectors; the multipliers are
- *    R^{-1} Q^T of the gradient. A blocking row is appended to the factors of the step before (qr_appended),
- *    a row that leaves has them made afresh. Where the working rows lose rank, or the penalised coordinates
- *    are neither all nor one, the minimum-norm least squares (min_norm) take a Householder QR where the
- *    system is well posed, else a Jacobi SVD, as active_set._least_squares;
+ *    R^{-1} Q^T of the gradient. A blocking row is appended to the factors of the step before (qr_appended)
+ *    unless it is longer than R_00; a row that leaves has them made afresh. Where the working rows lose
+ *    rank, or the penalised coordinates are neither all nor one, the minimum-norm least squares (min_norm)
+ *    take a Householder QR where the system is well posed, else a Jacobi SVD, as active_set._least_squares;
  *  - exact._at_bounds's rank test (singular values above INDEPENDENT) is certified from the triangle of
  *    a QR where it can be, else taken from a Jacobi SVD.
  *
