@@ -953,7 +953,7 @@ static void scale_rows(exact_t *e) {
         for (idx b = 0; b < n; b++) {
             double x = row[b];
             if (x == 0.0)
-                continue; /* a joint's row (a unit vector) is one column of C */
+                continue; /* a joint's row (a unit vector) is one row of C */
             const double *column = C + b * k;
             for (idx j = 0; j < k; j++)
                 g[j] += x * column[j];
