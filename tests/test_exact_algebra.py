@@ -61,9 +61,7 @@ int min_norm_of(const double *M, int64_t p, int64_t d, const double *rhs, double
     if (p > d)
         return 0;
     double scratch[64];
-    for (idx i = 0; i < p * d; i++)
-        a.copy[i] = M[i];
-    return well_posed(&a, p, d, rhs, scratch);
+    return well_posed(&a, M, d, p, d, rhs, scratch);
 }
 """
 

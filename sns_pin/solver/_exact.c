@@ -186,6 +186,17 @@ static idx qr(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w
     return rank;
 }
 
+/* x <- Q^T x (transposed) or Q x, Q of qr's rank reflectors. */
+static void reflect(const algebra *a, idx k, idx rank, double *x, int transposed) {
+    for (idx step = 0; step < rank; step++) {
+        idx j = transposed ? step : rank - 1 - step;
+        const double *v = a->T + j * k + j;
+        double along = a->beta[j] * dot(v, x + j, k - j);
+        for (idx r = 0; r < k - j; r++)
+            x[j + r] -= along * v[r];
+    }
+}
+
 /* qr's factors of G_W^T, of full rank w, with row h of G appended as column w: the reflectors applied to it,
  * then the Householder step qr takes where the new column is the only one left (the earlier columns keep
  * their pivoting). The same factorisation in exact arithmetic, in O(k w) instead of O(k w^2). Returns the
@@ -199,12 +210,7 @@ static idx qr_appended(algebra *a, const double *G, idx ld, idx k, idx h, idx w)
     a->perm[w] = w;
     if (w >= k)
         return w;
-    for (idx j = 0; j < w; j++) {
-        const double *v = a->T + j * k + j;
-        double along = a->beta[j] * dot(v, u + j, k - j);
-        for (idx r = 0; r < k - j; r++)
-            u[j + r] -= along * v[r];
-    }
+    reflect(a, k, w, u, 1);
     double size = sqrt(dot(u + w, u + w, k - w));
     if (!(size > RANK * pmax(1.0, w == 0 ? size : fabs(a->diag[0]))))
         return w;
@@ -212,48 +218,37 @@ static idx qr_appended(algebra *a, const double *G, idx ld, idx k, idx h, idx w)
     return w + 1;
 }
 
-/* x <- Q^T x (transposed) or Q x, Q of qr's rank reflectors. */
-static void reflect(const algebra *a, idx k, idx rank, double *x, int transposed) {
-    for (idx step = 0; step < rank; step++) {
-        idx j = transposed ? step : rank - 1 - step;
-        const double *v = a->T + j * k + j;
-        double along = a->beta[j] * dot(v, x + j, k - j);
-        for (idx r = 0; r < k - j; r++)
-            x[j + r] -= along * v[r];
-    }
-}
-
-/* min_norm where M (p x d, p <= d, in a.copy as p rows of d) has full rank p with 1 / |R^{-1}|_F above WELL
- * max(1, |R|_F), so that every singular value is kept (they lie between those bounds, within sqrt(p)): then x
- * = Q [R^{-T} rhs; 0] from the Householder QR M^T = Q R, in O(d p^2) where the Jacobi SVD takes sweeps. The
- * same x in exact arithmetic. Returns 0 where M is not that well posed (x then holds scratch). a.W holds the
- * reflectors' scales, a.sigma R's diagonal; rhs and x (d, not aliased) may be a.y and a.x. */
-static int well_posed(algebra *a, idx p, idx d, const double *rhs, double *x) {
-    double *beta = a->W, *diag = a->sigma, *y = x, frobenius = 0.0;
-    for (idx j = 0; j < p; j++) { /* column j of M^T is a.copy[j * d:] */
-        double *v = a->copy + j * d + j, size = sqrt(dot(v, v, d - j)), head = v[0];
+/* min_norm where M (p x d, p <= d, stride ld) has full rank p with 1 / |R^{-1}|_F above WELL max(1, |R|_F), so
+ * that every singular value is kept (they lie between those bounds, within sqrt(p)): then x = Q [R^{-T} rhs; 0]
+ * from the Householder QR M^T = Q R (qr's steps, unpivoted, on a copy in a.copy), in O(d p^2) where the Jacobi
+ * SVD takes sweeps. The same x in exact arithmetic. Returns 0 where M is not that well posed (x then holds
+ * scratch). a.W holds the reflectors' scales, a.sigma R's diagonal; rhs and x (d, not aliased) may be a.y and
+ * a.x. */
+static int well_posed(algebra *a, const double *M, idx ld, idx p, idx d, const double *rhs, double *x) {
+    algebra q = *a; /* column j of M^T is q.T[j * d:] */
+    q.T = a->copy;
+    q.beta = a->W;
+    q.diag = a->sigma;
+    for (idx j = 0; j < p; j++)
+        memcpy(q.T + j * d, M + j * ld, sizeof(double) * d);
+    for (idx j = 0; j < p; j++) {
+        double size = sqrt(dot(q.T + j * d + j, q.T + j * d + j, d - j));
         if (!(size > 0.0))
             return 0;
-        diag[j] = -copysign(size, head);
-        v[0] = head - diag[j];
-        beta[j] = 2.0 / dot(v, v, d - j);
-        for (idx i = j + 1; i < p; i++) {
-            double *u = a->copy + i * d + j, along = beta[j] * dot(v, u, d - j);
-            for (idx r = 0; r < d - j; r++)
-                u[r] -= along * v[r];
-        }
+        householder_step(&q, d, j, p, size);
     }
-    for (idx j = 0; j < p; j++) { /* |R|_F: R_ij (i < j) is a.copy[j * d + i] */
+    const double *diag = q.diag, *R = q.T; /* R_ij (i < j) is R[j * d + i] */
+    double frobenius = 0.0, inverse = 0.0, *y = x;
+    for (idx j = 0; j < p; j++) {
         frobenius += diag[j] * diag[j];
         for (idx i = 0; i < j; i++)
-            frobenius += a->copy[j * d + i] * a->copy[j * d + i];
+            frobenius += R[j * d + i] * R[j * d + i];
     }
-    double inverse = 0.0; /* |R^{-1}|_F, column by column: R^{-1} e_l by back substitution */
-    for (idx l = 0; l < p; l++)
+    for (idx l = 0; l < p; l++) /* |R^{-1}|_F, column by column: R^{-1} e_l by back substitution */
         for (idx i = l; i >= 0; i--) {
             double value = i == l ? 1.0 : 0.0;
             for (idx j = i + 1; j <= l; j++)
-                value -= a->copy[j * d + i] * y[j];
+                value -= R[j * d + i] * y[j];
             y[i] = value / diag[i];
             inverse += y[i] * y[i];
         }
@@ -262,17 +257,12 @@ static int well_posed(algebra *a, idx p, idx d, const double *rhs, double *x) {
     for (idx j = 0; j < p; j++) { /* R^T y = rhs */
         double value = rhs[j];
         for (idx i = 0; i < j; i++)
-            value -= a->copy[j * d + i] * y[i];
+            value -= R[j * d + i] * y[i];
         y[j] = value / diag[j];
     }
     for (idx r = p; r < d; r++)
         x[r] = 0.0;
-    for (idx j = p - 1; j >= 0; j--) { /* x = H_0 ... H_{p-1} [y; 0] */
-        const double *v = a->copy + j * d + j;
-        double along = beta[j] * dot(v, x + j, d - j);
-        for (idx r = 0; r < d - j; r++)
-            x[j + r] -= along * v[r];
-    }
+    reflect(&q, d, p, x, 0); /* x = Q [y; 0] */
     return 1;
 }
 
@@ -281,22 +271,20 @@ static int well_posed(algebra *a, idx p, idx d, const double *rhs, double *x) {
  * Jacobi SVD of the shorter side. */
 static void min_norm(algebra *a, const double *M, idx p, idx d, idx ld, const double *rhs, double *x) {
     int by_rows = p <= d; /* the Jacobi rows: M's (p of length d), else M^T's (d of length p) */
+    if (by_rows && p > 0 && well_posed(a, M, ld, p, d, rhs, x))
+        return;
+    for (idx j = 0; j < d; j++)
+        x[j] = 0.0;
+    if (p == 0 || d == 0)
+        return;
     idx rows = by_rows ? p : d, width = by_rows ? d : p;
-    for (int attempt = by_rows ? 0 : 1; attempt < 2; attempt++) { /* by QR where well posed, else by the SVD */
-        for (idx j = 0; j < d; j++)
-            x[j] = 0.0;
-        if (p == 0 || d == 0)
-            return;
-        for (idx i = 0; i < p; i++)
-            for (idx j = 0; j < d; j++) {
-                if (by_rows)
-                    a->copy[i * d + j] = M[i * ld + j];
-                else
-                    a->copy[j * p + i] = M[i * ld + j];
-            }
-        if (attempt == 0 && well_posed(a, p, d, rhs, x))
-            return;
-    }
+    for (idx i = 0; i < p; i++)
+        for (idx j = 0; j < d; j++) {
+            if (by_rows)
+                a->copy[i * d + j] = M[i * ld + j];
+            else
+                a->copy[j * p + i] = M[i * ld + j];
+        }
     jacobi(a->copy, rows, width, width, a->W, a->sigma);
     double big = 0.0;
     for (idx j = 0; j < rows; j++)
