@@ -1,4 +1,4 @@
-"""The README's Python snippets run, and its quick-start test command is the one CI runs."""
+"""The Python snippets of the README and the user guide run, and the quick-start test command is CI's."""
 
 from __future__ import annotations
 
@@ -10,22 +10,45 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()
-SNIPPETS = re.findall(r"```python\n(.*?)```", README, flags=re.DOTALL)
+PAGES = {"README.md": README, "docs/guide.md": (ROOT / "docs" / "guide.md").read_text()}
+SNIPPETS = [
+    (page, index, code)
+    for page, text in PAGES.items()
+    for index, code in enumerate(re.findall(r"```python\n(.*?)```", text, flags=re.DOTALL))
+]
 
 
-def test_readme_has_snippets():
-    assert len(SNIPPETS) >= 2
+@pytest.mark.parametrize("page", PAGES)
+def test_page_has_snippets(page):
+    assert sum(name == page for name, _, _ in SNIPPETS) >= 2
 
 
-@pytest.mark.parametrize("index", range(len(SNIPPETS)))
-def test_readme_snippet_runs(index, capsys):
+@pytest.mark.parametrize(("page", "index", "code"), SNIPPETS, ids=[f"{p}-{i}" for p, i, _ in SNIPPETS])
+def test_snippet_runs(page, index, code, capsys):
     cwd = os.getcwd()
     os.chdir(ROOT)
     try:
-        exec(compile(SNIPPETS[index], f"README.md snippet {index}", "exec"), {})
+        exec(compile(code, f"{page} snippet {index}", "exec"), {})
     finally:
         os.chdir(cwd)
     assert capsys.readouterr().out  # each snippet prints what it shows
+
+
+def _anchors(markdown: str) -> set[str]:
+    """GitHub's anchors of a page's headings: lower case, punctuation dropped, spaces as hyphens."""
+    headings = re.findall(r"^#+ (.*)$", markdown, flags=re.MULTILINE)
+    return {re.sub(r"[^\w\- ]", "", heading.lower()).replace(" ", "-") for heading in headings}
+
+
+def test_links_between_the_pages_resolve():
+    """Every relative link of the README and the guide names a file that exists, and a heading of it."""
+    for page, text in PAGES.items():
+        base = (ROOT / page).parent
+        for target, anchor in re.findall(r"\]\(([^)#:]*)(?:#([^)]*))?\)", text):
+            path = (base / target) if target else ROOT / page
+            assert path.exists(), f"{page}: link to {target}"
+            if anchor:
+                assert anchor in _anchors(path.read_text()), f"{page}: no heading #{anchor} in {path.name}"
 
 
 def test_quick_start_has_two_commands_and_ci_runs_the_test_one():
