@@ -1,4 +1,5 @@
-"""The Python snippets of the README and the user guide run, and the quick-start test command is CI's."""
+"""The Python snippets of the README and the user guide run and print what their comments show; the
+quick-start test command is CI's."""
 
 from __future__ import annotations
 
@@ -31,7 +32,11 @@ def test_snippet_runs(page, index, code, capsys):
         exec(compile(code, f"{page} snippet {index}", "exec"), {})
     finally:
         os.chdir(cwd)
-    assert capsys.readouterr().out  # each snippet prints what it shows
+    printed = capsys.readouterr().out.splitlines()
+    shown = re.findall(r"^print\(.*\)\s+# (.*)$", code, flags=re.MULTILINE)
+    assert printed and len(printed) == len(shown), (printed, shown)  # each snippet prints what it shows
+    for line, comment in zip(printed, shown, strict=True):  # a print's comment starts with what it prints
+        assert " ".join(comment.split()).startswith(" ".join(line.split())), f"{page} snippet {index}: {line!r}"
 
 
 def _anchors(markdown: str) -> set[str]:
