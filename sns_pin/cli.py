@@ -172,20 +172,20 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
             f" error {trajectory.level_error[-1, level]:.2e} at the end,"
             f" max {trajectory.level_error[:, level].max():.2e} (m or rad)"
         )
-    if trajectory.control_level == "acceleration":
-        excess, (position_error, velocity_error) = trajectory.excess(), trajectory.prediction_errors()
-        for rows, what in ((trajectory.joint_rows, "joint"), (trajectory.cartesian_rows, "Cartesian")):
-            if rows.size:
-                largest = ", ".join(f"{kind} {max(float(e[rows].max()), 0.0):.2e}" for kind, e in excess.items())
-                console.print(f"  largest {what} violation: {largest}")
-        if trajectory.cartesian_rows.size:
-            rows = trajectory.cartesian_rows
-            console.print(
-                f"  Cartesian prediction error in one period: {position_error[rows].max():.2e} m,"
-                f" {velocity_error[rows].max():.2e} m/s (a position bound can be passed by that much for a step;"
-                " a velocity held at its box is checked at the next state)"
-            )
-    else:
+    excess, (position_error, velocity_error) = trajectory.excess(), trajectory.prediction_errors()
+    for rows, what in ((trajectory.joint_rows, "joint"), (trajectory.cartesian_rows, "Cartesian")):
+        if rows.size:
+            largest = ", ".join(f"{kind} {max(float(e[rows].max()), 0.0):.2e}" for kind, e in excess.items())
+            console.print(f"  largest {what} violation: {largest}")
+    if trajectory.cartesian_rows.size:
+        rows = trajectory.cartesian_rows
+        velocity = "" if velocity_error is None else f", {velocity_error[rows].max():.2e} m/s"
+        checked = "" if velocity_error is None else "; a velocity held at its box is checked at the next state"
+        console.print(
+            f"  Cartesian prediction error in one period: {position_error[rows].max():.2e} m{velocity}"
+            f" (a position bound can be passed by that much for a step{checked})"
+        )
+    if trajectory.control_level != "acceleration":
         console.print(
             f"  largest bound violation of A dq: {_excess(trajectory.a_dot, trajectory.b_min, trajectory.b_max):.2e}"
         )

@@ -43,7 +43,20 @@ def test_simulate_writes_log_and_figures(tmp_path, capsys):
     assert "ran 251 steps" in out and "largest bound violation" in out
     assert (tmp_path / "out" / "trajectory.npz").is_file()
     assert len(list((tmp_path / "out" / "figures").glob("fig*.png"))) == 4
-    assert Trajectory.load(tmp_path / "out" / "trajectory.npz").config == str(config.resolve())
+    trajectory = Trajectory.load(tmp_path / "out" / "trajectory.npz")
+    assert trajectory.config == str(config.resolve())
+    # the limits' summary is the log's: each kind of row and limit, and the Cartesian rows' prediction error
+    excess, (predicted, velocity) = trajectory.excess(), trajectory.prediction_errors()
+    assert velocity is None  # the velocity level predicts positions only
+    for rows, what in ((trajectory.joint_rows, "joint"), (trajectory.cartesian_rows, "Cartesian")):
+        line = out.split(f"largest {what} violation: ")[1].splitlines()[0]
+        shown = dict(item.split() for item in line.split(", "))
+        assert shown.keys() == {"position", "velocity"}
+        for kind, value in shown.items():
+            assert float(value) == pytest.approx(max(excess[kind][rows].max(), 0.0), rel=0.01, abs=1e-300)
+    error = float(out.split("Cartesian prediction error in one period: ")[1].split(" m")[0])
+    assert error == pytest.approx(predicted[trajectory.cartesian_rows].max(), rel=0.01) and 0.0 < error < 1e-5
+    assert predicted[trajectory.joint_rows].max() < 1e-12  # q+ = q + T dq: a joint's prediction is exact
 
 
 def test_view_serves_the_animation_on_localhost():

@@ -48,12 +48,8 @@ def test_the_stack_holds_every_bound_at_every_step(runs):
     assert excess["velocity"].max() <= 1e-9
     if trajectory.control_level == "acceleration":
         assert excess["acceleration"].max() <= 1e-9 * 10.0
-        position_error, _ = trajectory.prediction_errors()
-        assert np.all(excess["position"][cartesian] <= position_error[cartesian])
-    else:  # a Cartesian row holds to its first-order prediction error
-        rows = trajectory.cartesian_rows
-        predicted = trajectory.a[:-1, rows] + trajectory.sampling_time * trajectory.a_dot[:-1, rows]
-        assert excess["position"][cartesian].max() <= np.abs(trajectory.a[1:, rows] - predicted).max()
+    position_error, _ = trajectory.prediction_errors()  # a Cartesian row holds to its one-period prediction error
+    assert np.all(excess["position"][cartesian] <= position_error[cartesian])
     wrist_z = trajectory.row_names.index("wrist.z")
     assert trajectory.a[:, wrist_z].min() >= 0.25 - 1e-6  # the table
 

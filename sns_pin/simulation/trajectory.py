@@ -182,12 +182,15 @@ class Trajectory:
         """How many steps saturated other rows (``active``) than the step before."""
         return int(np.count_nonzero(np.any(self.active[1:] != self.active[:-1], axis=1)))
 
-    def prediction_errors(self) -> tuple[np.ndarray, np.ndarray]:
-        """Acceleration level: the largest one-period prediction error of every row, ``(position, velocity)``
-        each (c,): ``|a⁺ - (a + T a_dot + T²/2 a_ddot)|`` and ``|a_dot⁺ - (a_dot + T a_ddot)|`` (0 for a joint
-        row, whose double integrator is exact, up to rounding; a Cartesian row's own kinematics are
-        second-order accurate)."""
+    def prediction_errors(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """The largest one-period prediction error of every row over the run, ``(position, velocity)``, each (c,)
+        in the rows' units. Acceleration level: ``|a⁺ - (a + T a_dot + T²/2 a_ddot)|`` and
+        ``|a_dot⁺ - (a_dot + T a_ddot)|`` (0 for a joint row, whose double integrator is exact, up to rounding;
+        a Cartesian row's own kinematics are second-order accurate). Velocity level: ``|a⁺ - (a + T a_dot)|``
+        (first order; 0 for a joint row), and ``None`` for the velocity, which is the command itself."""
         T, a, v, u = self.sampling_time, self.a, self.a_dot, self.a_ddot
+        if self.control_level != "acceleration":
+            return np.abs(a[1:] - (a[:-1] + T * v[:-1])).max(axis=0, initial=0.0), None
         position = np.abs(a[1:] - (a[:-1] + T * v[:-1] + T * T / 2 * u[:-1])).max(axis=0, initial=0.0)
         velocity = np.abs(v[1:] - (v[:-1] + T * u[:-1])).max(axis=0, initial=0.0)
         return position, velocity
