@@ -44,10 +44,8 @@ def test_the_wall_rows_are_the_normalised_planes(wall):
 def test_every_wall_row_holds_at_every_step_up_to_the_first_order_prediction(wall):
     _, trajectory = wall
     rows = wall_rows(trajectory)
-    T = trajectory.sampling_time
     assert np.all(trajectory.a_dot >= trajectory.b_min - TOL) and np.all(trajectory.a_dot <= trajectory.b_max + TOL)
-    predicted = trajectory.a[:-1, rows] + T * trajectory.a_dot[:-1, rows]
-    prediction_error = np.abs(trajectory.a[1:, rows] - predicted).max()
+    prediction_error = trajectory.prediction_errors()[0][rows].max()  # |a+ - (a + T a_dot)|
     print(f"largest first-order prediction error of n . p: {prediction_error:.2e} m")
     assert prediction_error < 1e-5
     assert np.all(trajectory.a[:, rows] <= trajectory.position_max[:, rows] + prediction_error)

@@ -44,10 +44,8 @@ def test_the_pose_converges_below_a_millimetre_and_a_tenth_of_a_degree(ur5):
 def test_the_elbow_holds_the_table_and_the_task_is_scaled_meanwhile(ur5):
     _, trajectory = ur5
     row = trajectory.row_names.index("elbow.z")
-    T = trajectory.sampling_time
     assert np.all(trajectory.a_dot >= trajectory.b_min - TOL) and np.all(trajectory.a_dot <= trajectory.b_max + TOL)
-    predicted = trajectory.a[:-1, row] + T * trajectory.a_dot[:-1, row]
-    worst = np.abs(trajectory.a[1:, row] - predicted).max()
+    worst = trajectory.prediction_errors()[0][row]  # |a+ - (a + T a_dot)|
     assert worst < 1e-5 and trajectory.a[:, row].min() >= 0.47 - worst
     held = trajectory.limiting[:, row] | trajectory.active[:, row]
     assert held.sum() > 100 and np.all(trajectory.scale[held] < 1.0)
