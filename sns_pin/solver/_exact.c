@@ -39,6 +39,7 @@
 #define EPS SNS_EPS
 #define MAX_SWEEPS 60
 #define FEASIBLE 1e-14    /* exact.FEASIBLE: a phase-0 distance below this is none */
+#define RESOLVED (2.0 * STEP) /* exact.RESOLVED: nor one below this max(1, |(z, t)|) that leaves rows in their slacks */
 #define RANK 1e-12        /* active_set.RANK: a singular value below this (relative, at least 1) is rank lost */
 #define WELL 1e-8         /* min_norm solves by QR where every singular value is this far (relative) from 0 */
 #define STEP 1e-13        /* active_set.STEP: a shorter step (relative to max(1, |z|)) is none */
@@ -994,13 +995,32 @@ static double phase_zero(exact_t *e, const rows_t *p, int widened, optimum *out)
 }
 
 /* exact._Exact._widening: how far widening the boxes by their slacks can lower phase 0's distance, at most:
- * max_h slack_h / w_h (a point within t + that of the boxes is within t of the widened ones). Where the distance
- * is more than twice that plus FEASIBLE, the widened boxes are empty too, without running their phase 0. */
+ * max_h slack_h / w_h (a point within t + that of the boxes is within t of the widened ones). */
 static double widening(const exact_t *e) {
     double most = 0.0;
     for (idx h = 0; h < e->r; h++)
         most = pmax(most, e->slack[h] / weight_of(e, h));
     return most;
+}
+
+/* exact._Exact._none: the phase-0 distance below which there is none, phase 0 ending at out.z ((z, t), k + 1
+ * long): FEASIBLE, or up to RESOLVED max(1, |(z, t)|) as long as t leaves every row within its slack (a row's
+ * violation is w_h t). */
+static double none_below(const exact_t *e, const optimum *out, idx k) {
+    double narrowest = INFINITY;
+    for (idx h = 0; h < e->r; h++)
+        narrowest = pmin(narrowest, e->slack[h] / weight_of(e, h));
+    return pmax(FEASIBLE, pmin(RESOLVED * pmax(1.0, length(out->z, k + 1)), narrowest));
+}
+
+/* exact._Exact._empty: whether the boxes (hat) hold no point even to their tolerance, where phase 0 over them
+ * ended at distance above none: beyond what widening can close, else by phase 0 over the widened
+ * boxes (into e->first; e->zero keeps the first run's point). */
+static int empty(exact_t *e, const rows_t *hat, double distance, double none) {
+    if (distance > 2.0 * (none + widening(e)))
+        return 1;
+    double widened = phase_zero(e, hat, 1, &e->first);
+    return widened > none_below(e, &e->first, hat->k);
 }
 
 /* exact._Exact._inside: whether Gs z lies in the boxes, each widened by half its tolerance. */
@@ -1312,13 +1332,13 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     rows_t scale = {e->Gs, k, r + 1, k, e->lo, e->hi};
     idx working = start_of(e, greedy);
     if (working < 0) { /* the boxes first: where they hold no dq at all, no (s, w) needs looking for */
-        double distance = phase_zero(e, &hat, 0, &e->zero);
-        if (distance > FEASIBLE &&
-            (distance > 2.0 * (FEASIBLE + widening(e)) || phase_zero(e, &hat, 1, &e->first) > FEASIBLE)) {
+        double distance = phase_zero(e, &hat, 0, &e->zero), none = none_below(e, &e->zero, n);
+        if (distance > none && empty(e, &hat, distance, none)) {
             infeasible(e, dq, report, distance); /* empty even to the promised tolerance; e->zero kept */
             return;
         }
-        if (phase_zero(e, &scale, 0, &e->first) > FEASIBLE) {
+        distance = phase_zero(e, &scale, 0, &e->first);
+        if (distance > none_below(e, &e->first, k)) {
             relaxed(e, dq, active, report);
             return;
         }

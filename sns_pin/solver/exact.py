@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sns_pin.solver.active_set import Optimum, least_squares, minimise
+from sns_pin.solver.active_set import STEP, Optimum, least_squares, minimise
 from sns_pin.solver.numerics import (
     CERTIFIED,
     CERTIFIED_RANK,
@@ -48,6 +48,10 @@ UNREACHABLE = 1e100
 FULL = 1e-12
 #: A phase-0 distance below this (in units of the problem's size) is no distance: a start is found.
 FEASIBLE = 1e-14
+#: Nor is one below this times ``max(1, |(z, t)|)``, phase 0's end point, where that leaves every row within its
+#: slack: the active-set method takes no step shorter than ``STEP max(1, |z|)``, so phase 0 resolves its
+#: distance to about that, and below it ``t`` can be rounding (an equality row, dependent rows at a vertex).
+RESOLVED = 2.0 * STEP
 
 
 class _Exact:
@@ -124,14 +128,28 @@ class _Exact:
 
     def _widening(self) -> float:
         """How far widening the boxes by their slacks can lower phase 0's distance, at most: ``max_h slack_h /
-        w_h`` (a point within ``t`` plus that of the boxes is within ``t`` of the widened ones). Where the
-        distance is more than twice that plus ``FEASIBLE``, the widened boxes are empty too, without their
-        phase 0."""
+        w_h`` (a point within ``t`` plus that of the boxes is within ``t`` of the widened ones)."""
         weights = self._weights(self.slack.size)
         return float(np.max(self.slack / weights, initial=0.0))
 
-    def _phase_zero(self, G, lower, upper, widened: bool = False) -> tuple[np.ndarray, float]:
-        """Point of ``G z`` whose largest violation ``t`` is smallest, from ``z = 0``: ``(z, t*)``.
+    def _none(self, end_point: np.ndarray) -> float:
+        """The phase-0 distance below which there is none, phase 0 ending at ``end_point`` ``(z, t)``: FEASIBLE,
+        or up to RESOLVED ``max(1, |(z, t)|)`` as long as ``t`` leaves every row within its slack (a row's
+        violation is ``w_h t``)."""
+        narrowest = float(np.min(self.slack / self._weights(self.slack.size), initial=np.inf))
+        return max(FEASIBLE, min(RESOLVED * max(1.0, length(end_point)), narrowest))
+
+    def _empty(self, distance: float, none: float) -> bool:
+        """Whether the boxes hold no point even to their tolerance, where phase 0 over them ended at ``distance``
+        above ``none``: beyond what widening can close, else by phase 0 over the widened boxes."""
+        if distance > 2.0 * (none + self._widening()):
+            return True
+        _, widened, widened_none = self._phase_zero(self.hat, self.lower, self.upper, widened=True)
+        return widened > widened_none
+
+    def _phase_zero(self, G, lower, upper, widened: bool = False) -> tuple[np.ndarray, float, float]:
+        """Point of ``G z`` whose largest violation ``t`` is smallest, from ``z = 0``: ``(z, t*, none)``, ``none``
+        the distance below which ``t*`` is none (:meth:`_none`).
 
         ``widened``: of the boxes each widened by half its tolerance (as a start may lie), so that ``t* = 0``
         wherever some point is inside them to the promised tolerance: a box that excludes 0 by less than its
@@ -150,26 +168,23 @@ class _Exact:
         penalised = np.zeros(k + 1, dtype=bool)
         penalised[k] = True
         end = minimise(rows, lo, hi, penalised, np.zeros(k + 1), start)
-        return end.z[:k], max(float(end.z[k]), 0.0)
+        return end.z[:k], max(float(end.z[k]), 0.0), self._none(end.z)
 
     # -- the solve ------------------------------------------------------------------------------------------------
     def run(self, greedy: SNSResult | None) -> SNSResult:
         if self.constant_out.any():
-            return self._infeasible(*self._phase_zero(self.hat, self.lower, self.upper))
+            return self._infeasible(*self._phase_zero(self.hat, self.lower, self.upper)[:2])
         certified = self._certified(greedy)
         if certified is not None:
             return certified
         G, lower, upper = self._scale_rows()
         start, working = self._start(greedy, G, lower, upper)
         if start is None:  # the boxes first: where they hold no dq at all, no (s, w) needs looking for
-            z, distance = self._phase_zero(self.hat, self.lower, self.upper)
-            if distance > FEASIBLE and (
-                distance > 2.0 * (FEASIBLE + self._widening())
-                or self._phase_zero(self.hat, self.lower, self.upper, widened=True)[1] > FEASIBLE
-            ):
+            z, distance, none = self._phase_zero(self.hat, self.lower, self.upper)
+            if distance > none and self._empty(distance, none):
                 return self._infeasible(z, distance)  # empty even to the promised tolerance
-            start, distance = self._phase_zero(G, lower, upper)
-            if distance > FEASIBLE:
+            start, distance, none = self._phase_zero(G, lower, upper)
+            if distance > none:
                 return self._relaxed(z)
             start[0] = min(max(start[0], 0.0), 1.0)
         penalised = np.zeros(G.shape[1], dtype=bool)
