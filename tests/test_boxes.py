@@ -113,22 +113,25 @@ def test_boxes_apart_by_their_tolerance_are_not_empty(solver, mode):
 
 
 #: Boxes that meet, where phase 0 ends a rounding's distance above 0 (equality rows, rows dependent at a
-#: vertex): from an adversarial review's generator, each once answered INFEASIBLE (their "why").
+#: vertex) or measures it in rows' units that span many orders: from an adversarial review's generator
+#: (``benchmarks/promise_audit.py``), each once answered INFEASIBLE (their "why").
 MEETING = json.loads((Path(__file__).parent / "data" / "meeting_boxes.json").read_text())
 
 
 @pytest.mark.parametrize("solver", ["C", "numpy reference"])
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("name", MEETING)
-def test_boxes_that_meet_through_equality_rows_are_not_empty(name, mode, solver):
-    """Phase 0's distance counts as none below what its steps resolve (``exact.RESOLVED`` of ``|(z, t)|``)
-    where that leaves every row within its slack: with an absolute 1e-14 these were INFEASIBLE."""
+def test_boxes_that_meet_are_not_called_empty(name, mode, solver):
+    """Phase 0's distance is none below what its steps resolve (``exact.RESOLVED`` of ``|(z, t)|``) where that
+    leaves every row within its slack, and rows whose lengths spread beyond ``exact.SPREAD`` are measured per
+    unit row first: with neither, these were INFEASIBLE. Every bound holds (HiGHS: the boxes meet)."""
     from sns_pin.solver import reference
 
     case = MEETING[name]
     problem = Problem(name, *(np.array(case[key], dtype=float) for key in ("J", "xdot", "A", "b_min", "b_max")))
-    assert box_violation(problem) == 0.0, "HiGHS finds a point in every box"
+    assert box_violation(problem) <= 0.0, "HiGHS finds a point in every box"
     run = solve if solver == "C" else reference.solve
     result = run(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max, options=MODES[mode])
     assert result.status is not SNSStatus.INFEASIBLE, case["why"]
-    _check(problem, MODES[mode], {})
+    a_dot = problem.A @ result.dq
+    assert np.all(np.maximum(problem.b_min - a_dot, a_dot - problem.b_max) <= bound_tolerance(problem, dq=result.dq))

@@ -40,6 +40,7 @@
 #define MAX_SWEEPS 60
 #define FEASIBLE 1e-14    /* exact.FEASIBLE: a phase-0 distance below this is none */
 #define RESOLVED (2.0 * STEP) /* exact.RESOLVED: nor one below this max(1, |(z, t)|) that leaves rows in their slacks */
+#define SPREAD 1e6        /* exact.SPREAD: rows' lengths spread wider: phase 0 first measures per unit row */
 #define RANK 1e-12        /* active_set.RANK: a singular value below this (relative, at least 1) is rank lost */
 #define WELL 1e-8         /* min_norm solves by QR where every singular value is this far (relative) from 0 */
 #define STEP 1e-13        /* active_set.STEP: a shorter step (relative to max(1, |z|)) is none */
@@ -599,6 +600,7 @@ typedef struct {
     idx rank, d, r; /* rank(J), d = n - rank columns of N, r rows of nonzero length */
     int singular;
     double kappa, weight; /* weight: the median |A_h| of the rows (exact._weights) */
+    int units;            /* phase 0's violation in the rows' own units (1) or per unit row (exact.own_units) */
     double *Ut, *sigma, *Vt, *Nt; /* rank x m, rank, rank x n, d x n: U^T, sigma, V^T, N^T */
     double *Rm;                   /* m x m: R of J^T = Q R where the middle factor is R^T (triangular) */
     int triangular;               /* J = U M V^T with M = R^T, U = I (1), or M = diag(sigma) (0) */
@@ -911,6 +913,12 @@ static int setup(exact_t *e, double bound_tol, double *reach) {
     e->r = r;
     for (idx i = 0; i < r; i++)
         reach[i] = e->norms[e->rows[i]];
+    double shortest = INFINITY, longest = 0.0;
+    for (idx i = 0; i < r; i++) {
+        shortest = pmin(shortest, reach[i]);
+        longest = pmax(longest, reach[i]);
+    }
+    e->units = r == 0 || longest <= SPREAD * shortest;
     e->weight = r > 0 ? median_of(reach, r) : 1.0;
     for (idx i = 0; i < r; i++) {
         idx h = e->rows[i];
@@ -957,8 +965,11 @@ static void scale_rows(exact_t *e) {
     e->slack[r] = 0.0;
 }
 
-/* exact._Exact._weights: w_h = median |A| / |A_h| of box row h (h < e->r), 1 for a row beyond them. */
-static inline double weight_of(const exact_t *e, idx h) { return h < e->r ? e->weight / e->norms[e->rows[h]] : 1.0; }
+/* exact._Exact._weights: w_h = median |A| / |A_h| of box row h (h < e->r) in the rows' own units (e->units),
+ * else 1; 1 for a row beyond them. */
+static inline double weight_of(const exact_t *e, idx h) {
+    return h < e->r && e->units ? e->weight / e->norms[e->rows[h]] : 1.0;
+}
 
 /* exact._Exact._phase_zero: the point z of p whose largest violation t (in the rows' own units) is smallest,
  * from z = 0 (into out.z, with t at z[k]), by the elastic rows G z - w t <= upper, G z + w t >= lower, t >= 0;
@@ -1325,6 +1336,7 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     report->scale_bound = 0.0;
     rows_t hat = {e->hat, n, r, n, e->lower, e->upper};
     if (constant_out) {
+        e->units = 1;
         infeasible(e, dq, report, phase_zero(e, &hat, 0, &e->zero));
         return;
     }
@@ -1333,8 +1345,15 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     idx working = start_of(e, greedy);
     if (working < 0) { /* the boxes first: where they hold no dq at all, no (s, w) needs looking for */
         double distance = phase_zero(e, &hat, 0, &e->zero), none = none_below(e, &e->zero, n);
-        if (distance > none && empty(e, &hat, distance, none)) {
-            infeasible(e, dq, report, distance); /* empty even to the promised tolerance; e->zero kept */
+        int apart = distance > none && empty(e, &hat, distance, none); /* even to the promised tolerance */
+        if (apart && !e->units) { /* again in the rows' own units (SPREAD) */
+            e->units = 1;
+            distance = phase_zero(e, &hat, 0, &e->zero);
+            none = none_below(e, &e->zero, n);
+            apart = distance > none && empty(e, &hat, distance, none);
+        }
+        if (apart) {
+            infeasible(e, dq, report, distance); /* from e->zero's point */
             return;
         }
         distance = phase_zero(e, &scale, 0, &e->first);

@@ -52,6 +52,11 @@ FEASIBLE = 1e-14
 #: slack: the active-set method takes no step shorter than ``STEP max(1, |z|)``, so phase 0 resolves its
 #: distance to about that, and below it ``t`` can be rounding (an equality row, dependent rows at a vertex).
 RESOLVED = 2.0 * STEP
+#: Where the rows' lengths spread wider than this (longest over shortest), phase 0 first measures the violation
+#: per unit row: in the rows' own units its elastic column would span as many orders, and its rounding would
+#: decide whether the boxes meet. Where that says they do not, phase 0 runs again in the rows' own units, whose
+#: least violation an INFEASIBLE answer returns (and which may find that they meet after all).
+SPREAD = 1e6
 
 
 class _Exact:
@@ -94,6 +99,8 @@ class _Exact:
         self.lower = np.where(lower < -UNREACHABLE, -np.inf, lower)  # beyond reach: no bound
         self.upper = np.where(upper > UNREACHABLE, np.inf, upper)
         self.slack = tol[self.rows] / 2 / scale  # a start may lie this far outside
+        kept = norms[self.rows]
+        self.own_units = bool(kept.size == 0 or kept.max() <= SPREAD * kept.min())  # phase 0's measure (SPREAD)
         constant = np.ones(A.shape[0], dtype=bool)
         constant[self.rows] = False
         self.constant_out = constant & ((b_min - tol > 0.0) | (b_max + tol < 0.0))
@@ -121,9 +128,10 @@ class _Exact:
         return rows, lo, hi
 
     def _weights(self, count: int) -> np.ndarray:
-        """``w_h = median |A| / |A_h|`` of the box rows, 1 for a row beyond them (``0 <= s <= 1``)."""
+        """``w_h = median |A| / |A_h|`` of the box rows (a violation in their own units) where ``own_units``,
+        else 1 (per unit row); 1 for a row beyond them (``0 <= s <= 1``)."""
         norms = self.norms[self.rows]
-        weights = np.median(norms) / norms if norms.size else norms
+        weights = np.median(norms) / norms if self.own_units and norms.size else np.ones(norms.size)
         return np.concatenate([weights, np.ones(count - weights.size)])
 
     def _widening(self) -> float:
@@ -155,7 +163,7 @@ class _Exact:
         wherever some point is inside them to the promised tolerance: a box that excludes 0 by less than its
         tolerance is no empty box. Only that test is widened, where the exact boxes seem empty; the starts
         of the later phases come from the exact boxes (a scale must not rise beyond the LP's by the
-        tolerance).
+        tolerance). The violation is in the rows' units or per unit row (``own_units``, :meth:`_weights`).
         """
         k = G.shape[1]
         if widened:
@@ -173,6 +181,7 @@ class _Exact:
     # -- the solve ------------------------------------------------------------------------------------------------
     def run(self, greedy: SNSResult | None) -> SNSResult:
         if self.constant_out.any():
+            self.own_units = True
             return self._infeasible(*self._phase_zero(self.hat, self.lower, self.upper)[:2])
         certified = self._certified(greedy)
         if certified is not None:
@@ -181,8 +190,13 @@ class _Exact:
         start, working = self._start(greedy, G, lower, upper)
         if start is None:  # the boxes first: where they hold no dq at all, no (s, w) needs looking for
             z, distance, none = self._phase_zero(self.hat, self.lower, self.upper)
-            if distance > none and self._empty(distance, none):
-                return self._infeasible(z, distance)  # empty even to the promised tolerance
+            empty = distance > none and self._empty(distance, none)  # even to the promised tolerance
+            if empty and not self.own_units:  # again in the rows' own units (SPREAD)
+                self.own_units = True
+                z, distance, none = self._phase_zero(self.hat, self.lower, self.upper)
+                empty = distance > none and self._empty(distance, none)
+            if empty:
+                return self._infeasible(z, distance)
             start, distance, none = self._phase_zero(G, lower, upper)
             if distance > none:
                 return self._relaxed(z)
@@ -384,7 +398,7 @@ class _Exact:
 
     def _infeasible(self, z: np.ndarray, distance: float) -> SNSResult:
         """INFEASIBLE: ``dq`` minimises the largest violation (in the rows' units), then ``|dq|``; from phase 0
-        over the boxes, ``(z, distance)``."""
+        over the boxes in the rows' own units, ``(z, distance)``."""
         rows = self.hat
         widening = distance * self._weights(rows.shape[0])
         lower, upper = self.lower - widening, self.upper + widening
