@@ -971,8 +971,9 @@ static inline double weight_of(const exact_t *e, idx h) {
     return h < e->r && e->units ? e->weight / e->norms[e->rows[h]] : 1.0;
 }
 
-/* exact._Exact._phase_zero: the point z of p whose largest violation t (in the rows' own units) is smallest,
- * from z = 0 (into out.z, with t at z[k]), by the elastic rows G z - w t <= upper, G z + w t >= lower, t >= 0;
+/* exact._Exact._phase_zero: the point z of p whose largest violation t (in the rows' own units, or per unit row:
+ * weight_of) is smallest, from z = 0 (into out.z, with t at z[k]), by the elastic rows G z - w t <= upper,
+ * G z + w t >= lower, t >= 0;
  * widened: of the boxes each widened by its slack (half its tolerance), as a start may lie. Returns t* >= 0. */
 static double phase_zero(exact_t *e, const rows_t *p, int widened, optimum *out) {
     idx r = p->r, k = p->k, K = k + 1;
@@ -1351,6 +1352,7 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
             distance = phase_zero(e, &hat, 0, &e->zero);
             none = none_below(e, &e->zero, n);
             apart = distance > none && empty(e, &hat, distance, none);
+            e->units = apart; /* they meet after all: the later phases per unit row, as without a rerun */
         }
         if (apart) {
             infeasible(e, dq, report, distance); /* from e->zero's point */

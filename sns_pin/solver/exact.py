@@ -117,8 +117,9 @@ class _Exact:
     def _elastic(self, G, lower, upper):
         """Rows of ``(z, t)``: ``G z - w t <= upper``, ``G z + w t >= lower``, ``t >= 0`` (last row).
 
-        ``w_h`` makes ``t`` a violation in the rows' own units (a row's normalised excess is its violation
-        over ``|A_h| kappa``), the same for every row; the row ``0 <= s <= 1`` of the scale problem has 1.
+        ``w_h`` (:meth:`_weights`) makes ``t`` a violation in the rows' own units (a row's normalised excess is
+        its violation over ``|A_h| kappa``), the same for every row, or per unit row (``w_h = 1``) where their
+        lengths spread beyond SPREAD; the row ``0 <= s <= 1`` of the scale problem has 1.
         """
         k = G.shape[1]
         column = self._weights(G.shape[0])[:, None]
@@ -195,6 +196,7 @@ class _Exact:
                 self.own_units = True
                 z, distance, none = self._phase_zero(self.hat, self.lower, self.upper)
                 empty = distance > none and self._empty(distance, none)
+                self.own_units = empty  # they meet after all: the later phases per unit row, as without a rerun
             if empty:
                 return self._infeasible(z, distance)
             start, distance, none = self._phase_zero(G, lower, upper)
