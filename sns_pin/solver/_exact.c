@@ -911,10 +911,9 @@ static int setup(exact_t *e, double bound_tol, double *reach) {
             constant_out |= lo - e->tol[h] > 0.0 || hi + e->tol[h] < 0.0;
     }
     e->r = r;
-    for (idx i = 0; i < r; i++)
-        reach[i] = e->norms[e->rows[i]];
     double shortest = INFINITY, longest = 0.0;
     for (idx i = 0; i < r; i++) {
+        reach[i] = e->norms[e->rows[i]];
         shortest = pmin(shortest, reach[i]);
         longest = pmax(longest, reach[i]);
     }
@@ -1026,9 +1025,11 @@ static double none_below(const exact_t *e, const optimum *out, idx k) {
 }
 
 /* exact._Exact._empty: whether the boxes (hat) hold no point even to their tolerance, where phase 0 over them
- * ended at distance above none: beyond what widening can close, else by phase 0 over the widened
+ * ended at distance: not at none or below, yes beyond what widening can close, else by phase 0 over the widened
  * boxes (into e->first; e->zero keeps the first run's point). */
 static int empty(exact_t *e, const rows_t *hat, double distance, double none) {
+    if (!(distance > none))
+        return 0;
     if (distance > 2.0 * (none + widening(e)))
         return 1;
     double widened = phase_zero(e, hat, 1, &e->first);
@@ -1346,12 +1347,12 @@ static void run(exact_t *e, const sns_start *greedy, double *dq, int64_t *active
     idx working = start_of(e, greedy);
     if (working < 0) { /* the boxes first: where they hold no dq at all, no (s, w) needs looking for */
         double distance = phase_zero(e, &hat, 0, &e->zero), none = none_below(e, &e->zero, n);
-        int apart = distance > none && empty(e, &hat, distance, none); /* even to the promised tolerance */
+        int apart = empty(e, &hat, distance, none); /* even to the promised tolerance */
         if (apart && !e->units) { /* again in the rows' own units (SPREAD) */
             e->units = 1;
             distance = phase_zero(e, &hat, 0, &e->zero);
             none = none_below(e, &e->zero, n);
-            apart = distance > none && empty(e, &hat, distance, none);
+            apart = empty(e, &hat, distance, none);
             e->units = apart; /* they meet after all: the later phases per unit row, as without a rerun */
         }
         if (apart) {

@@ -149,8 +149,10 @@ class _Exact:
         return max(FEASIBLE, min(RESOLVED * max(1.0, length(end_point)), narrowest))
 
     def _empty(self, distance: float, none: float) -> bool:
-        """Whether the boxes hold no point even to their tolerance, where phase 0 over them ended at ``distance``
-        above ``none``: beyond what widening can close, else by phase 0 over the widened boxes."""
+        """Whether the boxes hold no point even to their tolerance, where phase 0 over them ended at ``distance``:
+        not at ``none`` or below, yes beyond what widening can close, else by phase 0 over the widened boxes."""
+        if not distance > none:
+            return False
         if distance > 2.0 * (none + self._widening()):
             return True
         _, widened, widened_none = self._phase_zero(self.hat, self.lower, self.upper, widened=True)
@@ -191,11 +193,11 @@ class _Exact:
         start, working = self._start(greedy, G, lower, upper)
         if start is None:  # the boxes first: where they hold no dq at all, no (s, w) needs looking for
             z, distance, none = self._phase_zero(self.hat, self.lower, self.upper)
-            empty = distance > none and self._empty(distance, none)  # even to the promised tolerance
+            empty = self._empty(distance, none)  # even to the promised tolerance
             if empty and not self.own_units:  # again in the rows' own units (SPREAD)
                 self.own_units = True
                 z, distance, none = self._phase_zero(self.hat, self.lower, self.upper)
-                empty = distance > none and self._empty(distance, none)
+                empty = self._empty(distance, none)
                 self.own_units = empty  # they meet after all: the later phases per unit row, as without a rerun
             if empty:
                 return self._infeasible(z, distance)
