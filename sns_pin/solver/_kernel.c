@@ -1095,12 +1095,12 @@ static void normal_solve(const double *restrict F, idx m, const double *restrict
  * the SVD M = V diag(sigma) U^T) and J dq_N, whose lam = F F^T (s task - J dq_N) is the velocity's task
  * multiplier (s d_task + d_null = dq_N + Z M^T lam), and for the row k that gives the candidate's scale
  * (k >= 0), M Z^T A_k, whose F F^T is the task part of A_k's dependency on [J; A_S]. A pass whose M lost
- * rank proves nothing. Overwrites w->y. */
-static ALWAYS_INLINE void keep_proof(const sns_work *w, int product, const double *A, idx m, idx n, idx first,
-                                     pinv_t factors, idx index, idx k) {
+ * rank proves nothing. Returns whether it left row_in_null's y (and scratch) of row k. */
+static ALWAYS_INLINE int keep_proof(const sns_work *w, int product, const double *A, idx m, idx n, idx first,
+                                    pinv_t factors, idx index, idx k) {
     w->provable[index] = factors.rank == m && m <= n - first;
     if (!w->provable[index])
-        return;
+        return 0;
     double *F = w->proof_factor + index * m * m;
     if (factors.by == BY_SVD)
         for (idx i = 0; i < m; i++)
@@ -1110,11 +1110,12 @@ static ALWAYS_INLINE void keep_proof(const sns_work *w, int product, const doubl
         memcpy(F, w->R_inv, sizeof(double) * m * m);
     memcpy(w->proof_rhs + index * m, w->rhs, sizeof(double) * m);
     if (k < 0)
-        return;
+        return 0;
     idx free = n - first;
     row_in_null(w, product, A + k * n, w->unit[k], n, first); /* y = Z^T A_k */
     for (idx i = 0; i < m; i++)
         w->proof_row[index * m + i] = dot(w->M + i * n + first, w->y, free);
+    return 1;
 }
 
 /* out[:S] = Q_S^T x: x along the directions q_0..q_{S-1} that the saturations took (rows of B, or the product
@@ -1205,11 +1206,13 @@ static void prove(const sns_work *w, int product, const double *J, const double 
             return;
         sides[i] = up ? 1 : -1;
     }
-    for (idx i = 0; i < S; i++) { /* T: row i is A_{h_i} along q_0..q_i */
-        along_saturated(w, product, n, i + 1, A + active[i] * n, x);
-        for (idx j = 0; j < i + 1; j++)
-            w->T[i * n + j] = x[j];
-        if (!(fabs(x[i]) > 0.0))
+    for (idx i = 0; i < S; i++) { /* T: row i is A_{h_i} along q_0..q_i (the loop's, in product form) */
+        if (!product) {
+            along_saturated(w, product, n, i + 1, A + active[i] * n, x);
+            for (idx j = 0; j < i + 1; j++)
+                w->T[i * n + j] = x[j];
+        }
+        if (!(fabs(w->T[i * n + i]) > 0.0))
             return;
     }
     const double *F = w->proof_factor + index * m * m;
@@ -1409,20 +1412,29 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
             solved = 1;
             break;
         }
+        int in_null = 0; /* y = Z^T A_h already: keep_proof's row k is h */
         if (intervals.highest >= intervals.lowest) { /* E6: a scale keeps every row inside */
             w.limits[candidates] = intervals.exact_row;
             if (proof != NULL)
-                keep_proof(&w, product, A, m, n, first, factors, candidates, intervals.exact_row);
+                in_null = keep_proof(&w, product, A, m, n, first, factors, candidates, intervals.exact_row) &&
+                          intervals.exact_row == h;
             store_candidate(&w, n, candidates++, intervals, first);
         }
         idx unit = w.unit[h];
         const double *a_h = A + h * n;
-        row_in_null(&w, product, a_h, unit, n, first);
+        if (!in_null)
+            row_in_null(&w, product, a_h, unit, n, first);
         double size = length(w.y, k);
         if (k == 0 || !(size > dependence_tol * w.norm[h]))
             break; /* E11: row h is fixed by the saturated rows, a conflict */
         double value = crossed_bound(&w, b_min, b_max, h);
+        double *saturated_row = w.T + first * n; /* prove's T row `first`, in product form */
+        if (proof != NULL && product)
+            memcpy(saturated_row, w.scratch, sizeof(double) * n); /* A_h along q_0.. q_{first-1}, then y */
         saturate(&w, product, m, n, first, a_h, unit, size, value);
+        if (proof != NULL && product) /* along q_first: the new reflector on y, as along_saturated takes it */
+            saturated_row[first] -= dot(w.B + first * n + first, saturated_row + first, k) * w.reflect[first] *
+                                    w.B[first * n + first];
         active[first] = h;
         w.free_rows[h] = 0;
         first++;
