@@ -9,7 +9,9 @@ turns (greedy ``solve``, ``solve`` with ``SNSOptions(optimal=True)``, daqp's cal
 beforehand, the fastest direct QP call of ``vs_qp.py``), ``--rounds`` calls each. A group's time is the
 median of its problems' medians, in microseconds. ``daqp fails`` counts the problems where daqp reports
 no solution (empty boxes: SNS then returns the velocity of least violation). ``greedy < s*`` counts those
-where the optimal mode's scale is above the greedy one's (it then runs the exact solve).
+where the optimal mode's scale is above the greedy one's (it then runs the exact solve). ``daqp = SNS``
+counts those where daqp's velocity is the optimal mode's to ``SAME`` relative: where the task cannot keep its
+direction (RELAXED), SNS's answer is the QP's own, and the two solve the same problem.
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ from sns_pin import SNSOptions, solve
 
 OPTIMAL = SNSOptions(optimal=True)
 QP = DIRECT["daqp"]
+#: daqp's velocity is SNS's where they differ by at most this, relative to SNS's (daqp's ``1e-6 |dq|^2``
+#: moves its answer by about that much).
+SAME = 1e-4
 
 
 def _medians(problem, prepared, rounds: int) -> tuple[float, float, float]:
@@ -58,17 +63,18 @@ def main() -> None:
         greedy = solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
         optimal = solve(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max, options=OPTIMAL)
         prepared = QP.prepare(problem)
-        raised, failed = optimal.scale > greedy.scale + 1e-9, QP.call(*prepared) is None
-        groups[greedy.status.value].append((problem, prepared, raised, failed))
+        qp = QP.call(*prepared)
+        raised, failed = optimal.scale > greedy.scale + 1e-9, qp is None
+        same = not failed and np.linalg.norm(qp - optimal.dq) <= SAME * max(np.linalg.norm(optimal.dq), 1e-300)
+        groups[greedy.status.value].append((problem, prepared, raised, failed, same))
     print(f"{machine()}; {args.scene}, {rounds} rounds; medians in us")
-    print(f"{'status':11} {'count':>5} {'greedy < s*':>11} {'daqp fails':>10} {'greedy':>8} {'optimal':>8} "
-          f"{'daqp call':>9} {'call / optimal':>14}")  # fmt: skip
+    print(f"{'status':11} {'count':>5} {'greedy < s*':>11} {'daqp fails':>10} {'daqp = SNS':>10} {'greedy':>8} "
+          f"{'optimal':>8} {'daqp call':>9} {'call / optimal':>14}")  # fmt: skip
     for status, members in sorted(groups.items()):
-        times = np.array([_medians(problem, prepared, rounds) for problem, prepared, _, _ in members])
+        times = np.array([_medians(problem, prepared, rounds) for problem, prepared, *_ in members])
         greedy, optimal, qp = np.median(times, axis=0)
-        below = sum(raised for _, _, raised, _ in members)
-        fails = sum(failed for _, _, _, failed in members)
-        print(f"{status:11} {len(members):5} {below:11} {fails:10} {greedy:8.2f} {optimal:8.2f} {qp:9.2f} "
+        below, fails, same = np.sum([member[2:] for member in members], axis=0)
+        print(f"{status:11} {len(members):5} {below:11} {fails:10} {same:10} {greedy:8.2f} {optimal:8.2f} {qp:9.2f} "
               f"{qp / optimal:14.2f}")  # fmt: skip
 
 
