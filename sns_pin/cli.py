@@ -14,7 +14,10 @@ from rich.table import Table
 from sns_pin.constraints.assembly import C_ASSEMBLY
 from sns_pin.controller import Controller
 from sns_pin.exceptions import SNSPinError
-from sns_pin.solver import sns
+from sns_pin.solver import SNSStatus, sns
+
+#: More joint reversals at speed than this per second of a run get a warning (Trajectory.reversals).
+REVERSALS = 10.0
 
 
 def _interval(low: float, high: float) -> str:
@@ -163,6 +166,8 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
             f"  orientation error: {angle[0]:.3f} deg at start, max {angle[trajectory.t > 0.1].max(initial=0):.3f} deg"
             f" after 0.1 s, {angle[-1]:.4f} deg at the end"
         )
+    counts = {status.value: int(np.count_nonzero(trajectory.status == status.value)) for status in SNSStatus}
+    console.print("  steps by status: " + ", ".join(f"{name} {count}" for name, count in counts.items() if count))
     for level in range(1, len(trajectory.level_names)):
         statuses = trajectory.level_status[:, level]
         met = np.isin(statuses, ("ok", "scaled"))
@@ -189,10 +194,30 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
         console.print(
             f"  largest bound violation of A dq: {_excess(trajectory.a_dot, trajectory.b_min, trajectory.b_max):.2e}"
         )
+    if counts["infeasible"]:
+        console.print(
+            f"  [yellow]warning:[/yellow] on {counts['infeasible']} steps the limits held no velocity at all"
+            " (infeasible): each step took the one of least violation, and the violations above show how far"
+            " the limits were passed"
+        )
+    reversals = trajectory.reversals()
+    if reversals > REVERSALS * trajectory.t[-1]:
+        console.print(
+            f"  [yellow]warning:[/yellow] joints reversed at speed {reversals} times"
+            f" ({reversals / trajectory.t[-1]:.0f} a second): near an algorithmic singularity the answer flips"
+            " from step to step; singularity_damping (docs/guide.md) stops that"
+        )
     if error[-1] > 1e-3:
+        why = (
+            "it was infeasible on some steps"
+            if counts["infeasible"]
+            else f"no scale kept its direction on {counts['relaxed']} steps"
+            if counts["relaxed"]
+            else f"it was scaled down on {np.count_nonzero(trajectory.scale < 1)} steps"
+        )
         console.print(
             f"  [yellow]warning:[/yellow] the task ends {error[-1] * 1e3:.1f} mm from the path: the limits"
-            " did not let it through (the task was scaled down)"
+            f" did not let it through ({why})"
         )
     console.print(f"log        {log}")
     for figure in figures:

@@ -39,7 +39,7 @@ from sns_pin.constraints.assembly import Plan, null_shift
 from sns_pin.constraints.joint_limits import dof_names
 from sns_pin.constraints.live import LiveLimits
 from sns_pin.exceptions import ConfigError, InputError
-from sns_pin.robot.model import Robot, load_robot
+from sns_pin.robot.model import UNIT, Robot, load_robot, unit_parts
 from sns_pin.solver import SNSOptions, SNSResult, StackResult, solve, solve_stack
 from sns_pin.solver.result import DEFAULT_OPTIONS
 from sns_pin.solver.sns import solve_acceleration
@@ -215,6 +215,7 @@ class Controller:
         self._data = model.createData()
         self._use(Plan.build(task_rows, self.blocks, model))
         self._nq, self._nv = model.nq, model.nv  # read once: each read of a pin.Model attribute costs
+        self._unit_parts = unit_parts(model)  # (cos, sin) pairs and quaternions in q, checked each step
         # Warm-up: nothing compiles here, but the first few steps still pay one-time costs
         # that belong here, not in a control loop.
         rest = (np.zeros(model.nv),) if self.level == "acceleration" else ()
@@ -635,6 +636,15 @@ class Controller:
         """
         model, data, plan = self.robot.model, self._data, self._plan
         q = _vector("q", q, self._nq)
+        for part in self._unit_parts:
+            if abs(part.norm(q) - 1.0) > UNIT:  # pinocchio would take it as is: a wrong pose, silently
+                what = "(cos, sin) pair" if part.size == 2 else "quaternion (x, y, z, w)"
+                raise InputError(
+                    "q",
+                    f"joint {part.joint!r}: its {what} q[{part.start}:{part.start + part.size}] ="
+                    f" {q[part.start : part.start + part.size].tolist()} has norm {part.norm(q):.6g}, not 1"
+                    " (pin.integrate keeps it 1; pin.normalize(model, q) makes it so)",
+                )
         local_world = pin.LOCAL_WORLD_ALIGNED
         motion = damping = None
         if dq is None:

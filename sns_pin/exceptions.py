@@ -36,7 +36,8 @@ def close_matches(name: str, candidates: Iterable[str], count: int = 5) -> list[
 class ConfigError(SNSPinError, ValueError):
     """A YAML configuration is invalid.
 
-    The message reads ``FILE:LINE: KEY_PATH: PROBLEM (expected ...)``.
+    The message reads ``FILE:LINE: KEY_PATH: PROBLEM (expected ...)``; ``PROBLEM (expected ...)`` alone for
+    a name a program asked for, with neither file nor key (:class:`RowNotFound`).
 
     Attributes:
         file: Path of the configuration file, or ``None`` for in-memory data.
@@ -64,7 +65,8 @@ class ConfigError(SNSPinError, ValueError):
         where = self.file or "<config>"
         if line is not None:
             where += f":{line}"
-        text = f"{where}: {key_path or '<root>'}: {problem}"
+        located = file is not None or key_path or line is not None
+        text = f"{where}: {key_path or '<root>'}: {problem}" if located else problem
         if expected:
             text += f" (expected {expected})"
         super().__init__(text)

@@ -5,11 +5,12 @@ from __future__ import annotations
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import psutil
 import pytest
 
 from sns_pin import Controller
-from sns_pin.cli import main
+from sns_pin.cli import REVERSALS, main
 from sns_pin.simulation import Trajectory, simulate
 from sns_pin.solver import sns
 from sns_pin.viewer import serve_trajectory
@@ -57,6 +58,31 @@ def test_simulate_writes_log_and_figures(tmp_path, capsys):
     error = float(out.split("Cartesian prediction error in one period: ")[1].split(" m")[0])
     assert error == pytest.approx(predicted[trajectory.cartesian_rows].max(), rel=0.01) and 0.0 < error < 1e-5
     assert predicted[trajectory.joint_rows].max() < 1e-12  # q+ = q + T dq: a joint's prediction is exact
+    shown = dict(item.split() for item in out.split("steps by status: ")[1].splitlines()[0].split(", "))
+    statuses, counts = np.unique(trajectory.status, return_counts=True)
+    assert {k: int(v) for k, v in shown.items()} == dict(zip(statuses, counts, strict=True))
+
+
+def test_simulate_warns_of_infeasible_steps_and_says_why_the_task_lagged(tmp_path, capsys):
+    """cp6 starts 0.63 m above its bound and must come back at its 50 m/s: joints of 1 rad/s cannot."""
+    config = tmp_path / "far.yaml"
+    text = (ROBOTS / "planar_6r.yaml").read_text().replace("urdf: planar_6r.urdf", f"urdf: {ROBOTS / 'planar_6r.urdf'}")
+    start = text[text.index("q0: [") : text.index("]", text.index("q0: [")) + 1]
+    six = (
+        "{name: cp6, frame: joint6, components: [y], position: {min: -1.1, max: 1.0}, velocity: {min: -0.8, max: 0.8}}"
+    )
+    text = text.replace(start, "q0: [1.2, -0.5236, -0.5236, 1.0472, -0.5236, -0.5236]").replace(
+        six, six.replace("velocity: {min: -0.8, max: 0.8}", "velocity: {min: -50, max: 50}")
+    )
+    config.write_text(text.replace("duration: 3.0", "duration: 0.2").replace("hold: 0.5", "hold: 0.05"))
+    assert main(["simulate", str(config), "--out", str(tmp_path / "out"), "--no-animation"]) == 0
+    out = " ".join(capsys.readouterr().out.split())  # rich wraps long lines
+    trajectory = Trajectory.load(tmp_path / "out" / "trajectory.npz")
+    infeasible = np.count_nonzero(trajectory.status == "infeasible")
+    assert infeasible > 0 and f"on {infeasible} steps the limits held no velocity at all (infeasible)" in out
+    assert "did not let it through (it was infeasible on some steps)" in out
+    reversals = trajectory.reversals()  # at the bound that cannot be met the answer also flips
+    assert reversals > REVERSALS * trajectory.t[-1] and f"joints reversed at speed {reversals} times" in out
 
 
 def test_view_serves_the_animation_on_localhost():

@@ -198,6 +198,20 @@ BROKEN = [
         "duplicate control point name",
     ),
     (
+        "number_for_mapping",
+        replace(VALID, "    offset: {{xyz: [0.25, 0, 0]}}", "    offset: 10.0"),
+        "control_points[1].offset",
+        21,
+        "got the number 10.0 (expected a mapping with keys xyz, rpy)",
+    ),
+    (
+        "dotted_point_name",
+        replace(VALID, "  - name: mid", "  - name: m.id"),
+        "control_points[1].name",
+        19,
+        "holds a '.': its rows are named NAME.x",
+    ),
+    (
         "margin_empties_box",
         replace(VALID, "    velocity: 0.8", "    velocity: 0.8\n    margin: 1.5"),
         "control_points[0].margin",

@@ -71,7 +71,7 @@ def test_bounds_are_set_by_kind_and_checked_before_anything_changes(wall):
         with pytest.raises(InputError, match=message):
             wall.set_bounds("panda_joint1", **limits)
     assert all(np.array_equal(getattr(wall.limits, f), getattr(before, f)) for f in ("position_min", "velocity_max"))
-    with pytest.raises(RowNotFound, match=r"no row named 'wrist.wal'.*closest: wrist.wall"):
+    with pytest.raises(RowNotFound, match=r"^no row named 'wrist.wal'.*closest: wrist.wall"):  # no file: a call
         wall.set_bounds("wrist.wal", position_max=0.6)
 
 

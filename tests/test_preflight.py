@@ -52,8 +52,8 @@ def test_a_q0_of_the_wrong_length_is_refused_by_check_before_simulate(write, cap
 def test_a_start_outside_the_joint_limits_names_the_rows_and_the_recovery(write):
     path = write(PLANAR.replace(Q0, "q0: [2.0, -0.5236, -0.5236, 1.0472, -0.5236, -0.5236]"))
     findings = findings_of(path)
-    assert findings[0].startswith("row joint1: starts 0.4292 rad or m above its bound 1.571")
-    assert "recovery policy moves it back at up to 1 rad/s or m/s and never further out" in findings[0]
+    assert findings[0].startswith("row joint1: starts 0.4292 rad above its bound 1.571")  # a revolute joint: rad
+    assert "recovery policy moves it back at up to 1 rad/s and never further out" in findings[0]
     assert findings[-1].startswith("row cp6.y: starts 1.312 m above its bound 1")  # the arm turned: its points too
 
 
@@ -86,6 +86,12 @@ simulation: {{q0: [0.5, 0.0, 0.01]}}
         ),
         (LIMITS, "position: {min: -170, max: 170}", "look like degrees"),
         (LIMITS, "position: {min: -170, max: 170}", "wider than the URDF's"),
+        (
+            "velocity: {min: -1.0, max: 1.0}",
+            "velocity: {min: -60.0, max: 60.0}",
+            "joint joint1: velocity limits [-60, 60] rad/s are faster than the URDF's 1",
+        ),
+        (Q0, "q0: [30, -30, -30, 60, -30, -30]", "simulation.q0: joint1 starts at 30: degrees? (q0 is in rad)"),
         (Q0, "q0: [0, 0, 0, 0, 0, 0]", "a singularity of the task"),
     ],
 )
@@ -106,5 +112,6 @@ def test_a_missing_mesh_is_a_config_error_at_check_naming_the_fix(tmp_path, caps
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err
     assert "robot.package_dirs" in err and "missing_pkg/meshes/link1.stl" in err and "robot.yaml" in err
+    assert "a folder that holds the folder 'missing_pkg'" in " ".join(err.split()), err  # which folder to give
     assert main(["simulate", str(path), "--out", str(tmp_path / "out")]) == 2  # before the first step
     assert not (tmp_path / "out").exists()

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from sns_pin import ConfigError
+from sns_pin import ConfigError, InputError, SNSStatus
 from sns_pin.config import parse_config
 from sns_pin.config.reader import Node
 from sns_pin.controller import Controller
@@ -103,6 +103,38 @@ def test_a_new_frame_goes_into_the_controllers_model_never_the_users():
     assert controller.problem(q).row_position[-1] == pytest.approx(expected_y, abs=1e-12)
 
 
+def _planar_with_twin_frames():
+    """The planar model with a second 'link3' at the same place (as a URDF joint and its child link often are)
+    and a second 'link4' 0.1 m further along its link."""
+    model = pin.buildModelFromUrdf(str(ROOT / "robots" / "planar_6r.urdf"))
+    for name, shift in (("link3", 0.0), ("link4", 0.1)):
+        frame = model.frames[model.getFrameId(name)]
+        placement = frame.placement * pin.SE3(np.eye(3), np.array([shift, 0.0, 0.0]))
+        model.addFrame(pin.Frame(name, frame.parentJoint, frame.parentFrame, placement, pin.FrameType.OP_FRAME), False)
+    return model
+
+
+def test_a_frame_name_shared_by_one_point_is_that_point_and_by_two_an_error():
+    data = {
+        "robot": {"urdf": "planar_6r.urdf"},
+        "sampling_time": 0.001,
+        "task": {"frame": "tip", "components": ["x", "y"]},
+        "control_points": [{"name": "elbow", "frame": "link3", "components": ["y"]}],
+    }
+    plain = Controller(
+        config(data), robot=Robot.from_model(pin.buildModelFromUrdf(str(ROOT / "robots" / "planar_6r.urdf")))
+    )
+    twins = Controller(config(data), robot=Robot.from_model(_planar_with_twin_frames()))
+    q = np.array([0.3, -0.2, 0.4, 0.1, 0.0, 0.0])
+    np.testing.assert_array_equal(twins.problem(q).A, plain.problem(q).A)
+    data["control_points"][0]["frame"] = "link4"
+    with pytest.raises(ConfigError) as caught:
+        Controller(config(data), robot=Robot.from_model(_planar_with_twin_frames()))
+    error = caught.value
+    assert error.key_path == "control_points[0].frame" and error.file.endswith("inline.yaml")
+    assert "2 frames are named 'link4'" in str(error) and "OP_FRAME on joint 'joint4'" in str(error), str(error)
+
+
 def gripper_controller(**extra):
     data = {
         "robot": {"urdf": str(GRIPPER), **extra.pop("robot", {})},
@@ -126,6 +158,21 @@ def test_continuous_and_mimic_joints_get_the_right_rows():
     np.testing.assert_allclose(problem.A[3], [0.0, 0.0, 2.0])
     assert (limits.position_min[3], limits.position_max[3]) == (0.0, 0.04)
     assert problem.row_position[3] == pytest.approx(-0.01)  # 2 * 0 - 0.01
+
+
+def test_a_continuous_joints_pair_off_unit_norm_is_refused_not_solved():
+    """pinocchio would place the arm by (0.5, 0.5) as given; a step refuses it as q0 in YAML is refused."""
+    controller = gripper_controller()
+    q = pin.neutral(controller.model)
+    assert controller.step(q, np.zeros(1)).status is SNSStatus.OK
+    q[:2] = [0.5, 0.5]
+    for call in (lambda: controller.step(q, np.zeros(1)), lambda: controller.problem(q)):
+        with pytest.raises(
+            InputError, match=r"^q: joint 'spin': its \(cos, sin\) pair q\[0:2\] = \[0.5, 0.5\] has norm 0.7071"
+        ):
+            call()
+    q[:2] = [np.cos(0.3), np.sin(0.3)]  # on the circle: served
+    assert controller.step(q, np.zeros(1)).status is SNSStatus.OK
 
 
 def test_mimic_and_continuous_bounds_hold_in_closed_loop():

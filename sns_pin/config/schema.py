@@ -606,6 +606,12 @@ def _control_point(node: Node) -> ControlPointSpec:
         )
     if "offset" in keys and "parent" not in keys:
         raise keys["offset"].error("'offset' needs 'parent'", expected="'parent: NAME' beside 'offset'")
+    named = keys["name"] if "name" in keys else keys.get("frame")
+    if named is not None and "." in named.string():
+        raise named.error(
+            f"the point's name {named.string()!r} holds a '.': its rows are named NAME.x, NAME.y, ...",
+            expected="a name without '.'" + ("" if "name" in keys else " ('name:' beside the frame)"),
+        )
     xyz, rpy = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     if "offset" in keys:
         offset = keys["offset"].mapping(("xyz", "rpy"))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -114,10 +115,26 @@ class Robot:
         return [frame.name for frame in self.model.frames]
 
     def frame_id(self, name: str, where: dict | None = None) -> int:
-        """Index of an existing frame; :class:`FrameNotFound` lists the closest names."""
+        """Index of an existing frame; :class:`FrameNotFound` lists the closest names.
+
+        A name that several frames share (a URDF joint and its child link often do) is one point when they
+        hang on the same joint at the same placement: the first is taken. Else :class:`ConfigError` lists them.
+        """
         if not self.model.existFrame(name):
             raise FrameNotFound(name, self.frame_names, **(where or {}))
-        return self.model.getFrameId(name)
+        same = [i for i, frame in enumerate(self.model.frames) if frame.name == name]
+        frames = [self.model.frames[i] for i in same]
+        if any(f.parentJoint != frames[0].parentJoint or not f.placement.isApprox(frames[0].placement) for f in frames):
+            listed = ", ".join(
+                f"{f.type.name} on joint {self.model.names[f.parentJoint]!r} at {np.round(f.placement.translation, 4)}"
+                for f in frames
+            )
+            raise ConfigError(
+                f"{len(frames)} frames are named {name!r} and they are not one point ({listed})",
+                expected="a frame name that is unique in the model, or 'parent' and 'offset' to place the point",
+                **(where or {}),
+            )
+        return same[0]
 
     def joint_id(self, name: str, where: dict | None = None) -> int:
         """Index of a joint; :class:`JointNotFound` lists the closest names."""
@@ -139,6 +156,32 @@ class Robot:
             name, parent_frame.parentJoint, parent, parent_frame.placement * offset, pin.FrameType.OP_FRAME
         )
         return self.model.addFrame(frame, False)
+
+
+#: A part of q of unit norm may be off by this much (rounding).
+UNIT = 1e-6
+
+
+class UnitPart(NamedTuple):
+    """A part of ``q`` that must have unit norm: a continuous joint's (cos, sin), a quaternion (x, y, z, w)."""
+
+    joint: str
+    start: int  #: its first index in q
+    size: int  #: 2 (cos, sin) or 4 (quaternion)
+
+    def norm(self, q: np.ndarray) -> float:
+        return float(np.linalg.norm(q[self.start : self.start + self.size]))
+
+
+def unit_parts(model: pin.Model) -> tuple[UnitPart, ...]:
+    """The parts of ``q`` of unit norm, joint by joint (a free flyer's and a spherical joint's last four)."""
+    parts = []
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        if joint.nq != joint.nv:
+            size = 2 if joint.nq == 2 else 4
+            parts.append(UnitPart(model.names[joint_id], joint.idx_q + joint.nq - size, size))
+    return tuple(parts)
 
 
 def load_robot(spec: RobotSpec) -> Robot:

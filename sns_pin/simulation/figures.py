@@ -57,7 +57,7 @@ def figure_configurations(trajectory: Trajectory, controller: Controller):
     h, v = plane_axes(trajectory)
     fig = Figure(figsize=(7, 5.5))
     ax = fig.subplots()
-    task_frame = controller.model.getFrameId(controller.config.task.frame)
+    task_frame = controller.robot.frame_id(controller.config.task.frame)
     for q, color, label in ((trajectory.q[0], "black", "initial"), (trajectory.q[-1], "0.6", "final")):
         chain = _chain(controller, q, task_frame)
         ax.plot(chain[:, h], chain[:, v], "-", color=color, linewidth=3, label=f"{label} configuration", zorder=2)

@@ -5,9 +5,9 @@ or break a run (a start configuration of the wrong length, a continuous
 joint's cos/sin pair or a free-flyer's quaternion that is not of unit norm,
 a mesh that cannot be found) and returns :class:`Finding` warnings for what
 runs but is likely a mistake: a row that starts outside its box (the
-recovery policy then moves it back), limits wider than the URDF's, numbers
-that look like degrees or millimetres, a long sampling time, a start at a
-singularity of the task.
+recovery policy then moves it back), limits wider or faster than the URDF's,
+limits and starts that look like degrees, bounds that look like millimetres,
+a long sampling time, a start at a singularity of the task.
 """
 
 from __future__ import annotations
@@ -22,9 +22,12 @@ import pinocchio as pin
 from sns_pin.config.schema import SimulationSpec
 from sns_pin.controller import Controller
 from sns_pin.exceptions import ConfigError, SNSPinError
+from sns_pin.robot.model import UNIT, unit_parts
 
 #: A sampling time above this (s) is far slower than a control loop.
 LONG_PERIOD = 0.1
+#: A revolute joint's limit or start beyond this (rad) looks like degrees.
+DEGREES = 2 * math.pi + 1e-6
 #: A Cartesian bound beyond this (m) from the world origin looks like millimetres.
 FAR = 20.0
 
@@ -78,29 +81,22 @@ def initial_configuration(controller: Controller, spec: SimulationSpec) -> np.nd
             **where,
         )
     q = np.array(spec.q0, dtype=float)
-    for joint_id in range(1, model.njoints):
-        joint, name = model.joints[joint_id], model.names[joint_id]
-        if joint.nq == joint.nv:
+    for part in unit_parts(model):
+        norm, values = part.norm(q), q[part.start : part.start + part.size].tolist()
+        if abs(norm - 1.0) <= UNIT:
             continue
-        part = q[joint.idx_q : joint.idx_q + joint.nq]
-        if joint.nq == 2:  # continuous: (cos, sin)
-            norm = math.hypot(*part)
-            if abs(norm - 1.0) > 1e-6:
-                raise ConfigError(
-                    f"joint {name!r} is continuous: q0[{joint.idx_q}:{joint.idx_q + 2}] = {part.tolist()} is its"
-                    f" (cos, sin) pair, of norm {norm:.6g}",
-                    expected=f"cos and sin of its angle (for 0.5 rad: {math.cos(0.5):.6f}, {math.sin(0.5):.6f})",
-                    **where,
-                )
-        else:  # a quaternion (x, y, z, w) in the last four entries: free flyer, spherical
-            quaternion = part[-4:]
-            norm = float(np.linalg.norm(quaternion))
-            if abs(norm - 1.0) > 1e-6:
-                raise ConfigError(
-                    f"joint {name!r}: its quaternion (x, y, z, w) = {quaternion.tolist()} has norm {norm:.6g}",
-                    expected="a unit quaternion, x y z w (identity: 0, 0, 0, 1)",
-                    **where,
-                )
+        if part.size == 2:
+            raise ConfigError(
+                f"joint {part.joint!r} is continuous: q0[{part.start}:{part.start + 2}] = {values} is its"
+                f" (cos, sin) pair, of norm {norm:.6g}",
+                expected=f"cos and sin of its angle (for 0.5 rad: {math.cos(0.5):.6f}, {math.sin(0.5):.6f})",
+                **where,
+            )
+        raise ConfigError(
+            f"joint {part.joint!r}: its quaternion (x, y, z, w) = {values} has norm {norm:.6g}",
+            expected="a unit quaternion, x y z w (identity: 0, 0, 0, 1)",
+            **where,
+        )
     return q
 
 
@@ -130,7 +126,7 @@ def preflight(controller: Controller, spec: SimulationSpec | None = None, *, mes
         _meshes(controller)
     findings = []
     findings += _start_outside(controller, problem)
-    findings += _implausible(controller)
+    findings += _implausible(controller, q0 if spec.q0 is not None else None)
     J = problem.J
     sigma = np.linalg.svd(J, compute_uv=False)
     if sigma.size and sigma[-1] <= 1e-6 * max(sigma[0], 1e-300):
@@ -155,10 +151,16 @@ def _meshes(controller: Controller) -> None:
         match = re.search(r"(package://\S+|\S+\.(?:stl|dae|obj|STL|DAE|OBJ))", text)
         mesh = match.group(1).strip("'\",") if match else text.splitlines()[0]
         spec = controller.config.robot
+        package = re.match(r"package://([^/]+)/", mesh)
+        folders = (
+            f"a folder that holds the folder {package.group(1)!r} (package://{package.group(1)}/... is read as"
+            f" <folder>/{package.group(1)}/...)"
+            if package
+            else "the folders that hold the URDF's package:// folders"
+        )
         raise ConfigError(
             f"the mesh {mesh} cannot be found for the animation and the viewer",
-            expected="robot.package_dirs: the folders that hold the URDF's package:// folders"
-            " (or sns-pin simulate --no-animation)",
+            expected=f"robot.package_dirs: {folders} (or sns-pin simulate --no-animation)",
             **{**(spec.where.kwargs() if spec.where else {}), "key_path": "robot.package_dirs"},
         ) from None
 
@@ -170,7 +172,7 @@ def _start_outside(controller: Controller, problem) -> list[Finding]:
     for r, name in enumerate(rows.names):
         low = limits.position_min[r] + limits.margin[r]
         high = limits.position_max[r] - limits.margin[r]
-        unit, speed_unit = ("rad or m", "rad/s or m/s") if not rows.cartesian[r] else ("m", "m/s")
+        unit, speed_unit = _units(controller, r)
         for beyond, bound, side, back in ((low - a[r], low, "below", "up"), (a[r] - high, high, "above", "down")):
             if beyond > 0:
                 speed = limits.velocity_max[r] if back == "up" else -limits.velocity_min[r]
@@ -196,7 +198,22 @@ def _start_outside(controller: Controller, problem) -> list[Finding]:
     return findings
 
 
-def _implausible(controller: Controller) -> list[Finding]:
+def _units(controller: Controller, r: int) -> tuple[str, str]:
+    """Row ``r``'s position and velocity units: m for a Cartesian row and a prismatic joint, rad for a revolute
+    one, ``rad or m`` for other joint rows."""
+    model, name = controller.model, controller.rows.names[r]
+    if controller.rows.cartesian[r]:
+        return "m", "m/s"
+    kind = model.joints[model.getJointId(name)].shortname() if model.existJointName(name) else ""
+    if kind.startswith("JointModelP"):
+        return "m", "m/s"
+    if kind.startswith("JointModelR"):
+        return "rad", "rad/s"
+    return "rad or m", "rad/s or m/s"
+
+
+def _implausible(controller: Controller, q0: np.ndarray | None) -> list[Finding]:
+    """Numbers that run but look like a mistake; ``q0``: the scenario's start, when it gives one (rad or m)."""
     config, model, limits, rows = controller.config, controller.model, controller.limits, controller.rows
     findings = []
     file = str(config.file) if config.file else "config"
@@ -227,12 +244,26 @@ def _implausible(controller: Controller) -> list[Finding]:
                         f" [{urdf_low:.4g}, {urdf_high:.4g}]",
                     )
                 )
-            if max(abs(low), abs(high)) > 2 * math.pi + 1e-6 and math.isfinite(max(abs(low), abs(high))):
-                joint = model.joints[model.getJointId(name)] if model.existJointName(name) else None
-                if joint is not None and joint.shortname().startswith("JointModelR"):
-                    findings.append(
-                        Finding(f"joint {name}", f"limits [{low:.4g}, {high:.4g}] look like degrees: they are in rad")
+            unit, speed_unit = _units(controller, r)
+            vi = model.joints[model.getJointId(name)].idx_v if model.existJointName(name) else -1
+            fastest, urdf_speed = max(-limits.velocity_min[r], limits.velocity_max[r]), model.velocityLimit[vi]
+            if vi >= 0 and 0.0 < urdf_speed < fastest - 1e-9:
+                findings.append(
+                    Finding(
+                        f"joint {name}",
+                        f"velocity limits [{limits.velocity_min[r]:.4g}, {limits.velocity_max[r]:.4g}] {speed_unit}"
+                        f" are faster than the URDF's {urdf_speed:.4g}",
                     )
+                )
+            if unit == "rad" and math.isfinite(max(abs(low), abs(high))) and max(abs(low), abs(high)) > DEGREES:
+                findings.append(
+                    Finding(f"joint {name}", f"limits [{low:.4g}, {high:.4g}] look like degrees: they are in rad")
+                )
+            start = q0[qi] if q0 is not None else 0.0
+            if unit == "rad" and abs(start) > DEGREES:
+                findings.append(
+                    Finding(f"{file}: simulation.q0", f"{name} starts at {start:g}: degrees? (q0 is in rad)")
+                )
     for r in np.flatnonzero(rows.cartesian):
         values = [v for v in (limits.position_min[r], limits.position_max[r]) if math.isfinite(v)]
         if values and max(abs(v) for v in values) > FAR:

@@ -57,7 +57,7 @@ class RobotScene:
         self.pin_viewer.initViewer(viewer=viewer)
         self.pin_viewer.loadViewerModel(rootNodeName="robot")
         self._data = model.createData()
-        self._task_frame = model.getFrameId(controller.config.task.frame)
+        self._task_frame = controller.robot.frame_id(controller.config.task.frame)
         radius = 0.05
         viewer["/Background"].set_property("top_color", [0.97, 0.97, 0.97])
         viewer["/Background"].set_property("bottom_color", [0.82, 0.84, 0.88])
