@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from sns_pin import Multipliers, SNSOptions, SNSStatus, certificate, solve
+from sns_pin.solver import reference
 from tests.conftest import FULL
 from tests.problems import (
     FAMILIES,
@@ -130,3 +131,26 @@ def test_a_wrong_multiplier_breaks_the_certificate():
     shifted = result._replace(multipliers=Multipliers.of(y, v, t, lam + 0.01, mu))
     assert not result.multipliers.flat.flags.writeable
     assert not certificate(shifted, *args).holds()
+
+
+@pytest.mark.parametrize("tiny", [1e-170, 1e-300])
+@pytest.mark.parametrize("solver", [solve, reference.solve], ids=["C", "numpy"])
+def test_a_task_of_tiny_entries_gets_the_answer_of_the_same_task_at_unit_size(solver, tiny):
+    """J dq = s xdot is the same equation for J and xdot times 1e-300, whose squares underflow: the same scale
+    and velocity, and a certificate in the tiny task's units (the numpy reference's SVD of NaN rows did not
+    converge, or did not return)."""
+    checked = 0
+    for family in ("near_limit", "tight", "crowded"):
+        for seed in range(5):
+            problem = make_problem(seed, family)
+            boxes = (problem.A, problem.b_min, problem.b_max)
+            unit = solver(problem.J, problem.xdot, *boxes, options=OPTIMAL)
+            if unit.status not in (SNSStatus.OK, SNSStatus.SCALED):
+                continue
+            J, xdot = problem.J * tiny, problem.xdot * tiny
+            result = solver(J, xdot, *boxes, options=OPTIMAL)
+            assert result.status is unit.status and result.scale == pytest.approx(unit.scale, rel=1e-9, abs=1e-12)
+            np.testing.assert_allclose(result.dq, unit.dq, rtol=1e-7, atol=1e-9 * np.linalg.norm(unit.dq))
+            assert certificate(result, J, xdot, *boxes).holds(1e-7)
+            checked += 1
+    assert checked >= 10

@@ -18,13 +18,13 @@
  *    R^{-1} Q^T of the gradient. A blocking row is appended to the factors of the step before (qr_appended)
  *    unless it is longer than R_00; a row that leaves has them made afresh. Where the working rows lose
  *    rank, or the penalised coordinates are neither all nor one, the minimum-norm least squares (min_norm)
- *    take a Householder QR where the system is well posed, else a Jacobi SVD, as active_set._least_squares;
+ *    take a Householder QR where the system is well posed, else a Jacobi SVD, as active_set.least_squares;
  *  - exact._at_bounds's rank test (singular values above INDEPENDENT) is certified from the triangle of
  *    a QR where it can be, else taken from a Jacobi SVD.
  *
  * The functions are named after the specification's: svd_of_j (svd_by_qr) and setup (_Exact.__init__), scale_rows,
- * elastic and phase_zero, run, start_of (_start), inside (_inside), at_bounds, least_norm, multipliers,
- * relaxed, infeasible and result (_result); minimise is active_set.minimise. Work arrays:
+ * phase_zero (with _elastic's rows), run, start_of (_start), inside (_inside), at_bounds, multipliers,
+ * relaxed, infeasible and result (_result); _least_norm is inline in run; minimise is active_set.minimise. Work arrays:
  * one block of doubles and one of int64s, on the stack up to STACK_DOUBLES and STACK_INTS, else from
  * malloc, carved once per call.
  */
@@ -269,7 +269,7 @@ static int well_posed(algebra *a, const double *M, idx ld, idx p, idx d, const d
 }
 
 /* x (d) = the minimum-norm least-squares solution of M x = rhs (M: p x d, stride ld), singular values below
- * RANK max(1, sigma_max) dropped (active_set._least_squares): by well_posed's QR where it takes M, else by a
+ * RANK max(1, sigma_max) dropped (active_set.least_squares): by well_posed's QR where it takes M, else by a
  * Jacobi SVD of the shorter side. */
 static void min_norm(algebra *a, const double *M, idx p, idx d, idx ld, const double *rhs, double *x) {
     int by_rows = p <= d; /* the Jacobi rows: M's (p of length d), else M^T's (d of length p) */

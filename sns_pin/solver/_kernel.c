@@ -109,9 +109,9 @@ typedef struct {
 /* How many vectors sns_work holds of size m, n and c (doubles), and c (int64s); rotations counts as 3. */
 enum { VM_ROWS = 9, VN_ROWS = 10, VC_ROWS = 9, VI_ROWS = 4 };
 
-/* The two functions of _kernel.h are named through SNS_NAME: this file builds them as sns_solve_portable and
- * sns_inside_portable, and _kernel_x86_64_v3.c builds the whole file again for x86-64-v3 (AVX2), which
- * sns_solve and sns_inside (at the end) call on a CPU that has it. */
+/* The three functions of _kernel.h are named through SNS_NAME: this file builds them as sns_solve_portable,
+ * sns_warm_portable and sns_inside_portable, and _kernel_x86_64_v3.c builds the whole file again for x86-64-v3
+ * (AVX2), which sns_solve, sns_warm and sns_inside (at the end) call on a CPU that has it. */
 #ifndef SNS_NAME
 #define SNS_NAME(name) name##_portable
 #endif

@@ -50,7 +50,7 @@ typedef struct {
     int certified;
 } sns_proof;
 
-/* The kernel's two functions, declared for the entry points (no suffix) and for each build (_portable,
+/* The kernel's three functions (sns_solve, sns_warm, sns_inside), declared for the entry points (no suffix) and for each build (_portable,
  * _x86_64_v3), so that every definition is checked against one declaration.
  *
  * sns_solve: SNS solve of J dq = s xdot, b_min <= A dq <= b_max, 0 <= s <= 1 (see sns_pin.solve).

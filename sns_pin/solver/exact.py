@@ -15,7 +15,8 @@ works in ``(s, w)``:
    s*^2 |d_0|^2 + |w|^2``, so this is the minimum-norm velocity reaching ``s*``.
 3. **Boxes without 0.** Where no start is known, a phase 0 minimises the
    largest violation ``t`` of the rows (in their own units, as
-   ``max_violation`` reports it) over all of ``dq``: where ``t* > 0`` the
+   ``max_violation`` reports it; per unit row first where their lengths
+   spread beyond ``SPREAD``) over all of ``dq``: where ``t* > 0`` the
    boxes are empty, the status is INFEASIBLE and ``dq`` minimises ``t``, then
    ``|dq|``. Otherwise phase 0 is run again over ``(s, w)``: ``t* = 0`` gives
    the start; where no ``(s, w)`` has ``t = 0`` the task's direction cannot be
@@ -27,6 +28,8 @@ The multipliers of steps 1 and 2 are the result's :class:`Multipliers`;
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -57,6 +60,8 @@ RESOLVED = 2.0 * STEP
 #: decide whether the boxes meet. Where that says they do not, phase 0 runs again in the rows' own units, whose
 #: least violation an INFEASIBLE answer returns (and which may find that they meet after all).
 SPREAD = 1e6
+#: A ``J`` whose largest entry is below this is rescaled by a power of two first (:func:`solve`).
+TINY_TASK = 1e-100
 
 
 class _Exact:
@@ -261,7 +266,7 @@ class _Exact:
         sides = np.where(upper, 1.0, -1.0)
         m, saturated, c = self.J.shape[0], len(greedy.active), self.A.shape[0]
         K = np.vstack([self.J, self.A[rows[:saturated]]])
-        lengths = np.linalg.norm(K, axis=1)
+        lengths = row_lengths(K)
         u, sigma, vt = np.linalg.svd((K / lengths[:, None]).T, full_matrices=False)  # K_hat^T = U S V^T
         if not (sigma.size == K.shape[0] and sigma[-1] > CERTIFIED_RANK * sigma[0]):
             return None  # dependent rows (or more rows than coordinates): the multipliers would not be unique
@@ -503,6 +508,27 @@ def finished(greedy: SNSResult, arrays, options: SNSOptions) -> SNSResult:
 
 
 def solve(J, xdot, A, b_min, b_max, options: SNSOptions, greedy: SNSResult | None = None) -> SNSResult:
-    """The exact answer (module docstring) to checked, coerced arguments; ``greedy``: a warm start."""
+    """The exact answer (module docstring) to checked, coerced arguments; ``greedy``: a warm start.
+
+    Where ``J``'s entries are so small that their squares underflow (below ``TINY_TASK``), ``J`` and ``xdot``
+    are divided by a power of two first (exact: ``J dq = s xdot`` is the same equation); the task residual
+    and the task multipliers ``y``, ``lam`` go back to ``J``'s units after. The C solve does the same.
+    """
+    largest = float(np.max(np.abs(J), initial=0.0))
+    unit = math.ldexp(1.0, math.frexp(largest)[1]) if 0.0 < largest < TINY_TASK else 1.0  # J / unit: [0.5, 1)
+    if unit != 1.0:
+        J, xdot = J / unit, xdot / unit
+        greedy = None if greedy is None else greedy._replace(task_residual=greedy.task_residual / unit)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
-        return _Exact(J, xdot, A, b_min, b_max, options).run(greedy)
+        result = _Exact(J, xdot, A, b_min, b_max, options).run(greedy)
+    if unit == 1.0:
+        return result
+    multipliers = result.multipliers
+    if multipliers is not None:  # J^T y = (J / unit)^T (y unit): y = y' / unit, and lam alike
+        m, c = multipliers.tasks, A.shape[0]
+        flat = multipliers.flat.copy()
+        flat[:m] /= unit
+        flat[m + c + 1 : 2 * m + c + 1] /= unit
+        flat.flags.writeable = False
+        multipliers = Multipliers(flat, m)
+    return result._replace(task_residual=result.task_residual * unit, multipliers=multipliers)
