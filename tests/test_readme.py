@@ -66,3 +66,21 @@ def test_quick_start_has_two_commands_and_ci_runs_the_test_one():
     assert len(commands) == 2
     assert "sns-pin" in commands[0] and "pytest" in commands[1]
     assert commands[1] in (ROOT / ".ci" / "run").read_text()
+
+
+def test_the_yaml_format_block_is_a_config_the_reader_takes():
+    """The README's YAML reference (a planar arm's frames beside a Panda's: parsed, not built), as written and
+    with each commented top-level option switched on; its folders point at existing ones."""
+    import yaml
+
+    from sns_pin.config import parse_config
+    from sns_pin.config.reader import Node
+
+    block = re.search(r"## The YAML format.*?```yaml\n(.*?)```", README, flags=re.DOTALL).group(1)
+    block = block.replace("package_dirs: [../meshes]", "package_dirs: [.]")
+    options = [line for line in block.splitlines() if re.match(r"# (?!task:)[a-z_]+: ", line)]
+    assert len(options) >= 2, options
+    for text in [block] + [block.replace(line, line[2:]) for line in options]:
+        config = parse_config(Node.from_data(yaml.safe_load(text), file=ROOT / "robots" / "readme.yaml"))
+        assert [point.name for point in config.control_points] == ["cp2", "wrist"]
+        assert config.simulation.hold == 0.5 and config.tasks[0].components == ("x", "y")

@@ -226,6 +226,16 @@ def test_joint_limits_override_urdf_for_all_then_per_joint():
     assert (limits.position_min[2], limits.position_max[2]) == (0.0, 0.04)  # URDF
 
 
+@pytest.mark.parametrize("with_all", [False, True])
+def test_an_override_that_empties_a_joints_box_is_named_where_it_was_written(with_all):
+    """min 2 above the URDF's max 1 of 'shoulder': the error points at joint_limits.joints.shoulder, with the
+    file, whether or not an 'all:' section is there (it named 'all:', or nothing, before)."""
+    limits = {"joints": {"shoulder": {"position": {"min": 2.0}}}} | ({"all": {"velocity": 1.0}} if with_all else {})
+    with pytest.raises(ConfigError, match=r"the position box \[2, .*\] is empty") as caught:
+        gripper_controller(joint_limits=limits)
+    assert caught.value.key_path == "joint_limits.joints.shoulder" and caught.value.file.endswith("inline.yaml")
+
+
 def test_angular_task_components_use_the_angular_jacobian_rows():
     data = {
         "robot": {"urdf": "planar_6r.urdf"},

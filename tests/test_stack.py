@@ -187,6 +187,18 @@ def test_a_level_that_repeats_a_higher_one_gets_its_scale():
     assert result.statuses == (SNSStatus.SCALED, SNSStatus.SCALED)
 
 
+@pytest.mark.parametrize("implementation", [solve_stack, reference_stack], ids=["solve_stack", "reference"])
+def test_a_row_of_tiny_entries_binds_as_the_same_row_at_unit_size(implementation):
+    """A row 1e-170 e_z with box 0.1e-170: its squares underflow, and the numpy reference once took its length
+    as 0 (out of reach of every level), dropped its box and refused every answer (SINGULAR for SCALED 0.2)."""
+    levels = [(np.array([[1.0, 0.0, 0.0]]), np.array([0.5])), (np.array([[0.0, 0.0, 1.0]]), np.array([0.5]))]
+    for size in (1.0, 1e-170):
+        A, b = np.array([[0.0, 0.0, size]]), np.array([0.1 * size])
+        result = implementation(levels, A, -b, b, options=SNSOptions())
+        assert result.statuses == (SNSStatus.OK, SNSStatus.SCALED), size
+        assert result.scales[1] == pytest.approx(0.2) and result.dq[2] == pytest.approx(0.1)
+
+
 def test_a_conflicting_level_is_singular_and_the_level_above_keeps_its_task():
     J = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     A, b = np.eye(3), np.full(3, 1.0)

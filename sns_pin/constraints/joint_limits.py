@@ -70,8 +70,10 @@ class _JointRowBuilder:
 
     def add(self, name, v, q, gain, offset, position, velocity, overrides, where: Located | None):
         (p_min, p_max), (v_min, v_max), (a_min, a_max) = position, velocity, (-np.inf, np.inf)
+        set_position = set_velocity = where or self.spec.where  # where the last override of each was written
         for override in overrides:
             if override.position is not None:
+                set_position = override.where or set_position
                 if q < 0:
                     raise ConfigError(
                         f"joint {name!r} has no scalar position (continuous or multi-dof joint)",
@@ -81,6 +83,7 @@ class _JointRowBuilder:
                 p_min = _keep(override.position.min[0], p_min)
                 p_max = _keep(override.position.max[0], p_max)
             if override.velocity is not None:
+                set_velocity = override.where or set_velocity
                 v_min = _keep(override.velocity.min[0], v_min)
                 v_max = _keep(override.velocity.max[0], v_max)
             if override.acceleration is not None:  # an end left out keeps the one before (all:, or none)
@@ -90,12 +93,13 @@ class _JointRowBuilder:
             raise ConfigError(
                 f"joint {name!r}: the position box [{p_min:g}, {p_max:g}] is empty once the URDF's other end is kept",
                 expected="both ends, or an end on the right side of the URDF's",
-                **(where.kwargs() if where else {}),
+                **(set_position.kwargs() if set_position else {}),
             )
         if v_min > 0 or v_max < 0:
             raise ConfigError(
                 f"joint {name!r}: the URDF velocity box [{v_min}, {v_max}] excludes 0",
                 expected="velocity limits with min <= 0 <= max",
+                **(set_velocity.kwargs() if set_velocity else {}),
             )
         margin = self.spec.margin
         if p_max - p_min < 2 * margin:

@@ -251,7 +251,7 @@ def _inner_solve(JZ, target, A, b_min, b_max, basis, base, options):
     AZ = A @ basis
     # A row in the span of the levels above (A_h Z zero but for rounding) is out of the level's reach: its
     # value stays A_h base (checked below), and its rounding must not become a constraint of u.
-    out_of_reach = np.linalg.norm(AZ, axis=1) <= FREE_ROW_TOL * np.linalg.norm(A, axis=1)
+    out_of_reach = row_lengths(AZ) <= FREE_ROW_TOL * row_lengths(A)
     if out_of_reach.any():
         AZ[out_of_reach] = 0.0
         lower[out_of_reach], upper[out_of_reach] = -np.inf, np.inf
@@ -291,7 +291,7 @@ def _shifted_boxes(A, b_min, b_max, base, options: SNSOptions):
     own = box_sizes(b_min, b_max)
     moved = A @ base
     lower, upper = b_min - moved, b_max - moved
-    near = np.fmax(options.bound_tol * own, ROUNDING * np.linalg.norm(A, axis=1) * np.linalg.norm(base))
+    near = np.fmax(options.bound_tol * own, ROUNDING * row_lengths(A) * np.linalg.norm(base))
     lower[np.abs(lower) <= near] = 0.0
     upper[np.abs(upper) <= near] = 0.0
     shifted = box_sizes(lower, upper)
