@@ -1,6 +1,6 @@
 """Promise audit: ``sns_pin.solve`` in both modes against HiGHS, on adversarial random problems.
 
-    python benchmarks/promise_audit.py --workers 2          # seeds 0..8999, about a minute on two cores
+    python benchmarks/promise_audit.py --workers 2          # seeds 0..8999 (docs/benchmarks.md has the time)
     python benchmarks/promise_audit.py --quick              # seeds 0..599, a few seconds
     python benchmarks/promise_audit.py --json out/audit.json --list   # per-seed findings; every seed of a break
 

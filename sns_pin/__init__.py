@@ -4,6 +4,8 @@ The solver works on raw matrices (:func:`solve`); the :class:`Controller`
 builds them for a robot configured in YAML (:func:`load_config`).
 """
 
+from importlib.metadata import version
+
 from sns_pin.config import Config, load_config
 from sns_pin.controller import Controller, ControlProblem
 from sns_pin.exceptions import (
@@ -30,7 +32,7 @@ from sns_pin.solver import (
     solve_stack,
 )
 
-__version__ = "0.1.0"
+__version__ = version("sns-pin")  # pyproject.toml's
 
 __all__ = [
     "Certificate",

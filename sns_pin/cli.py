@@ -67,7 +67,7 @@ def check(path: str, console: Console) -> None:
     else:
         console.print(
             "solver     [yellow]numpy reference[/yellow] (the C kernel was not built at install: no C compiler"
-            " or Python headers; same answers, 30-200x slower)"
+            " or Python headers; same answers, much slower)"
         )
     counts = " + ".join(f"{len(block)} {block.kind.replace('_', '-')}" for block in controller.blocks)
     console.print(f"rows       {len(controller.rows)} = {counts}")

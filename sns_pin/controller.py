@@ -157,9 +157,8 @@ class Controller:
 
     Raises:
         ConfigError: A frame or joint of the configuration is not in the model
-            (the closest names are listed), a limit is inconsistent, the
-            configuration has more than one task level, or (acceleration
-            level) a bounded row has no acceleration box.
+            (the closest names are listed), a limit is inconsistent, or
+            (acceleration level) a bounded row has no acceleration box.
     """
 
     def __init__(self, config: Config, robot: Robot | None = None, options: SNSOptions | None = None) -> None:
@@ -527,7 +526,7 @@ class Controller:
         the next sample.
 
         The step predicts a row's next velocity to first order, ``v⁺ = v + T (A_r ddq + J̇_r dq)``; the true one,
-        ``A_r(q⁺) dq⁺``, differs by a second-order term (a few µm/s on the paper's arm at 1 kHz). Where the answer
+        ``A_r(q⁺) dq⁺``, differs by a second-order term in ``T``. Where the answer
         holds a Cartesian row (``active`` or ``limiting``) whose predicted ``v⁺`` lies within ``VELOCITY_NEAR T²``
         of a velocity limit (relative), the step evaluates the row at the next state ``q⁺ = q ⊕ (T dq + T²/2 ddq)``,
         ``dq⁺ = dq + T ddq`` (one kinematics pass) and, where ``v⁺`` exceeds the limit, lowers the row's box by the

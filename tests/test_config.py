@@ -7,6 +7,7 @@ import re
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sns_pin import ConfigError, FrameNotFound, JointNotFound, SNSPinError
@@ -311,8 +312,16 @@ def test_unknown_example_robot_lists_close_names(tmp_path):
 
 
 def test_shipped_configs_are_valid():
-    for path in ROBOTS.glob("*.yaml"):
-        Controller.from_yaml(path)
+    """Every shipped file builds a controller whose rows are its joints' and its points' (one row per component
+    or half-space) and whose task levels are the file's."""
+    paths = sorted(ROBOTS.glob("*.yaml"))
+    assert len(paths) >= 9
+    for path in paths:
+        config = load_config(path)
+        controller = Controller(config)
+        points = sum(len(p.components) + len(p.half_spaces) for p in config.control_points)
+        assert np.count_nonzero(controller.rows.cartesian) == points, path.name
+        assert len(controller.task_sizes) == len(config.tasks), path.name
 
 
 def test_an_omitted_end_of_a_joint_box_keeps_the_urdfs(tmp_path):

@@ -100,7 +100,7 @@ def test_damping_stops_the_reversals_at_the_infeasible_elbow():
     assert runs[0.05].a[:, elbow].min() >= 0.45 - 2e-5 and set(runs[0.05].status) <= {"ok", "scaled"}
 
 
-def test_the_yaml_key_sets_the_controllers_damping(tmp_path):
+def test_the_yaml_key_sets_the_controllers_damping():
     import yaml
 
     from sns_pin import ConfigError

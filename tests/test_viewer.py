@@ -13,7 +13,7 @@ import numpy as np
 import psutil
 import pytest
 
-from sns_pin import Controller
+from sns_pin import Controller, ViewerError
 from sns_pin.simulation import simulate
 from sns_pin.viewer import LiveViewer, ViewerServer, export_html
 
@@ -31,6 +31,13 @@ def test_server_listens_on_localhost_only_by_default():
     with ViewerServer() as server:
         assert listening_addresses(server.pid) == {"127.0.0.1"}
         assert server.web_url.startswith("http://127.0.0.1:")
+
+
+def test_a_server_that_prints_nothing_in_time_is_an_error_not_a_hang():
+    """1 ms is shorter than any Python start: the wait ends at the timeout, and the child is stopped."""
+    with pytest.raises(ViewerError, match=r"did not start: no URLs within 0.001 s"):
+        ViewerServer(timeout=0.001)
+    assert not [p for p in server_processes() if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
 
 
 def test_exposing_the_server_takes_an_explicit_host():

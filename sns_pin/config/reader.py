@@ -57,7 +57,7 @@ def _line_map(node: yaml.Node, path: tuple, lines: dict, file: Path) -> None:
 
 
 #: A configuration file is refused beyond these: bytes, nesting depth, nodes once aliases are expanded,
-#: characters of one scalar. A real robot's file is far below each; a hostile one is refused in milliseconds.
+#: characters of one scalar. A real robot's file is far below each; a hostile one is refused by the first it passes.
 MAX_BYTES = 256 << 10
 MAX_DEPTH = 64
 MAX_NODES = 20_000

@@ -300,7 +300,6 @@ class Config:
     null_space_damping: float = 0.0
     singularity_damping: float = 0.0
     warm_start: bool = False
-    where_tasks: Located | None = field(default=None, compare=False)
 
     @property
     def task(self) -> TaskSpec:
@@ -395,7 +394,6 @@ def parse_config(root: Node) -> Config:
         null_space_damping=null_space_damping,
         singularity_damping=singularity_damping,
         warm_start=warm_start,
-        where_tasks=Located.of(tasks_node),
     )
 
 

@@ -86,7 +86,7 @@ class Robot:
         return cls(own, q, _mimic_joints(own, None), source, name=own.name or "robot", visual_model=visual)
 
     def load_visual_model(self) -> pin.GeometryModel:
-        """The visual geometry of the model (meshes from the URDF; loaded on the first call, about a second).
+        """The visual geometry of the model (meshes from the URDF; loaded on the first call, then kept).
 
         Raises:
             SNSPinError: The robot has neither a URDF nor a visual model.

@@ -1,4 +1,4 @@
-"""The paper's Figs. 1-4 from a trajectory (matplotlib figures, saved as PNG).
+"""The paper's Figs. 1-4, and Fig. 5 for a stack, from a trajectory (matplotlib figures, saved as PNG).
 
 The functions return ``matplotlib.figure.Figure`` objects (no pyplot state):
 a notebook shows them as the value of a cell.

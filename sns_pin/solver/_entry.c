@@ -48,13 +48,13 @@ static double defaults[SETTINGS];
 static PyObject *refused_handler = NULL; /* sns.py's handler of arguments the kernel refuses */
 static int default_optimal = 0;          /* DEFAULT_OPTIONS.optimal */
 /* The last non-default SNSOptions a call gave, with its values: a control loop passes the same one every
- * step, and reading four attributes costs more than a third of a greedy solve. */
+ * step, and reading its attributes each call would cost a large part of a greedy solve. */
 static PyObject *last_options = NULL;
 static double last_tolerances[SETTINGS];
 static int last_optimal = 0;
 
 /* The names of the settings, "optimal" and "damping", interned once by bind(): a lookup by C string makes a new
- * string per call, which costs more than the rest of reading an SNSOptions. */
+ * string per call, the largest cost of reading an SNSOptions. */
 static const char *const ATTRIBUTES[5] = {"bound_tol", "rank_tol", "dependence_tol", "optimal", "damping"};
 static PyObject *attribute_names[5] = {NULL};
 /* How an error names them: from options, or given by sns.py's handler (from options too). */

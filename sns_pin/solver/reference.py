@@ -175,7 +175,7 @@ class _Solve:
             lo[~free], hi[~free] = 0.0, 1.0  # E4: saturated rows hold for every s
             violated = free & (hi < 1.0)
             if not violated.any():
-                return self._result(d_task + d_null, 1.0, saturated, iterations, task_rank, task, singular)
+                return self._result(d_task + d_null, 1.0, saturated, iterations, task_rank, singular)
             lowest = lo.max()
             if hi.min() >= lowest:  # E6: a scale keeps every row inside
                 noise = NOISE * self.row_norms * length(d_task)
@@ -197,8 +197,8 @@ class _Solve:
 
         if best is not None:
             s, dq, active, limiting = best
-            return self._result(dq, s, list(active), iterations, task_rank, task, singular, limiting)
-        return self._result(np.zeros(n), 0.0, [], iterations, task_rank, task, singular)
+            return self._result(dq, s, list(active), iterations, task_rank, singular, limiting)
+        return self._result(np.zeros(n), 0.0, [], iterations, task_rank, singular)
 
     def _damping(self, sigma: np.ndarray) -> float:
         """``lambda^2`` of a pass whose ``J Z`` has the singular values ``sigma`` (above the rank threshold):
@@ -268,7 +268,7 @@ class _Solve:
         largest = excess.max()
         return int(rows[np.argmax(excess >= largest - TIE * max(abs(largest), 1.0))])
 
-    def _result(self, dq, scale, saturated, iterations, task_rank, task, singular, limiting=-1) -> SNSResult:
+    def _result(self, dq, scale, saturated, iterations, task_rank, singular, limiting=-1) -> SNSResult:
         """Final check (E10, E17): fall back to ``dq = 0`` rather than break a bound."""
         violation = self._violation(dq)
         if not (np.isfinite(dq).all() and (violation <= 0.0).all()):

@@ -8,7 +8,7 @@ control step pays no interpreter overhead there); arrays that are not plain
 (aligned C-contiguous float64 of matching shapes) come back to
 :func:`_refused`, which converts them. Where the extension was not built (no C
 compiler at install), :func:`solve` is a Python function that runs the
-reference: the same answers, 30-200x slower.
+reference: the same answers, much slower (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -57,8 +57,8 @@ Raises:
     TypeError: ``options`` is neither an :class:`SNSOptions` nor None, or
         ``start`` neither an :class:`SNSResult` nor None.
     ValueError: ``start.active`` holds a row that ``A`` does not have.
-    MemoryError: The kernel's work arrays (about ``2 n^2 + 2 m n + 3 m^2 + 13 c``
-        floats) could not be allocated.
+    MemoryError: The kernel's work arrays (``O(n^2 + m^2 n + c)`` floats) could not
+        be allocated.
 """
 _SIGNATURE = "solve(J, xdot, A, b_min, b_max, *, options=None, start=None)\n--\n\n"
 

@@ -257,7 +257,7 @@ def export_html(controller: Controller, trajectory: Trajectory, path: str | Path
 class LiveViewer:
     """Shows ``q`` in the browser while a control loop runs, without slowing it.
 
-    :meth:`update` only stores a copy of ``q`` (a few microseconds); a
+    :meth:`update` only stores a copy of ``q`` (no drawing); a
     background thread draws the latest one at ``rate`` Hz.
 
     Args:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import queue
 import re
 import signal
 import subprocess
@@ -48,6 +49,7 @@ class ViewerServer:
         host: Interface to listen on. Anything but ``127.0.0.1`` exposes the
             viewer to the network: pass it explicitly (``"0.0.0.0"`` = all).
         port: HTTP port, or ``None`` for the first free one from 7000.
+        timeout: How long to wait for the server to print its URLs, in s.
 
     Attributes:
         zmq_url: Where meshcat clients connect (``tcp://host:port``).
@@ -69,17 +71,35 @@ class ViewerServer:
             command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
         )
         self.zmq_url = self.web_url = None
+        # One thread reads what the server prints, so that a silent server cannot block this one past the
+        # timeout, and its pipe never fills up: lines go to `printed` until the URLs are known, then nowhere.
+        printed: queue.Queue[str | None] = queue.Queue()
+        self._started = threading.Event()
+
+        def read() -> None:
+            for line in iter(self.process.stdout.readline, ""):
+                if not self._started.is_set():
+                    printed.put(line)
+            printed.put(None)
+
+        self._drain = threading.Thread(target=read, daemon=True)
+        self._drain.start()
         deadline = time.monotonic() + timeout
         lines = []
-        while (self.zmq_url is None or self.web_url is None) and time.monotonic() < deadline:
-            line = self.process.stdout.readline()
-            if not line:
+        while self.zmq_url is None or self.web_url is None:
+            try:
+                line = printed.get(timeout=max(deadline - time.monotonic(), 0.0))
+            except queue.Empty:
+                lines.append(f"no URLs within {timeout:g} s")
+                break
+            if line is None:
                 break
             lines.append(line)
             if match := re.match(r"zmq_url=(\S+)", line):
                 self.zmq_url = match.group(1)
             if match := re.match(r"web_url=(\S+)", line):
                 self.web_url = match.group(1)
+        self._started.set()
         if self.zmq_url is None or self.web_url is None:
             self.close()
             output = "".join(lines)
@@ -89,9 +109,6 @@ class ViewerServer:
                 )
             last = output.strip().splitlines()[-1] if output.strip() else "no output"
             raise ViewerError(f"the meshcat server did not start: {last}")
-        # Keep reading what the server prints, so that its pipe never fills up.
-        self._drain = threading.Thread(target=lambda: any(iter(self.process.stdout.readline, "")), daemon=True)
-        self._drain.start()
 
     @property
     def pid(self) -> int:
