@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sns_pin import ConfigError, Controller, load_config
@@ -54,7 +55,12 @@ def test_a_start_outside_the_joint_limits_names_the_rows_and_the_recovery(write)
     findings = findings_of(path)
     assert findings[0].startswith("row joint1: starts 0.4292 rad above its bound 1.571")  # a revolute joint: rad
     assert "recovery policy moves it back at up to 1 rad/s and never further out" in findings[0]
-    assert findings[-1].startswith("row cp6.y: starts 1.312 m above its bound 1")  # the arm turned: its points too
+    assert findings[-2].startswith("row cp6.y: starts 1.312 m above its bound 1")  # the arm turned: its points too
+    # cp6.y must come back at its 0.8 m/s, and all six joints at 1 rad/s move it at 0.5449 m/s at most (its
+    # Jacobian row's absolute sum): no velocity is inside every box at the first step
+    J = Controller(load_config(path)).problem(np.array([2.0, -0.5236, -0.5236, 1.0472, -0.5236, -0.5236])).A[-1]
+    assert findings[-1].startswith(f"row cp6.y: must move back at 0.8 m/s at first, and the joints' velocity limits"
+                                   f" give it at most {np.abs(J).sum():.4g}")  # fmt: skip
 
 
 def test_a_continuous_joint_needs_its_cos_sin_pair(tmp_path):

@@ -165,10 +165,25 @@ def _meshes(controller: Controller) -> None:
         ) from None
 
 
+def _joint_speeds(controller: Controller) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint velocity's box from its joint rows (nv each, rad/s or m/s; infinite where none)."""
+    lowest, highest = np.full(controller.model.nv, -np.inf), np.full(controller.model.nv, np.inf)
+    for block, block_rows in controller.block_rows():
+        if block.kind != "joint":
+            continue
+        for i, r in enumerate(block_rows):
+            if block.form.gain[i] == 1.0:  # a joint's own row (a mimic row bounds the joint it follows, scaled)
+                v = int(block.form.v_index[i])
+                lowest[v] = max(lowest[v], controller.limits.velocity_min[r])
+                highest[v] = min(highest[v], controller.limits.velocity_max[r])
+    return lowest, highest
+
+
 def _start_outside(controller: Controller, problem) -> list[Finding]:
     limits, rows = controller.limits, controller.rows
     a = problem.row_position
     findings = []
+    lowest, highest = _joint_speeds(controller)
     for r, name in enumerate(rows.names):
         low = limits.position_min[r] + limits.margin[r]
         high = limits.position_max[r] - limits.margin[r]
@@ -183,6 +198,25 @@ def _start_outside(controller: Controller, problem) -> list[Finding]:
                         f" policy moves it back at up to {speed:.4g} {speed_unit} and never further out",
                     )
                 )
+                if problem.row_velocity is not None:
+                    continue  # the acceleration level brakes and turns back at its acceleration box
+                # beyond the limit itself the velocity level asks for the speed back to it in one period, at most
+                # the row's own limit; the joints' velocity limits may not give that much to this row at all
+                outside = (limits.position_min[r] - a[r]) if back == "up" else (a[r] - limits.position_max[r])
+                asked = min(outside / controller.sampling_time, speed)
+                row = problem.A[r] if back == "up" else -problem.A[r]
+                with np.errstate(invalid="ignore"):
+                    most = float(np.sum(np.where(row == 0.0, 0.0, np.maximum(row * lowest, row * highest))))
+                if asked > 0.0 and most < asked:
+                    findings.append(
+                        Finding(
+                            f"row {name}",
+                            f"must move back at {asked:.4g} {speed_unit} at first, and the joints' velocity limits"
+                            f" give it at most {most:.4g}: the first steps are infeasible and pass limits, the"
+                            f" joints' too, until it is back (a velocity limit below {most:.4g} for the row, or a"
+                            " start inside, avoids that)",
+                        )
+                    )
         if problem.row_velocity is not None:  # the acceleration level: dq0 beyond a velocity box brakes first
             v = problem.row_velocity[r]
             excess = max(v - limits.velocity_max[r], limits.velocity_min[r] - v)
