@@ -397,11 +397,20 @@ def test_options_that_hold_a_tolerance_outside_0_1_are_refused_on_every_path(val
 
 
 @needs_kernel
-def test_the_kernels_constants_are_numerics():
-    assert sns._entry.constants() == {
-        name: getattr(numerics, name)
+def test_the_kernels_constants_are_the_pythons():
+    """Each tolerance the C side holds is the numpy side's (a bare name: numerics.py's, else module.NAME)."""
+    from sns_pin.solver import active_set, exact, stack
+
+    modules = {"exact": exact, "active_set": active_set, "stack": stack}
+    built = sns._entry.constants()
+    assert {
+        name
         for name in ("LARGEST", "TIE", "NOISE", "ROUNDING", "FEW_SQUARES", "TASK_TOL", "CERTIFIED", "CERTIFIED_RANK")
-    }
+    } < built.keys()
+    assert {"exact.SPREAD", "exact.TINY_TASK", "active_set.STEP", "stack.FREE_ROW_TOL"} < built.keys()
+    for name, value in built.items():
+        module, _, attribute = name.rpartition(".")
+        assert getattr(modules[module] if module else numerics, attribute) == value, name
 
 
 @needs_kernel

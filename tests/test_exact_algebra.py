@@ -15,6 +15,7 @@ import ctypes
 import numpy as np
 import pytest
 
+from sns_pin.solver.active_set import RANK  # _exact.c's: min_norm's SVD drops values below RANK max(1, s_max)
 from tests.kernel_copy import probe_built
 
 PROBE = """
@@ -65,7 +66,6 @@ int min_norm_of(const double *M, int64_t p, int64_t d, const double *rhs, double
 }
 """
 
-RANK = 1e-12  # _exact.c's RANK: min_norm's SVD drops singular values below RANK max(1, sigma_max)
 DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 

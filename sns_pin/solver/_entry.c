@@ -221,10 +221,41 @@ static PyObject *bind_stack(PyObject *self, PyObject *args) {
 
 static PyObject *build(PyObject *self, PyObject *unused) { return PyUnicode_FromString(sns_build()); }
 
+/* The C side's tolerances, by their Python names: numerics.py's bare, the others as module.NAME. */
 static PyObject *constants(PyObject *self, PyObject *unused) {
-    return Py_BuildValue("{sdsdsdsdsdsdsdsd}", "LARGEST", SNS_LARGEST, "TIE", SNS_TIE, "NOISE", SNS_NOISE, "ROUNDING",
-                         SNS_ROUNDING, "FEW_SQUARES", SNS_FEW_SQUARES, "TASK_TOL", SNS_TASK_TOL, "CERTIFIED",
-                         SNS_CERTIFIED, "CERTIFIED_RANK", SNS_CERTIFIED_RANK);
+    static const struct {
+        const char *name;
+        double value;
+    } named[] = {
+        {"LARGEST", SNS_LARGEST},
+        {"TIE", SNS_TIE},
+        {"NOISE", SNS_NOISE},
+        {"ROUNDING", SNS_ROUNDING},
+        {"FEW_SQUARES", SNS_FEW_SQUARES},
+        {"TASK_TOL", SNS_TASK_TOL},
+        {"CERTIFIED", SNS_CERTIFIED},
+        {"CERTIFIED_RANK", SNS_CERTIFIED_RANK},
+        {"exact.FEASIBLE", SNS_EXACT_FEASIBLE},
+        {"exact.SPREAD", SNS_EXACT_SPREAD},
+        {"exact.INDEPENDENT", SNS_EXACT_INDEPENDENT},
+        {"exact.FULL", SNS_EXACT_FULL},
+        {"exact.UNREACHABLE", SNS_EXACT_UNREACHABLE},
+        {"exact.TINY_TASK", SNS_EXACT_TINY_TASK},
+        {"active_set.RANK", SNS_ACTIVE_RANK},
+        {"active_set.STEP", SNS_ACTIVE_STEP},
+        {"active_set.SIGN", SNS_ACTIVE_SIGN},
+        {"stack.RANGE_TOL", SNS_RANGE_TOL},
+        {"stack.DIRECTION_TOL", SNS_DIRECTION_TOL},
+        {"stack.FREE_ROW_TOL", SNS_FREE_ROW_TOL},
+    };
+    PyObject *dict = PyDict_New();
+    for (size_t i = 0; dict != NULL && i < sizeof(named) / sizeof(named[0]); i++) {
+        PyObject *value = PyFloat_FromDouble(named[i].value);
+        if (value == NULL || PyDict_SetItemString(dict, named[i].name, value) < 0)
+            Py_CLEAR(dict);
+        Py_XDECREF(value);
+    }
+    return dict;
 }
 
 /* The array when it is an aligned, C-contiguous, native float64 array of ndim dimensions, else NULL. */

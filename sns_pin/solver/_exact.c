@@ -38,16 +38,16 @@
 
 #define EPS SNS_EPS
 #define MAX_SWEEPS 60
-#define FEASIBLE 1e-14    /* exact.FEASIBLE: a phase-0 distance below this is none */
-#define RESOLVED (2.0 * STEP) /* exact.RESOLVED: nor one below this max(1, |(z, t)|) that leaves rows in their slacks */
-#define SPREAD 1e6        /* exact.SPREAD: rows' lengths spread wider: phase 0 first measures per unit row */
-#define RANK 1e-12        /* active_set.RANK: a singular value below this (relative, at least 1) is rank lost */
-#define WELL 1e-8         /* min_norm solves by QR where every singular value is this far (relative) from 0 */
-#define STEP 1e-13        /* active_set.STEP: a shorter step (relative to max(1, |z|)) is none */
-#define SIGN 1e-10        /* active_set.SIGN: a multiplier below -SIGN |gradient| is negative */
-#define INDEPENDENT 1e-10 /* exact._at_bounds: a row adds to the rank when the smallest singular value passes this */
-#define FULL 1e-12        /* exact.FULL: a scale within this of 1 is 1 */
-#define UNREACHABLE 1e100 /* exact.UNREACHABLE: a bound this far from 0 (in units of kappa) is beyond reach */
+#define FEASIBLE SNS_EXACT_FEASIBLE /* a phase-0 distance below this is none */
+#define RESOLVED (2.0 * STEP)       /* exact.RESOLVED: nor one below this max(1, |(z, t)|) that leaves rows in their slacks */
+#define SPREAD SNS_EXACT_SPREAD     /* rows' lengths spread wider: phase 0 first measures per unit row */
+#define RANK SNS_ACTIVE_RANK        /* a singular value below this (relative, at least 1) is rank lost */
+#define WELL 1e-8                   /* min_norm solves by QR where every singular value is this far (relative) from 0 */
+#define STEP SNS_ACTIVE_STEP        /* a shorter step (relative to max(1, |z|)) is none */
+#define SIGN SNS_ACTIVE_SIGN        /* a multiplier below -SIGN |gradient| is negative */
+#define INDEPENDENT SNS_EXACT_INDEPENDENT /* _at_bounds: a row adds to the rank when its singular value passes this */
+#define FULL SNS_EXACT_FULL         /* a scale within this of 1 is 1 */
+#define UNREACHABLE SNS_EXACT_UNREACHABLE /* a bound this far from 0 (in units of kappa) is beyond reach */
 
 
 enum { STACK_DOUBLES = 4096, STACK_INTS = 512 }; /* work arrays on the stack up to 32 KB and 4 KB, else malloc */
@@ -1506,7 +1506,7 @@ int sns_exact(const double *J, const double *xdot, const double *A, const double
     double *Js = carve(&next, m * n), *xs = carve(&next, m), largest = 0.0, unit = 1.0;
     for (idx i = 0; i < m * n; i++)
         largest = pmax(largest, fabs(J[i]));
-    if (largest > 0.0 && largest < 1e-100) {
+    if (largest > 0.0 && largest < SNS_EXACT_TINY_TASK) {
         int exponent;
         frexp(largest, &exponent);
         unit = ldexp(1.0, exponent); /* J / unit has entries in [0.5, 1) */

@@ -6,6 +6,18 @@
 
 #include "_kernel.h"
 
+/* The exact solve's thresholds, named as in exact.py and active_set.py (_entry.constants() returns them under
+ * those names; tests/test_entry.py checks that the two sides agree). */
+#define SNS_EXACT_FEASIBLE 1e-14    /* exact.FEASIBLE */
+#define SNS_EXACT_SPREAD 1e6        /* exact.SPREAD */
+#define SNS_EXACT_INDEPENDENT 1e-10 /* exact.INDEPENDENT */
+#define SNS_EXACT_FULL 1e-12        /* exact.FULL */
+#define SNS_EXACT_UNREACHABLE 1e100 /* exact.UNREACHABLE */
+#define SNS_EXACT_TINY_TASK 1e-100  /* exact.TINY_TASK */
+#define SNS_ACTIVE_RANK 1e-12       /* active_set.RANK */
+#define SNS_ACTIVE_STEP 1e-13       /* active_set.STEP */
+#define SNS_ACTIVE_SIGN 1e-10       /* active_set.SIGN */
+
 /* The status the greedy kernel never returns: SNSStatus.RELAXED, after SNS_SINGULAR. */
 enum { SNS_RELAXED = SNS_SINGULAR + 1 };
 

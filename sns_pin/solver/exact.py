@@ -60,6 +60,8 @@ RESOLVED = 2.0 * STEP
 #: decide whether the boxes meet. Where that says they do not, phase 0 runs again in the rows' own units, whose
 #: least violation an INFEASIBLE answer returns (and which may find that they meet after all).
 SPREAD = 1e6
+#: A row whose singular value added to the chosen rows' is below this is dependent on them (:meth:`_at_bounds`).
+INDEPENDENT = 1e-10
 #: A ``J`` whose largest entry is below this is rescaled by a power of two first (:func:`solve`).
 TINY_TASK = 1e-100
 
@@ -335,7 +337,7 @@ class _Exact:
     def _at_bounds(G, lower, upper, z, rows):
         """Of ``rows`` (indices of ``G``), those at a bound at ``z`` and independent of the ones before, with sides.
 
-        ``G``'s rows are at most of unit length: a row that adds less than ``1e-10`` to the rank is dependent
+        ``G``'s rows are at most of unit length: a row that adds less than ``INDEPENDENT`` to the rank is dependent
         (a row of ``A`` in the task's row space is constant in ``w``).
         """
         values = G @ z
@@ -345,7 +347,7 @@ class _Exact:
             side = 1 if abs(values[h] - upper[h]) <= near else -1 if abs(values[h] - lower[h]) <= near else 0
             if side == 0 or h in chosen:
                 continue
-            if np.linalg.matrix_rank(G[chosen + [h]], tol=1e-10) == len(chosen) + 1:
+            if np.linalg.matrix_rank(G[chosen + [h]], tol=INDEPENDENT) == len(chosen) + 1:
                 chosen.append(h)
                 sides.append(side)
         return tuple(zip(chosen, sides, strict=True))

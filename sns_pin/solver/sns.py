@@ -91,7 +91,7 @@ if _entry is not None:
     except (AttributeError, TypeError) as error:  # an extension left from an older checkout
         stale = f"sns_pin.solver._entry is from an older build ({error}): reinstall, pip install -e ."
         raise ImportError(stale) from None
-    if any(getattr(numerics, name) != value for name, value in _built_with.items()):
+    if any(getattr(numerics, name) != value for name, value in _built_with.items() if "." not in name):
         raise ImportError(f"sns_pin.solver._entry was built with other constants than numerics.py: {_built_with}")
 else:
     _kernel_build = _c_solve = solve_acceleration = None
