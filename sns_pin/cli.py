@@ -15,6 +15,7 @@ from sns_pin.constraints.assembly import C_ASSEMBLY
 from sns_pin.controller import Controller
 from sns_pin.exceptions import SNSPinError
 from sns_pin.solver import SNSStatus, sns
+from sns_pin.solver.numerics import max_violation
 
 #: More joint reversals at speed than this per second of a run get a warning (Trajectory.reversals).
 REVERSALS = 10.0
@@ -191,9 +192,8 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
             f" (a position bound can be passed by that much for a step{checked})"
         )
     if trajectory.control_level != "acceleration":
-        console.print(
-            f"  largest bound violation of A dq: {_excess(trajectory.a_dot, trajectory.b_min, trajectory.b_max):.2e}"
-        )
+        largest = max_violation(trajectory.a_dot, trajectory.b_min, trajectory.b_max)
+        console.print(f"  largest bound violation of A dq: {largest:.2e}")
     if counts["infeasible"]:
         console.print(
             f"  [yellow]warning:[/yellow] on {counts['infeasible']} steps the limits held no velocity at all"
@@ -226,12 +226,6 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
         console.print(f"animation  {html}  (open it in a browser; it plays offline)")
     console.print(f"live view  sns-pin view {folder}")
     return 0
-
-
-def _excess(values: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
-    """The largest excess of ``values`` over their bounds, 0 when every one holds."""
-    excess = np.maximum(low - values, values - high)
-    return float(max(excess.max(initial=0.0), 0.0))
 
 
 def view_command(folder: str, host: str, port: int | None, console: Console) -> None:

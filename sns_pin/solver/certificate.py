@@ -20,6 +20,7 @@ import numpy as np
 
 from sns_pin.exceptions import InputError
 from sns_pin.solver.inputs import coerced
+from sns_pin.solver.numerics import max_violation
 from sns_pin.solver.result import SNSResult
 
 
@@ -80,7 +81,7 @@ def _figures(result, J, xdot, A, b_min, b_max) -> tuple[float, ...]:
     y, v, t, lam, mu = result.multipliers.parts()
     dq, s = np.asarray(result.dq), result.scale
     a_dot = A @ dq
-    violation = max(float(np.max(np.maximum(b_min - a_dot, a_dot - b_max), initial=0.0)), 0.0)
+    violation = max_violation(a_dot, b_min, b_max)
     residual = float(np.linalg.norm(J @ dq - s * xdot))
     size = max(float(np.linalg.norm(dq)), 1e-300)
     stationarity = float(np.linalg.norm(J.T @ y + A.T @ v)) * size + max(0.0, 1.0 - t + float(xdot @ y))

@@ -55,6 +55,11 @@ def row_lengths(A: np.ndarray) -> np.ndarray:
     return lengths
 
 
+def max_violation(values: np.ndarray, b_min: np.ndarray, b_max: np.ndarray) -> float:
+    """The largest excess of ``values`` (``A dq``) over their boxes, in the rows' units; 0 when all hold."""
+    return float(np.max(np.maximum(b_min - values, values - b_max), initial=0.0))
+
+
 def box_sizes(b_min, b_max) -> np.ndarray:
     """``max(|b_min_h|, |b_max_h|)`` of every box over its finite bounds (0 where it has none)."""
     return np.maximum(

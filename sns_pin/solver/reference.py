@@ -33,6 +33,7 @@ from sns_pin.solver.numerics import (
     TIE,
     at_upper,
     length,
+    max_violation,
     row_lengths,
     row_tolerances,
     value_fault,
@@ -283,8 +284,6 @@ class _Solve:
             status = SNSStatus.OK if scale >= 1.0 else SNSStatus.SCALED
         dq = np.array(dq)
         dq.flags.writeable = False
-        a_dot = self.A @ dq
-        max_violation = float(np.max(np.maximum(self.b_min - a_dot, a_dot - self.b_max), initial=0.0))
         return SNSResult(
             dq=dq,
             scale=float(scale),
@@ -292,7 +291,7 @@ class _Solve:
             active=tuple(int(k) for k in saturated),
             iterations=iterations,
             task_rank=task_rank,
-            max_violation=max(max_violation, 0.0),
+            max_violation=max_violation(self.A @ dq, self.b_min, self.b_max),
             task_residual=float(np.linalg.norm(self.J @ dq - scale * self.xdot)),
             limiting=(int(limiting),) if status is SNSStatus.SCALED and limiting >= 0 else (),
             at_upper=at_upper(self.A, dq, self.b_min, self.b_max, saturated),
