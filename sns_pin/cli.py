@@ -200,7 +200,7 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
             " (infeasible): each step took the one of least violation, and the violations above show how far"
             " the limits were passed"
         )
-    reversals = trajectory.reversals()
+    reversals = trajectory.reversals(steps=trajectory.status != "infeasible")  # infeasible steps: warned above
     if reversals > REVERSALS * trajectory.t[-1]:
         console.print(
             f"  [yellow]warning:[/yellow] joints reversed at speed {reversals} times"

@@ -81,8 +81,23 @@ def test_simulate_warns_of_infeasible_steps_and_says_why_the_task_lagged(tmp_pat
     infeasible = np.count_nonzero(trajectory.status == "infeasible")
     assert infeasible > 0 and f"on {infeasible} steps the limits held no velocity at all (infeasible)" in out
     assert "did not let it through (it was infeasible on some steps)" in out
-    reversals = trajectory.reversals()  # at the bound that cannot be met the answer also flips
+    # its reversals are those of the infeasible steps (said above): no singularity to damp, no advice to
+    assert trajectory.reversals() > REVERSALS * trajectory.t[-1] and "joints reversed at speed" not in out
+    assert trajectory.reversals(steps=trajectory.status != "infeasible") <= REVERSALS * trajectory.t[-1]
+
+
+def test_simulate_warns_of_joints_reversing_at_speed_and_names_the_damping(tmp_path, capsys):
+    """The Panda table's shipped run (velocity level, undamped) reverses its joints hundreds of times a second
+    once its scale is near 0."""
+    config = tmp_path / "panda.yaml"
+    text = (ROBOTS / "panda.yaml").read_text()
+    config.write_text(text)
+    assert main(["simulate", str(config), "--out", str(tmp_path / "out"), "--no-animation"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    trajectory = Trajectory.load(tmp_path / "out" / "trajectory.npz")
+    reversals = trajectory.reversals(steps=trajectory.status != "infeasible")
     assert reversals > REVERSALS * trajectory.t[-1] and f"joints reversed at speed {reversals} times" in out
+    assert "singularity_damping (docs/guide.md) stops that" in out
 
 
 def test_view_serves_the_animation_on_localhost():

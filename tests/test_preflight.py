@@ -107,6 +107,26 @@ def test_plausibility_warnings_do_not_stop_the_run(write, old, new, fragment):
     assert any(fragment in f for f in findings), findings
 
 
+def test_faster_than_the_urdf_is_checked_on_continuous_joints_and_not_on_a_mimics_leader(tmp_path):
+    """'spin' is continuous (no scalar position: it was skipped), and a mimic with multiplier 1 was compared with
+    the velocity limit of the joint it follows; its own URDF limit is the reader's."""
+    urdf = (DATA / "gripper_arm.urdf").read_text()
+    urdf = urdf.replace('multiplier="2.0" offset="-0.01"', 'multiplier="1.0" offset="0.0"')
+    urdf = urdf.replace(
+        '<limit lower="0.0" upper="0.04" effort="10" velocity="0.1"/>\n    <mimic',
+        '<limit lower="0.0" upper="0.04" effort="10" velocity="0.3"/>\n    <mimic',
+    )
+    (tmp_path / "gripper.urdf").write_text(urdf)
+    path = tmp_path / "gripper.yaml"
+    path.write_text(
+        "robot: {urdf: gripper.urdf}\nsampling_time: 0.01\ntask: {frame: finger_b, components: [y]}\n"
+        "joint_limits: {joints: {spin: {velocity: 5.0}}}\n"
+    )
+    findings = findings_of(path)
+    assert "joint spin: velocity limits [-5, 5] rad/s are faster than the URDF's 2" in findings, findings
+    assert not [f for f in findings if "finger_b" in f], findings  # 0.3, its own, against its leader's 0.1
+
+
 def test_a_missing_mesh_is_a_config_error_at_check_naming_the_fix(tmp_path, capsys):
     urdf = (ROBOTS / "planar_6r.urdf").read_text()
     visual = '<visual><geometry><mesh filename="package://missing_pkg/meshes/link1.stl"/></geometry></visual>'

@@ -13,6 +13,7 @@ from sns_pin.config import parse_config
 from sns_pin.config.reader import Node
 from sns_pin.controller import Controller
 from sns_pin.robot import Robot
+from sns_pin.robot.model import unit_parts
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANAR = ROOT / "robots" / "planar_6r.yaml"
@@ -173,6 +174,29 @@ def test_a_continuous_joints_pair_off_unit_norm_is_refused_not_solved():
             call()
     q[:2] = [np.cos(0.3), np.sin(0.3)]  # on the circle: served
     assert controller.step(q, np.zeros(1)).status is SNSStatus.OK
+
+
+def test_the_unit_parts_of_q_are_each_joints_own():
+    """A planar joint's q is (x, y, cos, sin): its pair, not a quaternion of four (a review found x, y, cos, sin
+    taken as one); a spherical joint's and a free flyer's quaternion are their last four entries."""
+    model = pin.Model()
+    parent = 0
+    for name, joint in (
+        ("base", pin.JointModelPlanar()),
+        ("spin", pin.JointModelRUBZ()),
+        ("ball", pin.JointModelSpherical()),
+        ("hinge", pin.JointModelRZ()),
+        ("free", pin.JointModelFreeFlyer()),
+    ):
+        parent = model.addJoint(parent, joint, pin.SE3.Identity(), name)
+    assert [(p.joint, p.start, p.size) for p in unit_parts(model)] == [
+        ("base", 2, 2),
+        ("spin", 4, 2),
+        ("ball", 6, 4),
+        ("free", 14, 4),
+    ]
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    assert all(abs(part.norm(q) - 1.0) < 1e-12 for part in unit_parts(model))  # pinocchio's own q: on them
 
 
 def test_mimic_and_continuous_bounds_hold_in_closed_loop():

@@ -173,13 +173,19 @@ class UnitPart(NamedTuple):
         return float(np.linalg.norm(q[self.start : self.start + self.size]))
 
 
+#: Joints whose configuration ends in a unit quaternion (x, y, z, w); the others with nq > nv end in a
+#: (cos, sin) pair: a continuous joint, a planar one (x, y, cos, sin).
+QUATERNION_JOINTS = ("JointModelFreeFlyer", "JointModelSpherical")
+
+
 def unit_parts(model: pin.Model) -> tuple[UnitPart, ...]:
-    """The parts of ``q`` of unit norm, joint by joint (a free flyer's and a spherical joint's last four)."""
+    """The parts of ``q`` of unit norm, joint by joint: the last four of a free flyer and a spherical joint, the
+    last two of a continuous or planar joint."""
     parts = []
     for joint_id in range(1, model.njoints):
         joint = model.joints[joint_id]
         if joint.nq != joint.nv:
-            size = 2 if joint.nq == 2 else 4
+            size = 4 if joint.shortname() in QUATERNION_JOINTS else 2
             parts.append(UnitPart(model.names[joint_id], joint.idx_q + joint.nq - size, size))
     return tuple(parts)
 

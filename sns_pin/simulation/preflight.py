@@ -264,10 +264,26 @@ def _implausible(controller: Controller, q0: np.ndarray | None) -> list[Finding]
         if joints.kind != "joint":
             continue
         form = joints.form
+        mimics = {mimic.name for mimic in controller.robot.mimic_joints}  # their URDF limits left the model
         for i, (name, r) in enumerate(zip(joints.rows.names, block_rows, strict=True)):
-            qi = int(form.q_index[i])
-            if qi < 0 or form.gain[i] != 1.0 or form.offset[i] != 0.0:
+            if name in mimics or form.gain[i] != 1.0 or form.offset[i] != 0.0:
                 continue
+            unit, speed_unit = _units(controller, r)
+            fastest, urdf_speed = (
+                max(-limits.velocity_min[r], limits.velocity_max[r]),
+                model.velocityLimit[form.v_index[i]],
+            )
+            if 0.0 < urdf_speed < fastest - 1e-9:
+                findings.append(
+                    Finding(
+                        f"joint {name}",
+                        f"velocity limits [{limits.velocity_min[r]:.4g}, {limits.velocity_max[r]:.4g}] {speed_unit}"
+                        f" are faster than the URDF's {urdf_speed:.4g}",
+                    )
+                )
+            qi = int(form.q_index[i])
+            if qi < 0:
+                continue  # no scalar position: a continuous joint, a multi-dof joint's dof
             low, high = limits.position_min[r], limits.position_max[r]
             urdf_low, urdf_high = model.lowerPositionLimit[qi], model.upperPositionLimit[qi]
             if low < urdf_low - 1e-9 or high > urdf_high + 1e-9:
@@ -276,17 +292,6 @@ def _implausible(controller: Controller, q0: np.ndarray | None) -> list[Finding]
                         f"joint {name}",
                         f"position limits [{low:.4g}, {high:.4g}] are wider than the URDF's"
                         f" [{urdf_low:.4g}, {urdf_high:.4g}]",
-                    )
-                )
-            unit, speed_unit = _units(controller, r)
-            vi = model.joints[model.getJointId(name)].idx_v if model.existJointName(name) else -1
-            fastest, urdf_speed = max(-limits.velocity_min[r], limits.velocity_max[r]), model.velocityLimit[vi]
-            if vi >= 0 and 0.0 < urdf_speed < fastest - 1e-9:
-                findings.append(
-                    Finding(
-                        f"joint {name}",
-                        f"velocity limits [{limits.velocity_min[r]:.4g}, {limits.velocity_max[r]:.4g}] {speed_unit}"
-                        f" are faster than the URDF's {urdf_speed:.4g}",
                     )
                 )
             if unit == "rad" and math.isfinite(max(abs(low), abs(high))) and max(abs(low), abs(high)) > DEGREES:

@@ -172,11 +172,15 @@ class Trajectory:
             kinds["acceleration"] = largest(self.a_ddot, self.acceleration_min, self.acceleration_max)
         return kinds
 
-    def reversals(self, speed: float = 0.1) -> int:
+    def reversals(self, speed: float = 0.1, steps: np.ndarray | None = None) -> int:
         """How many times a joint's velocity changed sign from one step to the next by more than ``speed``
-        (rad/s or m/s): a joint reversing at speed within one period (thrashing)."""
+        (rad/s or m/s): a joint reversing at speed within one period (thrashing). ``steps``: a mask (N,) of the
+        steps to count, a reversal counting where both its steps are in it (default: all)."""
         dq = self.dq
-        return int(np.count_nonzero((np.sign(dq[1:]) * np.sign(dq[:-1]) < 0) & (np.abs(np.diff(dq, axis=0)) > speed)))
+        flips = (np.sign(dq[1:]) * np.sign(dq[:-1]) < 0) & (np.abs(np.diff(dq, axis=0)) > speed)
+        if steps is not None:
+            flips &= (steps[1:] & steps[:-1])[:, None]
+        return int(np.count_nonzero(flips))
 
     def saturation_changes(self) -> int:
         """How many steps saturated other rows (``active``) than the step before."""
