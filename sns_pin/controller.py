@@ -27,7 +27,6 @@ acceleration level").
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -216,7 +215,6 @@ class Controller:
         self._use(Plan.build(task_rows, self.blocks, model))
         self._nq, self._nv = model.nq, model.nv  # read once: each read of a pin.Model attribute costs
         self._unit_parts = unit_parts(model)  # (cos, sin) pairs and quaternions in q, checked each step
-        self._unit_slices = tuple((part.start, part.start + part.size) for part in self._unit_parts)
         # Warm-up: nothing compiles here, but the first few steps still pay one-time costs
         # that belong here, not in a control loop.
         rest = (np.zeros(model.nv),) if self.level == "acceleration" else ()
@@ -637,16 +635,8 @@ class Controller:
         """
         model, data, plan = self.robot.model, self._data, self._plan
         q = _vector("q", q, self._nq)
-        if self._unit_slices:  # pinocchio would take a part off the unit circle or sphere as is: a wrong pose
-            values = q.tolist()  # plain floats: a few of them cost less than a numpy call
-            for (start, stop), part in zip(self._unit_slices, self._unit_parts, strict=True):
-                if abs(math.hypot(*values[start:stop]) - 1.0) > UNIT:
-                    what = "(cos, sin) pair" if part.size == 2 else "quaternion (x, y, z, w)"
-                    raise InputError(
-                        "q",
-                        f"joint {part.joint!r}: its {what} q[{start}:{stop}] = {values[start:stop]} has norm"
-                        f" {part.norm(q):.6g}, not 1 (pin.integrate keeps it 1; pin.normalize(model, q) makes it so)",
-                    )
+        if self._unit_parts and not pin.isNormalized(model, q, UNIT):  # pinocchio would take it as is: a wrong pose
+            _refuse_off_unit(q, self._unit_parts)
         local_world = pin.LOCAL_WORLD_ALIGNED
         motion = damping = None
         if dq is None:
@@ -728,6 +718,19 @@ def _vector(name: str, value, size: int) -> np.ndarray:
     if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,) and value.flags.c_contiguous:
         return value
     return _checked(name, value, size)
+
+
+def _refuse_off_unit(q: np.ndarray, parts) -> None:
+    """Raise the :class:`InputError` that names the first part of ``q`` off the unit circle or sphere."""
+    for part in parts:
+        if abs(part.norm(q) - 1.0) > UNIT:  # NaN: not here, the assembly names it
+            what = "(cos, sin) pair" if part.size == 2 else "quaternion (x, y, z, w)"
+            stop = part.start + part.size
+            raise InputError(
+                "q",
+                f"joint {part.joint!r}: its {what} q[{part.start}:{stop}] = {q[part.start : stop].tolist()} has norm"
+                f" {part.norm(q):.6g}, not 1 (pin.integrate keeps it 1; pin.normalize(model, q) makes it so)",
+            )
 
 
 def _checked(name: str, value, size: int) -> np.ndarray:
