@@ -88,15 +88,15 @@ class ControlProblem:
     """Everything the solver needs at one configuration; arrays are read-only.
 
     Attributes:
-        q: Configuration, shape (nq,).
+        q: Configuration, shape (nq,), rad or m (a continuous joint's cos and sin, a quaternion).
         tasks: The task levels, highest priority first.
         A: Constraint rows, shape (c, nv), in the order of ``Controller.rows``.
         row_position: Current value ``a`` of every row (joint rad or m, Cartesian m), shape (c,).
         b_min, b_max: Velocity level: the bounds of ``A dq``, rad/s or m/s. Acceleration level: the bounds
             of ``A ddq``, rad/s^2 or m/s^2 (the rows' acceleration boxes minus their drifts). Shape (c,).
-        dq: Acceleration level: the joint velocity, (nv,); velocity level: ``None``.
-        row_velocity: Acceleration level: ``A dq`` of every row, (c,); else ``None``.
-        row_drift: Acceleration level: the drift ``J̇_r dq`` of every row (0 for joint rows), (c,),
+        dq: Acceleration level: the joint velocity, (nv,), rad/s or m/s; velocity level: ``None``.
+        row_velocity: Acceleration level: ``A dq`` of every row, (c,), rad/s or m/s; else ``None``.
+        row_drift: Acceleration level: the drift ``J̇_r dq`` of every row (0 for joint rows), (c,), rad/s^2 or m/s^2,
             so that a row's acceleration is ``A_r ddq + row_drift_r``; else ``None``.
     """
 

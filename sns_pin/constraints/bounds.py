@@ -142,7 +142,7 @@ def acceleration_bounds(
     Args:
         position: Current row positions, shape (c,), rad or m.
         velocity: Current row velocities, shape (c,), rad/s or m/s.
-        position_min, position_max: Position limits, shape (c,); ``-inf`` / ``+inf`` = none.
+        position_min, position_max: Position limits, shape (c,), rad or m; ``-inf`` / ``+inf`` = none.
         velocity_min, velocity_max: Velocity limits (``<= 0``, ``>= 0``), shape (c,); infinite = none.
         acceleration_min, acceleration_max: Acceleration limits (``< 0``, ``> 0``), shape (c,),
             rad/s^2 or m/s^2; they are also the rows' braking accelerations. An infinite one leaves the

@@ -64,11 +64,11 @@ class Trajectory:
         x_des: Desired task position, (N, d), m.
         orientation_error: ``log3(R_d R^T)`` of the angular task components, world axes, (N, a), rad.
         rotation_des: Desired orientation of the task frame, (N, 3, 3), world frame.
-        a: Value of every constraint row (joint position, Cartesian ``n . p``), (N, c).
+        a: Value of every constraint row (joint position, Cartesian ``n . p``), (N, c), rad or m.
         a_dot: ``A dq``, (N, c), rad/s or m/s.
         a_ddot: The rows' accelerations ``A ddq + J̇_r dq``, (N, c), rad/s^2 or m/s^2; (N, 0) at the velocity level.
-        b_min, b_max: Bounds of ``A dq`` (velocity level) or of ``A ddq`` (acceleration level: the rows'
-            acceleration boxes minus their drifts), (N, c).
+        b_min, b_max: Bounds of ``A dq`` (velocity level, rad/s or m/s) or of ``A ddq`` (acceleration level:
+            the rows' acceleration boxes minus their drifts, rad/s^2 or m/s^2), (N, c).
         active: Whether each row is saturated, (N, c).
         limiting: Whether each row bounds the step's scale (``SNSResult.limiting``), (N, c).
         status: Solver status of each step, (N,) strings.
