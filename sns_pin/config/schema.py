@@ -35,6 +35,8 @@ TOP_LEVEL = (
 CONTROL_LEVELS = ("velocity", "acceleration")
 #: The task gain ``K_p`` when none is given: 1/s at the velocity level, 1/s^2 (the same 50 rad/s) at the other.
 DEFAULT_GAIN = {"velocity": 50.0, "acceleration": 2500.0}
+#: How long ``sns-pin simulate`` holds the end point when ``hold`` is not given, s.
+DEFAULT_HOLD = 1.0
 #: ``K_N`` (1/s) when none is given: the self-motion of the acceleration level decays in about 0.5 s.
 DEFAULT_NULL_SPACE_DAMPING = 2.0
 
@@ -255,12 +257,12 @@ class SimulationSpec:
     """
 
     q0: tuple[float, ...] | None = None
-    gain: tuple[float, ...] = (50.0,)
+    gain: tuple[float, ...] = (DEFAULT_GAIN["velocity"],)
     damping: tuple[float, ...] | None = None
     dq0: tuple[float, ...] | None = None
     waypoints: tuple[PathPoint, ...] = ()
     durations: tuple[float, ...] = ()
-    hold: float = 1.0
+    hold: float = DEFAULT_HOLD
     orientations: tuple[tuple[float, float, float, float] | None, ...] = ()
     blend: float = 0.0
     where: Located | None = field(default=None, compare=False)
@@ -745,7 +747,7 @@ def _simulation(node: Node, task: TaskSpec, level: str, period: float) -> Simula
         else None,
         waypoints=waypoints,
         durations=durations,
-        hold=keys["hold"].number(nonnegative=True, unit="s") if "hold" in keys else 1.0,
+        hold=keys["hold"].number(nonnegative=True, unit="s") if "hold" in keys else DEFAULT_HOLD,
         orientations=orientations,
         blend=blend,
         where=Located.of(keys.get("q0", node)),

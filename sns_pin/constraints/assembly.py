@@ -9,7 +9,9 @@ evaluates them and the bounds of equations (5)-(7) in one C call
 (``sns_pin/constraints/_assembly.c``); where that extension was not built,
 the blocks' numpy :meth:`~sns_pin.constraints.block.ConstraintBlock.evaluate`
 and :func:`~sns_pin.constraints.bounds.velocity_bounds` (or
-:func:`~sns_pin.constraints.bounds.acceleration_bounds`) give the same bits.
+:func:`~sns_pin.constraints.bounds.acceleration_bounds`) give the same bits,
+but for the null-space damping's shift (:func:`null_shift`: numpy's
+pseudo-inverse against C's Gram-Schmidt, the same to rounding).
 """
 
 from __future__ import annotations

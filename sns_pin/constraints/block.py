@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, ClassVar, NamedTuple, get_origin, get_type_hints
 
 import numpy as np
 
@@ -41,10 +41,10 @@ def _read_only(value) -> None:
 
 def _stacked(cls, blocks):
     """One instance of dataclass ``cls`` whose every field is the concatenation of the blocks' (tuples or arrays)."""
-    values = {}
+    values, hints = {}, get_type_hints(cls)
     for field in fields(cls):
         parts = [getattr(block, field.name) for block in blocks]
-        if field.type in ("tuple[str, ...]",):
+        if get_origin(hints[field.name]) is tuple:
             values[field.name] = sum(parts, ())
         else:
             values[field.name] = np.concatenate(parts) if parts else np.zeros(0)
