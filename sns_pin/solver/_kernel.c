@@ -1432,9 +1432,8 @@ static ALWAYS_INLINE void solve(const double *J, const double *xdot, const doubl
         if (proof != NULL && product)
             memcpy(saturated_row, w.scratch, sizeof(double) * n); /* A_h along q_0.. q_{first-1}, then y */
         saturate(&w, product, m, n, first, a_h, unit, size, value);
-        if (proof != NULL && product) /* along q_first: the new reflector on y, as along_saturated takes it */
-            saturated_row[first] -= dot(w.B + first * n + first, saturated_row + first, k) * w.reflect[first] *
-                                    w.B[first * n + first];
+        if (proof != NULL && product) /* along q_first: the new reflector on y, as along_saturated applies it */
+            reflected(saturated_row, w.B, w.reflect, first, first + 1, n);
         active[first] = h;
         w.free_rows[h] = 0;
         first++;
