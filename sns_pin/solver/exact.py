@@ -527,10 +527,6 @@ def solve(J, xdot, A, b_min, b_max, options: SNSOptions, greedy: SNSResult | Non
         return result
     multipliers = result.multipliers
     if multipliers is not None:  # J^T y = (J / unit)^T (y unit): y = y' / unit, and lam alike
-        m, c = multipliers.tasks, A.shape[0]
-        flat = multipliers.flat.copy()
-        flat[:m] /= unit
-        flat[m + c + 1 : 2 * m + c + 1] /= unit
-        flat.flags.writeable = False
-        multipliers = Multipliers(flat, m)
+        y, v, t, lam, mu = multipliers.parts()
+        multipliers = Multipliers.of(y / unit, v, t, lam / unit, mu)
     return result._replace(task_residual=result.task_residual * unit, multipliers=multipliers)
