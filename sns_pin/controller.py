@@ -39,7 +39,7 @@ from sns_pin.constraints.assembly import Plan, null_shift
 from sns_pin.constraints.joint_limits import dof_names
 from sns_pin.constraints.live import LiveLimits
 from sns_pin.exceptions import ConfigError, InputError
-from sns_pin.robot.model import UNIT, Robot, load_robot, unit_parts
+from sns_pin.robot.model import UNIT, Robot, load_robot, off_unit, unit_parts
 from sns_pin.solver import SNSOptions, SNSResult, StackResult, solve, solve_stack
 from sns_pin.solver.result import DEFAULT_OPTIONS
 from sns_pin.solver.sns import solve_acceleration
@@ -636,7 +636,14 @@ class Controller:
         model, data, plan = self.robot.model, self._data, self._plan
         q = _vector("q", q, self._nq)
         if self._unit_parts and not pin.isNormalized(model, q, UNIT):  # pinocchio would take it as is: a wrong pose
-            _refuse_off_unit(q, self._unit_parts)
+            part = off_unit(q, self._unit_parts)
+            if part is not None:
+                what, stop = "(cos, sin) pair" if part.size == 2 else "quaternion (x, y, z, w)", part.start + part.size
+                raise InputError(
+                    "q",
+                    f"joint {part.joint!r}: its {what} q[{part.start}:{stop}] = {q[part.start : stop].tolist()} has"
+                    f" norm {part.norm(q):.6g}, not 1 (pin.integrate keeps it 1; pin.normalize(model, q) makes it so)",
+                )
         local_world = pin.LOCAL_WORLD_ALIGNED
         motion = damping = None
         if dq is None:
@@ -718,19 +725,6 @@ def _vector(name: str, value, size: int) -> np.ndarray:
     if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,) and value.flags.c_contiguous:
         return value
     return _checked(name, value, size)
-
-
-def _refuse_off_unit(q: np.ndarray, parts) -> None:
-    """Raise the :class:`InputError` that names the first part of ``q`` off the unit circle or sphere."""
-    for part in parts:
-        if abs(part.norm(q) - 1.0) > UNIT:  # NaN: not here, the assembly names it
-            what = "(cos, sin) pair" if part.size == 2 else "quaternion (x, y, z, w)"
-            stop = part.start + part.size
-            raise InputError(
-                "q",
-                f"joint {part.joint!r}: its {what} q[{part.start}:{stop}] = {q[part.start : stop].tolist()} has norm"
-                f" {part.norm(q):.6g}, not 1 (pin.integrate keeps it 1; pin.normalize(model, q) makes it so)",
-            )
 
 
 def _checked(name: str, value, size: int) -> np.ndarray:

@@ -190,6 +190,12 @@ def unit_parts(model: pin.Model) -> tuple[UnitPart, ...]:
     return tuple(parts)
 
 
+def off_unit(q: np.ndarray, parts: tuple[UnitPart, ...]) -> UnitPart | None:
+    """The first of ``parts`` whose norm in ``q`` is off 1 by more than ``UNIT``, or None (a NaN part is not:
+    the check of finite values names it)."""
+    return next((part for part in parts if abs(part.norm(q) - 1.0) > UNIT), None)
+
+
 def load_robot(spec: RobotSpec) -> Robot:
     """Load the robot a :class:`RobotSpec` names.
 

@@ -22,7 +22,7 @@ import pinocchio as pin
 from sns_pin.config.schema import SimulationSpec
 from sns_pin.controller import Controller
 from sns_pin.exceptions import ConfigError, SNSPinError
-from sns_pin.robot.model import UNIT, unit_parts
+from sns_pin.robot.model import off_unit, unit_parts
 
 #: A sampling time above this (s) is far slower than a control loop.
 LONG_PERIOD = 0.1
@@ -81,10 +81,9 @@ def initial_configuration(controller: Controller, spec: SimulationSpec) -> np.nd
             **where,
         )
     q = np.array(spec.q0, dtype=float)
-    for part in unit_parts(model):
+    part = off_unit(q, unit_parts(model))  # q0's values are finite: the reader refuses NaN and infinities
+    if part is not None:
         norm, values = part.norm(q), q[part.start : part.start + part.size].tolist()
-        if abs(norm - 1.0) <= UNIT:
-            continue
         if part.size == 2:
             raise ConfigError(
                 f"joint {part.joint!r} is continuous: q0[{part.start}:{part.start + 2}] = {values} is its"
@@ -260,11 +259,11 @@ def _implausible(controller: Controller, q0: np.ndarray | None) -> list[Finding]
                 f" {steps} step{'' if steps == 1 else 's'}): is it in s?",
             )
         )
+    mimics = {mimic.name for mimic in controller.robot.mimic_joints}  # their URDF limits left the model
     for joints, block_rows in controller.block_rows():
         if joints.kind != "joint":
             continue
         form = joints.form
-        mimics = {mimic.name for mimic in controller.robot.mimic_joints}  # their URDF limits left the model
         for i, (name, r) in enumerate(zip(joints.rows.names, block_rows, strict=True)):
             if name in mimics or form.gain[i] != 1.0 or form.offset[i] != 0.0:
                 continue
