@@ -194,6 +194,12 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
     if trajectory.control_level != "acceleration":
         largest = max_violation(trajectory.a_dot, trajectory.b_min, trajectory.b_max)
         console.print(f"  largest bound violation of A dq: {largest:.2e}")
+    paced = trajectory.recovery < 1.0
+    if paced.any():
+        console.print(
+            f"  recovery paced on {np.count_nonzero(paced)} steps: rows beyond their position limits moved back at"
+            f" {trajectory.recovery.min():.1%} of their demand at the slowest, the most the other limits allowed"
+        )
     if counts["infeasible"]:
         console.print(
             f"  [yellow]warning:[/yellow] on {counts['infeasible']} steps the limits held no velocity at all"

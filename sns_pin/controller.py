@@ -38,6 +38,7 @@ from sns_pin.constraints import BLOCKS, ConstraintBlock, ControlPoint, RowInfo, 
 from sns_pin.constraints.assembly import Plan, null_shift
 from sns_pin.constraints.joint_limits import dof_names
 from sns_pin.constraints.live import LiveLimits
+from sns_pin.constraints.recovery import paced
 from sns_pin.exceptions import ConfigError, InputError
 from sns_pin.robot.model import UNIT, Robot, load_robot, off_unit, unit_parts
 from sns_pin.solver import SNSOptions, SNSResult, StackResult, solve, solve_stack
@@ -98,6 +99,9 @@ class ControlProblem:
         row_velocity: Acceleration level: ``A dq`` of every row, (c,), rad/s or m/s; else ``None``.
         row_drift: Acceleration level: the drift ``J̇_r dq`` of every row (0 for joint rows), (c,), rad/s^2 or m/s^2,
             so that a row's acceleration is ``A_r ddq + row_drift_r``; else ``None``.
+        recovery: Velocity level: the pace in [0, 1] of the rows beyond their position limits
+            (:mod:`sns_pin.constraints.recovery`): each moves back at that fraction of its demand, the most the
+            other boxes allow; ``b_min`` and ``b_max`` are the paced boxes. 1: in full, or no row beyond.
     """
 
     q: np.ndarray
@@ -109,6 +113,7 @@ class ControlProblem:
     dq: np.ndarray | None = None
     row_velocity: np.ndarray | None = None
     row_drift: np.ndarray | None = None
+    recovery: float = 1.0
 
     def __post_init__(self) -> None:
         fields = (self.q, self.A, self.row_position, self.b_min, self.b_max, self.dq, self.row_velocity, self.row_drift)
@@ -418,8 +423,11 @@ class Controller:
                 TaskLevel(task.frame, task.components, J[rows], pose.translation.copy(), pose.rotation.copy(), **second)
             )
             row = rows.stop
+        b_min, b_max, pace = evaluated[-2], evaluated[-1], 1.0
+        if dq is None:
+            pace, b_min, b_max = paced(A, b_min, b_max, self.options)[:3]
         return ControlProblem(
-            q=q, tasks=tuple(levels), A=A, row_position=position, b_min=evaluated[-2], b_max=evaluated[-1], **motion
+            q=q, tasks=tuple(levels), A=A, row_position=position, b_min=b_min, b_max=b_max, recovery=pace, **motion
         )
 
     def solve(self, problem: ControlProblem, command) -> SNSResult:
@@ -453,7 +461,8 @@ class Controller:
         return result
 
     def step(self, q, *command) -> SNSResult:
-        """One control step without building the problem: the same as ``solve(problem(...), ...)``.
+        """One control step without building the problem: the same as ``solve(problem(...), ...)`` (at the
+        velocity level it paces the recovery, ``ControlProblem.recovery``, only where the boxes hold no velocity).
 
         Velocity level: ``step(q, xdot)``, joint velocity ``dq`` (nv,) for task velocity ``xdot`` (m,) at
         ``q`` (nq,). Acceleration level: ``step(q, dq, xddot)``, joint acceleration ``result.ddq`` (nv,) for
@@ -464,11 +473,15 @@ class Controller:
             raise TypeError(f"at the {self.level} level a step is {expected}")
         if self.level == "velocity":
             J, A, _, b_min, b_max = self._evaluate(q)
-            if self.stacked:
-                return self._stack(J, None, command[0], None, A, b_min, b_max)
-            if not self.warm_start:
-                return solve(J, command[0], A, b_min, b_max, options=self.options)
-            return self._kept(solve(J, command[0], A, b_min, b_max, options=self.options, start=self._previous))
+            previous = self._previous
+            result = self._velocity_step(J, command[0], A, b_min, b_max)
+            if result.feasible:
+                return result
+            pace = paced(A, b_min, b_max, self.options)  # rows beyond their limits asked for more than the joints give
+            if pace.alpha == 1.0:
+                return result
+            self._previous = previous
+            return self._velocity_step(J, command[0], A, pace.b_min, pace.b_max)
         dq = self._velocity(command[0])
         if self.stacked:
             J, A, _, _, _, task_drift, b_min, b_max = self._evaluate(q, dq)
@@ -484,6 +497,14 @@ class Controller:
             step = (J, command[1], task_drift, A, b_min, b_max, shift)
             return self._held((q, dq, evaluated[3], evaluated[4]), step, result)
         return result
+
+    def _velocity_step(self, J, xdot, A, b_min, b_max) -> SNSResult | StackResult:
+        """The velocity level's answer in these boxes: the stack's, or one solve (the warm start kept)."""
+        if self.stacked:
+            return self._stack(J, None, xdot, None, A, b_min, b_max)
+        if not self.warm_start:
+            return solve(J, xdot, A, b_min, b_max, options=self.options)
+        return self._kept(solve(J, xdot, A, b_min, b_max, options=self.options, start=self._previous))
 
     def _stack(self, J, dq, command, drift, A, b_min, b_max) -> StackResult:
         """The stack's answer for the concatenated command of every level (``J``, ``drift``: the frame

@@ -63,27 +63,55 @@ def test_simulate_writes_log_and_figures(tmp_path, capsys):
     assert {k: int(v) for k, v in shown.items()} == dict(zip(statuses, counts, strict=True))
 
 
-def test_simulate_warns_of_infeasible_steps_and_says_why_the_task_lagged(tmp_path, capsys):
-    """cp6 starts 0.63 m above its bound and must come back at its 50 m/s: joints of 1 rad/s cannot."""
-    config = tmp_path / "far.yaml"
-    text = (ROBOTS / "planar_6r.yaml").read_text().replace("urdf: planar_6r.urdf", f"urdf: {ROBOTS / 'planar_6r.urdf'}")
+def _far_start(tmp_path, name: str, cp6: tuple[str, str]):
+    """The planar arm started with q1 = 1.2 rad, cp6 0.63 m above its bound (cp6's YAML edited by ``cp6``), over
+    0.2 s."""
+    text = (ROBOTS / name).read_text().replace("urdf: planar_6r.urdf", f"urdf: {ROBOTS / 'planar_6r.urdf'}")
     start = text[text.index("q0: [") : text.index("]", text.index("q0: [")) + 1]
-    six = (
-        "{name: cp6, frame: joint6, components: [y], position: {min: -1.1, max: 1.0}, velocity: {min: -0.8, max: 0.8}}"
-    )
-    text = text.replace(start, "q0: [1.2, -0.5236, -0.5236, 1.0472, -0.5236, -0.5236]").replace(
-        six, six.replace("velocity: {min: -0.8, max: 0.8}", "velocity: {min: -50, max: 50}")
-    )
+    assert cp6[0] in text
+    text = text.replace(start, "q0: [1.2, -0.5236, -0.5236, 1.0472, -0.5236, -0.5236]").replace(*cp6)
+    config = tmp_path / name
     config.write_text(text.replace("duration: 3.0", "duration: 0.2").replace("hold: 0.5", "hold: 0.05"))
+    return config
+
+
+SIX = "{name: cp6, frame: joint6, components: [y], position: {min: -1.1, max: 1.0}, velocity: {min: -0.8, max: 0.8}}"
+
+
+def test_simulate_paces_a_recovery_the_joints_cannot_give_and_says_why_the_task_lagged(tmp_path, capsys):
+    """cp6 must come back at its 50 m/s, which joints of 1 rad/s cannot give: it comes back at the pace they
+    allow, every other limit holds, and the summary says so."""
+    config = _far_start(tmp_path, "planar_6r.yaml", (SIX, SIX.replace("{min: -0.8, max: 0.8}", "{min: -50, max: 50}")))
     assert main(["simulate", str(config), "--out", str(tmp_path / "out"), "--no-animation"]) == 0
     out = " ".join(capsys.readouterr().out.split())  # rich wraps long lines
+    trajectory = Trajectory.load(tmp_path / "out" / "trajectory.npz")
+    paced = trajectory.recovery < 1.0
+    assert paced.any() and not np.any(trajectory.status == "infeasible")
+    slowest = f"{trajectory.recovery.min():.1%}"
+    assert f"recovery paced on {np.count_nonzero(paced)} steps" in out and f"at {slowest} of their demand" in out
+    excess = trajectory.excess()["velocity"]
+    assert excess[trajectory.joint_rows].max() <= 1e-9  # the joints' velocity limits hold throughout
+    six = trajectory.row_names.index("cp6.y")
+    beyond = trajectory.a[:, six] > trajectory.position_max[:, six]
+    assert beyond[0] and np.all(np.diff(trajectory.a[beyond, six]) < 0.0)  # it moves back at every step
+    demand = np.maximum((trajectory.position_max[:, six] - trajectory.a[:, six]) / trajectory.sampling_time, -50.0)
+    np.testing.assert_allclose(trajectory.b_max[beyond, six], trajectory.recovery[beyond] * demand[beyond], rtol=1e-15)
+    assert np.all(trajectory.a_dot[beyond, six] <= trajectory.b_max[beyond, six] * (1 - 1e-10))  # back at the pace
+    assert "did not let it through (no scale kept its direction on" in out
+
+
+def test_simulate_warns_of_infeasible_steps_at_the_acceleration_level(tmp_path, capsys):
+    """At the acceleration level cp6, 0.63 m beyond, must brake and turn back at its 1000 m/s^2, which joints
+    of 10 rad/s^2 cannot give: no acceleration meets every box on some steps, and the summary says so."""
+    six = SIX.replace("velocity: {min: -0.8, max: 0.8}", "velocity: 0.8, acceleration: 10.0")
+    config = _far_start(tmp_path, "planar_6r_acceleration.yaml", (six, six.replace("10.0", "1000.0")))
+    assert main(["simulate", str(config), "--out", str(tmp_path / "out"), "--no-animation"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
     trajectory = Trajectory.load(tmp_path / "out" / "trajectory.npz")
     infeasible = np.count_nonzero(trajectory.status == "infeasible")
     assert infeasible > 0 and f"on {infeasible} steps the limits held no velocity at all (infeasible)" in out
     assert "did not let it through (it was infeasible on some steps)" in out
-    # its reversals are those of the infeasible steps (said above): no singularity to damp, no advice to
-    assert trajectory.reversals() > REVERSALS * trajectory.t[-1] and "joints reversed at speed" not in out
-    assert trajectory.reversals(steps=trajectory.status != "infeasible") <= REVERSALS * trajectory.t[-1]
+    assert np.all(trajectory.recovery == 1.0) and "recovery paced" not in out  # the velocity level's policy
 
 
 def test_simulate_warns_of_joints_reversing_at_speed_and_names_the_damping(tmp_path, capsys):

@@ -12,6 +12,7 @@ import pytest
 from sns_pin import InputError, SNSStatus, load_config
 from sns_pin.config.schema import Box
 from sns_pin.constraints.bounds import velocity_bounds
+from sns_pin.constraints.recovery import paced
 from sns_pin.controller import Controller
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
@@ -169,8 +170,10 @@ def test_problem_rows_are_pinocchios_jacobian_rows_and_the_papers_bounds():
             limits.acceleration_max,
             limits.margin,
         )
-        np.testing.assert_array_equal(problem.b_min, b_min)
-        np.testing.assert_array_equal(problem.b_max, b_max)
+        pace = paced(problem.A, b_min, b_max)  # random q: points beyond their boxes, whose recovery is paced
+        np.testing.assert_array_equal(problem.b_min, pace.b_min)
+        np.testing.assert_array_equal(problem.b_max, pace.b_max)
+        assert problem.recovery == pace.alpha
         xdot = rng.uniform(-0.5, 0.5, 3)
         stepped, solved = controller.step(q, xdot), controller.solve(problem, xdot)
         np.testing.assert_array_equal(stepped.dq, solved.dq)

@@ -60,7 +60,7 @@ def test_a_start_outside_the_joint_limits_names_the_rows_and_the_recovery(write)
     # Jacobian row's absolute sum): no velocity is inside every box at the first step
     J = Controller(load_config(path)).problem(np.array([2.0, -0.5236, -0.5236, 1.0472, -0.5236, -0.5236])).A[-1]
     assert findings[-1].startswith(f"row cp6.y: must move back at 0.8 m/s at first, and the joints' velocity limits"
-                                   f" give it at most {np.abs(J).sum():.4g}")  # fmt: skip
+                                   f" give it at most {np.abs(J).sum():.4g}: it moves back slower, at the pace")  # fmt: skip
 
 
 def test_a_continuous_joint_needs_its_cos_sin_pair(tmp_path):

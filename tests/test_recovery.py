@@ -15,8 +15,12 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from scipy.optimize import linprog
 
-from sns_pin import Controller, SNSOptions
+from sns_pin import Controller, SNSOptions, SNSStatus, solve
+from sns_pin.constraints.bounds import velocity_bounds
+from sns_pin.constraints.recovery import PACE_ROOM, paced
+from tests.conftest import FULL
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 CONFIG = """
@@ -85,3 +89,124 @@ def test_a_point_rides_its_limit_without_drifting_out(run):
     riding = np.max(np.sum(positions < lower, axis=0))
     assert riding > 500  # the scenario keeps a point at its limit for over half a second
     assert np.max(lower - positions) < 1e-6  # and its overshoot never adds up
+
+
+# Paced recovery: rows beyond their limits asking for more than the joints give move back at the largest common
+# fraction alpha of their demand for which every box meets (sns_pin.constraints.recovery), against an LP.
+
+PACE_SEEDS = range(1000 if FULL else 100)
+
+
+def _pace_problem(seed: int):
+    """Joint rows (identity) and random Cartesian rows, all with velocity boxes about 0, one to three of them
+    recovering with the box of :func:`velocity_bounds` beyond a limit: ``[V_min, d]``, ``V_min <= d < 0``
+    (mirrored below), the demand ``d`` up to the row's velocity limit."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 9))
+    A = np.vstack([np.eye(n), rng.normal(size=(int(rng.integers(1, 2 * n)), n))])
+    c = A.shape[0]
+    limit = rng.uniform(0.2, 2.0, c)
+    b_min, b_max = -limit, limit.copy()
+    rows = rng.choice(c, size=int(rng.integers(1, min(3, c) + 1)), replace=False)
+    for h in rows:
+        demand = rng.uniform(0.01, 1.0) * limit[h]
+        if rng.random() < 0.5:
+            b_max[h] = -demand
+        else:
+            b_min[h] = demand
+    return A, b_min, b_max, np.sort(rows)
+
+
+def _lp_pace(A, b_min, b_max, rows) -> float:
+    """max alpha in [0, 1]: every box holds, the recovering rows' demands scaled by alpha (HiGHS)."""
+    c, n = A.shape
+    lifted = np.hstack([A, np.zeros((c, 1))])
+    upper, lower = b_max.copy(), b_min.copy()
+    extra, extra_upper = [], []
+    for h in rows:
+        if b_max[h] < 0.0:  # A dq <= alpha b_max, A dq >= b_min
+            upper[h] = np.inf
+            extra.append(np.r_[A[h], -b_max[h]])
+        else:  # A dq >= alpha b_min, A dq <= b_max
+            lower[h] = -np.inf
+            extra.append(np.r_[-A[h], b_min[h]])
+        extra_upper.append(0.0)
+    A_ub = np.vstack([lifted, -lifted, *extra])
+    b_ub = np.concatenate([upper, -lower, extra_upper])
+    keep = np.isfinite(b_ub)
+    cost = np.r_[np.zeros(n), -1.0]
+    answer = linprog(cost, A_ub=A_ub[keep], b_ub=b_ub[keep], bounds=[(None, None)] * n + [(0.0, 1.0)], method="highs")
+    assert answer.status == 0, answer.message
+    return -answer.fun
+
+
+def test_the_pace_is_the_largest_common_fraction_and_its_boxes_hold_a_velocity():
+    rng = np.random.default_rng(0)
+    paced_count = 0
+    for seed in PACE_SEEDS:
+        A, b_min, b_max, rows = _pace_problem(seed)
+        pace = paced(A, b_min, b_max)
+        best = _lp_pace(A, b_min, b_max, rows)
+        assert pace.rows == tuple(rows.tolist())
+        assert 0.0 <= pace.alpha <= 1.0
+        assert pace.alpha <= best + 1e-9, (seed, pace.alpha, best)
+        assert pace.alpha >= best - 2 * PACE_ROOM - 1e-9, (seed, pace.alpha, best)
+        others = np.setdiff1d(np.arange(A.shape[0]), rows)
+        np.testing.assert_array_equal(pace.b_min[others], b_min[others])
+        np.testing.assert_array_equal(pace.b_max[others], b_max[others])
+        above = b_max[rows] < 0.0
+        np.testing.assert_array_equal(pace.b_max[rows[above]], pace.alpha * b_max[rows[above]])
+        np.testing.assert_array_equal(pace.b_min[rows[~above]], pace.alpha * b_min[rows[~above]])
+        if pace.alpha < 1.0:
+            paced_count += 1
+        else:
+            assert best >= 1.0 - 1e-9  # the boxes met as they were: nothing paced
+        # the paced boxes hold a velocity: the solver keeps every one of them, for any task
+        J = rng.normal(size=(int(rng.integers(1, A.shape[1] + 1)), A.shape[1]))
+        result = solve(J, rng.normal(size=J.shape[0]), A, pace.b_min, pace.b_max)
+        assert result.feasible, (seed, result.status, result.max_violation)
+        tol = SNSOptions().bound_tol * np.maximum(np.abs(pace.b_min), np.abs(pace.b_max))
+        a_dot = A @ result.dq
+        assert np.all(a_dot <= pace.b_max + tol) and np.all(a_dot >= pace.b_min - tol), seed
+    assert paced_count >= len(PACE_SEEDS) // 5  # the family asks for more than the boxes give, often
+
+
+def test_boxes_that_meet_are_not_paced_and_an_empty_box_is_refused():
+    A = np.vstack([np.eye(2), [[1.0, 1.0]]])
+    b_min, b_max = np.array([-1.0, -1.0, -4.0]), np.array([1.0, 1.0, -0.5])  # row 2 moves back at 0.5: 2 give it
+    pace = paced(A, b_min, b_max)
+    assert pace.alpha == 1.0 and pace.rows == (2,)
+    np.testing.assert_array_equal(pace.b_max, b_max)
+    pace = paced(A, b_min, np.array([1.0, 1.0, -3.0]))  # 3 is more than the joints' 2: two thirds of it
+    assert pace.alpha == pytest.approx(2.0 / 3.0, abs=2 * PACE_ROOM) and pace.alpha < 2.0 / 3.0
+    assert paced(A, -np.ones(3), np.ones(3)).rows == ()
+    with pytest.raises(ValueError, match=r"rows \[2\] have b_min > b_max"):
+        paced(A, np.array([-1.0, -1.0, 1.0]), np.array([1.0, 1.0, 0.5]))
+
+
+def test_the_controller_paces_a_row_that_the_joints_cannot_bring_back_at_its_demand():
+    """The guide's wall: it turns, the wrist is 15 mm beyond it and must come back at its 1 m/s, which the
+    joints at 1 rad/s cannot give. Every joint keeps its velocity limit, and the wrist moves back at the pace."""
+    controller = Controller.from_yaml(ROBOTS / "panda_wall.yaml")
+    controller.set_bounds("wrist.wall", position_max=0.65)
+    controller.set_bounds("joint", velocity_min=-1.0, velocity_max=1.0)
+    controller.switch("elbow", False)
+    controller.set_normal("wrist.wall", [1.0, 0.0, 2.0])
+    q, xdot = controller.robot.q_reference, np.array([0.5, 0.0, 0.0])
+    problem = controller.problem(q)
+    wall = controller.row_names.index("wrist.wall")
+    limits = controller.limits
+    b_min, b_max = velocity_bounds(
+        problem.row_position, limits.position_min, limits.position_max, limits.velocity_min, limits.velocity_max,
+        controller.sampling_time, limits.acceleration_min, limits.acceleration_max, limits.margin,
+    )  # fmt: skip
+    assert b_max[wall] == -1.0  # its demand: back at its whole velocity limit
+    assert solve(problem.J, xdot, problem.A, b_min, b_max).status is SNSStatus.INFEASIBLE  # unpaced, no velocity
+    best = _lp_pace(problem.A, b_min, b_max, np.array([wall]))
+    assert 0.5 < best < 0.9 and problem.recovery == pytest.approx(best, abs=2 * PACE_ROOM)
+    result = controller.solve(problem, xdot)
+    stepped = controller.step(q, xdot)
+    np.testing.assert_array_equal(stepped.dq, result.dq)
+    assert result.feasible and result.max_violation == 0.0
+    assert np.abs(result.dq).max() <= 1.0 * (1 + SNSOptions().bound_tol)  # the joints' limits hold
+    assert problem.A[wall] @ result.dq <= -problem.recovery * (1 - 1e-9)  # back at the pace, at least

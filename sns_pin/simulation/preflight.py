@@ -200,7 +200,8 @@ def _start_outside(controller: Controller, problem) -> list[Finding]:
                 if problem.row_velocity is not None:
                     continue  # the acceleration level brakes and turns back at its acceleration box
                 # beyond the limit itself the velocity level asks for the speed back to it in one period, at most
-                # the row's own limit; the joints' velocity limits may not give that much to this row at all
+                # the row's own limit; the joints' velocity limits may not give that much to this row at all, and
+                # then the recovery is paced (sns_pin.constraints.recovery)
                 outside = (limits.position_min[r] - a[r]) if back == "up" else (a[r] - limits.position_max[r])
                 asked = min(outside / controller.sampling_time, speed)
                 row = problem.A[r] if back == "up" else -problem.A[r]
@@ -211,9 +212,8 @@ def _start_outside(controller: Controller, problem) -> list[Finding]:
                         Finding(
                             f"row {name}",
                             f"must move back at {asked:.4g} {speed_unit} at first, and the joints' velocity limits"
-                            f" give it at most {most:.4g}: the first steps are infeasible and pass limits, the"
-                            f" joints' too, until it is back (a velocity limit below {most:.4g} for the row, or a"
-                            " start inside, avoids that)",
+                            f" give it at most {most:.4g}: it moves back slower, at the pace the other limits allow"
+                            " (the log's recovery), and they all hold",
                         )
                     )
         if problem.row_velocity is not None:  # the acceleration level: dq0 beyond a velocity box brakes first

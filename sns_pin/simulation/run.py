@@ -145,6 +145,7 @@ def simulate(
                     ("limiting", limiting),
                     ("status", levels["statuses"][0]),
                     ("iterations", result.iterations),
+                    ("recovery", problem.recovery),
                     ("position_min", limits.position_min),
                     ("position_max", limits.position_max),
                     ("velocity_min", limits.velocity_min),

@@ -31,6 +31,7 @@ RECORDED = (
     "limiting",
     "status",
     "iterations",
+    "recovery",
     "position_min",
     "position_max",
     "velocity_min",
@@ -73,6 +74,8 @@ class Trajectory:
         limiting: Whether each row bounds the step's scale (``SNSResult.limiting``), (N, c).
         status: Solver status of each step, (N,) strings.
         iterations: SNS iterations of each step, (N,).
+        recovery: The pace of the rows beyond their position limits at each step, (N,): the fraction of their
+            demand they move back at (``ControlProblem.recovery``); 1 where none is, and at the acceleration level.
         position_min, position_max: Position box of every row in force at each step, (N, c).
         velocity_min, velocity_max: Velocity box of every row in force at each step, (N, c).
         acceleration_min, acceleration_max: Acceleration box of every row in force at each step (the
@@ -118,6 +121,7 @@ class Trajectory:
     limiting: np.ndarray
     status: np.ndarray
     iterations: np.ndarray
+    recovery: np.ndarray
     position_min: np.ndarray
     position_max: np.ndarray
     velocity_min: np.ndarray
