@@ -59,8 +59,9 @@ def test_a_start_outside_the_joint_limits_names_the_rows_and_the_recovery(write)
     # cp6.y must come back at its 0.8 m/s, and all six joints at 1 rad/s move it at 0.5449 m/s at most (its
     # Jacobian row's absolute sum): no velocity is inside every box at the first step
     J = Controller(load_config(path)).problem(np.array([2.0, -0.5236, -0.5236, 1.0472, -0.5236, -0.5236])).A[-1]
+    most = f"{np.abs(J).sum():.4g}"
     assert findings[-1].startswith(f"row cp6.y: must move back at 0.8 m/s at first, and the joints' velocity limits"
-                                   f" give it at most {np.abs(J).sum():.4g}: it moves back slower, at the pace")  # fmt: skip
+                                   f" give it at most {most}: it moves back slower, at the pace")  # fmt: skip
 
 
 def test_a_continuous_joint_needs_its_cos_sin_pair(tmp_path):

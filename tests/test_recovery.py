@@ -210,3 +210,32 @@ def test_the_controller_paces_a_row_that_the_joints_cannot_bring_back_at_its_dem
     assert result.feasible and result.max_violation == 0.0
     assert np.abs(result.dq).max() <= 1.0 * (1 + SNSOptions().bound_tol)  # the joints' limits hold
     assert problem.A[wall] @ result.dq <= -problem.recovery * (1 - 1e-9)  # back at the pace, at least
+
+
+@pytest.mark.parametrize("name", ["panda_wall.yaml", "panda_stack.yaml"])
+@pytest.mark.parametrize("warm", [False, True])
+def test_random_starts_outside_are_paced_alike_by_step_and_by_problem(name, warm):
+    """Random configurations put control points far beyond their boxes: wherever the recovery is paced,
+    ``step`` (which paces only an infeasible answer) and ``solve(problem(q))`` (which paces first) give the same
+    velocity, inside every paced box, the joints' velocity limits kept: a single level and a stack."""
+    controller = Controller.from_yaml(ROBOTS / name)
+    controller.warm_start = warm
+    twin = Controller.from_yaml(ROBOTS / name)
+    twin.warm_start = warm
+    rng = np.random.default_rng(7)
+    model, limits, paced_steps = controller.model, controller.limits, 0
+    joints = np.flatnonzero(~np.array(controller.rows.cartesian))
+    for _ in range(200):
+        q = rng.uniform(-2.5, 2.5, model.nq)  # rad: joints and points beyond their limits
+        xdot = rng.uniform(-0.3, 0.3, sum(controller.task_sizes))
+        problem = controller.problem(q)
+        solved, stepped = controller.solve(problem, xdot), twin.step(q, xdot)
+        np.testing.assert_array_equal(stepped.dq, solved.dq)
+        assert solved.feasible
+        a_dot = problem.A @ solved.dq
+        tol = SNSOptions().bound_tol * np.maximum(np.abs(problem.b_min), np.abs(problem.b_max)) + 1e-14
+        assert np.all(a_dot <= problem.b_max + tol) and np.all(a_dot >= problem.b_min - tol)
+        speed = np.maximum(-limits.velocity_min, limits.velocity_max)[joints]
+        assert np.all(np.abs(a_dot[joints]) <= speed * (1 + SNSOptions().bound_tol))
+        paced_steps += problem.recovery < 1.0
+    assert paced_steps >= 3
