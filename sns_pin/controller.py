@@ -448,8 +448,7 @@ class Controller:
             )
             return self._stack(J, problem.dq, command, drift, problem.A, problem.b_min, problem.b_max)
         if problem.dq is None:
-            arrays = (problem.J, command, problem.A, problem.b_min, problem.b_max)
-            return self._kept(solve(*arrays, options=self.options, start=self._start))
+            return self._velocity_step(problem.J, command, problem.A, problem.b_min, problem.b_max)
         J, A, b_min, b_max, shift = problem.J, problem.A, problem.b_min, problem.b_max, None
         if self.null_space_damping != 0.0:
             preferred = -self.null_space_damping * problem.dq
@@ -502,9 +501,7 @@ class Controller:
         """The velocity level's answer in these boxes: the stack's, or one solve (the warm start kept)."""
         if self.stacked:
             return self._stack(J, None, xdot, None, A, b_min, b_max)
-        if not self.warm_start:
-            return solve(J, xdot, A, b_min, b_max, options=self.options)
-        return self._kept(solve(J, xdot, A, b_min, b_max, options=self.options, start=self._previous))
+        return self._kept(solve(J, xdot, A, b_min, b_max, options=self.options, start=self._start))
 
     def _stack(self, J, dq, command, drift, A, b_min, b_max) -> StackResult:
         """The stack's answer for the concatenated command of every level (``J``, ``drift``: the frame
@@ -611,13 +608,11 @@ class Controller:
         extension was built (``solve_acceleration``: the same operations); the path below converts, names
         errors, or runs without it.
         """
-        start = self._previous if self.warm_start else None
+        start = self._start
         if solve_acceleration is not None:
             result = solve_acceleration(J, xddot, task_drift, A, b_min, b_max, self.options, shift, start)
             if result is not None:
-                if self.warm_start:
-                    self._previous = result
-                return result
+                return self._kept(result)
         target = _vector("xddot", xddot, task_drift.size) - task_drift
         try:
             result = solve(J, target, A, b_min, b_max, options=self.options, start=start)
