@@ -39,11 +39,12 @@ PACE_ROOM = 1e-8
 
 
 class Pace(NamedTuple):
-    """Boxes with the recovering rows' demands scaled by ``alpha``; arrays read-only.
+    """Boxes with the recovering rows' demands scaled by ``alpha``.
 
     Attributes:
         alpha: The factor in [0, 1] of every recovering row's demand (1: the boxes met as they were).
-        b_min, b_max: The paced boxes, shape (c,), in the rows' units (rad/s or m/s).
+        b_min, b_max: The paced boxes, shape (c,), in the rows' units (rad/s or m/s): new read-only arrays
+            where ``alpha < 1``, else the arrays given.
         rows: The recovering rows (a box without 0), by index.
     """
 
@@ -65,7 +66,8 @@ def paced(A: np.ndarray, b_min: np.ndarray, b_max: np.ndarray, options: SNSOptio
         A: Constraint rows, shape (c, n).
         b_min, b_max: Their velocity boxes, shape (c,), rad/s or m/s; a box without 0 is a recovering row's,
             every other box must hold 0.
-        options: The solver's tolerances (its optimal mode finds ``alpha``); None: the defaults.
+        options: The solver's tolerances: whether the boxes meet as they are is the solver's own verdict
+            with them (:func:`sns_pin.solve` is not ``INFEASIBLE``); None: the defaults.
 
     Returns:
         The :class:`Pace`: ``alpha == 1`` and the boxes as given where they meet as they are.
@@ -73,35 +75,42 @@ def paced(A: np.ndarray, b_min: np.ndarray, b_max: np.ndarray, options: SNSOptio
     Raises:
         ValueError: A box is empty (``b_min > b_max``): no pace mends it.
     """
-    A, b_min, b_max = (np.array(x, dtype=float) for x in (A, b_min, b_max))
-    rows = recovering_rows(b_min, b_max)
-    if np.any(b_min > b_max):
-        raise ValueError(f"rows {np.flatnonzero(b_min > b_max).tolist()} have b_min > b_max: an empty box")
-    alpha = 1.0
-    if rows.size:
-        above = b_max[rows] < 0.0  # else below its limit: b_min > 0
-        demand = np.where(above, b_max[rows], b_min[rows])  # the rate asked for, rad/s or m/s
-        c, n = A.shape
-        # The rows of z = (dq, alpha): A with the recovering boxes opened to 0, then A_h dq - alpha demand_h.
-        lifted = np.zeros((c + rows.size, n + 1))
-        lifted[:c, :n] = A
-        lifted[c:, :n] = A[rows]
-        lifted[c:, n] = -demand
-        lower = np.concatenate([b_min, np.where(above, -np.inf, 0.0)])
-        upper = np.concatenate([b_max, np.where(above, 0.0, np.inf)])
-        upper[rows[above]] = 0.0  # implied by the lifted row; 0 keeps every box one that holds z = 0
-        lower[rows[~above]] = 0.0
-        task = np.zeros((1, n + 1))
-        task[0, n] = 1.0
-        result = solve(task, _ONE, lifted, lower, upper, options=_optimal(options or DEFAULT_OPTIONS))
-        if result.status is not SNSStatus.OK:
-            alpha = max(result.scale - PACE_ROOM, 0.0)
-            b_max[rows[above]] *= alpha
-            b_min[rows[~above]] *= alpha
+    A, b_min, b_max = (np.asarray(x, dtype=float) for x in (A, b_min, b_max))
+    options = options or DEFAULT_OPTIONS
+    rows = recovering_rows(b_min, b_max)  # an empty box is one of them: it cannot hold 0
+    if rows.size == 0:
+        return Pace(1.0, b_min, b_max, ())
+    empty = rows[b_min[rows] > b_max[rows]]
+    if empty.size:
+        raise ValueError(f"rows {empty.tolist()} have b_min > b_max: an empty box")
+    c, n = A.shape
+    if solve(np.zeros((1, n)), _ZERO, A, b_min, b_max, options=options).feasible:
+        return Pace(1.0, b_min, b_max, tuple(rows.tolist()))
+    above = b_max[rows] < 0.0  # else below its limit: b_min > 0
+    demand = np.where(above, b_max[rows], b_min[rows])  # the rate asked for, rad/s or m/s
+    # The rows of z = (dq, alpha): A with the recovering boxes opened to 0, then A_h dq - alpha demand_h.
+    lifted = np.zeros((c + rows.size, n + 1))
+    lifted[:c, :n] = A
+    lifted[c:, :n] = A[rows]
+    lifted[c:, n] = -demand
+    lower = np.concatenate([b_min, np.where(above, -np.inf, 0.0)])
+    upper = np.concatenate([b_max, np.where(above, 0.0, np.inf)])
+    upper[rows[above]] = 0.0  # implied by the lifted row; 0 keeps every box one that holds z = 0
+    lower[rows[~above]] = 0.0
+    task = np.zeros((1, n + 1))
+    task[0, n] = 1.0
+    result = solve(task, _ONE, lifted, lower, upper, options=_optimal(options))
+    if result.status is SNSStatus.OK:  # the boxes meet after all, to the optimal mode's tolerance
+        return Pace(1.0, b_min, b_max, tuple(rows.tolist()))
+    alpha = max(result.scale - PACE_ROOM, 0.0)
+    b_min, b_max = b_min.copy(), b_max.copy()
+    b_max[rows[above]] *= alpha
+    b_min[rows[~above]] *= alpha
     b_min.flags.writeable = b_max.flags.writeable = False
     return Pace(alpha, b_min, b_max, tuple(rows.tolist()))
 
 
+_ZERO = np.zeros(1)
 _ONE = np.ones(1)
 
 
