@@ -198,7 +198,7 @@ def simulate_command(path: str, out: str, console: Console, animation: bool = Tr
     if paced.any():
         console.print(
             f"  recovery paced on {np.count_nonzero(paced)} steps: rows beyond their position limits moved back at"
-            f" {trajectory.recovery.min():.1%} of their demand at the slowest, the most the other limits allowed"
+            f" least at {trajectory.recovery.min():.1%} of their demand, the most the other limits allowed"
         )
     if counts["infeasible"]:
         console.print(

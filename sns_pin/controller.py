@@ -38,10 +38,10 @@ from sns_pin.constraints import BLOCKS, ConstraintBlock, ControlPoint, RowInfo, 
 from sns_pin.constraints.assembly import Plan, null_shift
 from sns_pin.constraints.joint_limits import dof_names
 from sns_pin.constraints.live import LiveLimits
-from sns_pin.constraints.recovery import paced
 from sns_pin.exceptions import ConfigError, InputError
 from sns_pin.robot.model import UNIT, Robot, load_robot, off_unit, unit_parts
 from sns_pin.solver import SNSOptions, SNSResult, StackResult, solve, solve_stack
+from sns_pin.solver.recovery import paced
 from sns_pin.solver.result import DEFAULT_OPTIONS
 from sns_pin.solver.sns import solve_acceleration
 
@@ -100,8 +100,8 @@ class ControlProblem:
         row_drift: Acceleration level: the drift ``J̇_r dq`` of every row (0 for joint rows), (c,), rad/s^2 or m/s^2,
             so that a row's acceleration is ``A_r ddq + row_drift_r``; else ``None``.
         recovery: Velocity level: the pace in [0, 1] of the rows beyond their position limits
-            (:mod:`sns_pin.constraints.recovery`): each moves back at that fraction of its demand, the most the
-            other boxes allow; ``b_min`` and ``b_max`` are the paced boxes. 1: in full, or no row beyond.
+            (:mod:`sns_pin.solver.recovery`): each moves back at that fraction of its demand at least, the
+            most the other boxes allow; ``b_min`` and ``b_max`` are the paced boxes. 1: in full, or no row beyond.
     """
 
     q: np.ndarray
@@ -423,11 +423,12 @@ class Controller:
                 TaskLevel(task.frame, task.components, J[rows], pose.translation.copy(), pose.rotation.copy(), **second)
             )
             row = rows.stop
-        b_min, b_max, pace = evaluated[-2], evaluated[-1], 1.0
+        b_min, b_max, alpha = evaluated[-2], evaluated[-1], 1.0
         if dq is None:
-            pace, b_min, b_max = paced(A, b_min, b_max, self.options)[:3]
+            pace = paced(A, b_min, b_max, self.options)
+            b_min, b_max, alpha = pace.b_min, pace.b_max, pace.alpha
         return ControlProblem(
-            q=q, tasks=tuple(levels), A=A, row_position=position, b_min=b_min, b_max=b_max, recovery=pace, **motion
+            q=q, tasks=tuple(levels), A=A, row_position=position, b_min=b_min, b_max=b_max, recovery=alpha, **motion
         )
 
     def solve(self, problem: ControlProblem, command) -> SNSResult:
@@ -460,8 +461,10 @@ class Controller:
         return result
 
     def step(self, q, *command) -> SNSResult:
-        """One control step without building the problem: the same as ``solve(problem(...), ...)`` (at the
-        velocity level it paces the recovery, ``ControlProblem.recovery``, only where the boxes hold no velocity).
+        """One control step without building the problem: the same as ``solve(problem(...), ...)``. At the
+        velocity level it paces the recovery (``ControlProblem.recovery``) only after an INFEASIBLE answer,
+        where ``problem()`` first asks the solver whether the boxes meet: the two differ only where that
+        verdict lies within the solver's tolerance (boxes apart by about ``bound_tol``).
 
         Velocity level: ``step(q, xdot)``, joint velocity ``dq`` (nv,) for task velocity ``xdot`` (m,) at
         ``q`` (nq,). Acceleration level: ``step(q, dq, xddot)``, joint acceleration ``result.ddq`` (nv,) for
@@ -476,8 +479,8 @@ class Controller:
             result = self._velocity_step(J, command[0], A, b_min, b_max)
             if result.feasible:
                 return result
-            pace = paced(A, b_min, b_max, self.options)  # rows beyond their limits asked for more than the joints give
-            if pace.alpha == 1.0:
+            pace = paced(A, b_min, b_max, self.options, apart=True)  # rows beyond asked for more than joints give
+            if not pace.rows:
                 return result
             self._previous = previous
             return self._velocity_step(J, command[0], A, pace.b_min, pace.b_max)

@@ -88,7 +88,9 @@ def test_simulate_paces_a_recovery_the_joints_cannot_give_and_says_why_the_task_
     paced = trajectory.recovery < 1.0
     assert paced.any() and not np.any(trajectory.status == "infeasible")
     slowest = f"{trajectory.recovery.min():.1%}"
-    assert f"recovery paced on {np.count_nonzero(paced)} steps" in out and f"at {slowest} of their demand" in out
+    assert (
+        f"recovery paced on {np.count_nonzero(paced)} steps" in out and f"at least at {slowest} of their demand" in out
+    )
     excess = trajectory.excess()["velocity"]
     assert excess[trajectory.joint_rows].max() <= 1e-9  # the joints' velocity limits hold throughout
     six = trajectory.row_names.index("cp6.y")

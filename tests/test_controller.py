@@ -12,8 +12,8 @@ import pytest
 from sns_pin import InputError, SNSStatus, load_config
 from sns_pin.config.schema import Box
 from sns_pin.constraints.bounds import velocity_bounds
-from sns_pin.constraints.recovery import paced
 from sns_pin.controller import Controller
+from sns_pin.solver.recovery import paced
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 Q0 = np.array([np.pi / 6, -np.pi / 6, -np.pi / 6, np.pi / 3, -np.pi / 6, -np.pi / 6])  # rad, the paper's

@@ -12,6 +12,9 @@ On every family of ``tests/problems.py`` (1000 seeds each in CI, 60 otherwise), 
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -22,6 +25,7 @@ from tests.problems import (
     FAMILIES,
     TEST_TOL,
     USER_FAMILIES,
+    Problem,
     bound_tolerance,
     lp_scale,
     make_problem,
@@ -154,3 +158,23 @@ def test_a_task_of_tiny_entries_gets_the_answer_of_the_same_task_at_unit_size(so
             assert certificate(result, J, xdot, *boxes).holds(1e-7)
             checked += 1
     assert checked >= 10
+
+
+NOISY_FACES = json.loads((Path(__file__).parent / "data" / "noisy_faces.json").read_text())
+
+
+@pytest.mark.parametrize("solver", [solve, reference.solve], ids=["C", "numpy"])
+@pytest.mark.parametrize("name", NOISY_FACES)
+def test_a_face_the_scale_barely_moves_on_is_no_direction(name, solver):
+    """Every box holds ``dq = 0``; the scale problem's active-set method met faces whose projection of the
+    scale was rounding (``active_set.FACE``), stepped along them by 1e11 and broke bounds: INFEASIBLE. The
+    scale is HiGHS's and every bound holds."""
+    case = NOISY_FACES[name]
+    problem = Problem(name, *(np.array(case[key], dtype=float) for key in ("J", "xdot", "A", "b_min", "b_max")))
+    assert np.all(problem.b_min <= 0.0) and np.all(problem.b_max >= 0.0), "0 in every box"
+    result = solver(problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max, options=OPTIMAL)
+    s_lp = lp_scale(problem, tight=True)
+    assert result.status in (SNSStatus.OK, SNSStatus.SCALED), case["why"]
+    assert abs(result.scale - s_lp) <= 1e-9 * s_lp + 1e-9, (result.scale, s_lp)
+    a_dot = problem.A @ result.dq
+    assert np.all(np.maximum(problem.b_min - a_dot, a_dot - problem.b_max) <= bound_tolerance(problem, dq=result.dq))

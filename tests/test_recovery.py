@@ -19,7 +19,7 @@ from scipy.optimize import linprog
 
 from sns_pin import Controller, SNSOptions, SNSStatus, solve
 from sns_pin.constraints.bounds import velocity_bounds
-from sns_pin.constraints.recovery import PACE_ROOM, paced
+from sns_pin.solver.recovery import paced
 from tests.conftest import FULL
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
@@ -92,22 +92,28 @@ def test_a_point_rides_its_limit_without_drifting_out(run):
 
 
 # Paced recovery: rows beyond their limits asking for more than the joints give move back at the largest common
-# fraction alpha of their demand for which every box meets (sns_pin.constraints.recovery), against an LP.
+# fraction alpha of their demand for which every box meets (sns_pin.solver.recovery), against an LP.
 
 PACE_SEEDS = range(1000 if FULL else 100)
 
 
 def _pace_problem(seed: int):
-    """Joint rows (identity) and random Cartesian rows, all with velocity boxes about 0, one to three of them
-    recovering with the box of :func:`velocity_bounds` beyond a limit: ``[V_min, d]``, ``V_min <= d < 0``
-    (mirrored below), the demand ``d`` up to the row's velocity limit."""
+    """Velocity boxes about 0, one to three rows (odd seeds: up to half) recovering with the box of
+    :func:`velocity_bounds` beyond a limit: ``[V_min, d]``, ``V_min <= d < 0`` (mirrored below), the demand
+    ``d`` up to the row's velocity limit. Even seeds: joint rows (identity) and random Cartesian rows; odd
+    seeds: no joint rows, and rows of few directions (``A`` of rank below ``n``)."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(2, 9))
-    A = np.vstack([np.eye(n), rng.normal(size=(int(rng.integers(1, 2 * n)), n))])
+    if seed % 2 == 0:
+        A = np.vstack([np.eye(n), rng.normal(size=(int(rng.integers(1, 2 * n)), n))])
+    else:
+        directions = rng.normal(size=(int(rng.integers(1, n)), n))
+        A = rng.normal(size=(int(rng.integers(n, 3 * n)), directions.shape[0])) @ directions
     c = A.shape[0]
     limit = rng.uniform(0.2, 2.0, c)
     b_min, b_max = -limit, limit.copy()
-    rows = rng.choice(c, size=int(rng.integers(1, min(3, c) + 1)), replace=False)
+    most = min(3, c) if seed % 2 == 0 else max(c // 2, 1)
+    rows = rng.choice(c, size=int(rng.integers(1, most + 1)), replace=False)
     for h in rows:
         demand = rng.uniform(0.01, 1.0) * limit[h]
         if rng.random() < 0.5:
@@ -150,7 +156,12 @@ def test_the_pace_is_the_largest_common_fraction_and_its_boxes_hold_a_velocity()
         assert pace.rows == tuple(rows.tolist())
         assert 0.0 <= pace.alpha <= 1.0
         assert pace.alpha <= best + 1e-9, (seed, pace.alpha, best)
-        assert pace.alpha >= best - 2 * PACE_ROOM - 1e-9, (seed, pace.alpha, best)
+        assert pace.alpha >= best - 2e-8, (seed, pace.alpha, best)  # PACE_ROOM (1e-8) and the LP's rounding
+        if pace.alpha < 1.0:  # the solver had said INFEASIBLE in the boxes: step()'s path, the same pace
+            again = paced(A, b_min, b_max, apart=True)
+            assert again.alpha == pace.alpha and again.rows == pace.rows
+            np.testing.assert_array_equal(again.b_min, pace.b_min)
+            np.testing.assert_array_equal(again.b_max, pace.b_max)
         others = np.setdiff1d(np.arange(A.shape[0]), rows)
         np.testing.assert_array_equal(pace.b_min[others], b_min[others])
         np.testing.assert_array_equal(pace.b_max[others], b_max[others])
@@ -171,6 +182,52 @@ def test_the_pace_is_the_largest_common_fraction_and_its_boxes_hold_a_velocity()
     assert paced_count >= len(PACE_SEEDS) // 5  # the family asks for more than the boxes give, often
 
 
+def test_rows_of_few_directions_get_the_largest_pace():
+    """``benchmarks/promise_audit.py``'s seed 1713: ``A`` of rank 2 in 3 coordinates, 6 of 8 rows recovering.
+    The lifted problem's optimal solve stepped along a face of rounding and answered INFEASIBLE, read as
+    ``alpha = 0``, where the boxes meet up to 0.0238 (``tests/data/noisy_faces.json``: its lifted problem)."""
+    A = np.array(
+        [
+            [0.17765056591989484, -0.1002023048137717, 0.38964224640975853],
+            [-0.016939198176755075, -0.037165234326999294, 0.03460913683432862],
+            [0.9750969959218602, 0.4560589632202224, 0.5933744668754464],
+            [1.9108775093728054, 1.126372695411401, 0.8054804616109731],
+            [2.932005926078584, 1.7019157917265402, 1.276406257000969],
+            [-3.5592698451942963, -2.0839731437095943, -1.5218974479858973],
+            [-1.435690521535554, -0.9356091319696416, -0.4679551601905286],
+            [-0.47441186966462207, -0.26997077256520896, -0.2148334421005506],
+        ]
+    )
+    b_min = np.array(
+        [
+            -0.03363016561762007,
+            -0.0007737804953011737,
+            -0.004689473794105425,
+            0.03252340737344947,
+            -0.003293155950903787,
+            -0.15342065253407855,
+            -0.5436709784336798,
+            -0.000712290283013186,
+        ]
+    )
+    b_max = np.array(
+        [
+            -0.00479222848782577,
+            -0.0005310193850720281,
+            -0.0006201131090092273,
+            0.05256842953529847,
+            0.006861963252176823,
+            -0.10116392380960393,
+            -0.22622912066358017,
+            0.00033406778793867244,
+        ]
+    )
+    pace = paced(A, b_min, b_max)
+    best = _lp_pace(A, b_min, b_max, np.array(pace.rows))
+    assert len(pace.rows) == 6 and 0.02 < best < 0.03
+    assert best - 2e-8 <= pace.alpha <= best + 1e-9
+
+
 def test_boxes_that_meet_are_not_paced_and_an_empty_box_is_refused():
     A = np.vstack([np.eye(2), [[1.0, 1.0]]])
     b_min, b_max = np.array([-1.0, -1.0, -4.0]), np.array([1.0, 1.0, -0.5])  # row 2 moves back at 0.5: 2 give it
@@ -178,7 +235,7 @@ def test_boxes_that_meet_are_not_paced_and_an_empty_box_is_refused():
     assert pace.alpha == 1.0 and pace.rows == (2,)
     np.testing.assert_array_equal(pace.b_max, b_max)
     pace = paced(A, b_min, np.array([1.0, 1.0, -3.0]))  # 3 is more than the joints' 2: two thirds of it
-    assert pace.alpha == pytest.approx(2.0 / 3.0, abs=2 * PACE_ROOM) and pace.alpha < 2.0 / 3.0
+    assert 2.0 / 3.0 - 2e-8 <= pace.alpha < 2.0 / 3.0  # PACE_ROOM below
     assert paced(A, -np.ones(3), np.ones(3)).rows == ()
     with pytest.raises(ValueError, match=r"rows \[2\] have b_min > b_max"):
         paced(A, np.array([-1.0, -1.0, 1.0]), np.array([1.0, 1.0, 0.5]))
@@ -203,7 +260,7 @@ def test_the_controller_paces_a_row_that_the_joints_cannot_bring_back_at_its_dem
     assert b_max[wall] == -1.0  # its demand: back at its whole velocity limit
     assert solve(problem.J, xdot, problem.A, b_min, b_max).status is SNSStatus.INFEASIBLE  # unpaced, no velocity
     best = _lp_pace(problem.A, b_min, b_max, np.array([wall]))
-    assert 0.5 < best < 0.9 and problem.recovery == pytest.approx(best, abs=2 * PACE_ROOM)
+    assert 0.5 < best < 0.9 and problem.recovery == pytest.approx(best, abs=2e-8)
     result = controller.solve(problem, xdot)
     stepped = controller.step(q, xdot)
     np.testing.assert_array_equal(stepped.dq, result.dq)

@@ -201,7 +201,7 @@ def _start_outside(controller: Controller, problem) -> list[Finding]:
                     continue  # the acceleration level brakes and turns back at its acceleration box
                 # beyond the limit itself the velocity level asks for the speed back to it in one period, at most
                 # the row's own limit; the joints' velocity limits may not give that much to this row at all, and
-                # then the recovery is paced (sns_pin.constraints.recovery)
+                # then the recovery is paced (sns_pin.solver.recovery)
                 outside = (limits.position_min[r] - a[r]) if back == "up" else (a[r] - limits.position_max[r])
                 asked = min(outside / controller.sampling_time, speed)
                 row = problem.A[r] if back == "up" else -problem.A[r]

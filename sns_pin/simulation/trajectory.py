@@ -68,14 +68,16 @@ class Trajectory:
         a: Value of every constraint row (joint position, Cartesian ``n . p``), (N, c), rad or m.
         a_dot: ``A dq``, (N, c), rad/s or m/s.
         a_ddot: The rows' accelerations ``A ddq + J̇_r dq``, (N, c), rad/s^2 or m/s^2; (N, 0) at the velocity level.
-        b_min, b_max: Bounds of ``A dq`` (velocity level, rad/s or m/s) or of ``A ddq`` (acceleration level:
-            the rows' acceleration boxes minus their drifts, rad/s^2 or m/s^2), (N, c).
+        b_min, b_max: Bounds of ``A dq`` (velocity level, rad/s or m/s: the paced boxes, see ``recovery``) or of
+            ``A ddq`` (acceleration level: the rows' acceleration boxes minus their drifts, rad/s^2 or m/s^2),
+            (N, c).
         active: Whether each row is saturated, (N, c).
         limiting: Whether each row bounds the step's scale (``SNSResult.limiting``), (N, c).
         status: Solver status of each step, (N,) strings.
         iterations: SNS iterations of each step, (N,).
         recovery: The pace of the rows beyond their position limits at each step, (N,): the fraction of their
-            demand they move back at (``ControlProblem.recovery``); 1 where none is, and at the acceleration level.
+            demand they move back at, at least (``ControlProblem.recovery``); 1 where none is, and at the
+            acceleration level.
         position_min, position_max: Position box of every row in force at each step, (N, c).
         velocity_min, velocity_max: Velocity box of every row in force at each step, (N, c).
         acceleration_min, acceleration_max: Acceleration box of every row in force at each step (the

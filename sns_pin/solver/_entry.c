@@ -244,6 +244,8 @@ static PyObject *constants(PyObject *self, PyObject *unused) {
         {"active_set.RANK", SNS_ACTIVE_RANK},
         {"active_set.STEP", SNS_ACTIVE_STEP},
         {"active_set.SIGN", SNS_ACTIVE_SIGN},
+        {"active_set.FACE", SNS_ACTIVE_FACE},
+        {"active_set.TRUSTED", SNS_ACTIVE_TRUSTED},
         {"stack.RANGE_TOL", SNS_RANGE_TOL},
         {"stack.DIRECTION_TOL", SNS_DIRECTION_TOL},
         {"stack.FREE_ROW_TOL", SNS_FREE_ROW_TOL},

@@ -45,6 +45,8 @@
 #define WELL 1e-8                   /* min_norm solves by QR where every singular value is this far (relative) from 0 */
 #define STEP SNS_ACTIVE_STEP        /* a shorter step (relative to max(1, |z|)) is none */
 #define SIGN SNS_ACTIVE_SIGN        /* a multiplier below -SIGN |gradient| is negative */
+#define FACE SNS_ACTIVE_FACE        /* one penalised coordinate: its projection below FACE cond(W) is rounding */
+#define TRUSTED SNS_ACTIVE_TRUSTED  /* a projection above this is a direction, untested */
 #define INDEPENDENT SNS_EXACT_INDEPENDENT /* _at_bounds: a row adds to the rank when its singular value passes this */
 #define FULL SNS_EXACT_FULL         /* a scale within this of 1 is 1 */
 #define UNREACHABLE SNS_EXACT_UNREACHABLE /* a bound this far from 0 (in units of kappa) is beyond reach */
@@ -340,6 +342,32 @@ typedef struct {
     idx *sides;                     /* R: at_bounds's */
 } scratch;
 
+/* active_set._face_noise: FACE times the condition number of the working rows G[rows[:w]] at unit length, of
+ * their rank largest singular values (a Jacobi SVD in a->copy and a->sigma; the QR factors are kept). */
+static double face_noise(algebra *a, const double *G, idx ld, idx k, const idx *rows, idx w, idx rank) {
+    idx kept = 0;
+    for (idx i = 0; i < w; i++) {
+        const double *g = G + rows[i] * ld;
+        double size = sqrt(dot(g, g, k));
+        if (!(size > 0.0))
+            continue;
+        for (idx j = 0; j < k; j++)
+            a->copy[kept * k + j] = g[j] / size;
+        kept++;
+    }
+    if (rank <= 0 || rank > kept)
+        return 0.0;
+    double *sigma = a->sigma; /* free until the multipliers, which set it afresh */
+    jacobi(a->copy, kept, k, k, NULL, sigma);
+    for (idx i = 1; i < kept; i++) /* descending */
+        for (idx j = i; j > 0 && sigma[j] > sigma[j - 1]; j--) {
+            double t = sigma[j];
+            sigma[j] = sigma[j - 1];
+            sigma[j - 1] = t;
+        }
+    return sigma[rank - 1] > 0.0 ? FACE * sigma[0] / sigma[rank - 1] : 0.0;
+}
+
 /* active_set.minimise: min 1/2 sum_{penalised} (z_i - target_i)^2 over p from the feasible start and the
  * working rows (rows[:count], sides), which may be out's own arrays. */
 static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised, const double *target,
@@ -392,7 +420,9 @@ static void minimise(scratch *s, const rows_t *p, const unsigned char *penalised
             for (idx i = 0; i < rank; i++)
                 step[i] = 0.0;
             double squares = dot(step + rank, step + rank, k - rank), size = sqrt(squares);
-            if (size > RANK * pmax(1.0, size)) {
+            int elastic = p->pairs > 0; /* phase 0's rows meet every z: the face test is not made */
+            if (size > RANK * pmax(1.0, size) &&
+                (elastic || size > TRUSTED || size > face_noise(a, G, ld, k, out->rows, w, rank))) {
                 reflect(a, k, rank, step, 0);
                 double along = (target[single] - z[single]) / squares;
                 for (idx i = 0; i < k; i++)

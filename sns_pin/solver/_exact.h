@@ -17,6 +17,8 @@
 #define SNS_ACTIVE_RANK 1e-12       /* active_set.RANK */
 #define SNS_ACTIVE_STEP 1e-13       /* active_set.STEP */
 #define SNS_ACTIVE_SIGN 1e-10       /* active_set.SIGN */
+#define SNS_ACTIVE_FACE (64.0 * SNS_EPS) /* active_set.FACE */
+#define SNS_ACTIVE_TRUSTED 1e-6     /* active_set.TRUSTED */
 
 /* The status the greedy kernel never returns: SNSStatus.RELAXED, after SNS_SINGULAR. */
 enum { SNS_RELAXED = SNS_SINGULAR + 1 };

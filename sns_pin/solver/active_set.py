@@ -15,6 +15,9 @@ optimal (KKT); otherwise the row with the most negative one leaves. A row that
 blocks a step is independent of ``W`` (``G_h p != 0`` while ``G_W p = 0``), so
 ``W`` keeps full row rank. Nocedal and Wright, *Numerical Optimization*,
 Algorithm 16.3, with the minimum-norm step for the semidefinite objective.
+Where one coordinate is penalised (the scale problem), a face along which it
+moves only by the rounding of a nearly dependent ``W`` is no direction
+(:data:`FACE`): its step would be as long as that rounding is small.
 """
 
 from __future__ import annotations
@@ -27,6 +30,13 @@ import numpy as np
 RANK = 1e-12
 #: A step shorter than this (coordinates are of order 1) is no step: the face's minimiser is reached.
 STEP = 1e-13
+#: Where one coordinate is penalised (the scale problem), the face's basis is off by about ``eps``
+#: times the working rows' condition number (at unit length), and a projection of that coordinate on the
+#: face below this many times that is rounding, no direction (:func:`_face_noise`): a step along it would be
+#: as long as its inverse and carry the working rows off their bounds.
+FACE = 64 * np.finfo(float).eps
+#: A projection above this is a direction whatever the working rows' condition (the test is not made).
+TRUSTED = 1e-6
 #: A multiplier below ``-SIGN * |gradient|`` is negative: its row leaves the working set.
 SIGN = 1e-10
 
@@ -56,6 +66,14 @@ def _null_basis(rows: np.ndarray, k: int) -> np.ndarray:
     return vt[rank:].T
 
 
+def _face_noise(rows: np.ndarray, rank: int) -> float:
+    """``FACE`` times the condition number of the working ``rows`` at unit length, of their ``rank`` largest
+    singular values: below it, a penalised coordinate's projection on their face is rounding."""
+    lengths = np.linalg.norm(rows, axis=1)
+    sigma = np.linalg.svd(rows[lengths > 0.0] / lengths[lengths > 0.0, None], compute_uv=False)
+    return FACE * sigma[0] / sigma[rank - 1] if 0 < rank <= sigma.size and sigma[rank - 1] > 0.0 else 0.0
+
+
 def least_squares(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Minimum-norm least-squares solution of ``matrix x = rhs``, singular values below ``RANK`` (absolute,
     the matrices here have entries of order 1 at most) dropped."""
@@ -64,7 +82,7 @@ def least_squares(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     return vt[keep].T @ ((u[:, keep].T @ rhs) / sigma[keep])
 
 
-def minimise(G, lower, upper, penalised, target, z, working=()) -> Optimum:
+def minimise(G, lower, upper, penalised, target, z, working=(), elastic=False) -> Optimum:
     """Minimise ``1/2 sum_{i in penalised} (z_i - target_i)^2`` over ``lower <= G z <= upper`` from a feasible ``z``.
 
     Args:
@@ -74,11 +92,14 @@ def minimise(G, lower, upper, penalised, target, z, working=()) -> Optimum:
         target: Their targets ``f``, shape (k,) (read where penalised).
         z: Feasible start, shape (k,).
         working: Rows ``(row, side)`` to start from, at their bounds at ``z`` and independent.
+        elastic: The rows are phase 0's, which every ``z`` meets with its violation: a step's rounding breaks
+            no bound, and the face test (:data:`FACE`) is not made.
     """
     z = np.array(z, dtype=float)
     k = z.size
     rows = [row for row, _ in working]
     sides = [side for _, side in working]
+    single = np.count_nonzero(penalised) == 1 and not elastic
     limit = 50 + 10 * (G.shape[0] + k)
     free = np.ones(G.shape[0], dtype=bool)
     free[rows] = False
@@ -86,7 +107,10 @@ def minimise(G, lower, upper, penalised, target, z, working=()) -> Optimum:
         basis = _null_basis(G[rows], k)
         step = np.zeros(k)
         if basis.shape[1]:
-            coefficients = least_squares(basis[penalised], (target - z)[penalised])
+            projection = basis[penalised]
+            if single and np.linalg.norm(projection) <= TRUSTED:
+                projection = projection * (np.linalg.norm(projection) > _face_noise(G[rows], k - basis.shape[1]))
+            coefficients = least_squares(projection, (target - z)[penalised])
             step = basis @ coefficients
         if np.linalg.norm(step) <= STEP * max(1.0, np.linalg.norm(z)):
             gradient = np.where(penalised, z - target, 0.0)

@@ -185,7 +185,7 @@ class _Exact:
         start[k] = max(float(np.max(np.maximum(lower, -upper) / weights, initial=0.0)), 0.0)
         penalised = np.zeros(k + 1, dtype=bool)
         penalised[k] = True
-        end = minimise(rows, lo, hi, penalised, np.zeros(k + 1), start)
+        end = minimise(rows, lo, hi, penalised, np.zeros(k + 1), start, elastic=True)
         return end.z[:k], max(float(end.z[k]), 0.0), self._none(end.z)
 
     # -- the solve ------------------------------------------------------------------------------------------------

@@ -59,7 +59,9 @@ def recovering_rows(b_min: np.ndarray, b_max: np.ndarray) -> np.ndarray:
     return np.flatnonzero((b_min > 0.0) | (b_max < 0.0))
 
 
-def paced(A: np.ndarray, b_min: np.ndarray, b_max: np.ndarray, options: SNSOptions | None = None) -> Pace:
+def paced(
+    A: np.ndarray, b_min: np.ndarray, b_max: np.ndarray, options: SNSOptions | None = None, *, apart: bool = False
+) -> Pace:
     """The recovery of every row whose box excludes 0, paced by the largest ``alpha`` for which the boxes meet.
 
     Args:
@@ -68,6 +70,8 @@ def paced(A: np.ndarray, b_min: np.ndarray, b_max: np.ndarray, options: SNSOptio
             every other box must hold 0.
         options: The solver's tolerances: whether the boxes meet as they are is the solver's own verdict
             with them (:func:`sns_pin.solve` is not ``INFEASIBLE``); None: the defaults.
+        apart: The solver has already answered ``INFEASIBLE`` in these boxes: they are paced without asking it
+            again (where some recovering row's box excludes 0).
 
     Returns:
         The :class:`Pace`: ``alpha == 1`` and the boxes as given where they meet as they are.
@@ -84,8 +88,9 @@ def paced(A: np.ndarray, b_min: np.ndarray, b_max: np.ndarray, options: SNSOptio
     if empty.size:
         raise ValueError(f"rows {empty.tolist()} have b_min > b_max: an empty box")
     c, n = A.shape
-    if solve(np.zeros((1, n)), _ZERO, A, b_min, b_max, options=options).feasible:
-        return Pace(1.0, b_min, b_max, tuple(rows.tolist()))
+    recovering = tuple(rows.tolist())
+    if not apart and solve(np.zeros((1, n)), np.zeros(1), A, b_min, b_max, options=options).feasible:
+        return Pace(1.0, b_min, b_max, recovering)
     above = b_max[rows] < 0.0  # else below its limit: b_min > 0
     demand = np.where(above, b_max[rows], b_min[rows])  # the rate asked for, rad/s or m/s
     # The rows of z = (dq, alpha): A with the recovering boxes opened to 0, then A_h dq - alpha demand_h.
@@ -99,19 +104,16 @@ def paced(A: np.ndarray, b_min: np.ndarray, b_max: np.ndarray, options: SNSOptio
     lower[rows[~above]] = 0.0
     task = np.zeros((1, n + 1))
     task[0, n] = 1.0
-    result = solve(task, _ONE, lifted, lower, upper, options=_optimal(options))
-    if result.status is SNSStatus.OK:  # the boxes meet after all, to the optimal mode's tolerance
-        return Pace(1.0, b_min, b_max, tuple(rows.tolist()))
-    alpha = max(result.scale - PACE_ROOM, 0.0)
+    result = solve(task, np.ones(1), lifted, lower, upper, options=_optimal(options))
+    # OK: the boxes meet at alpha = 1 to the optimal mode's tolerance, not to the solver's verdict: paced by
+    # PACE_ROOM all the same. Every lifted box holds z = 0, so the status is OK or SCALED (any other has
+    # scale 0, whose boxes hold dq = 0).
+    alpha = max(result.scale - PACE_ROOM, 0.0) if result.status in (SNSStatus.OK, SNSStatus.SCALED) else 0.0
     b_min, b_max = b_min.copy(), b_max.copy()
     b_max[rows[above]] *= alpha
     b_min[rows[~above]] *= alpha
     b_min.flags.writeable = b_max.flags.writeable = False
-    return Pace(alpha, b_min, b_max, tuple(rows.tolist()))
-
-
-_ZERO = np.zeros(1)
-_ONE = np.ones(1)
+    return Pace(alpha, b_min, b_max, recovering)
 
 
 @functools.lru_cache(maxsize=8)
