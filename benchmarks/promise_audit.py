@@ -16,7 +16,9 @@ presolve, feasibility tolerances 1e-10, on unit rows) as the oracle:
 * OK and SCALED: ``|J dq - s xdot| <= 1e-9 max(|s xdot|, |J|_F |dq| / sqrt(min(m, n)))``, ``0 <= s <= 1``,
   ``s <= s_LP`` (greedy) and ``s = s_LP`` (optimal, both to ``1e-9 s_LP + 1e-9``);
 * RELAXED only when no scale in [0, 1] keeps the direction, and not OK or SCALED when none does;
-* no NaN or infinity, and no exception.
+* no NaN or infinity, and no exception;
+* where some box excludes 0, paced recovery's lifted problem (:func:`sns_pin.solver.recovery.lifted`, every
+  box holding 0) is OK or SCALED in the optimal mode (the report's last line; the JSON's ``lifted``).
 
 Whether the boxes meet, or a scale keeps the direction, the oracle decides from elastic LPs (least largest
 violation per unit row, per row unit and per ``tol_h``) and from their points, polished and checked in
@@ -60,6 +62,7 @@ sys.path.insert(0, str(ROOT))
 
 import sns_pin  # noqa: E402
 from sns_pin import SNSOptions, SNSStatus  # noqa: E402
+from sns_pin.solver.recovery import lifted, recovering_rows  # noqa: E402
 from tests.problems import Problem, bound_tolerance, lp_scale  # noqa: E402
 
 EPS = np.finfo(float).eps
@@ -528,6 +531,10 @@ def audit(seed: int) -> dict:
         "row_length_ratio": float(lengths.max() / lengths.min()) if lengths.size else None,
         "boxes": boxes.verdict,
     }
+    rows = recovering_rows(problem.b_min, problem.b_max)
+    if rows.size and np.all(problem.b_min <= problem.b_max):  # paced recovery's lifted problem: boxes hold 0
+        pace = sns_pin.solve(*lifted(problem.A, problem.b_min, problem.b_max, rows), options=MODES["optimal"])
+        record["lifted"] = pace.status.name
     for mode, options in MODES.items():
         args = (problem.J, problem.xdot, problem.A, problem.b_min, problem.b_max)
         try:
@@ -619,6 +626,12 @@ def main() -> None:
     )
     for mode in MODES:
         report(records, mode, args.list)
+    paced = [r for r in records if "lifted" in r]
+    wrong = [r["seed"] for r in paced if SNSStatus[r["lifted"]] not in KEPT]
+    print(
+        f"\npaced recovery's lifted problems (sns_pin.solver.recovery.lifted; every box holds 0), optimal mode:"
+        f" {len(paced)}, not OK or SCALED {len(wrong)}{': seeds ' + str(wrong[:20]) if wrong else ''}"
+    )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         promises = {**PROMISES, LEAST: f"informational: {LEAST_LABEL}"}

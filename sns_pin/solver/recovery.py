@@ -59,6 +59,26 @@ def recovering_rows(b_min: np.ndarray, b_max: np.ndarray) -> np.ndarray:
     return np.flatnonzero((b_min > 0.0) | (b_max < 0.0))
 
 
+def lifted(A: np.ndarray, b_min: np.ndarray, b_max: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The task-scaling problem ``(J, xdot, A, b_min, b_max)`` in ``z = (dq, alpha)`` whose optimal scale is
+    ``alpha*`` (module docstring) for the recovering ``rows`` (:func:`recovering_rows`); every box holds ``z = 0``."""
+    c, n = A.shape
+    above = b_max[rows] < 0.0  # else below its limit: b_min > 0
+    demand = np.where(above, b_max[rows], b_min[rows])  # the rate asked for, rad/s or m/s
+    # A with the recovering boxes opened to 0, then A_h dq - alpha demand_h per recovering row
+    rows_z = np.zeros((c + rows.size, n + 1))
+    rows_z[:c, :n] = A
+    rows_z[c:, :n] = A[rows]
+    rows_z[c:, n] = -demand
+    lower = np.concatenate([b_min, np.where(above, -np.inf, 0.0)])
+    upper = np.concatenate([b_max, np.where(above, 0.0, np.inf)])
+    upper[rows[above]] = 0.0  # implied by the lifted row; 0 keeps every box one that holds z = 0
+    lower[rows[~above]] = 0.0
+    task = np.zeros((1, n + 1))
+    task[0, n] = 1.0
+    return task, np.ones(1), rows_z, lower, upper
+
+
 def paced(
     A: np.ndarray, b_min: np.ndarray, b_max: np.ndarray, options: SNSOptions | None = None, *, apart: bool = False
 ) -> Pace:
@@ -87,28 +107,15 @@ def paced(
     empty = rows[b_min[rows] > b_max[rows]]
     if empty.size:
         raise ValueError(f"rows {empty.tolist()} have b_min > b_max: an empty box")
-    c, n = A.shape
     recovering = tuple(rows.tolist())
-    if not apart and solve(np.zeros((1, n)), np.zeros(1), A, b_min, b_max, options=options).feasible:
+    if not apart and solve(np.zeros((1, A.shape[1])), np.zeros(1), A, b_min, b_max, options=options).feasible:
         return Pace(1.0, b_min, b_max, recovering)
-    above = b_max[rows] < 0.0  # else below its limit: b_min > 0
-    demand = np.where(above, b_max[rows], b_min[rows])  # the rate asked for, rad/s or m/s
-    # The rows of z = (dq, alpha): A with the recovering boxes opened to 0, then A_h dq - alpha demand_h.
-    lifted = np.zeros((c + rows.size, n + 1))
-    lifted[:c, :n] = A
-    lifted[c:, :n] = A[rows]
-    lifted[c:, n] = -demand
-    lower = np.concatenate([b_min, np.where(above, -np.inf, 0.0)])
-    upper = np.concatenate([b_max, np.where(above, 0.0, np.inf)])
-    upper[rows[above]] = 0.0  # implied by the lifted row; 0 keeps every box one that holds z = 0
-    lower[rows[~above]] = 0.0
-    task = np.zeros((1, n + 1))
-    task[0, n] = 1.0
-    result = solve(task, np.ones(1), lifted, lower, upper, options=_optimal(options))
+    result = solve(*lifted(A, b_min, b_max, rows), options=_optimal(options))
     # OK: the boxes meet at alpha = 1 to the optimal mode's tolerance, not to the solver's verdict: paced by
     # PACE_ROOM all the same. Every lifted box holds z = 0, so the status is OK or SCALED (any other has
     # scale 0, whose boxes hold dq = 0).
     alpha = max(result.scale - PACE_ROOM, 0.0) if result.status in (SNSStatus.OK, SNSStatus.SCALED) else 0.0
+    above = b_max[rows] < 0.0  # else below its limit: b_min > 0
     b_min, b_max = b_min.copy(), b_max.copy()
     b_max[rows[above]] *= alpha
     b_min[rows[~above]] *= alpha
