@@ -15,9 +15,10 @@ optimal (KKT); otherwise the row with the most negative one leaves. A row that
 blocks a step is independent of ``W`` (``G_h p != 0`` while ``G_W p = 0``), so
 ``W`` keeps full row rank. Nocedal and Wright, *Numerical Optimization*,
 Algorithm 16.3, with the minimum-norm step for the semidefinite objective.
-Where one coordinate is penalised (the scale problem), a face along which it
-moves only by the rounding of a nearly dependent ``W`` is no direction
-(:data:`FACE`): its step would be as long as that rounding is small.
+Where one coordinate is penalised (the scale problem; the relaxed error phase
+of a rank-1 task) and the rows are not phase 0's, a face along which it moves
+only by the rounding of a nearly dependent ``W`` is no direction (:data:`FACE`):
+its step would be as long as that rounding is small.
 """
 
 from __future__ import annotations
