@@ -109,8 +109,9 @@ def minimise(G, lower, upper, penalised, target, z, working=(), elastic=False) -
         step = np.zeros(k)
         if basis.shape[1]:
             projection = basis[penalised]
-            if single and np.linalg.norm(projection) <= TRUSTED:
-                projection = projection * (np.linalg.norm(projection) > _face_noise(G[rows], k - basis.shape[1]))
+            size = np.linalg.norm(projection)
+            if single and size <= TRUSTED and not size > _face_noise(G[rows], k - basis.shape[1]):
+                projection = np.zeros_like(projection)  # rounding: no direction, the face's minimiser is reached
             coefficients = least_squares(projection, (target - z)[penalised])
             step = basis @ coefficients
         if np.linalg.norm(step) <= STEP * max(1.0, np.linalg.norm(z)):
